@@ -1,0 +1,10 @@
+# One push for panda_sim to carry out, resolved from a PushAction against the object's contour.
+std_msgs/Header header            # frame_id: world
+uint64 push_id                    # chosen by the sender, echoed in PushResult
+string source                     # "mppi", "action_sampler", "cli", ...
+PushAction action                 # the sampled (phi, theta, l)
+geometry_msgs/Point contact_point # world frame, on the object's surface at push height (m)
+geometry_msgs/Point contact_point_object  # the same point in the object frame (m)
+float64 direction                 # push direction in the world frame, rad
+float64 length_m                  # push length (m): length_fraction times max_push_length_m
+geometry_msgs/Pose2D object_pose  # object state x_t the command was planned from (world frame)

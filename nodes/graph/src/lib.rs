@@ -1,0 +1,16 @@
+//! The runtime every nerfpush node stands on: the DDS context (localhost by default), the
+//! topic/QoS table, typed publish/subscribe, sim time, config loading, tracing, and rosbag2
+//! MCAP bags with the recorder and player built on them.
+pub mod bag;
+pub mod config;
+pub mod context;
+pub mod logging;
+pub mod node;
+pub mod play;
+pub mod qos;
+pub mod raw;
+pub mod record;
+pub mod topics;
+
+pub use context::{DdsSettings, DiscoveryRange};
+pub use node::{GraphNode, NodeConfig, TypedSubscription};

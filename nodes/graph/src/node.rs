@@ -1,0 +1,175 @@
+//! A ROS node on the graph's context: typed publishers and subscriptions that use the topic table,
+//! malformed or non-finite samples logged and dropped, and ROS time that follows `/clock` when
+//! `use_sim_time` is set.
+use crate::context::DdsSettings;
+use crate::topics::TopicSpec;
+use anyhow::{anyhow, Context as _, Result};
+use nerfpush_msgs::{RosMessage, Time};
+use ros2_client::{Context, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
+use rustdds::mio1::{Events, Interest, Poll, Token};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Options a node is started with (from its command line).
+#[derive(Debug, Clone, Default)]
+pub struct NodeConfig {
+    pub use_sim_time: bool,
+}
+
+pub struct GraphNode {
+    pub node: Node,
+    pub context: Context,
+    name: String,
+}
+
+impl GraphNode {
+    /// Creates ROS node `name` (in namespace `/`) on a context built from the environment, and
+    /// starts its spinner (parameter services, `/clock` for sim time, graph updates).
+    pub fn new(name: &str, config: &NodeConfig) -> Result<GraphNode> {
+        let settings = DdsSettings::from_env()?;
+        let context = settings.context()?;
+        Self::with_context(context, name, config)
+    }
+
+    pub fn with_context(context: Context, name: &str, config: &NodeConfig) -> Result<GraphNode> {
+        let options = NodeOptions::new()
+            .enable_rosout(true)
+            .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
+        let node_name = NodeName::new("/", name).map_err(|e| anyhow!("bad node name {name:?}: {e:?}"))?;
+        let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
+        let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
+        std::thread::Builder::new()
+            .name(format!("{name}-spin"))
+            .spawn(move || {
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    tracing::warn!("node spinner stopped: {e:?}");
+                }
+            })
+            .context("spawning the spinner thread")?;
+        Ok(GraphNode { node, context, name: name.to_string() })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// ROS time: sim time from `/clock` when `use_sim_time` is on, else the system clock.
+    pub fn now(&self) -> Time {
+        Time::from_nanos(self.node.time_now().to_nanos())
+    }
+
+    fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
+        let (pkg, ty) = M::package_and_name();
+        let topic_name = Name::parse(name).map_err(|e| anyhow!("bad topic name {name:?}: {e:?}"))?;
+        self.node
+            .create_topic(&topic_name, MessageTypeName::new(pkg, ty), qos)
+            .map_err(|e| anyhow!("creating topic {name}: {e:?}"))
+    }
+
+    /// A publisher on a topic of the table, with the table's QoS.
+    pub fn publisher<M: RosMessage>(&mut self, spec: TopicSpec) -> Result<Publisher<M>> {
+        check_type::<M>(spec)?;
+        self.publisher_on(spec.name, spec.qos())
+    }
+
+    pub fn publisher_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+        let topic = self.topic::<M>(name, &qos)?;
+        self.node.create_publisher(&topic, Some(qos)).map_err(|e| anyhow!("publisher on {name}: {e:?}"))
+    }
+
+    /// A subscription on a topic of the table, with the table's QoS.
+    pub fn subscription<M: RosMessage>(&mut self, spec: TopicSpec) -> Result<TypedSubscription<M>> {
+        check_type::<M>(spec)?;
+        self.subscription_on(spec.name, spec.qos())
+    }
+
+    pub fn subscription_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<TypedSubscription<M>> {
+        let topic = self.topic::<M>(name, &qos)?;
+        let inner: Subscription<M> =
+            self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow!("subscription on {name}: {e:?}"))?;
+        TypedSubscription::new(inner, name)
+    }
+}
+
+fn check_type<M: RosMessage>(spec: TopicSpec) -> Result<()> {
+    if spec.type_name != M::TYPE_NAME {
+        return Err(anyhow!("topic {} carries {}, not {}", spec.name, spec.type_name, M::TYPE_NAME));
+    }
+    Ok(())
+}
+
+/// A subscription that hands out only well-formed samples with finite numbers; the others are
+/// logged (with the reason) and counted.
+pub struct TypedSubscription<M: RosMessage> {
+    inner: Subscription<M>,
+    topic: String,
+    poll: Poll,
+    events: Events,
+    dropped: AtomicU64,
+}
+
+impl<M: RosMessage> TypedSubscription<M> {
+    fn new(inner: Subscription<M>, topic: &str) -> Result<Self> {
+        let mut inner = inner;
+        let poll = Poll::new().context("creating a poll")?;
+        poll.registry().register(&mut inner, Token(0), Interest::READABLE).context("registering a subscription")?;
+        Ok(TypedSubscription { inner, topic: topic.to_string(), poll, events: Events::with_capacity(4), dropped: AtomicU64::new(0) })
+    }
+
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Samples dropped as malformed or invalid so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// The next valid sample already received, if any.
+    pub fn try_take(&self) -> Option<(M, MessageInfo)> {
+        loop {
+            match self.inner.take() {
+                Ok(Some((msg, info))) => match msg.validate() {
+                    Ok(()) => return Some((msg, info)),
+                    Err(e) => {
+                        self.dropped.fetch_add(1, Ordering::Relaxed);
+                        tracing::warn!(topic = %self.topic, "dropped a {} sample: {e}", M::TYPE_NAME);
+                    }
+                },
+                Ok(None) => return None,
+                Err(e) => {
+                    self.dropped.fetch_add(1, Ordering::Relaxed);
+                    tracing::warn!(topic = %self.topic, "dropped a malformed {} sample: {e:?}", M::TYPE_NAME);
+                }
+            }
+        }
+    }
+
+    /// Waits up to `timeout` for the next valid sample.
+    pub fn recv_timeout(&mut self, timeout: Duration) -> Option<(M, MessageInfo)> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.try_take() {
+                return Some(s);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return None;
+            }
+            // Edge-triggered: wake on new data, or re-check at least every 50 ms.
+            let _ = self.poll.poll(&mut self.events, Some(left.min(Duration::from_millis(50))));
+        }
+    }
+}
+
+/// Waits until `publisher` has at least `n` matched subscriptions, or `timeout` passes.
+pub fn wait_for_subscribers<M: serde::Serialize>(node: &GraphNode, publisher: &Publisher<M>, n: usize, timeout: Duration) -> bool {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if publisher.get_subscription_count(&node.node) >= n {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}

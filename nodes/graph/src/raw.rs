@@ -1,0 +1,79 @@
+//! Untyped CDR endpoints: the recorder and the player move payloads whose type they may not know.
+//! A [`RawCdr`] is the whole serialized payload, encapsulation header included, exactly as a bag
+//! stores it.
+use bytes::Bytes;
+use rustdds::no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter};
+use rustdds::RepresentationIdentifier;
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawCdr(pub Vec<u8>);
+
+#[derive(Debug, thiserror::Error)]
+pub enum RawError {
+    #[error("payload of {0} bytes has no CDR encapsulation header")]
+    NoHeader(usize),
+}
+
+/// Reads and writes [`RawCdr`]. `BIG_ENDIAN` picks the encapsulation a writer declares; a reader
+/// accepts both.
+pub struct RawAdapter<const BIG_ENDIAN: bool = false>;
+
+#[derive(Clone, Copy)]
+pub struct RawDecoder;
+
+impl<'de> Decode<'de, RawCdr> for RawDecoder {
+    type Error = RawError;
+
+    fn decode_bytes(self, input: &'de [u8], encoding: RepresentationIdentifier) -> Result<RawCdr, RawError> {
+        let mut v = Vec::with_capacity(input.len() + 4);
+        v.extend_from_slice(&encoding.to_bytes());
+        v.extend_from_slice(&[0, 0]);
+        v.extend_from_slice(input);
+        Ok(RawCdr(v))
+    }
+}
+
+impl<const BE: bool> DeserializerAdapter<RawCdr> for RawAdapter<BE> {
+    type Error = RawError;
+    type Decoded = RawCdr;
+
+    fn supported_encodings() -> &'static [RepresentationIdentifier] {
+        &[RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE]
+    }
+
+    fn transform_decoded(decoded: RawCdr) -> RawCdr {
+        decoded
+    }
+}
+
+impl<const BE: bool> DefaultDecoder<RawCdr> for RawAdapter<BE> {
+    type Decoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder;
+}
+
+impl<const BE: bool> SerializerAdapter<RawCdr> for RawAdapter<BE> {
+    type Error = RawError;
+
+    fn output_encoding() -> RepresentationIdentifier {
+        if BE {
+            RepresentationIdentifier::CDR_BE
+        } else {
+            RepresentationIdentifier::CDR_LE
+        }
+    }
+
+    fn to_bytes(value: &RawCdr) -> Result<Bytes, RawError> {
+        if value.0.len() < 4 {
+            return Err(RawError::NoHeader(value.0.len()));
+        }
+        Ok(Bytes::copy_from_slice(&value.0[4..]))
+    }
+}
+
+/// Nanoseconds since the epoch of a DDS timestamp.
+pub fn timestamp_nanos(t: rustdds::Timestamp) -> i64 {
+    let ticks = t.to_ticks();
+    let secs = (ticks >> 32) as i64;
+    let frac = ((ticks & 0xffff_ffff) * 1_000_000_000) >> 32;
+    secs * 1_000_000_000 + frac as i64
+}

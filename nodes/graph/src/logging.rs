@@ -2,7 +2,7 @@
 use tracing_subscriber::EnvFilter;
 
 // RustDDS warns once per unreachable locator while participants shut down; that one module stays at error.
-const DEFAULT_FILTER: &str = "info,rustdds=warn,rustdds::rtps::writer=error,ros2_client=warn,mio=warn";
+const DEFAULT_FILTER: &str = "info,rustdds=warn,rustdds::rtps::writer=error,rustdds::network::udp_sender=error,ros2_client=warn,mio=warn";
 
 /// Logs go to stderr, so `--json` output on stdout stays clean.
 pub fn init() {

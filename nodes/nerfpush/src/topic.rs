@@ -110,16 +110,10 @@ pub fn run(command: TopicCommand) -> Result<()> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn publish<M: RosMessage>(node_name: &str, topic: &str, json: serde_json::Value, rate: f64, times: u64, wait: f64, stamp: bool, stop: &std::sync::atomic::AtomicBool) -> Result<()> {
-    let mut json = json;
-    if let serde_json::Value::Object(defaults) = serde_json::to_value(M::default())? {
-        // Missing fields take the .msg defaults, as `ros2 topic pub` does.
-        if let serde_json::Value::Object(given) = &mut json {
-            for (k, v) in defaults {
-                given.entry(k).or_insert(v);
-            }
-        }
-    }
+fn publish<M: RosMessage>(node_name: &str, topic: &str, given: serde_json::Value, rate: f64, times: u64, wait: f64, stamp: bool, stop: &std::sync::atomic::AtomicBool) -> Result<()> {
+    // Missing fields, at any depth, take the .msg defaults, as `ros2 topic pub` does.
+    let mut json = serde_json::to_value(M::default())?;
+    merge(&mut json, given);
     let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
     let qos = graph::topics::lookup(topic).filter(|t| t.type_name == M::TYPE_NAME).map_or_else(default_qos, |t| t.qos());
     let publisher = node.publisher_on::<M>(topic, qos)?;
@@ -146,6 +140,22 @@ fn publish<M: RosMessage>(node_name: &str, topic: &str, json: serde_json::Value,
     std::thread::sleep(Duration::from_millis(300));
     eprintln!("published {sent} messages on {topic}");
     Ok(())
+}
+
+fn merge(base: &mut serde_json::Value, given: serde_json::Value) {
+    match (base, given) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(g)) => {
+            for (k, v) in g {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
 }
 
 fn echo<M: RosMessage>(node_name: &str, topic: &str, qos: QosProfile, count: Option<u64>, timeout: Option<f64>, stop: &std::sync::atomic::AtomicBool) -> Result<()> {

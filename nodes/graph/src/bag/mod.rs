@@ -33,7 +33,8 @@ pub fn reindex(dir: &std::path::Path) -> Result<(BagMetadata, bool), BagError> {
     let truncated = reader.truncated().is_some();
     let mcap_path = reader.mcap_path().to_path_buf();
     let tmp = mcap_path.with_extension("mcap.reindex");
-    let mut writer = BagWriter::create_file(&tmp, dir)?;
+    let file_name = mcap_path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let mut writer = BagWriter::create_file(&tmp, dir, &file_name)?;
     let mut ids = std::collections::HashMap::new();
     for ch in reader.channels() {
         ids.insert(ch.id, writer.add_channel(&ch.topic, &ch.type_name, ch.schema.as_deref(), &ch.offered_qos)?);

@@ -21,6 +21,7 @@ struct Channel {
 pub struct BagWriter {
     dir: PathBuf,
     path: PathBuf,
+    file_name: String,
     mcap: mcap::Writer<BufWriter<File>>,
     channels: Vec<Channel>,
     start_ns: i64,
@@ -41,12 +42,15 @@ impl BagWriter {
         }
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let name = dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "bag".into());
-        let writer = Self::create_file(&dir.join(format!("{name}_0.mcap")), dir)?;
+        let file_name = format!("{name}_0.mcap");
+        let writer = Self::create_file(&dir.join(&file_name), dir, &file_name)?;
         writer.write_metadata_yaml()?;
         Ok(writer)
     }
 
-    pub(crate) fn create_file(path: &Path, dir: &Path) -> Result<BagWriter, BagError> {
+    /// Writes the MCAP at `path`; `file_name` is the name the bag's metadata gives it (reindex
+    /// writes a temporary file that is renamed into place).
+    pub(crate) fn create_file(path: &Path, dir: &Path, file_name: &str) -> Result<BagWriter, BagError> {
         let file = File::create(path).map_err(io(path))?;
         let options = mcap::WriteOptions::new()
             .profile("ros2")
@@ -56,6 +60,7 @@ impl BagWriter {
         Ok(BagWriter {
             dir: dir.to_path_buf(),
             path: path.to_path_buf(),
+            file_name: file_name.to_string(),
             mcap,
             channels: Vec::new(),
             start_ns: i64::MAX,
@@ -127,7 +132,7 @@ impl BagWriter {
 
     pub fn metadata(&self) -> BagMetadata {
         BagMetadata {
-            file_name: self.path.file_name().unwrap().to_string_lossy().to_string(),
+            file_name: self.file_name.clone(),
             start_ns: if self.count == 0 { 0 } else { self.start_ns },
             end_ns: if self.count == 0 { 0 } else { self.end_ns },
             message_count: self.count,

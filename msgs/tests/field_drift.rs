@@ -31,7 +31,7 @@ fn rust_type_of(field: &Field) -> String {
     }
 }
 
-/// The Rust struct name registered for a ROS type: found by matching fields of types that use it.
+/// The Rust struct name of a ROS type: its short name (`String` is `StringMsg`, `T_Request` is `TRequest`).
 fn rust_name_of(info: &TypeInfo) -> String {
     let short = info.name.rsplit('/').next().unwrap();
     match short {

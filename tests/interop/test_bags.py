@@ -118,3 +118,18 @@ def test_python_written_bag_plays_to_cyclone(procs, tmp_path):
     wait_for(lambda: got.extend(reader.take(N=50)) or len(got) >= 20, 10)
     assert [m.x for m in got] == [float(i) for i in range(20)]
     assert 'published 20 messages' in stderr_of(play)
+
+
+def test_record_all_finds_topics_by_discovery(procs, tmp_path):
+    bag = tmp_path / 'all'
+    rec = procs.start('record', '-o', str(bag), '-a')
+    pub = procs.start('topic', 'pub', '/some/unlisted_topic', 'geometry_msgs/msg/Pose2D', '{"x": 1.0}', '--times', '10', '--rate', '50', '--wait-matching', '20')
+    pub.wait(timeout=60)
+    assert pub.returncode == 0, stderr_of(pub)
+    time.sleep(1.0)
+    rec.send_signal(signal.SIGINT)
+    rec.wait(timeout=20)
+    assert rec.returncode == 0, stderr_of(rec)
+    counts, first = counts_rosbags(bag)
+    assert counts.get('/some/unlisted_topic') == 10, counts
+    assert first['/some/unlisted_topic'].x == 1.0

@@ -1,6 +1,6 @@
 //! The recorder: subscribes to topics as raw CDR (types and offered QoS from discovery, so types
 //! it has never heard of record too) and writes them to a bag as they arrive.
-use crate::bag::{BagError, BagMetadata, BagWriter};
+use crate::bag::{BagMetadata, BagWriter};
 use crate::node::GraphNode;
 use crate::qos::adapted_qos;
 use crate::raw::{timestamp_nanos, RawAdapter, RawCdr};
@@ -162,6 +162,6 @@ impl Recorder {
 
     pub fn finish(self) -> Result<BagMetadata> {
         let path = self.bag.path().to_path_buf();
-        self.bag.finish().map_err(|e: BagError| anyhow!(e)).with_context(|| format!("closing {}", path.display()))
+        self.bag.finish().with_context(|| format!("closing {}", path.display()))
     }
 }

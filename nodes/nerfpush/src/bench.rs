@@ -204,6 +204,7 @@ fn load(seconds: f64) -> Result<()> {
 
 fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Result<()> {
     let tmp = tempfile_dir()?;
+    let keep = output.is_some();
     let dir = output.unwrap_or_else(|| tmp.join("bench_record"));
     let node = GraphNode::new("recorder", &NodeConfig::default())?;
     let topics = vec!["/joint_states".to_string(), "/object/pose".to_string(), "/bench/burst".to_string()];
@@ -261,6 +262,9 @@ fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Resul
         for (t, v) in per_topic {
             println!("  {t}: sent {} recorded {}", v["sent"], v["recorded"]);
         }
+    }
+    if !keep {
+        let _ = std::fs::remove_dir_all(&tmp);
     }
     Ok(())
 }

@@ -1,10 +1,7 @@
 //! `nerfpush`: the user's command line for the graph (recording, playback, bag inspection, topic
 //! tools and benchmarks). Pipeline stages join it as their issues land.
-mod bench;
-mod cli_bag;
-mod topic;
-
 use anyhow::Result;
+use nerfpush::{bench, cli_bag, topic};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 

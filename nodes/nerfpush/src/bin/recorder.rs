@@ -1,10 +1,7 @@
 //! The `recorder` node, for launch files: `recorder -o DIR [-a] [TOPIC...]`, the same as
 //! `nerfpush record`, under ROS node name `recorder`.
-#[path = "../cli_bag.rs"]
-#[allow(dead_code)]
-mod cli_bag;
-
 use clap::Parser;
+use nerfpush::cli_bag;
 use std::process::ExitCode;
 
 #[derive(Parser)]

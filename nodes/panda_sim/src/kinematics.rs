@@ -2,6 +2,7 @@
 //! damped-least-squares inverse kinematics for the finger tip with joint limits, holding the tool
 //! pointing down (yaw free or fixed).
 use nalgebra::{DMatrix, DVector, Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3, Vector6};
+use rapier3d_urdf::urdf_rs;
 use std::collections::HashMap;
 use std::path::Path;
 

@@ -1,6 +1,10 @@
 //! panda_sim: the Franka Panda and one object on a table. This crate owns the arm's kinematics
-//! (forward kinematics from the URDF chain, damped-least-squares IK for the finger tip); the
-//! rapier3d world, pushes and the node come next (issue: panda_sim).
+//! (forward kinematics from the URDF chain, damped-least-squares IK for the finger tip), the
+//! rapier3d world (table, arm, object) and quasi-static pushes. The DDS node comes next.
 pub mod kinematics;
+pub mod push;
+pub mod world;
 
 pub use kinematics::{Chain, IkError, IkOptions, IkSolution};
+pub use push::{Outcome, PushParams, PushReport, PushSpec};
+pub use world::{World, WorldConfig};

@@ -1,0 +1,221 @@
+//! One quasi-static push: above a pre-contact point behind the contact, down to push height,
+//! along the push direction for the push length, and back up; with the checks that make a push
+//! refused, squeezed, contact-free or off the table.
+use crate::world::World;
+use nalgebra::Point3;
+
+/// A push in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushSpec {
+    /// Contact point on the object's surface (x, y), m.
+    pub contact: [f64; 2],
+    /// Push direction, rad.
+    pub direction: f64,
+    /// Push length past the contact point, m.
+    pub length: f64,
+    /// Finger-tip height while pushing, m.
+    pub push_z: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct PushParams {
+    /// Gap between the finger's front and the contact point where the finger comes down.
+    pub standoff_m: f64,
+    /// Height above push_z at which the finger travels and retracts.
+    pub clearance_m: f64,
+    pub travel_speed_m_s: f64,
+    pub descent_speed_m_s: f64,
+    pub push_speed_m_s: f64,
+    /// Time to let the object come to rest after retracting.
+    pub settle_s: f64,
+    pub max_length_m: f64,
+    /// Contact points must lie within this box (x min, x max, y min, y max).
+    pub workspace: [f64; 4],
+}
+
+impl Default for PushParams {
+    fn default() -> Self {
+        PushParams {
+            standoff_m: 0.02,
+            clearance_m: 0.06,
+            travel_speed_m_s: 0.5,
+            descent_speed_m_s: 0.2,
+            push_speed_m_s: 0.1,
+            settle_s: 0.25,
+            max_length_m: 0.2,
+            // The object workspace of DESIGN.md, widened by an object's half-size for contacts.
+            workspace: [0.2, 0.9, -0.45, 0.45],
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Ok = 0,
+    NoContact = 1,
+    Squeezed = 2,
+    Refused = 3,
+    OffTable = 4,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PushReport {
+    pub before: [f64; 3],
+    pub after: [f64; 3],
+    /// How far the finger travelled past the contact point.
+    pub pushed_length_m: f64,
+    pub contact: bool,
+    pub squeezed: bool,
+    pub outcome: Outcome,
+    pub reason: String,
+    pub sim_duration_s: f64,
+    /// Largest distance between commanded and simulated finger tip while pushing, m.
+    pub max_tracking_error_m: f64,
+}
+
+fn refused(world: &World, reason: String) -> PushReport {
+    let pose = world.object_pose2d();
+    PushReport {
+        before: pose,
+        after: pose,
+        pushed_length_m: 0.0,
+        contact: false,
+        squeezed: false,
+        outcome: Outcome::Refused,
+        reason,
+        sim_duration_s: 0.0,
+        max_tracking_error_m: 0.0,
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Travel,
+    Descend,
+    Push,
+    Retract,
+}
+
+/// Checks a push without moving anything: numbers, workspace, length, reachability.
+pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f64; 3]; 4], String> {
+    let nums = [spec.contact[0], spec.contact[1], spec.direction, spec.length, spec.push_z];
+    if nums.iter().any(|v| !v.is_finite()) {
+        return Err(format!("invalid numbers in the push: contact ({}, {}), direction {}, length {}, push_z {}", nums[0], nums[1], nums[2], nums[3], nums[4]));
+    }
+    let [x0, x1, y0, y1] = params.workspace;
+    if !(x0..=x1).contains(&spec.contact[0]) || !(y0..=y1).contains(&spec.contact[1]) {
+        return Err(format!("contact ({:.3}, {:.3}) is outside the workspace x [{x0}, {x1}], y [{y0}, {y1}]", spec.contact[0], spec.contact[1]));
+    }
+    if !(0.0..=params.max_length_m).contains(&spec.length) {
+        return Err(format!("push length {} m is outside [0, {}]", spec.length, params.max_length_m));
+    }
+    if !(0.003..=0.3).contains(&spec.push_z) {
+        return Err(format!("push height {} m is outside [0.003, 0.3]", spec.push_z));
+    }
+    // The finger's front touches the contact point when the tip is `reach` behind it; the push
+    // then carries the object `length` further.
+    let (dx, dy) = (spec.direction.cos(), spec.direction.sin());
+    let back = world.pusher_reach() + params.standoff_m;
+    let pre = [spec.contact[0] - dx * back, spec.contact[1] - dy * back, spec.push_z];
+    let above = [pre[0], pre[1], spec.push_z + params.clearance_m];
+    let ahead = spec.length - world.pusher_reach();
+    let end = [spec.contact[0] + dx * ahead, spec.contact[1] + dy * ahead, spec.push_z];
+    let up = [end[0], end[1], spec.push_z + params.clearance_m];
+    for p in [above, pre, end, up] {
+        if world.chain.solve_ik(Point3::new(p[0], p[1], p[2]), Some(spec.direction), &world.joint_targets(), &Default::default()).is_err() {
+            return Err(format!("unreachable: the finger cannot reach ({:.3}, {:.3}, {:.3}) pointing down", p[0], p[1], p[2]));
+        }
+    }
+    Ok([above, pre, end, up])
+}
+
+/// Carries out `spec`, stepping the world; `on_step` runs after every step (the node publishes
+/// from it). A refused push leaves the world untouched.
+pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step: &mut dyn FnMut(&World)) -> PushReport {
+    let [above, pre, end, up] = match check(world, spec, params) {
+        Ok(w) => w,
+        Err(reason) => return refused(world, reason),
+    };
+    let before = world.object_pose2d();
+    let t0 = world.time;
+    // The fingers face the push direction throughout, so `pusher_reach` is their front.
+    world.set_tip_yaw(Some(spec.direction));
+    let dt = world.physics.integration_parameters.dt as f64;
+    let start = world.tip_position();
+    let legs = [
+        (Phase::Travel, start, above, params.travel_speed_m_s),
+        (Phase::Descend, above, pre, params.descent_speed_m_s),
+        (Phase::Push, pre, end, params.push_speed_m_s),
+        (Phase::Retract, end, up, params.descent_speed_m_s),
+    ];
+    let com_h = world.object_com_height();
+    let (mut contact, mut squeezed, mut off_table) = (false, false, false);
+    let mut max_err = 0.0f64;
+    let mut reason = String::new();
+    for (phase, a, b, speed) in legs {
+        let dist = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
+        let n = ((dist / speed) / dt).ceil().max(1.0) as usize;
+        for i in 1..=n {
+            let s = i as f64 / n as f64;
+            let cmd = [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s, a[2] + (b[2] - a[2]) * s];
+            if !world.command_tip(cmd) {
+                reason = format!("IK failed at ({:.3}, {:.3}, {:.3})", cmd[0], cmd[1], cmd[2]);
+            }
+            world.step();
+            on_step(world);
+            let touching = world.hand_touches_object();
+            match phase {
+                Phase::Descend | Phase::Travel if touching => {
+                    squeezed = true;
+                    reason = "the finger touched the object before reaching push height".into();
+                }
+                Phase::Push => {
+                    contact |= touching;
+                    let tip = world.tip_position();
+                    let e = ((tip[0] - cmd[0]).powi(2) + (tip[1] - cmd[1]).powi(2) + (tip[2] - cmd[2]).powi(2)).sqrt();
+                    max_err = max_err.max(e);
+                }
+                _ => {}
+            }
+            let (p, _) = world.object_pose();
+            if p[2] > com_h + 0.005 || world.object_tilt() > 0.1 {
+                if !squeezed {
+                    reason = format!("the object was lifted or tilted (z {:.4} m, tilt {:.3} rad)", p[2], world.object_tilt());
+                }
+                squeezed = true;
+            }
+            if p[2] < com_h - 0.02 || !(-0.5..=1.5).contains(&p[0]) || !(-1.0..=1.0).contains(&p[1]) {
+                off_table = true;
+            }
+        }
+    }
+    world.set_tip_yaw(None);
+    let settle = (params.settle_s / dt).ceil() as usize;
+    for _ in 0..settle {
+        world.step();
+        on_step(world);
+    }
+    let after = world.object_pose2d();
+    let outcome = if off_table {
+        reason = "the object left the table".into();
+        Outcome::OffTable
+    } else if squeezed {
+        Outcome::Squeezed
+    } else if !contact {
+        reason = "the finger never touched the object".into();
+        Outcome::NoContact
+    } else {
+        Outcome::Ok
+    };
+    PushReport {
+        before,
+        after,
+        pushed_length_m: spec.length,
+        contact,
+        squeezed,
+        outcome,
+        reason,
+        sim_duration_s: world.time - t0,
+        max_tracking_error_m: max_err,
+    }
+}

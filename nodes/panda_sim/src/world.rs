@@ -1,0 +1,403 @@
+//! The rapier3d world: a table (top at z = 0), the Panda from its URDF as a multibody with joint
+//! motors tracking joint targets (the arm is gravity-compensated, as the real controller is), and
+//! one object from its URDF. Fixed time step, no parallelism: the same inputs give the same
+//! bits.
+use crate::kinematics::{Chain, IkOptions, PANDA_READY};
+use nalgebra::Point3;
+use rapier3d::prelude::*;
+use rapier3d_urdf::{urdf_rs, UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use std::path::Path;
+
+pub const DEFAULT_DT: f64 = 1.0 / 240.0;
+/// Coulomb friction of the object on the table and of the finger on the object.
+pub const OBJECT_FRICTION: f32 = 0.4;
+
+const G_TABLE: Group = Group::GROUP_1;
+const G_OBJECT: Group = Group::GROUP_2;
+const G_ARM: Group = Group::GROUP_3;
+const G_HAND: Group = Group::GROUP_4;
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("loading {path}: {message}")]
+    Load { path: String, message: String },
+    #[error("{0}")]
+    Kinematics(#[from] crate::kinematics::ChainError),
+    #[error("the URDF has no link or joint named {0}")]
+    Missing(String),
+}
+
+/// Where to find the robot and the object.
+#[derive(Debug, Clone)]
+pub struct WorldConfig {
+    /// `panda_local.urdf` (mesh paths resolved) from `nerfpush assets`.
+    pub panda_urdf: std::path::PathBuf,
+    /// The object's URDF (link frame = object frame).
+    pub object_urdf: std::path::PathBuf,
+    /// Height of the object's centre of mass above the table when resting.
+    pub object_com_height: f64,
+    /// Decompose a non-convex object into convex parts (a convex hull otherwise).
+    pub convex_decomposition: bool,
+    pub dt: f64,
+    /// Joint motor stiffness (N m / rad) and damping (N m s / rad).
+    pub motor_stiffness: f32,
+    pub motor_damping: f32,
+}
+
+impl WorldConfig {
+    /// The Panda and object `name` as `nerfpush assets` wrote them into `data`.
+    pub fn from_assets(data: &Path, name: &str) -> Result<WorldConfig, WorldError> {
+        let info_path = data.join("objects").join(name).join("object.json");
+        let text = std::fs::read_to_string(&info_path).map_err(|e| load_err(&info_path, format!("{e} (run `nerfpush assets`)")))?;
+        let info: serde_json::Value = serde_json::from_str(&text).map_err(|e| load_err(&info_path, e))?;
+        let com = info["com_height_m"].as_f64().ok_or_else(|| load_err(&info_path, "no com_height_m"))?;
+        let urdf = info["urdf"].as_str().ok_or_else(|| load_err(&info_path, "no urdf"))?;
+        Ok(WorldConfig {
+            panda_urdf: data.join("robots/panda_description/urdf/panda_local.urdf"),
+            object_urdf: data.join("objects").join(name).join(urdf),
+            object_com_height: com,
+            convex_decomposition: name != "cube",
+            dt: DEFAULT_DT,
+            motor_stiffness: DEFAULT_STIFFNESS,
+            motor_damping: DEFAULT_DAMPING,
+        })
+    }
+}
+
+/// Joint servo gains: stiff enough that contact forces barely deflect the tip.
+pub const DEFAULT_STIFFNESS: f32 = 1.0e5;
+pub const DEFAULT_DAMPING: f32 = 2.0e3;
+
+struct ArmJoint {
+    /// Index of the joint's link in the multibody, and its DOF offset in the generalized coords.
+    link: usize,
+}
+
+pub struct World {
+    pub physics: PhysicsWorld,
+    pub chain: Chain,
+    arm: MultibodyJointHandle,
+    joints: Vec<ArmJoint>,
+    fingers: Vec<usize>,
+    pub hand_colliders: Vec<ColliderHandle>,
+    pub arm_bodies: Vec<(String, RigidBodyHandle)>,
+    pub object: RigidBodyHandle,
+    pub object_colliders: Vec<ColliderHandle>,
+    object_com_height: f64,
+    q_target: [f64; 7],
+    /// Yaw the finger is held at while commanded (None: free).
+    tip_yaw: Option<f64>,
+    /// How far the fingers reach ahead of the finger-tip point along the tip frame's x axis.
+    pusher_reach: f64,
+    stiffness: f32,
+    damping: f32,
+    ik: IkOptions,
+    pub time: f64,
+    pub steps: u64,
+}
+
+fn load_err(path: &Path, e: impl std::fmt::Display) -> WorldError {
+    WorldError::Load { path: path.display().to_string(), message: e.to_string() }
+}
+
+impl World {
+    pub fn new(cfg: &WorldConfig) -> Result<World, WorldError> {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        physics.integration_parameters.dt = cfg.dt as f32;
+
+        // Table: a fixed slab whose top is z = 0.
+        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.5, 0.0, -0.025)));
+        let table_collider = ColliderBuilder::cuboid(1.0, 1.0, 0.025)
+            .friction(OBJECT_FRICTION)
+            .collision_groups(InteractionGroups::new(G_TABLE, G_OBJECT | G_HAND, InteractionTestMode::And))
+            .build();
+        physics.colliders.insert_with_parent(table_collider, table, &mut physics.bodies);
+
+        // The arm.
+        let options = UrdfLoaderOptions {
+            create_colliders_from_collision_shapes: true,
+            create_colliders_from_visual_shapes: false,
+            make_roots_fixed: true,
+            apply_imported_mass_props: true,
+            mesh_converter: Some(MeshConverter::ConvexHull),
+            ..Default::default()
+        };
+        let (robot, urdf) = UrdfRobot::from_file(&cfg.panda_urdf, options, None).map_err(|e| load_err(&cfg.panda_urdf, format!("{e:#}")))?;
+        let chain = Chain::from_robot(&urdf, "panda_link0", "panda_hand_tcp")?;
+        let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
+        let handles = robot.insert_using_multibody_joints(
+            &mut physics.bodies,
+            &mut physics.colliders,
+            &mut physics.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let mut hand_colliders = Vec::new();
+        let mut arm_bodies = Vec::new();
+        for (name, link) in link_names.iter().zip(&handles.links) {
+            let is_hand = name.contains("hand") || name.contains("finger");
+            let groups = if is_hand {
+                InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And)
+            } else {
+                InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And)
+            };
+            for c in &link.colliders {
+                let col = physics.colliders.get_mut(c.handle).unwrap();
+                col.set_collision_groups(groups);
+                col.set_friction(OBJECT_FRICTION);
+                if is_hand {
+                    hand_colliders.push(c.handle);
+                }
+            }
+            // The controller compensates gravity.
+            physics.bodies.get_mut(link.body).unwrap().set_gravity_scale(0.0, true);
+            arm_bodies.push((name.clone(), link.body));
+        }
+        let arm = handles.joints.iter().find_map(|j| j.joint).ok_or_else(|| WorldError::Missing("multibody joints".into()))?;
+        // Map each URDF joint name to its link inside the multibody.
+        let body_of = |name: &str| -> Option<RigidBodyHandle> { link_names.iter().position(|n| n == name).map(|i| handles.links[i].body) };
+        let (mb, _) = physics.multibody_joints.get(arm).unwrap();
+        let link_index = |body: RigidBodyHandle| mb.links().position(|l| l.rigid_body_handle() == body);
+        let mut joints = Vec::new();
+        for j in urdf.joints.iter().filter(|j| j.name.starts_with("panda_joint") && j.joint_type == urdf_rs::JointType::Revolute) {
+            let body = body_of(&j.child.link).ok_or_else(|| WorldError::Missing(j.child.link.clone()))?;
+            joints.push(ArmJoint { link: link_index(body).ok_or_else(|| WorldError::Missing(j.name.clone()))? });
+        }
+        let mut fingers = Vec::new();
+        for j in urdf.joints.iter().filter(|j| j.joint_type == urdf_rs::JointType::Prismatic) {
+            if let Some(i) = body_of(&j.child.link).and_then(link_index) {
+                fingers.push(i);
+            }
+        }
+        if joints.len() != 7 {
+            return Err(WorldError::Missing(format!("7 revolute panda_joint* (found {})", joints.len())));
+        }
+
+        // The object, resting at the default pose.
+        let mesh_converter = if cfg.convex_decomposition { MeshConverter::ConvexDecomposition } else { MeshConverter::ConvexHull };
+        let obj_options = UrdfLoaderOptions {
+            create_colliders_from_collision_shapes: true,
+            create_colliders_from_visual_shapes: false,
+            make_roots_fixed: false,
+            apply_imported_mass_props: true,
+            mesh_converter: Some(mesh_converter),
+            ..Default::default()
+        };
+        let (obj, _) = UrdfRobot::from_file(&cfg.object_urdf, obj_options, None).map_err(|e| load_err(&cfg.object_urdf, format!("{e:#}")))?;
+        let obj_handles = obj.insert_using_multibody_joints(&mut physics.bodies, &mut physics.colliders, &mut physics.multibody_joints, UrdfMultibodyOptions::empty());
+        let object = obj_handles.links.first().ok_or_else(|| WorldError::Missing("object link".into()))?.body;
+        let object_colliders: Vec<ColliderHandle> = obj_handles.links[0].colliders.iter().map(|c| c.handle).collect();
+        for c in &object_colliders {
+            let col = physics.colliders.get_mut(*c).unwrap();
+            col.set_collision_groups(InteractionGroups::new(G_OBJECT, G_TABLE | G_ARM | G_HAND, InteractionTestMode::And));
+            col.set_friction(OBJECT_FRICTION);
+        }
+        let mut world = World {
+            physics,
+            chain,
+            arm,
+            joints,
+            fingers,
+            hand_colliders,
+            arm_bodies,
+            object,
+            object_colliders,
+            object_com_height: cfg.object_com_height,
+            q_target: PANDA_READY,
+            tip_yaw: None,
+            pusher_reach: 0.0,
+            stiffness: cfg.motor_stiffness,
+            damping: cfg.motor_damping,
+            ik: IkOptions::default(),
+            time: 0.0,
+            steps: 0,
+        };
+        world.set_arm_configuration(&PANDA_READY);
+        world.pusher_reach = world.measure_pusher_reach();
+        world.reset_object(0.5, 0.0, 0.0);
+        Ok(world)
+    }
+
+    /// Places the arm at `q` at rest (joint coordinates set directly), targets included.
+    pub fn set_arm_configuration(&mut self, q: &[f64; 7]) {
+        let (mb, _) = self.physics.multibody_joints.get_mut(self.arm).unwrap();
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        let mut offset = 0;
+        let current: Vec<(usize, usize, f32)> = mb.links().enumerate().map(|(i, l)| {
+            let n = l.joint.ndofs();
+            let r = (i, offset, if n > 0 { l.joint.coords()[3] } else { 0.0 });
+            offset += n;
+            r
+        }).collect();
+        for (j, &target) in self.joints.iter().zip(q) {
+            let (_, off, now) = current[j.link];
+            disp[off] = target as f32 - now;
+        }
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.physics.bodies, true);
+        mb.update_rigid_bodies(&mut self.physics.bodies, false);
+        // Fingers stay closed: the tip is a single blunt pusher.
+        for &f in &self.fingers {
+            mb.link_mut(f).unwrap().joint.data.set_motor_position(JointAxis::LinX, 0.0, self.stiffness, self.damping);
+        }
+        self.q_target = *q;
+        self.set_joint_targets(q);
+    }
+
+    /// The hand's farthest point (fingers or palm) ahead of the tip along the tip frame's x
+    /// axis, from the collision shapes. With the tip pointing down and yawed to the push
+    /// direction, that is the pusher's front. (The palm is only 37 mm above the tip, so at half
+    /// the height of a 10 cm cube it is the palm that meets the object.)
+    fn measure_pusher_reach(&self) -> f64 {
+        let tip = self.chain.forward(&self.joint_positions());
+        let inv = tip.inverse();
+        let mut reach = 0.0f64;
+        for (name, body) in &self.arm_bodies {
+            if !(name.contains("finger") || name.contains("hand")) {
+                continue;
+            }
+            for c in self.physics.bodies.get(*body).unwrap().colliders() {
+                let col = self.physics.colliders.get(*c).unwrap();
+                // The support point of each finger shape in the tip's x direction.
+                let dir = tip.rotation * nalgebra::Vector3::x();
+                let world_dir = Vector::new(dir.x as f32, dir.y as f32, dir.z as f32);
+                let Some(support) = col.shape().as_support_map() else { continue };
+                // Collider poses follow their bodies only at the next step: compose them here.
+                let body_pose = *self.physics.bodies.get(*body).unwrap().position();
+                let pose = body_pose * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
+                let local_dir = pose.rotation.inverse() * world_dir;
+                let w = pose.transform_point(support.local_support_point(local_dir));
+                let local = inv * Point3::new(w.x as f64, w.y as f64, w.z as f64);
+                reach = reach.max(local.x);
+            }
+        }
+        reach
+    }
+
+    /// See [`Self::measure_pusher_reach`].
+    pub fn pusher_reach(&self) -> f64 {
+        self.pusher_reach
+    }
+
+    /// Hold the tip at this yaw from now on (None: free).
+    pub fn set_tip_yaw(&mut self, yaw: Option<f64>) {
+        self.tip_yaw = yaw;
+    }
+
+    /// The arm's joint angles as simulated.
+    pub fn joint_positions(&self) -> [f64; 7] {
+        let (mb, _) = self.physics.multibody_joints.get(self.arm).unwrap();
+        let mut q = [0.0; 7];
+        for (i, j) in self.joints.iter().enumerate() {
+            q[i] = mb.link(j.link).unwrap().joint.coords()[3] as f64;
+        }
+        q
+    }
+
+    pub fn joint_targets(&self) -> [f64; 7] {
+        self.q_target
+    }
+
+    /// Sets new joint targets (clamped to the limits).
+    pub fn set_joint_targets(&mut self, q: &[f64; 7]) {
+        let (k, d) = (self.stiffness, self.damping);
+        let dt = self.physics.integration_parameters.dt as f64;
+        let (mb, _) = self.physics.multibody_joints.get_mut(self.arm).unwrap();
+        for (i, (j, qt)) in self.joints.iter().zip(q).enumerate() {
+            let jl = &self.chain.joints[i];
+            let v = qt.clamp(jl.lower, jl.upper);
+            // Velocity feed-forward: the target's own rate, so a moving target is tracked
+            // without the lag a pure position servo has.
+            let rate = (v - self.q_target[i]) / dt;
+            self.q_target[i] = v;
+            mb.link_mut(j.link).unwrap().joint.data.set_motor(JointAxis::AngX, v as f32, rate as f32, k, d);
+        }
+    }
+
+    /// Finger-tip position commanded by IK: solves for `tip` (pointing down) from the current
+    /// targets and sets the new targets. Returns false (targets unchanged) if IK fails.
+    pub fn command_tip(&mut self, tip: [f64; 3]) -> bool {
+        match self.chain.solve_ik(Point3::new(tip[0], tip[1], tip[2]), self.tip_yaw, &self.q_target, &self.ik) {
+            Ok(sol) => {
+                let q: [f64; 7] = sol.q.try_into().unwrap();
+                self.set_joint_targets(&q);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// The finger tip's simulated position (forward kinematics of the simulated joints).
+    pub fn tip_position(&self) -> [f64; 3] {
+        let p = self.chain.forward(&self.joint_positions()).translation.vector;
+        [p.x, p.y, p.z]
+    }
+
+    /// Puts the object at rest at (x, y, theta) on the table.
+    pub fn reset_object(&mut self, x: f64, y: f64, theta: f64) {
+        let body = self.physics.bodies.get_mut(self.object).unwrap();
+        let pose = Pose::from_parts(Vector::new(x as f32, y as f32, self.object_com_height as f32 + 1e-4), Rotation::from_rotation_z(theta as f32));
+        body.set_position(pose, true);
+        body.set_linvel(Vector::ZERO, true);
+        body.set_angvel(Vector::ZERO, true);
+    }
+
+    /// Object pose: position, and the rotation as a quaternion (x, y, z, w).
+    pub fn object_pose(&self) -> ([f64; 3], [f64; 4]) {
+        let b = self.physics.bodies.get(self.object).unwrap();
+        let t = b.translation();
+        let r = b.rotation();
+        ([t.x as f64, t.y as f64, t.z as f64], [r.x as f64, r.y as f64, r.z as f64, r.w as f64])
+    }
+
+    /// SE(2) state (x, y, yaw) of the object.
+    pub fn object_pose2d(&self) -> [f64; 3] {
+        let (p, q) = self.object_pose();
+        let [x, y, z, w] = q;
+        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        [p[0], p[1], yaw]
+    }
+
+    /// Tilt of the object's z axis from the world's z (rad).
+    pub fn object_tilt(&self) -> f64 {
+        let b = self.physics.bodies.get(self.object).unwrap();
+        let z = *b.rotation() * Vector::Z;
+        (z.z as f64).clamp(-1.0, 1.0).acos()
+    }
+
+    pub fn object_com_height(&self) -> f64 {
+        self.object_com_height
+    }
+
+    /// Whether the hand pressed on the object in the last step (a contact impulse; rapier also
+    /// tracks speculative contacts some way out, which carry none).
+    pub fn hand_touches_object(&self) -> bool {
+        self.hand_colliders.iter().any(|h| {
+            self.object_colliders.iter().any(|o| self.physics.narrow_phase.contact_pair(*h, *o).is_some_and(|p| p.total_impulse_magnitude() > 1e-6))
+        })
+    }
+
+    pub fn step(&mut self) {
+        self.physics.step();
+        self.steps += 1;
+        self.time = self.steps as f64 * self.physics.integration_parameters.dt as f64;
+    }
+
+    /// A hash of every body's pose bits: equal hashes mean bit-identical states.
+    pub fn state_hash(&self) -> u64 {
+        let mut h: u64 = 0xcbf29ce484222325;
+        let mut eat = |v: f32| {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x100000001b3);
+            }
+        };
+        for (_, b) in self.physics.bodies.iter() {
+            let p = b.position();
+            for v in [p.translation.x, p.translation.y, p.translation.z, p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w] {
+                eat(v);
+            }
+        }
+        h
+    }
+}

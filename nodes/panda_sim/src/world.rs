@@ -69,7 +69,7 @@ pub const DEFAULT_STIFFNESS: f32 = 1.0e5;
 pub const DEFAULT_DAMPING: f32 = 2.0e3;
 
 struct ArmJoint {
-    /// Index of the joint's link in the multibody, and its DOF offset in the generalized coords.
+    /// Index of the joint's link in the multibody.
     link: usize,
 }
 
@@ -222,15 +222,19 @@ impl World {
     pub fn set_arm_configuration(&mut self, q: &[f64; 7]) {
         let (mb, _) = self.physics.multibody_joints.get_mut(self.arm).unwrap();
         let mut disp = vec![0.0f32; mb.ndofs()];
+        // (offset in the generalized coordinates, current angle) of every link's joint.
         let mut offset = 0;
-        let current: Vec<(usize, usize, f32)> = mb.links().enumerate().map(|(i, l)| {
-            let n = l.joint.ndofs();
-            let r = (i, offset, if n > 0 { l.joint.coords()[3] } else { 0.0 });
-            offset += n;
-            r
-        }).collect();
+        let current: Vec<(usize, f32)> = mb
+            .links()
+            .map(|l| {
+                let n = l.joint.ndofs();
+                let r = (offset, if n > 0 { l.joint.coords()[3] } else { 0.0 });
+                offset += n;
+                r
+            })
+            .collect();
         for (j, &target) in self.joints.iter().zip(q) {
-            let (_, off, now) = current[j.link];
+            let (off, now) = current[j.link];
             disp[off] = target as f32 - now;
         }
         mb.apply_displacements(&disp);

@@ -4,6 +4,11 @@ use anyhow::{Context, Result};
 use serde::de::DeserializeOwned;
 use std::path::Path;
 
+/// The data directory (assets, datasets, models): `$NERFPUSH_DATA`, else `./data`.
+pub fn data_dir() -> std::path::PathBuf {
+    std::env::var_os("NERFPUSH_DATA").map(std::path::PathBuf::from).unwrap_or_else(|| std::path::PathBuf::from("data"))
+}
+
 pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
     parse(&text).with_context(|| format!("in config {}", path.display()))

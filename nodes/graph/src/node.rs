@@ -32,7 +32,17 @@ impl GraphNode {
     }
 
     pub fn with_context(context: Context, name: &str, config: &NodeConfig) -> Result<GraphNode> {
-        let options = NodeOptions::new()
+        Self::with_context_and_options(context, name, config, NodeOptions::new())
+    }
+
+    /// Like [`Self::new`], with the node's own parameters declared in `options`.
+    pub fn with_options(name: &str, config: &NodeConfig, options: NodeOptions) -> Result<GraphNode> {
+        let context = DdsSettings::from_env()?.context()?;
+        Self::with_context_and_options(context, name, config, options)
+    }
+
+    pub fn with_context_and_options(context: Context, name: &str, config: &NodeConfig, options: NodeOptions) -> Result<GraphNode> {
+        let options = options
             .enable_rosout(true)
             .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
         let node_name = NodeName::new("/", name).map_err(|e| anyhow!("bad node name {name:?}: {e:?}"))?;

@@ -31,6 +31,11 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Steps per second of the Panda + cube scene and the wall time of a standard 5 cm push.
+    Sim {
+        #[arg(long)]
+        json: bool,
+    },
     /// (internal) the latency peer: answers each ping with a pong.
     #[command(hide = true)]
     Echo {
@@ -49,6 +54,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Latency { count, json } => latency(count, json),
         BenchCommand::Echo { count } => echo(count),
+        BenchCommand::Sim { json } => crate::sim::bench(json),
         BenchCommand::Record { seconds, output, json } => record(seconds, output, json),
         BenchCommand::Load { seconds } => load(seconds),
     }

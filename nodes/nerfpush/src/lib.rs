@@ -2,4 +2,5 @@
 pub mod assets;
 pub mod bench;
 pub mod cli_bag;
+pub mod sim;
 pub mod topic;

@@ -1,7 +1,7 @@
 //! `nerfpush`: the user's command line for the graph (recording, playback, bag inspection, topic
 //! tools and benchmarks). Pipeline stages join it as their issues land.
 use anyhow::Result;
-use nerfpush::{assets, bench, cli_bag, topic};
+use nerfpush::{assets, bench, cli_bag, sim, topic};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -37,6 +37,11 @@ enum Command {
         #[command(subcommand)]
         command: topic::TopicCommand,
     },
+    /// The Panda + object world, headless.
+    Sim {
+        #[command(subcommand)]
+        command: sim::SimCommand,
+    },
     /// Benchmarks that print their figures.
     Bench {
         #[command(subcommand)]
@@ -70,6 +75,7 @@ fn main() -> ExitCode {
         Command::Play(a) => cli_bag::play(a),
         Command::Bag { command } => cli_bag::bag(command),
         Command::Topic { command } => topic::run(command),
+        Command::Sim { command } => sim::run(command),
         Command::Bench { command } => bench::run(command),
     };
     match result {

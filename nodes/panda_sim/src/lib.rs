@@ -1,7 +1,9 @@
 //! panda_sim: the Franka Panda and one object on a table. This crate owns the arm's kinematics
 //! (forward kinematics from the URDF chain, damped-least-squares IK for the finger tip), the
-//! rapier3d world (table, arm, object) and quasi-static pushes. The DDS node comes next.
+//! rapier3d world (table, arm, object), quasi-static pushes, and what the `panda_sim` node
+//! publishes (its binary, `main.rs`, only moves messages).
 pub mod kinematics;
+pub mod node;
 pub mod push;
 pub mod world;
 

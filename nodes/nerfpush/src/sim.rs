@@ -1,0 +1,158 @@
+//! `nerfpush sim push` and `nerfpush bench sim`: the panda_sim world headless, without DDS.
+use anyhow::{anyhow, Context, Result};
+use clap::{Args, Subcommand};
+use panda_sim::push::{self, PushParams, PushReport, PushSpec};
+use panda_sim::world::{World, WorldConfig};
+use std::time::Instant;
+
+#[derive(Subcommand, Debug)]
+pub enum SimCommand {
+    /// Run one push headless and print the poses before and after.
+    Push(PushArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct PushArgs {
+    #[arg(long, default_value = "cube")]
+    pub object: String,
+    /// Object start pose x,y,theta (m, m, rad).
+    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true, default_value = "0.5,0,0")]
+    pub start: [f64; 3],
+    /// Contact point x,y on the object's surface (world, m).
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+    pub contact: [f64; 2],
+    /// Push direction (world, rad).
+    #[arg(long, allow_hyphen_values = true)]
+    pub direction: f64,
+    /// Push length (m).
+    #[arg(long)]
+    pub length: f64,
+    /// Finger-tip height (world, m); the object's push_z_m by default.
+    #[arg(long)]
+    pub z: Option<f64>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_numbers<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}"))).collect::<Result<_, _>>()?;
+    v.try_into().map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
+}
+
+fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    parse_numbers::<3>(s)
+}
+
+fn parse_pair(s: &str) -> Result<[f64; 2], String> {
+    parse_numbers::<2>(s)
+}
+
+fn object_push_z(data: &std::path::Path, object: &str) -> Result<f64> {
+    let path = data.join("objects").join(object).join("object.json");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).with_context(|| format!("{} (run `nerfpush assets`)", path.display()))?)?;
+    v["push_z_m"].as_f64().ok_or_else(|| anyhow!("{} has no push_z_m", path.display()))
+}
+
+pub fn load_world(object: &str) -> Result<World> {
+    let data = crate::assets::data_dir();
+    let cfg = WorldConfig::from_assets(&data, object)?;
+    Ok(World::new(&cfg)?)
+}
+
+fn pose_json(p: [f64; 3]) -> serde_json::Value {
+    serde_json::json!({"x": p[0], "y": p[1], "theta": p[2]})
+}
+
+fn outcome_name(r: &PushReport) -> &'static str {
+    match r.outcome {
+        push::Outcome::Ok => "ok",
+        push::Outcome::NoContact => "no_contact",
+        push::Outcome::Squeezed => "squeezed",
+        push::Outcome::Refused => "refused",
+        push::Outcome::OffTable => "off_table",
+    }
+}
+
+pub fn run(command: SimCommand) -> Result<()> {
+    match command {
+        SimCommand::Push(a) => {
+            let data = crate::assets::data_dir();
+            let push_z = match a.z {
+                Some(z) => z,
+                None => object_push_z(&data, &a.object)?,
+            };
+            let mut world = load_world(&a.object)?;
+            world.reset_object(a.start[0], a.start[1], a.start[2]);
+            // Let the object settle on the table before the push starts.
+            for _ in 0..60 {
+                world.step();
+            }
+            let spec = PushSpec { contact: a.contact, direction: a.direction, length: a.length, push_z };
+            let t0 = Instant::now();
+            let r = push::execute(&mut world, &spec, &PushParams::default(), &mut |_| {});
+            let wall = t0.elapsed().as_secs_f64();
+            let out = serde_json::json!({
+                "object": a.object,
+                "before": pose_json(r.before),
+                "after": pose_json(r.after),
+                "outcome": outcome_name(&r),
+                "reason": r.reason,
+                "contact": r.contact,
+                "squeezed": r.squeezed,
+                "pushed_length_m": r.pushed_length_m,
+                "sim_duration_s": r.sim_duration_s,
+                "max_tracking_error_m": r.max_tracking_error_m,
+                "wall_s": wall,
+            });
+            if a.json {
+                println!("{out}");
+            } else {
+                println!(
+                    "{}: ({:.4}, {:.4}, {:.4}) -> ({:.4}, {:.4}, {:.4}); {}{}; {:.2} s simulated in {:.3} s",
+                    a.object, r.before[0], r.before[1], r.before[2], r.after[0], r.after[1], r.after[2], outcome_name(&r),
+                    if r.reason.is_empty() { String::new() } else { format!(" ({})", r.reason) },
+                    r.sim_duration_s, wall
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+/// `bench sim`: stepping with the arm holding still, and the standard 5 cm cube push.
+pub fn bench(json: bool) -> Result<()> {
+    let mut world = load_world("cube")?;
+    let n = 5000;
+    for _ in 0..200 {
+        world.step();
+    }
+    let t0 = Instant::now();
+    for _ in 0..n {
+        world.step();
+    }
+    let steps_per_s = n as f64 / t0.elapsed().as_secs_f64();
+    let mut walls = Vec::new();
+    let mut last = None;
+    for _ in 0..5 {
+        let mut w = load_world("cube")?;
+        let spec = PushSpec { contact: [0.45, 0.0], direction: 0.0, length: 0.05, push_z: 0.05 };
+        let t = Instant::now();
+        let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
+        walls.push(t.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    walls.sort_by(f64::total_cmp);
+    let r = last.unwrap();
+    let push_wall_s = walls[walls.len() / 2];
+    let rtf = r.sim_duration_s / push_wall_s;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"steps_per_s": steps_per_s, "push_wall_s": push_wall_s, "real_time_factor": rtf, "push_sim_s": r.sim_duration_s,
+                "push_moved_m": r.after[0] - r.before[0], "dt_s": world.physics.integration_parameters.dt})
+        );
+    } else {
+        println!("holding still: {steps_per_s:.0} steps/s; 5 cm cube push: {push_wall_s:.3} s wall for {:.2} s simulated ({rtf:.1}x real time), moved {:.4} m", r.sim_duration_s, r.after[0] - r.before[0]);
+    }
+    Ok(())
+}

@@ -1,0 +1,170 @@
+//! The `panda_sim` node: steps the world, publishes its state, carries out `/push/command`s and
+//! answers each with a `/push/result`.
+use anyhow::{Context, Result};
+use clap::Parser;
+use graph::topics::{CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION, TF};
+use graph::{GraphNode, NodeConfig};
+use nerfpush_msgs::{Clock, JointState, PoseStamped, Pose2D, PushCommand, PushResult, StringMsg, TFMessage};
+use panda_sim::node::{NodeState, Rates};
+use panda_sim::world::{World, WorldConfig};
+use ros2_client::ParameterValue;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+#[derive(Parser, Debug)]
+#[command(name = "panda_sim", about = "The simulated Panda pushing an object on a table")]
+struct Args {
+    /// Object to load (cube, clamp, link6, link7).
+    #[arg(long, default_value = "cube")]
+    object: String,
+    /// Object start pose x,y,theta.
+    #[arg(long, default_value = "0.5,0,0", allow_hyphen_values = true)]
+    start: String,
+    /// Simulated seconds per wall second while idle and pushing; 0 runs pushes as fast as possible.
+    #[arg(long, default_value_t = 1.0)]
+    real_time_factor: f64,
+    #[arg(long, default_value_t = 100.0)]
+    clock_hz: f64,
+    #[arg(long, default_value_t = 100.0)]
+    joint_states_hz: f64,
+    #[arg(long, default_value_t = 50.0)]
+    pose_hz: f64,
+    #[arg(long, default_value_t = 30.0)]
+    tf_hz: f64,
+}
+
+fn parse_pose(s: &str) -> Result<[f64; 3]> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().context("--start takes x,y,theta")?;
+    v.try_into().map_err(|_| anyhow::anyhow!("--start takes three numbers x,y,theta"))
+}
+
+struct Pubs {
+    clock: ros2_client::Publisher<Clock>,
+    joints: ros2_client::Publisher<JointState>,
+    tf: ros2_client::Publisher<TFMessage>,
+    pose: ros2_client::Publisher<PoseStamped>,
+    pose2d: ros2_client::Publisher<Pose2D>,
+}
+
+fn publish_due(state: &mut NodeState, world: &World, pubs: &Pubs) {
+    let due = state.due(world.time);
+    let stamp = nerfpush_msgs::Time::from_secs_f64(world.time);
+    if due.clock {
+        let _ = pubs.clock.publish(Clock { clock: stamp.clone() });
+    }
+    if due.joint_states {
+        let _ = pubs.joints.publish(panda_sim::node::joint_state(world, stamp.clone()));
+    }
+    if due.pose {
+        let _ = pubs.pose.publish(panda_sim::node::object_pose(world, stamp.clone()));
+        let p = world.object_pose2d();
+        let _ = pubs.pose2d.publish(Pose2D::new(p[0], p[1], p[2]));
+    }
+    if due.tf {
+        let _ = pubs.tf.publish(panda_sim::node::transforms(world, stamp));
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    graph::logging::init();
+    match run(Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let start = parse_pose(&args.start)?;
+    let data = graph::config::data_dir();
+    let cfg = WorldConfig::from_assets(&data, &args.object)?;
+    let mut world = World::new(&cfg)?;
+    world.reset_object(start[0], start[1], start[2]);
+
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+    }
+    // `ros2 param set /panda_sim object_reset_pose "[x, y, theta]"` puts the object back.
+    let reset: Arc<Mutex<Option<[f64; 3]>>> = Arc::new(Mutex::new(None));
+    let reset_in = Arc::clone(&reset);
+    let mut node = GraphNode::with_options(
+        "panda_sim",
+        &NodeConfig::default(),
+        ros2_client::NodeOptions::new()
+            .declare_parameter("object_reset_pose", ParameterValue::DoubleArray(start.to_vec()))
+            .parameter_set_action(Box::new(move |name, value| {
+                if name != "object_reset_pose" {
+                    return Ok(());
+                }
+                match value {
+                    ParameterValue::DoubleArray(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+                        *reset_in.lock().unwrap() = Some([v[0], v[1], v[2]]);
+                        Ok(())
+                    }
+                    _ => Err("object_reset_pose takes three finite numbers [x, y, theta]".into()),
+                }
+            })),
+    )?;
+    let pubs = Pubs {
+        clock: node.publisher(CLOCK)?,
+        joints: node.publisher(JOINT_STATES)?,
+        tf: node.publisher(TF)?,
+        pose: node.publisher(OBJECT_POSE)?,
+        pose2d: node.publisher(OBJECT_POSE2D)?,
+    };
+    let description = node.publisher::<StringMsg>(ROBOT_DESCRIPTION)?;
+    let urdf_path = data.join("robots/panda_description/urdf/panda.urdf");
+    let urdf = std::fs::read_to_string(&urdf_path).with_context(|| format!("reading {}", urdf_path.display()))?;
+    description.publish(StringMsg { data: urdf }).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let results = node.publisher::<PushResult>(PUSH_RESULT)?;
+    let commands = node.subscription::<PushCommand>(PUSH_COMMAND)?;
+    let mut state = NodeState::new(Rates { clock_hz: args.clock_hz, joint_states_hz: args.joint_states_hz, pose_hz: args.pose_hz, tf_hz: args.tf_hz }, cfg.dt);
+    tracing::info!("panda_sim ready: {} at ({:.3}, {:.3}, {:.3})", args.object, start[0], start[1], start[2]);
+
+    let rtf = args.real_time_factor;
+    // Idle stepping is paced against this anchor, re-set after each push.
+    let (mut wall0, mut sim0) = (Instant::now(), world.time);
+    let pace = |world: &World, wall0: Instant, sim0: f64| {
+        // Idle time always runs at the real-time factor (1 when pushes run flat out).
+        let factor = if rtf > 0.0 { rtf } else { 1.0 };
+        let due = wall0 + Duration::from_secs_f64((world.time - sim0) / factor);
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+    };
+    while !stop.load(Ordering::Relaxed) {
+        if let Some(p) = reset.lock().unwrap().take() {
+            world.reset_object(p[0], p[1], p[2]);
+            tracing::info!("object reset to ({:.3}, {:.3}, {:.3})", p[0], p[1], p[2]);
+        }
+        if let Some((cmd, _)) = commands.try_take() {
+            let t_wall = Instant::now();
+            let (wall_push0, sim_push0) = (Instant::now(), world.time);
+            let spec = panda_sim::node::spec_of(&cmd, world.object_com_height());
+            let report = panda_sim::push::execute(&mut world, &spec, &Default::default(), &mut |w| {
+                publish_due(&mut state, w, &pubs);
+                // Commands that arrive mid-push are refused, with a reason, not queued.
+                while let Some((late, _)) = commands.try_take() {
+                    let mut r = panda_sim::node::refusal(w, &late, "a push is already running");
+                    r.header.stamp = nerfpush_msgs::Time::from_secs_f64(w.time);
+                    let _ = results.publish(r);
+                }
+                if rtf > 0.0 {
+                    let due = wall_push0 + Duration::from_secs_f64((w.time - sim_push0) / rtf);
+                    std::thread::sleep(due.saturating_duration_since(Instant::now()));
+                }
+            });
+            let result = panda_sim::node::result_of(&world, cmd, &report, t_wall.elapsed().as_secs_f64());
+            tracing::info!("push {}: {:?} {}", result.push_id, report.outcome, report.reason);
+            results.publish(result).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            (wall0, sim0) = (Instant::now(), world.time);
+            continue;
+        }
+        world.step();
+        publish_due(&mut state, &world, &pubs);
+        pace(&world, wall0, sim0);
+    }
+    Ok(())
+}

@@ -1,0 +1,159 @@
+//! What the panda_sim node publishes, as functions of the world (no DDS here): message
+//! conversion, publishing rates in sim time, and PushCommand <-> push conversion.
+use crate::push::{Outcome, PushReport, PushSpec};
+use crate::world::World;
+use nerfpush_msgs::{Header, JointState, Point, Pose, PoseStamped, Pose2D, PushCommand, PushResult, Quaternion, TFMessage, Time, Transform, TransformStamped, Vector3};
+
+pub const WORLD_FRAME: &str = "world";
+pub const OBJECT_FRAME: &str = "object";
+
+#[derive(Debug, Clone, Copy)]
+pub struct Rates {
+    pub clock_hz: f64,
+    pub joint_states_hz: f64,
+    pub pose_hz: f64,
+    pub tf_hz: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Due {
+    pub clock: bool,
+    pub joint_states: bool,
+    pub pose: bool,
+    pub tf: bool,
+}
+
+/// Decides, from sim time, which topics are due.
+pub struct NodeState {
+    periods: [f64; 4],
+    next: [f64; 4],
+}
+
+impl NodeState {
+    pub fn new(rates: Rates, dt: f64) -> NodeState {
+        let period = |hz: f64| if hz > 0.0 && hz.is_finite() { (1.0 / hz).max(dt) } else { f64::INFINITY };
+        NodeState { periods: [period(rates.clock_hz), period(rates.joint_states_hz), period(rates.pose_hz), period(rates.tf_hz)], next: [0.0; 4] }
+    }
+
+    pub fn due(&mut self, t: f64) -> Due {
+        let mut d = [false; 4];
+        for i in 0..4 {
+            // Half a step of slack so a period that is a multiple of dt fires on time.
+            if t + 1e-9 >= self.next[i] {
+                d[i] = true;
+                self.next[i] = if self.next[i] + self.periods[i] > t { self.next[i] + self.periods[i] } else { t + self.periods[i] };
+            }
+        }
+        Due { clock: d[0], joint_states: d[1], pose: d[2], tf: d[3] }
+    }
+}
+
+pub fn joint_state(world: &World, stamp: Time) -> JointState {
+    let q = world.joint_positions();
+    JointState {
+        header: Header::new(stamp, ""),
+        name: world.chain.joints.iter().map(|j| j.name.clone()).collect(),
+        position: q.to_vec(),
+        velocity: Vec::new(),
+        effort: Vec::new(),
+    }
+}
+
+pub fn object_pose(world: &World, stamp: Time) -> PoseStamped {
+    let (p, q) = world.object_pose();
+    PoseStamped {
+        header: Header::new(stamp, WORLD_FRAME),
+        pose: Pose { position: Point { x: p[0], y: p[1], z: p[2] }, orientation: Quaternion { x: q[0], y: q[1], z: q[2], w: q[3] } },
+    }
+}
+
+/// world -> every arm link, and world -> object.
+pub fn transforms(world: &World, stamp: Time) -> TFMessage {
+    let mut transforms = Vec::new();
+    for (name, body) in &world.arm_bodies {
+        let b = world.physics.bodies.get(*body).unwrap();
+        let (t, r) = (b.translation(), b.rotation());
+        transforms.push(TransformStamped {
+            header: Header::new(stamp.clone(), WORLD_FRAME),
+            child_frame_id: name.clone(),
+            transform: Transform {
+                translation: Vector3 { x: t.x as f64, y: t.y as f64, z: t.z as f64 },
+                rotation: Quaternion { x: r.x as f64, y: r.y as f64, z: r.z as f64, w: r.w as f64 },
+            },
+        });
+    }
+    let o = object_pose(world, stamp.clone());
+    transforms.push(TransformStamped {
+        header: Header::new(stamp, WORLD_FRAME),
+        child_frame_id: OBJECT_FRAME.into(),
+        transform: Transform { translation: Vector3 { x: o.pose.position.x, y: o.pose.position.y, z: o.pose.position.z }, rotation: o.pose.orientation },
+    });
+    TFMessage { transforms }
+}
+
+/// The push a command asks for; a contact point at z <= 0 means "at the object's push height"
+/// (half its resting height, its centre of mass height for a symmetric object).
+pub fn spec_of(cmd: &PushCommand, default_push_z: f64) -> PushSpec {
+    let z = if cmd.contact_point.z > 0.0 { cmd.contact_point.z } else { default_push_z };
+    PushSpec { contact: [cmd.contact_point.x, cmd.contact_point.y], direction: cmd.direction, length: cmd.length_m, push_z: z }
+}
+
+fn pose2d(p: [f64; 3]) -> Pose2D {
+    Pose2D::new(p[0], p[1], p[2])
+}
+
+pub fn result_of(world: &World, cmd: PushCommand, r: &PushReport, wall_s: f64) -> PushResult {
+    PushResult {
+        header: Header::new(Time::from_secs_f64(world.time), WORLD_FRAME),
+        push_id: cmd.push_id,
+        command: cmd,
+        pose_before: pose2d(r.before),
+        pose_after: pose2d(r.after),
+        pushed_length_m: r.pushed_length_m,
+        contact: r.contact,
+        squeezed: r.squeezed,
+        outcome: r.outcome as u8,
+        reason: r.reason.clone(),
+        sim_duration_s: r.sim_duration_s,
+        wall_s,
+    }
+}
+
+/// A refusal for a command the node will not carry out (for example one that came mid-push).
+pub fn refusal(world: &World, cmd: &PushCommand, reason: &str) -> PushResult {
+    let pose = world.object_pose2d();
+    let report = PushReport {
+        before: pose,
+        after: pose,
+        pushed_length_m: 0.0,
+        contact: false,
+        squeezed: false,
+        outcome: Outcome::Refused,
+        reason: reason.into(),
+        sim_duration_s: 0.0,
+        max_tracking_error_m: 0.0,
+    };
+    result_of(world, cmd.clone(), &report, 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_follow_sim_time() {
+        let mut s = NodeState::new(Rates { clock_hz: 100.0, joint_states_hz: 50.0, pose_hz: 0.0, tf_hz: 30.0 }, 1.0 / 240.0);
+        let mut counts = [0; 4];
+        for i in 1..=2400 {
+            let d = s.due(i as f64 / 240.0);
+            for (k, v) in [d.clock, d.joint_states, d.pose, d.tf].into_iter().enumerate() {
+                counts[k] += v as usize;
+            }
+        }
+        // 10 simulated seconds.
+        assert!((counts[0] as i64 - 1000).abs() <= 2, "{counts:?}");
+        assert!((counts[1] as i64 - 500).abs() <= 2, "{counts:?}");
+        assert_eq!(counts[2], 0);
+        assert!((counts[3] as i64 - 300).abs() <= 2, "{counts:?}");
+    }
+}

@@ -1,0 +1,67 @@
+//! The panda_sim binary on DDS: driven with PushCommand, answered with PushResult.
+use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT};
+use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
+use nerfpush_msgs::{Point, Pose2D, PushCommand, PushResult};
+use std::path::PathBuf;
+use std::process::{Child, Command};
+use std::time::Duration;
+
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn data() -> PathBuf {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    std::env::var_os("NERFPUSH_DATA").map(PathBuf::from).unwrap_or_else(|| root.join("data"))
+}
+
+fn command(id: u64, x: f64) -> PushCommand {
+    PushCommand { push_id: id, source: "test".into(), contact_point: Point { x, y: 0.0, z: 0.0 }, direction: 0.0, length_m: 0.05, ..Default::default() }
+}
+
+#[test]
+fn node_carries_out_push_commands_and_refuses_bad_ones() {
+    let domain = 100 + (std::process::id() % 50) as u16;
+    let _sim = Kill(
+        Command::new(env!("CARGO_BIN_EXE_panda_sim"))
+            .args(["--object", "cube", "--real-time-factor", "0"])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("NERFPUSH_DATA", data())
+            .spawn()
+            .unwrap(),
+    );
+    let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
+    let mut node = GraphNode::with_context(ctx, "test_driver", &NodeConfig::default()).unwrap();
+    let cmds = node.publisher::<PushCommand>(PUSH_COMMAND).unwrap();
+    let mut results = node.subscription::<PushResult>(PUSH_RESULT).unwrap();
+    let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
+    let (pose, _) = poses.recv_timeout(Duration::from_secs(60)).expect("no /object/pose2d from panda_sim");
+    assert!((pose.x - 0.5).abs() < 0.01, "{pose:?}");
+    assert!(graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)));
+    std::thread::sleep(Duration::from_millis(300));
+
+    cmds.publish(command(1, 0.45)).unwrap();
+    let (r, _) = results.recv_timeout(Duration::from_secs(60)).expect("no PushResult");
+    assert_eq!((r.push_id, r.outcome), (1, PushResult::OUTCOME_OK), "{}", r.reason);
+    let moved = r.pose_after.x - r.pose_before.x;
+    assert!((0.03..=0.05).contains(&moved), "moved {moved}");
+    assert_eq!(r.command.source, "test");
+
+    let mut bad = command(2, f64::NAN);
+    bad.contact_point.y = 0.0;
+    // NaN never reaches the node's push logic: its subscription drops the sample. An
+    // out-of-workspace push is refused with a reason instead.
+    cmds.publish(bad).unwrap();
+    cmds.publish(command(3, 1.5)).unwrap();
+    let (r, _) = results.recv_timeout(Duration::from_secs(30)).expect("no refusal");
+    assert_eq!((r.push_id, r.outcome), (3, PushResult::OUTCOME_REFUSED));
+    assert!(r.reason.contains("outside the workspace"), "{}", r.reason);
+    // And it still works afterwards.
+    cmds.publish(command(4, r.pose_after.x - 0.05)).unwrap();
+    let (r, _) = results.recv_timeout(Duration::from_secs(60)).expect("no result after the refusal");
+    assert_eq!((r.push_id, r.outcome), (4, PushResult::OUTCOME_OK), "{}", r.reason);
+}

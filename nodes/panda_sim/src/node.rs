@@ -32,7 +32,9 @@ pub struct NodeState {
 impl NodeState {
     pub fn new(rates: Rates, dt: f64) -> NodeState {
         let period = |hz: f64| if hz > 0.0 && hz.is_finite() { (1.0 / hz).max(dt) } else { f64::INFINITY };
-        NodeState { periods: [period(rates.clock_hz), period(rates.joint_states_hz), period(rates.pose_hz), period(rates.tf_hz)], next: [0.0; 4] }
+        let periods = [period(rates.clock_hz), period(rates.joint_states_hz), period(rates.pose_hz), period(rates.tf_hz)];
+        // A topic with rate 0 is never due.
+        NodeState { periods, next: periods.map(|p| if p.is_finite() { 0.0 } else { f64::INFINITY }) }
     }
 
     pub fn due(&mut self, t: f64) -> Due {

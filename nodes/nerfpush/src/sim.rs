@@ -130,7 +130,17 @@ pub fn bench(json: bool) -> Result<()> {
     for _ in 0..n {
         world.step();
     }
+    // Resting bodies go to sleep in rapier; the awake figure keeps every body simulated, as a
+    // scene that is about to move is.
     let steps_per_s = n as f64 / t0.elapsed().as_secs_f64();
+    for (_, b) in world.physics.bodies.iter_mut() {
+        *b.activation_mut() = rapier3d::dynamics::RigidBodyActivation::cannot_sleep();
+    }
+    let t0 = Instant::now();
+    for _ in 0..n {
+        world.step();
+    }
+    let steps_per_s_awake = n as f64 / t0.elapsed().as_secs_f64();
     let mut walls = Vec::new();
     let mut last = None;
     for _ in 0..5 {
@@ -148,11 +158,11 @@ pub fn bench(json: bool) -> Result<()> {
     if json {
         println!(
             "{}",
-            serde_json::json!({"steps_per_s": steps_per_s, "push_wall_s": push_wall_s, "real_time_factor": rtf, "push_sim_s": r.sim_duration_s,
+            serde_json::json!({"steps_per_s": steps_per_s, "steps_per_s_awake": steps_per_s_awake, "push_wall_s": push_wall_s, "real_time_factor": rtf, "push_sim_s": r.sim_duration_s,
                 "push_moved_m": r.after[0] - r.before[0], "dt_s": world.physics.integration_parameters.dt})
         );
     } else {
-        println!("holding still: {steps_per_s:.0} steps/s; 5 cm cube push: {push_wall_s:.3} s wall for {:.2} s simulated ({rtf:.1}x real time), moved {:.4} m", r.sim_duration_s, r.after[0] - r.before[0]);
+        println!("holding still: {steps_per_s:.0} steps/s ({steps_per_s_awake:.0} with sleeping off); 5 cm cube push: {push_wall_s:.3} s wall for {:.2} s simulated ({rtf:.1}x real time), moved {:.4} m", r.sim_duration_s, r.after[0] - r.before[0]);
     }
     Ok(())
 }

@@ -1,6 +1,6 @@
 //! What the panda_sim node publishes, as functions of the world (no DDS here): message
 //! conversion, publishing rates in sim time, and PushCommand <-> push conversion.
-use crate::push::{Outcome, PushReport, PushSpec};
+use crate::push::{PushReport, PushSpec};
 use crate::world::World;
 use nerfpush_msgs::{Header, JointState, Point, Pose, PoseStamped, Pose2D, PushCommand, PushResult, Quaternion, TFMessage, Time, Transform, TransformStamped, Vector3};
 
@@ -123,18 +123,7 @@ pub fn result_of(world: &World, cmd: PushCommand, r: &PushReport, wall_s: f64) -
 
 /// A refusal for a command the node will not carry out (for example one that came mid-push).
 pub fn refusal(world: &World, cmd: &PushCommand, reason: &str) -> PushResult {
-    let pose = world.object_pose2d();
-    let report = PushReport {
-        before: pose,
-        after: pose,
-        pushed_length_m: 0.0,
-        contact: false,
-        squeezed: false,
-        outcome: Outcome::Refused,
-        reason: reason.into(),
-        sim_duration_s: 0.0,
-        max_tracking_error_m: 0.0,
-    };
+    let report = PushReport::refused(world.object_pose2d(), reason.into());
     result_of(world, cmd.clone(), &report, 0.0)
 }
 

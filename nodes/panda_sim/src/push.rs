@@ -73,18 +73,20 @@ pub struct PushReport {
     pub max_tracking_error_m: f64,
 }
 
-fn refused(world: &World, reason: String) -> PushReport {
-    let pose = world.object_pose2d();
-    PushReport {
-        before: pose,
-        after: pose,
-        pushed_length_m: 0.0,
-        contact: false,
-        squeezed: false,
-        outcome: Outcome::Refused,
-        reason,
-        sim_duration_s: 0.0,
-        max_tracking_error_m: 0.0,
+impl PushReport {
+    /// A push that was not carried out: the object stays at `pose`.
+    pub fn refused(pose: [f64; 3], reason: String) -> PushReport {
+        PushReport {
+            before: pose,
+            after: pose,
+            pushed_length_m: 0.0,
+            contact: false,
+            squeezed: false,
+            outcome: Outcome::Refused,
+            reason,
+            sim_duration_s: 0.0,
+            max_tracking_error_m: 0.0,
+        }
     }
 }
 
@@ -134,7 +136,7 @@ pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f6
 pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step: &mut dyn FnMut(&World)) -> PushReport {
     let [above, pre, end, up] = match check(world, spec, params) {
         Ok(w) => w,
-        Err(reason) => return refused(world, reason),
+        Err(reason) => return PushReport::refused(world.object_pose2d(), reason),
     };
     let before = world.object_pose2d();
     let t0 = world.time;

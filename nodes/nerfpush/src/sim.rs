@@ -1,5 +1,5 @@
 //! `nerfpush sim push` and `nerfpush bench sim`: the panda_sim world headless, without DDS.
-use anyhow::{anyhow, Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use panda_sim::push::{self, PushParams, PushReport, PushSpec};
 use panda_sim::world::{World, WorldConfig};
@@ -47,12 +47,6 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     parse_numbers::<2>(s)
 }
 
-fn object_push_z(data: &std::path::Path, object: &str) -> Result<f64> {
-    let path = data.join("objects").join(object).join("object.json");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).with_context(|| format!("{} (run `nerfpush assets`)", path.display()))?)?;
-    v["push_z_m"].as_f64().ok_or_else(|| anyhow!("{} has no push_z_m", path.display()))
-}
-
 pub fn load_world(object: &str) -> Result<World> {
     let data = crate::assets::data_dir();
     let cfg = WorldConfig::from_assets(&data, object)?;
@@ -76,12 +70,8 @@ fn outcome_name(r: &PushReport) -> &'static str {
 pub fn run(command: SimCommand) -> Result<()> {
     match command {
         SimCommand::Push(a) => {
-            let data = crate::assets::data_dir();
-            let push_z = match a.z {
-                Some(z) => z,
-                None => object_push_z(&data, &a.object)?,
-            };
             let mut world = load_world(&a.object)?;
+            let push_z = a.z.unwrap_or(world.object_push_z());
             world.reset_object(a.start[0], a.start[1], a.start[2]);
             // Let the object settle on the table before the push starts.
             for _ in 0..60 {

@@ -142,7 +142,7 @@ fn run(args: Args) -> Result<()> {
         if let Some((cmd, _)) = commands.try_take() {
             let t_wall = Instant::now();
             let (wall_push0, sim_push0) = (Instant::now(), world.time);
-            let spec = panda_sim::node::spec_of(&cmd, world.object_com_height());
+            let spec = panda_sim::node::spec_of(&cmd, world.object_push_z());
             let report = panda_sim::push::execute(&mut world, &spec, &Default::default(), &mut |w| {
                 publish_due(&mut state, w, &pubs);
                 // Commands that arrive mid-push are refused, with a reason, not queued.

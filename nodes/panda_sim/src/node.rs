@@ -94,7 +94,7 @@ pub fn transforms(world: &World, stamp: Time) -> TFMessage {
 }
 
 /// The push a command asks for; a contact point at z <= 0 means "at the object's push height"
-/// (half its resting height, its centre of mass height for a symmetric object).
+/// (`default_push_z`, half its resting height).
 pub fn spec_of(cmd: &PushCommand, default_push_z: f64) -> PushSpec {
     let z = if cmd.contact_point.z > 0.0 { cmd.contact_point.z } else { default_push_z };
     PushSpec { contact: [cmd.contact_point.x, cmd.contact_point.y], direction: cmd.direction, length: cmd.length_m, push_z: z }

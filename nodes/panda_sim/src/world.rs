@@ -36,6 +36,8 @@ pub struct WorldConfig {
     pub object_urdf: std::path::PathBuf,
     /// Height of the object's centre of mass above the table when resting.
     pub object_com_height: f64,
+    /// Default finger-tip height for pushes on this object (its `push_z_m`).
+    pub object_push_z: f64,
     /// Decompose a non-convex object into convex parts (a convex hull otherwise).
     pub convex_decomposition: bool,
     pub dt: f64,
@@ -51,11 +53,13 @@ impl WorldConfig {
         let text = std::fs::read_to_string(&info_path).map_err(|e| load_err(&info_path, format!("{e} (run `nerfpush assets`)")))?;
         let info: serde_json::Value = serde_json::from_str(&text).map_err(|e| load_err(&info_path, e))?;
         let com = info["com_height_m"].as_f64().ok_or_else(|| load_err(&info_path, "no com_height_m"))?;
+        let push_z = info["push_z_m"].as_f64().ok_or_else(|| load_err(&info_path, "no push_z_m"))?;
         let urdf = info["urdf"].as_str().ok_or_else(|| load_err(&info_path, "no urdf"))?;
         Ok(WorldConfig {
             panda_urdf: data.join("robots/panda_description/urdf/panda_local.urdf"),
             object_urdf: data.join("objects").join(name).join(urdf),
             object_com_height: com,
+            object_push_z: push_z,
             convex_decomposition: name != "cube",
             dt: DEFAULT_DT,
             motor_stiffness: DEFAULT_STIFFNESS,
@@ -84,6 +88,7 @@ pub struct World {
     pub object: RigidBodyHandle,
     pub object_colliders: Vec<ColliderHandle>,
     object_com_height: f64,
+    object_push_z: f64,
     q_target: [f64; 7],
     /// Yaw the finger is held at while commanded (None: free).
     tip_yaw: Option<f64>,
@@ -203,6 +208,7 @@ impl World {
             object,
             object_colliders,
             object_com_height: cfg.object_com_height,
+            object_push_z: cfg.object_push_z,
             q_target: PANDA_READY,
             tip_yaw: None,
             pusher_reach: 0.0,
@@ -371,6 +377,11 @@ impl World {
 
     pub fn object_com_height(&self) -> f64 {
         self.object_com_height
+    }
+
+    /// The default finger-tip height for pushes on this object.
+    pub fn object_push_z(&self) -> f64 {
+        self.object_push_z
     }
 
     /// Whether the hand pressed on the object in the last step (a contact impulse; rapier also

@@ -26,9 +26,7 @@ impl GraphNode {
     /// Creates ROS node `name` (in namespace `/`) on a context built from the environment, and
     /// starts its spinner (parameter services, `/clock` for sim time, graph updates).
     pub fn new(name: &str, config: &NodeConfig) -> Result<GraphNode> {
-        let settings = DdsSettings::from_env()?;
-        let context = settings.context()?;
-        Self::with_context(context, name, config)
+        Self::with_options(name, config, NodeOptions::new())
     }
 
     pub fn with_context(context: Context, name: &str, config: &NodeConfig) -> Result<GraphNode> {
@@ -119,8 +117,7 @@ pub struct TypedSubscription<M: RosMessage> {
 }
 
 impl<M: RosMessage> TypedSubscription<M> {
-    fn new(inner: Subscription<M>, topic: &str) -> Result<Self> {
-        let mut inner = inner;
+    fn new(mut inner: Subscription<M>, topic: &str) -> Result<Self> {
         let poll = Poll::new().context("creating a poll")?;
         poll.registry().register(&mut inner, Token(0), Interest::READABLE).context("registering a subscription")?;
         Ok(TypedSubscription { inner, topic: topic.to_string(), poll, events: Events::with_capacity(4), dropped: AtomicU64::new(0) })

@@ -3,12 +3,12 @@
 use crate::bag::{BagReader, ChannelInfo};
 use crate::node::GraphNode;
 use crate::qos::default_qos;
-use crate::raw::{RawAdapter, RawCdr};
-use crate::topics::{dds_topic_name, dds_type_name, CLOCK};
+use crate::raw::{ros_topic, RawAdapter, RawCdr};
+use crate::topics::CLOCK;
 use anyhow::{anyhow, Result};
 use nerfpush_msgs::{Clock, Time};
 use rustdds::no_key::DataWriter;
-use rustdds::{QosPolicies, TopicKind};
+use rustdds::QosPolicies;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -55,11 +55,7 @@ impl Writer {
 fn make_writer(node: &GraphNode, publisher: &rustdds::Publisher, ch: &ChannelInfo, big_endian: bool) -> Result<Writer> {
     let qos = ch.offered_qos.first().cloned().unwrap_or_else(default_qos);
     let policies = QosPolicies::from(&qos);
-    let topic = node
-        .context
-        .domain_participant()
-        .create_topic(dds_topic_name(&ch.topic), dds_type_name(&ch.type_name), &policies, TopicKind::NoKey)
-        .map_err(|e| anyhow!("topic {}: {e:?}", ch.topic))?;
+    let topic = ros_topic(&node.context.domain_participant(), &ch.topic, &ch.type_name, &policies)?;
     Ok(if big_endian {
         Writer::Big(publisher.create_datawriter_no_key(&topic, Some(policies)).map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?)
     } else {

@@ -3,12 +3,12 @@
 use crate::bag::{BagMetadata, BagWriter};
 use crate::node::GraphNode;
 use crate::qos::adapted_qos;
-use crate::raw::{timestamp_nanos, RawAdapter, RawCdr};
-use crate::topics::{dds_topic_name, ros_topic_name, ros_type_name};
+use crate::raw::{ros_topic, timestamp_nanos, RawAdapter, RawCdr};
+use crate::topics::{ros_topic_name, ros_type_name};
 use anyhow::{anyhow, Context, Result};
 use ros2_client::QosProfile;
 use rustdds::no_key::SimpleDataReader;
-use rustdds::{QosPolicies, TopicKind};
+use rustdds::QosPolicies;
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -103,10 +103,7 @@ impl Recorder {
     fn subscribe(&mut self, topic: &str, offered: &Offered) -> Result<()> {
         let qos = adapted_qos(&offered.qos, READER_DEPTH);
         let policies = QosPolicies::from(&qos);
-        let dp = self.node.context.domain_participant();
-        let dds_topic = dp
-            .create_topic(dds_topic_name(topic), crate::topics::dds_type_name(&offered.type_name), &policies, TopicKind::NoKey)
-            .map_err(|e| anyhow!("topic {topic}: {e:?}"))?;
+        let dds_topic = ros_topic(&self.node.context.domain_participant(), topic, &offered.type_name, &policies)?;
         let reader = self
             .subscriber
             .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies))

@@ -293,22 +293,7 @@ fn hull2d(points: &[(f32, f32)]) -> Vec<(f32, f32)> {
     lower
 }
 
-/// What the renderer, the simulator and the surface need to know of an object besides its URDF.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ObjectInfo {
-    pub name: String,
-    pub urdf: String,
-    pub mass_kg: f64,
-    /// Height of the centre of mass (the object frame's origin) above the table when resting.
-    pub com_height_m: f64,
-    pub extents_m: [f64; 3],
-    /// World height where the surface is sliced, and the finger tip's height while pushing.
-    pub slice_z_m: f64,
-    pub push_z_m: f64,
-    pub source: String,
-    pub license: String,
-}
+pub use graph::config::ObjectInfo;
 
 struct ObjectSource {
     name: &'static str,

@@ -49,15 +49,11 @@ pub struct WorldConfig {
 impl WorldConfig {
     /// The Panda and object `name` as `nerfpush assets` wrote them into `data`.
     pub fn from_assets(data: &Path, name: &str) -> Result<WorldConfig, WorldError> {
-        let info_path = data.join("objects").join(name).join("object.json");
-        let text = std::fs::read_to_string(&info_path).map_err(|e| load_err(&info_path, format!("{e} (run `nerfpush assets`)")))?;
-        let info: serde_json::Value = serde_json::from_str(&text).map_err(|e| load_err(&info_path, e))?;
-        let com = info["com_height_m"].as_f64().ok_or_else(|| load_err(&info_path, "no com_height_m"))?;
-        let push_z = info["push_z_m"].as_f64().ok_or_else(|| load_err(&info_path, "no push_z_m"))?;
-        let urdf = info["urdf"].as_str().ok_or_else(|| load_err(&info_path, "no urdf"))?;
+        let info = graph::config::ObjectInfo::load(data, name).map_err(|e| load_err(&data.join("objects").join(name), format!("{e:#}")))?;
+        let (com, push_z) = (info.com_height_m, info.push_z_m);
         Ok(WorldConfig {
             panda_urdf: data.join("robots/panda_description/urdf/panda_local.urdf"),
-            object_urdf: data.join("objects").join(name).join(urdf),
+            object_urdf: info.urdf_path(data),
             object_com_height: com,
             object_push_z: push_z,
             convex_decomposition: name != "cube",

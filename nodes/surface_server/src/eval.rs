@@ -1,0 +1,105 @@
+//! How well the NeRF's slice matches the object: IoU of its mask and the symmetric Hausdorff distance
+//! of its iso-lines against the exact cross-section of the mesh at the same height (from the mesh,
+//! never from the NeRF).
+use crate::mesh::{inside_section, ColoredMesh};
+use crate::surface::Slice;
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SliceMetrics {
+    pub iou: f64,
+    pub hausdorff_mm: f64,
+    /// Largest distance from the NeRF's iso-lines to the exact outline, and back.
+    pub nerf_to_mesh_mm: f64,
+    pub mesh_to_nerf_mm: f64,
+    pub exact_area_m2: f64,
+}
+
+fn point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
+}
+
+/// Points every `step` along each segment, ends included.
+fn densify(segs: &[[[f64; 2]; 2]], step: f64) -> Vec<[f64; 2]> {
+    let mut out = Vec::new();
+    for [a, b] in segs {
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let n = (len / step).ceil().max(1.0) as usize;
+        out.extend((0..=n).map(|k| {
+            let t = k as f64 / n as f64;
+            [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+        }));
+    }
+    out
+}
+
+/// The largest distance from any of `points` to the nearest of `segs`.
+fn directed(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> f64 {
+    use rayon::prelude::*;
+    points.par_iter().map(|&p| segs.iter().map(|s| point_segment(p, s[0], s[1])).fold(f64::INFINITY, f64::min)).reduce(|| 0.0, f64::max)
+}
+
+/// Compare the NeRF's `slice` (its mask sigma > tau and its iso-lines `loops`, object frame) with the
+/// mesh (object frame) cut at the same height, `object_z` in the object frame.
+pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredMesh, object_z: f64) -> SliceMetrics {
+    let exact = mesh.cross_section(object_z);
+    let (mut inter, mut union, mut exact_cells) = (0usize, 0usize, 0usize);
+    for j in 0..slice.res {
+        for i in 0..slice.res {
+            let c = slice.centre(i, j);
+            let a = slice.sigma[j * slice.res + i] as f64 > tau;
+            let b = inside_section(&exact, c[0], c[1]);
+            inter += (a && b) as usize;
+            union += (a || b) as usize;
+            exact_cells += b as usize;
+        }
+    }
+    let iou = if union == 0 { 1.0 } else { inter as f64 / union as f64 };
+    let nerf_segs: Vec<[[f64; 2]; 2]> = loops.iter().flat_map(|l| (0..l.len()).map(move |k| [l[k], l[(k + 1) % l.len()]])).collect();
+    let nerf_points: Vec<[f64; 2]> = loops.iter().flatten().copied().collect();
+    let (a, b) = if exact.is_empty() || nerf_segs.is_empty() {
+        (f64::INFINITY, f64::INFINITY)
+    } else {
+        (directed(&nerf_points, &exact), directed(&densify(&exact, slice.cell / 4.0), &nerf_segs))
+    };
+    SliceMetrics {
+        iou,
+        hausdorff_mm: 1e3 * a.max(b),
+        nerf_to_mesh_mm: 1e3 * a,
+        mesh_to_nerf_mm: 1e3 * b,
+        exact_area_m2: exact_cells as f64 * slice.cell * slice.cell,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::extract;
+
+    #[test]
+    fn a_slightly_larger_square_scores_as_expected_against_a_box() {
+        // The box is 40 x 40 mm; the "NeRF" density is a 44 x 44 mm square: IoU (40/44)^2. The exact
+        // outline is 2 mm from the NeRF's everywhere; the NeRF's corners are 2 sqrt 2 mm from the box's.
+        let mesh = ColoredMesh::cuboid([0.04, 0.04, 0.04], [1.0; 3]);
+        let res = 200;
+        let cell = 0.1 / res as f64;
+        let sigma: Vec<f32> = (0..res * res)
+            .map(|k| {
+                let (x, y) = (-0.05 + ((k % res) as f64 + 0.5) * cell, -0.05 + ((k / res) as f64 + 0.5) * cell);
+                // A smooth ramp crossing tau = 1 exactly at |x|, |y| = 22 mm.
+                (1.0 + (0.022 - x.abs().max(y.abs())) * 1000.0) as f32
+            })
+            .collect();
+        let slice = Slice { z_m: 0.0, res, x0: -0.05, y0: -0.05, cell, sigma };
+        let s = extract(&slice, 1.0, 64).unwrap();
+        let m = compare(&slice, 1.0, &s.loops, &mesh, 0.0);
+        assert!((m.iou - (40.0f64 / 44.0).powi(2)).abs() < 0.01, "{m:?}");
+        assert!((m.mesh_to_nerf_mm - 2.0).abs() < 0.1, "{m:?}");
+        // Marching squares cuts the NeRF square's corners by up to half a cell (0.25 mm) diagonally.
+        assert!((m.nerf_to_mesh_mm - 2.0 * 2f64.sqrt()).abs() < 0.25, "{m:?}");
+        assert!((m.hausdorff_mm - m.nerf_to_mesh_mm).abs() < 1e-12, "{m:?}");
+        assert!((m.exact_area_m2 - 0.0016).abs() < 2e-5);
+    }
+}

@@ -1,0 +1,548 @@
+//! An Instant-NGP style NeRF with candle: multiresolution hash encoding, a tiny density MLP, a colour
+//! MLP fed with the spherical-harmonics encoded view direction, an occupancy grid that skips empty
+//! space, volume rendering (report eqs. (1)-(2)), MSE loss and Adam. Saved as safetensors plus a JSON
+//! sidecar (config, frame mapping, training log).
+use crate::camera::{Camera, FrameMap};
+use crate::dataset::Dataset;
+use crate::ops::{levels, Composite, HashEncode, Level, RaySamples};
+use anyhow::{bail, Context, Result};
+use candle_core::{DType, Device, Tensor, Var};
+use nalgebra::{Point3, Vector3};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NerfConfig {
+    pub levels: usize,
+    pub features_per_level: usize,
+    pub log2_table_size: u32,
+    pub base_resolution: u32,
+    pub max_resolution: u32,
+    pub hidden: usize,
+    /// Outputs of the density MLP: sigma's logit, then features for the colour MLP.
+    pub geo_features: usize,
+    pub grid_resolution: usize,
+    /// Ray-marching steps along the NeRF box's diagonal.
+    pub steps_per_diagonal: usize,
+    /// Samples per training step, after dropping those behind opaque surfaces.
+    pub target_samples: usize,
+    pub lr: f64,
+    pub steps: usize,
+    /// Stop at this wall time even if `steps` are not done.
+    pub max_seconds: f64,
+    pub seed: u64,
+}
+
+impl Default for NerfConfig {
+    fn default() -> Self {
+        NerfConfig {
+            levels: 16,
+            features_per_level: 2,
+            log2_table_size: 16,
+            base_resolution: 16,
+            max_resolution: 512,
+            hidden: 64,
+            geo_features: 16,
+            grid_resolution: 64,
+            steps_per_diagonal: 384,
+            target_samples: 1 << 15,
+            lr: 1e-2,
+            steps: 2000,
+            max_seconds: 300.0,
+            seed: 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LogEntry {
+    pub step: usize,
+    pub seconds: f64,
+    pub loss: f64,
+    pub psnr_db: f64,
+    pub rays: usize,
+    pub samples: usize,
+}
+
+/// The JSON sidecar next to the weights.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sidecar {
+    pub format: String,
+    pub config: NerfConfig,
+    pub frame: FrameMap,
+    pub dataset: String,
+    pub train_seconds: f64,
+    pub steps: usize,
+    pub log: Vec<LogEntry>,
+}
+
+pub const WEIGHTS_FILE: &str = "model.safetensors";
+pub const SIDECAR_FILE: &str = "model.json";
+const FORMAT: &str = "nerfpush-ngp-1";
+
+pub struct Nerf {
+    pub config: NerfConfig,
+    pub frame: FrameMap,
+    levels: Arc<Vec<Level>>,
+    table: Var,
+    dw1: Var,
+    dw2: Var,
+    cw1: Var,
+    cw2: Var,
+    cw3: Var,
+    /// Per cell, a decaying maximum of the density seen there; cells above the threshold are marched.
+    pub grid: Vec<f32>,
+    device: Device,
+}
+
+fn uniform(rng: &mut impl Rng, n: usize, a: f32) -> Vec<f32> {
+    (0..n).map(|_| rng.random_range(-a..a)).collect()
+}
+
+/// Spherical harmonics of degree 4 (16 coefficients) of a unit direction, as Instant-NGP encodes it.
+pub fn sh4(d: [f32; 3], out: &mut [f32]) {
+    let [x, y, z] = d;
+    let (xy, yz, xz, x2, y2, z2) = (x * y, y * z, x * z, x * x, y * y, z * z);
+    out[0] = 0.282_094_8;
+    out[1] = -0.488_602_5 * y;
+    out[2] = 0.488_602_5 * z;
+    out[3] = -0.488_602_5 * x;
+    out[4] = 1.092_548_4 * xy;
+    out[5] = -1.092_548_4 * yz;
+    out[6] = 0.946_174_7 * z2 - 0.315_391_57;
+    out[7] = -1.092_548_4 * xz;
+    out[8] = 0.546_274_2 * (x2 - y2);
+    out[9] = 0.590_043_6 * y * (-3.0 * x2 + y2);
+    out[10] = 2.890_611_4 * xy * z;
+    out[11] = 0.457_045_8 * y * (1.0 - 5.0 * z2);
+    out[12] = 0.373_176_33 * z * (5.0 * z2 - 3.0);
+    out[13] = 0.457_045_8 * x * (1.0 - 5.0 * z2);
+    out[14] = 1.445_305_7 * z * (x2 - y2);
+    out[15] = 0.590_043_6 * x * (-x2 + 3.0 * y2);
+}
+
+/// The samples a set of rays gives through the occupied cells: positions (NeRF frame), directions and
+/// the per-ray layout.
+pub struct Marched {
+    pub pos: Vec<f32>,
+    pub dirs: Vec<f32>,
+    pub samples: RaySamples,
+}
+
+/// Ray-box intersection: the entry and exit distances, if any.
+pub fn ray_aabb(o: &Point3<f64>, d: &Vector3<f64>, lo: [f64; 3], hi: [f64; 3]) -> Option<(f64, f64)> {
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for k in 0..3 {
+        let inv = 1.0 / d[k];
+        let (a, b) = ((lo[k] - o[k]) * inv, (hi[k] - o[k]) * inv);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t1 > t0).then_some((t0, t1))
+}
+
+impl Nerf {
+    pub fn new(config: NerfConfig, frame: FrameMap, device: &Device) -> Result<Nerf> {
+        validate(&config)?;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed);
+        let t = 1usize << config.log2_table_size;
+        let lv = levels(config.levels, config.base_resolution, config.max_resolution, t);
+        let enc = config.levels * config.features_per_level;
+        let (h, g) = (config.hidden, config.geo_features);
+        let var = |data: Vec<f32>, shape: (usize, usize)| Var::from_vec(data, shape, device);
+        let table = var(uniform(&mut rng, config.levels * t * config.features_per_level, 1e-4), (config.levels * t, config.features_per_level))?;
+        let kaiming = |fan_in: usize| (6.0 / fan_in as f32).sqrt();
+        let dw1 = var(uniform(&mut rng, enc * h, kaiming(enc)), (enc, h))?;
+        let dw2 = var(uniform(&mut rng, h * g, kaiming(h) * 0.5), (h, g))?;
+        let cw1 = var(uniform(&mut rng, (g + 16) * h, kaiming(g + 16)), (g + 16, h))?;
+        let cw2 = var(uniform(&mut rng, h * h, kaiming(h)), (h, h))?;
+        let cw3 = var(uniform(&mut rng, h * 3, kaiming(h) * 0.5), (h, 3))?;
+        let cells = config.grid_resolution.pow(3);
+        Ok(Nerf { levels: Arc::new(lv), table, dw1, dw2, cw1, cw2, cw3, grid: vec![f32::MAX; cells], frame, config, device: device.clone() })
+    }
+
+    fn encoder(&self) -> HashEncode {
+        HashEncode { levels: self.levels.clone(), table_size: 1 << self.config.log2_table_size, features: self.config.features_per_level }
+    }
+
+    fn vars(&self) -> [&Var; 6] {
+        [&self.table, &self.dw1, &self.dw2, &self.cw1, &self.cw2, &self.cw3]
+    }
+
+    const NAMES: [&'static str; 6] = ["hash_table", "density.w1", "density.w2", "color.w1", "color.w2", "color.w3"];
+
+    pub fn step_size(&self) -> f32 {
+        let [lo, hi] = self.frame.aabb;
+        let diag = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+        (diag / self.config.steps_per_diagonal as f64) as f32
+    }
+
+    /// NeRF-frame points to the unit cube the hash grid covers.
+    fn unit(&self, p: &[f32]) -> Vec<f32> {
+        let [lo, hi] = self.frame.aabb;
+        p.chunks(3).flat_map(|q| (0..3).map(move |k| ((q[k] as f64 - lo[k]) / (hi[k] - lo[k])) as f32)).collect()
+    }
+
+    /// Density MLP output [N, geo] for NeRF-frame points: column 0 is sigma's logit.
+    fn density_head(&self, pos: &[f32]) -> Result<Tensor> {
+        let n = pos.len() / 3;
+        let p = Tensor::from_vec(self.unit(pos), (n, 3), &self.device)?;
+        let enc = p.apply_op2(self.table.as_tensor(), self.encoder())?;
+        Ok(enc.matmul(self.dw1.as_tensor())?.relu()?.matmul(self.dw2.as_tensor())?)
+    }
+
+    fn sigma_of(head: &Tensor) -> Result<Tensor> {
+        // exp, with the logit clamped so neither it nor its gradient overflows.
+        Ok(head.narrow(1, 0, 1)?.clamp(-15f32, 15f32)?.exp()?.squeeze(1)?)
+    }
+
+    fn rgb_of(&self, head: &Tensor, dirs: &[f32]) -> Result<Tensor> {
+        let n = dirs.len() / 3;
+        let mut sh = vec![0f32; n * 16];
+        sh.par_chunks_mut(16).zip(dirs.par_chunks(3)).for_each(|(o, d)| sh4([d[0], d[1], d[2]], o));
+        let sh = Tensor::from_vec(sh, (n, 16), &self.device)?;
+        let x = Tensor::cat(&[head, &sh], 1)?;
+        let h = x.matmul(self.cw1.as_tensor())?.relu()?.matmul(self.cw2.as_tensor())?.relu()?;
+        let logits = h.matmul(self.cw3.as_tensor())?;
+        // sigmoid(x) = (tanh(x / 2) + 1) / 2
+        Ok((((logits * 0.5)?.tanh()? + 1.0)? * 0.5)?)
+    }
+
+    /// Density at NeRF-frame points, forward only, in chunks.
+    pub fn density(&self, pos: &[f32]) -> Result<Vec<f32>> {
+        let mut out = Vec::with_capacity(pos.len() / 3);
+        for chunk in pos.chunks(3 * (1 << 16)) {
+            let head = self.density_head(chunk)?;
+            out.extend(Self::sigma_of(&head)?.to_vec1::<f32>()?);
+        }
+        Ok(out)
+    }
+
+    /// Density and colour at NeRF-frame points seen along `dirs`, forward only.
+    pub fn query(&self, pos: &[f32], dirs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
+        let (mut s, mut c) = (Vec::new(), Vec::new());
+        for (p, d) in pos.chunks(3 * (1 << 16)).zip(dirs.chunks(3 * (1 << 16))) {
+            let head = self.density_head(p)?;
+            s.extend(Self::sigma_of(&head)?.to_vec1::<f32>()?);
+            c.extend(self.rgb_of(&head, d)?.flatten_all()?.to_vec1::<f32>()?);
+        }
+        Ok((s, c))
+    }
+
+    fn grid_threshold(&self) -> f32 {
+        let mean = self.grid.iter().map(|&v| v.min(1e6) as f64).sum::<f64>() / self.grid.len() as f64;
+        (mean as f32).min(0.5)
+    }
+
+    fn cell_of(&self, p: [f32; 3]) -> Option<usize> {
+        let [lo, hi] = self.frame.aabb;
+        let g = self.config.grid_resolution;
+        let mut idx = [0usize; 3];
+        for k in 0..3 {
+            let u = (p[k] as f64 - lo[k]) / (hi[k] - lo[k]);
+            if !(0.0..1.0).contains(&u) {
+                return None;
+            }
+            idx[k] = (u * g as f64) as usize;
+        }
+        Some(idx[0] + g * (idx[1] + g * idx[2]))
+    }
+
+    /// March rays (NeRF frame) through the occupied cells. `jitter` offsets each ray's first sample by a
+    /// random fraction of a step.
+    pub fn march(&self, rays: &[(Point3<f64>, Vector3<f64>)], jitter: Option<&mut rand::rngs::StdRng>) -> Marched {
+        let dt = self.step_size() as f64;
+        let thr = self.grid_threshold();
+        let [lo, hi] = self.frame.aabb;
+        let offsets: Vec<f64> = match jitter {
+            Some(rng) => (0..rays.len()).map(|_| rng.random::<f64>()).collect(),
+            None => vec![0.5; rays.len()],
+        };
+        let per_ray: Vec<Vec<[f32; 3]>> = rays
+            .par_iter()
+            .zip(offsets.par_iter())
+            .map(|((o, d), off)| {
+                let mut pts = Vec::new();
+                if let Some((t0, t1)) = ray_aabb(o, d, lo, hi) {
+                    let mut t = t0 + off * dt;
+                    while t < t1 {
+                        let p = o + d * t;
+                        let q = [p.x as f32, p.y as f32, p.z as f32];
+                        if self.cell_of(q).is_some_and(|c| self.grid[c] > thr) {
+                            pts.push(q);
+                        }
+                        t += dt;
+                    }
+                }
+                pts
+            })
+            .collect();
+        let total: usize = per_ray.iter().map(|p| p.len()).sum();
+        let mut m = Marched { pos: Vec::with_capacity(3 * total), dirs: Vec::with_capacity(3 * total), samples: RaySamples { rays: Vec::with_capacity(rays.len()), deltas: vec![dt as f32; total] } };
+        for (pts, (_, d)) in per_ray.iter().zip(rays) {
+            m.samples.rays.push((m.pos.len() as u32 / 3, pts.len() as u32));
+            for q in pts {
+                m.pos.extend_from_slice(q);
+                m.dirs.extend_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+            }
+        }
+        m
+    }
+
+    /// Keep each ray's samples up to where its transmittance falls below `eps` (with densities from a
+    /// forward pass): the samples behind an opaque surface carry no gradient.
+    fn compact(&self, m: Marched, eps: f32) -> Result<Marched> {
+        let sigma = self.density(&m.pos)?;
+        let mut out = Marched { pos: Vec::new(), dirs: Vec::new(), samples: RaySamples { rays: Vec::with_capacity(m.samples.rays.len()), deltas: Vec::new() } };
+        for &(start, count) in &m.samples.rays {
+            let first = out.samples.deltas.len() as u32;
+            let mut t = 1f32;
+            for i in start as usize..(start + count) as usize {
+                out.pos.extend_from_slice(&m.pos[3 * i..3 * i + 3]);
+                out.dirs.extend_from_slice(&m.dirs[3 * i..3 * i + 3]);
+                out.samples.deltas.push(m.samples.deltas[i]);
+                t *= (-sigma[i] * m.samples.deltas[i]).exp();
+                if t < eps {
+                    break;
+                }
+            }
+            out.samples.rays.push((first, out.samples.deltas.len() as u32 - first));
+        }
+        Ok(out)
+    }
+
+    /// Render rays (NeRF frame): straight RGB and opacity per ray.
+    pub fn render_rays(&self, rays: &[(Point3<f64>, Vector3<f64>)]) -> Result<Vec<[f32; 4]>> {
+        let mut out = Vec::with_capacity(rays.len());
+        for chunk in rays.chunks(1 << 13) {
+            let m = self.compact(self.march(chunk, None), 1e-4)?;
+            let (sigma, rgb) = self.query(&m.pos, &m.dirs)?;
+            let comp = Composite { samples: Arc::new(m.samples) }.forward_slice(&sigma, &rgb);
+            out.extend(comp.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]));
+        }
+        Ok(out)
+    }
+
+    /// A whole image over a background colour.
+    pub fn render_image(&self, cam: &Camera, background: [f32; 3]) -> Result<Vec<[f32; 3]>> {
+        let rays: Vec<_> = (0..cam.height).flat_map(|v| (0..cam.width).map(move |u| (u, v))).map(|(u, v)| (cam.origin, cam.ray_dir(u as f64 + 0.5, v as f64 + 0.5))).collect();
+        Ok(self.render_rays(&rays)?.into_iter().map(|c| [c[0] + (1.0 - c[3]) * background[0], c[1] + (1.0 - c[3]) * background[1], c[2] + (1.0 - c[3]) * background[2]]).collect())
+    }
+
+    /// Re-estimate the occupancy grid: the density at a random point of every cell, the old value
+    /// decayed by 0.95 (Instant-NGP's update).
+    fn update_grid(&mut self, rng: &mut rand::rngs::StdRng) -> Result<()> {
+        let g = self.config.grid_resolution;
+        let [lo, hi] = self.frame.aabb;
+        let mut pts = Vec::with_capacity(3 * g * g * g);
+        for z in 0..g {
+            for y in 0..g {
+                for x in 0..g {
+                    for (k, i) in [x, y, z].into_iter().enumerate() {
+                        let u = (i as f64 + rng.random::<f64>()) / g as f64;
+                        pts.push((lo[k] + u * (hi[k] - lo[k])) as f32);
+                    }
+                }
+            }
+        }
+        let sigma = self.density(&pts)?;
+        for (c, s) in self.grid.iter_mut().zip(sigma) {
+            *c = if *c == f32::MAX { s } else { (*c * 0.95).max(s) };
+        }
+        Ok(())
+    }
+
+    pub fn occupied_fraction(&self) -> f64 {
+        let thr = self.grid_threshold();
+        self.grid.iter().filter(|&&v| v > thr).count() as f64 / self.grid.len() as f64
+    }
+
+    pub fn save(&self, dir: &Path, sidecar: &Sidecar) -> Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating model directory {}", dir.display()))?;
+        let mut tensors: Vec<(String, Tensor)> = Self::NAMES.iter().zip(self.vars()).map(|(n, v)| (n.to_string(), v.as_tensor().clone())).collect();
+        tensors.push(("occupancy_grid".into(), Tensor::from_vec(self.grid.clone(), self.grid.len(), &self.device)?));
+        let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+        let weights = dir.join(WEIGHTS_FILE);
+        candle_core::safetensors::save(&map, &weights).with_context(|| format!("writing {}", weights.display()))?;
+        let side = dir.join(SIDECAR_FILE);
+        std::fs::write(&side, serde_json::to_string_pretty(sidecar)?).with_context(|| format!("writing {}", side.display()))?;
+        Ok(())
+    }
+
+    pub fn load(dir: &Path, device: &Device) -> Result<(Nerf, Sidecar)> {
+        let side_path = dir.join(SIDECAR_FILE);
+        let text = std::fs::read_to_string(&side_path).with_context(|| format!("reading {} (is --model a directory written by `nerfpush nerf train`?)", side_path.display()))?;
+        let sidecar: Sidecar = serde_json::from_str(&text).with_context(|| format!("{} is not a valid model sidecar", side_path.display()))?;
+        if sidecar.format != FORMAT {
+            bail!("{}: format {:?}, this build reads {FORMAT:?}", side_path.display(), sidecar.format);
+        }
+        let mut nerf = Nerf::new(sidecar.config.clone(), sidecar.frame.clone(), device).with_context(|| format!("in {}", side_path.display()))?;
+        let weights = dir.join(WEIGHTS_FILE);
+        let map = candle_core::safetensors::load(&weights, device).with_context(|| format!("reading weights {} (missing or corrupt)", weights.display()))?;
+        for (name, var) in Self::NAMES.iter().zip(nerf.vars()) {
+            let t = map.get(*name).with_context(|| format!("{}: no tensor {name:?}", weights.display()))?;
+            if t.dims() != var.dims() || t.dtype() != DType::F32 {
+                bail!("{}: tensor {name:?} is {:?} {:?}, the sidecar's config needs {:?} f32", weights.display(), t.dims(), t.dtype(), var.dims());
+            }
+            let v = t.flatten_all()?.to_vec1::<f32>()?;
+            if v.iter().any(|x| !x.is_finite()) {
+                bail!("{}: tensor {name:?} has non-finite values", weights.display());
+            }
+            var.set(t)?;
+        }
+        let grid = map.get("occupancy_grid").with_context(|| format!("{}: no occupancy_grid", weights.display()))?;
+        let grid = grid.to_vec1::<f32>().with_context(|| format!("{}: bad occupancy_grid", weights.display()))?;
+        if grid.len() != nerf.grid.len() {
+            bail!("{}: occupancy grid has {} cells, expected {}", weights.display(), grid.len(), nerf.grid.len());
+        }
+        nerf.grid = grid;
+        Ok((nerf, sidecar))
+    }
+}
+
+fn validate(c: &NerfConfig) -> Result<()> {
+    if !(1..=32).contains(&c.levels) || !(1..=8).contains(&c.features_per_level) || !(8..=24).contains(&c.log2_table_size) {
+        bail!("config: levels 1..32, features_per_level 1..8 and log2_table_size 8..24 (got {}, {}, {})", c.levels, c.features_per_level, c.log2_table_size);
+    }
+    if c.base_resolution < 2 || c.max_resolution < c.base_resolution || c.hidden == 0 || c.geo_features < 1 || c.grid_resolution < 4 || c.steps_per_diagonal < 8 {
+        bail!("config: resolutions, hidden width, geo features, grid resolution or steps out of range: {c:?}");
+    }
+    if !(c.lr > 0.0 && c.lr.is_finite()) || !(c.max_seconds > 0.0) {
+        bail!("config: lr and max_seconds must be positive");
+    }
+    Ok(())
+}
+
+/// Adam with bias correction (Kingma and Ba); eps 1e-15 and betas (0.9, 0.99) as Instant-NGP uses.
+struct Adam {
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
+    t: i32,
+}
+
+impl Adam {
+    fn step(&mut self, vars: &[&Var], grads: &candle_core::backprop::GradStore, lr: f64) -> Result<()> {
+        let (b1, b2, eps) = (0.9f32, 0.99f32, 1e-15f32);
+        self.t += 1;
+        let c1 = 1.0 - b1.powi(self.t);
+        let c2 = 1.0 - b2.powi(self.t);
+        for (i, var) in vars.iter().enumerate() {
+            let Some(g) = grads.get(var) else { continue };
+            let g = g.flatten_all()?.to_vec1::<f32>()?;
+            let mut p = var.flatten_all()?.to_vec1::<f32>()?;
+            if self.m.len() <= i {
+                self.m.push(vec![0.0; p.len()]);
+                self.v.push(vec![0.0; p.len()]);
+            }
+            let (m, v) = (&mut self.m[i], &mut self.v[i]);
+            let lr = lr as f32;
+            p.par_iter_mut().zip(m.par_iter_mut()).zip(v.par_iter_mut()).zip(g.par_iter()).for_each(|(((p, m), v), g)| {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                *p -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
+            });
+            var.set(&Tensor::from_vec(p, var.shape(), var.device())?)?;
+        }
+        Ok(())
+    }
+}
+
+pub fn psnr(mse: f64) -> f64 {
+    -10.0 * mse.max(1e-12).log10()
+}
+
+/// Train on `data`; `progress` is called after every step with the latest log entry.
+pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: impl FnMut(&LogEntry)) -> Result<(Nerf, Sidecar)> {
+    let mut nerf = Nerf::new(config.clone(), data.frame.clone(), device)?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed ^ 0x9e37_79b9);
+    let mut adam = Adam { m: Vec::new(), v: Vec::new(), t: 0 };
+    let started = std::time::Instant::now();
+    let mut log = Vec::new();
+    let mut n_rays = 1024usize;
+    let sizes: Vec<usize> = data.images.iter().map(|i| i.len()).collect();
+    let total: usize = sizes.iter().sum();
+    let mut step = 0;
+    let mut last: Option<LogEntry> = None;
+    while step < config.steps && started.elapsed().as_secs_f64() < config.max_seconds {
+        if step % 16 == 0 {
+            nerf.update_grid(&mut rng)?;
+        }
+        // Rays through random pixels of random images, over a random background colour.
+        let mut rays = Vec::with_capacity(n_rays);
+        let mut target = Vec::with_capacity(3 * n_rays);
+        let mut bg = Vec::with_capacity(3 * n_rays);
+        for _ in 0..n_rays {
+            let mut k = rng.random_range(0..total);
+            let mut img = 0;
+            while k >= sizes[img] {
+                k -= sizes[img];
+                img += 1;
+            }
+            let cam = &data.cameras[img];
+            let (u, v) = ((k as u32 % cam.width) as f64 + rng.random::<f64>(), (k as u32 / cam.width) as f64 + rng.random::<f64>());
+            rays.push((cam.origin, cam.ray_dir(u, v)));
+            let px = data.images[img][k];
+            let b: [f32; 3] = [rng.random(), rng.random(), rng.random()];
+            for c in 0..3 {
+                target.push(px[c] * px[3] + b[c] * (1.0 - px[3]));
+                bg.push(b[c]);
+            }
+        }
+        let marched = nerf.compact(nerf.march(&rays, Some(&mut rng)), 1e-3)?;
+        let m = marched.samples.deltas.len();
+        let lr = config.lr * if step * 10 >= config.steps * 9 { 0.1 } else if step * 4 >= config.steps * 3 { 0.33 } else { 1.0 };
+        let loss = if m == 0 {
+            // Every ray missed the occupied cells: the prediction is the background, exactly.
+            let mse = target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64;
+            mse
+        } else {
+            let head = nerf.density_head(&marched.pos)?;
+            let sigma = Nerf::sigma_of(&head)?;
+            let rgb = nerf.rgb_of(&head, &marched.dirs)?;
+            let comp = sigma.apply_op2(&rgb, Composite { samples: Arc::new(marched.samples) })?;
+            let color = comp.narrow(1, 0, 3)?;
+            let alpha = comp.narrow(1, 3, 1)?;
+            let bg_t = Tensor::from_vec(bg, (n_rays, 3), device)?;
+            let pred = (color + bg_t.broadcast_mul(&(1.0 - alpha)?)?)?;
+            let target_t = Tensor::from_vec(target, (n_rays, 3), device)?;
+            let loss = (pred - target_t)?.sqr()?.mean_all()?;
+            let grads = loss.backward()?;
+            adam.step(&nerf.vars(), &grads, lr)?;
+            loss.to_scalar::<f32>()? as f64
+        };
+        step += 1;
+        let entry = LogEntry { step, seconds: started.elapsed().as_secs_f64(), loss, psnr_db: psnr(loss), rays: n_rays, samples: m };
+        progress(&entry);
+        if step % 50 == 0 || step == 1 {
+            log.push(entry.clone());
+        }
+        last = Some(entry);
+        // Aim the next batch at the sample budget.
+        let per_ray = (m.max(1) as f64 / n_rays as f64).max(1.0);
+        n_rays = ((config.target_samples as f64 / per_ray) as usize).clamp(256, 1 << 14);
+    }
+    if let Some(e) = last.filter(|e| log.last().is_none_or(|l: &LogEntry| l.step != e.step)) {
+        log.push(e);
+    }
+    nerf.update_grid(&mut rng)?;
+    let train_seconds = started.elapsed().as_secs_f64();
+    let sidecar = Sidecar { format: FORMAT.into(), config, frame: data.frame.clone(), dataset: data.dir.display().to_string(), train_seconds, steps: step, log };
+    Ok((nerf, sidecar))
+}
+
+/// Mean test-view PSNR over a white background (Blender convention), with the per-view figures.
+pub fn test_psnr(nerf: &Nerf, data: &Dataset) -> Result<(f64, Vec<f64>)> {
+    let mut views = Vec::new();
+    for (cam, img) in data.cameras.iter().zip(&data.images) {
+        let pred = nerf.render_image(cam, [1.0; 3])?;
+        let mse = pred.iter().zip(img).map(|(p, t)| (0..3).map(|c| ((p[c] - (t[c] * t[3] + 1.0 - t[3])) as f64).powi(2)).sum::<f64>()).sum::<f64>() / (3 * pred.len()) as f64;
+        views.push(psnr(mse));
+    }
+    let mean = views.iter().sum::<f64>() / views.len().max(1) as f64;
+    Ok((mean, views))
+}

@@ -36,6 +36,15 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Density queries per second and the time of a 256x256 get_surface, for a trained model.
+    Nerf {
+        #[arg(long)]
+        model: std::path::PathBuf,
+        #[arg(long, default_value_t = 1 << 20)]
+        points: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// (internal) the latency peer: answers each ping with a pong.
     #[command(hide = true)]
     Echo {
@@ -55,6 +64,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
         BenchCommand::Latency { count, json } => latency(count, json),
         BenchCommand::Echo { count } => echo(count),
         BenchCommand::Sim { json } => crate::sim::bench(json),
+        BenchCommand::Nerf { model, points, json } => crate::nerf::bench(&model, points, json),
         BenchCommand::Record { seconds, output, json } => record(seconds, output, json),
         BenchCommand::Load { seconds } => load(seconds),
     }

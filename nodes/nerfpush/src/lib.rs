@@ -2,5 +2,6 @@
 pub mod assets;
 pub mod bench;
 pub mod cli_bag;
+pub mod nerf;
 pub mod sim;
 pub mod topic;

@@ -1,7 +1,7 @@
 //! `nerfpush`: the user's command line for the graph (recording, playback, bag inspection, topic
 //! tools and benchmarks). Pipeline stages join it as their issues land.
 use anyhow::Result;
-use nerfpush::{assets, bench, cli_bag, sim, topic};
+use nerfpush::{assets, bench, cli_bag, nerf, sim, topic};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -37,6 +37,13 @@ enum Command {
         #[command(subcommand)]
         command: topic::TopicCommand,
     },
+    /// The object's NeRF: posed renders, training, evaluation.
+    Nerf {
+        #[command(subcommand)]
+        command: nerf::NerfCommand,
+    },
+    /// The object's surface at a world height, from its NeRF: the largest contour above tau.
+    Surface(nerf::SurfaceArgs),
     /// The Panda + object world, headless.
     Sim {
         #[command(subcommand)]
@@ -75,6 +82,8 @@ fn main() -> ExitCode {
         Command::Play(a) => cli_bag::play(a),
         Command::Bag { command } => cli_bag::bag(command),
         Command::Topic { command } => topic::run(command),
+        Command::Nerf { command } => nerf::run(command),
+        Command::Surface(a) => nerf::surface_cmd(a),
         Command::Sim { command } => sim::run(command),
         Command::Bench { command } => bench::run(command),
     };

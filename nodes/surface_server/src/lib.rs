@@ -9,3 +9,4 @@ pub mod ops;
 pub mod render;
 pub mod eval;
 pub mod surface;
+pub mod node;

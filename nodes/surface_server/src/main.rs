@@ -1,1 +1,116 @@
-fn main() {}
+//! The `surface_server` node: loads a NeRF, answers `/surface/get_surface`, and publishes the latest
+//! contour on `/surface/contour` (transient local) at start and after each query.
+use anyhow::{anyhow, Context, Result};
+use candle_core::Device;
+use clap::Parser;
+use graph::topics::SURFACE_CONTOUR;
+use graph::{GraphNode, NodeConfig};
+use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
+use ros2_client::{Name, ServiceMapping, ServiceTypeName};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use surface_server::nerf::Nerf;
+
+#[derive(Parser, Debug)]
+#[command(name = "surface_server", about = "The object's surface at push height, from its NeRF")]
+struct Args {
+    /// Model directory written by `nerfpush nerf train`.
+    #[arg(long)]
+    model: PathBuf,
+    /// World height of the contour published at start (default: the object's slice_z_m).
+    #[arg(long, allow_hyphen_values = true)]
+    z: Option<f64>,
+    #[arg(long, default_value_t = 1.0)]
+    tau: f64,
+    #[arg(long, default_value_t = 256)]
+    resolution: u32,
+    #[arg(long, default_value_t = 64)]
+    points: u32,
+}
+
+fn main() -> std::process::ExitCode {
+    graph::logging::init();
+    match run(Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let (nerf, sidecar) = Nerf::load(&args.model, &Device::Cpu)?;
+    let z = match args.z {
+        Some(z) => z,
+        None => {
+            let name = nerf.frame.object.clone().context("the model names no object: give --z")?;
+            graph::config::ObjectInfo::load(&graph::config::data_dir(), &name)?.slice_z_m
+        }
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+    }
+    let mut node = GraphNode::new("surface_server", &NodeConfig::default())?;
+    let contour = node.publisher::<PolygonStamped>(SURFACE_CONTOUR)?;
+    let qos = graph::qos::default_qos();
+    let server = node
+        .node
+        .create_server::<GetSurfaceRequest, GetSurfaceResponse>(
+            ServiceMapping::Enhanced,
+            &Name::new("/surface", "get_surface").map_err(|e| anyhow!("{e:?}"))?,
+            &ServiceTypeName::new("nerfpush_msgs", "GetSurface"),
+            qos.clone(),
+            qos,
+        )
+        .map_err(|e| anyhow!("creating /surface/get_surface: {e:?}"))?;
+
+    let initial = GetSurfaceRequest { z, tau: args.tau, resolution: args.resolution, points: args.points };
+    let first = surface_server::node::answer(&nerf, &initial, node.now());
+    if first.success {
+        contour.publish(first.contour.clone()).map_err(|e| anyhow!("{e:?}"))?;
+    } else {
+        tracing::warn!("no contour at start: {}", first.message);
+    }
+    tracing::info!(
+        "surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms",
+        args.model.display(),
+        sidecar.steps,
+        first.message,
+        first.elapsed_ms
+    );
+    while !stop.load(Ordering::Relaxed) {
+        match server.receive_request() {
+            Ok(Some((id, req))) => {
+                let resp = if let Err(e) = req.validate() {
+                    GetSurfaceResponse { success: false, message: format!("invalid request: {e}"), ..Default::default() }
+                } else {
+                    surface_server::node::answer(&nerf, &req, node.now())
+                };
+                tracing::info!(
+                    "get_surface z={} tau={} res={} points={}: {} ({}) in {:.1} ms",
+                    req.z,
+                    req.tau,
+                    req.resolution,
+                    req.points,
+                    if resp.success { "ok" } else { "refused" },
+                    resp.message,
+                    resp.elapsed_ms
+                );
+                if resp.success {
+                    let _ = contour.publish(resp.contour.clone());
+                }
+                if let Err(e) = server.send_response(id, resp) {
+                    tracing::warn!("sending the response: {e:?}");
+                }
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(2)),
+            // A request that does not decode is logged and dropped; the node keeps serving.
+            Err(e) => tracing::warn!("bad request on /surface/get_surface: {e:?}"),
+        }
+    }
+    Ok(())
+}

@@ -30,6 +30,13 @@ pub struct NerfConfig {
     pub steps_per_diagonal: usize,
     /// Samples per training step, after dropping those behind opaque surfaces.
     pub target_samples: usize,
+    /// Added to sigma's logit, so space starts dense (sigma = e^bias) and is carved by the rays: parts
+    /// no camera sees, like the inside of a solid, stay above tau.
+    pub density_bias: f32,
+    /// Weight of the solid-object prior: a penalty on density below SOLID_SIGMA at a point
+    /// `solid_prior_depth_steps` ray steps behind where each training ray became opaque. 0 turns it off.
+    pub solid_prior_weight: f64,
+    pub solid_prior_depth_steps: f32,
     pub lr: f64,
     pub steps: usize,
     /// Stop at this wall time even if `steps` are not done.
@@ -50,6 +57,9 @@ impl Default for NerfConfig {
             grid_resolution: 64,
             steps_per_diagonal: 384,
             target_samples: 1 << 15,
+            density_bias: 3.0,
+            solid_prior_weight: 1e-3,
+            solid_prior_depth_steps: 2.0,
             lr: 1e-2,
             steps: 2000,
             max_seconds: 300.0,
@@ -80,6 +90,9 @@ pub struct Sidecar {
     pub steps: usize,
     pub log: Vec<LogEntry>,
 }
+
+/// The density the solid prior asks for just inside a surface (well above the report's tau = 1).
+pub const SOLID_SIGMA: f32 = 20.0;
 
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 pub const SIDECAR_FILE: &str = "model.json";
@@ -185,7 +198,15 @@ impl Nerf {
     /// NeRF-frame points to the unit cube the hash grid covers.
     fn unit(&self, p: &[f32]) -> Vec<f32> {
         let [lo, hi] = self.frame.aabb;
-        p.chunks(3).flat_map(|q| (0..3).map(move |k| ((q[k] as f64 - lo[k]) / (hi[k] - lo[k])) as f32)).collect()
+        let lo = lo.map(|v| v as f32);
+        let inv = [0, 1, 2].map(|k| (1.0 / (hi[k] - self.frame.aabb[0][k])) as f32);
+        let mut out = p.to_vec();
+        out.par_chunks_mut(3 * 4096).for_each(|c| {
+            for (k, v) in c.iter_mut().enumerate() {
+                *v = (*v - lo[k % 3]) * inv[k % 3];
+            }
+        });
+        out
     }
 
     /// Density MLP output [N, geo] for NeRF-frame points: column 0 is sigma's logit.
@@ -196,9 +217,9 @@ impl Nerf {
         Ok(enc.matmul(self.dw1.as_tensor())?.relu()?.matmul(self.dw2.as_tensor())?)
     }
 
-    fn sigma_of(head: &Tensor) -> Result<Tensor> {
+    fn sigma_of(&self, head: &Tensor) -> Result<Tensor> {
         // exp, with the logit clamped so neither it nor its gradient overflows.
-        Ok(head.narrow(1, 0, 1)?.clamp(-15f32, 15f32)?.exp()?.squeeze(1)?)
+        Ok((head.narrow(1, 0, 1)? + self.config.density_bias as f64)?.clamp(-15f32, 15f32)?.exp()?.squeeze(1)?)
     }
 
     fn rgb_of(&self, head: &Tensor, dirs: &[f32]) -> Result<Tensor> {
@@ -213,12 +234,28 @@ impl Nerf {
         Ok((((logits * 0.5)?.tanh()? + 1.0)? * 0.5)?)
     }
 
-    /// Density at NeRF-frame points, forward only, in chunks.
+    /// The hash encoding alone ([N, L * F], row-major), forward only.
+    pub fn encode(&self, pos: &[f32]) -> Result<Vec<f32>> {
+        let n = pos.len() / 3;
+        let mut out = vec![0f32; n * self.config.levels * self.config.features_per_level];
+        let table = self.table.flatten_all()?.to_vec1::<f32>()?;
+        self.encoder().forward_slice(&self.unit(pos), &table, &mut out);
+        Ok(out)
+    }
+
+    /// Density at NeRF-frame points, forward only, through the fused kernels (no autograd graph).
     pub fn density(&self, pos: &[f32]) -> Result<Vec<f32>> {
+        let enc_dim = self.config.levels * self.config.features_per_level;
+        let table = self.table.flatten_all()?.to_vec1::<f32>()?;
+        let w1 = self.dw1.flatten_all()?.to_vec1::<f32>()?;
+        let w2: Vec<f32> = self.dw2.narrow(1, 0, 1)?.flatten_all()?.to_vec1::<f32>()?;
+        let encoder = self.encoder();
         let mut out = Vec::with_capacity(pos.len() / 3);
+        let mut enc = Vec::new();
         for chunk in pos.chunks(3 * (1 << 16)) {
-            let head = self.density_head(chunk)?;
-            out.extend(Self::sigma_of(&head)?.to_vec1::<f32>()?);
+            enc.resize(chunk.len() / 3 * enc_dim, 0.0);
+            encoder.forward_slice(&self.unit(chunk), &table, &mut enc);
+            out.extend(crate::ops::density_mlp(&enc, enc_dim, &w1, &w2, self.config.density_bias));
         }
         Ok(out)
     }
@@ -228,7 +265,7 @@ impl Nerf {
         let (mut s, mut c) = (Vec::new(), Vec::new());
         for (p, d) in pos.chunks(3 * (1 << 16)).zip(dirs.chunks(3 * (1 << 16))) {
             let head = self.density_head(p)?;
-            s.extend(Self::sigma_of(&head)?.to_vec1::<f32>()?);
+            s.extend(self.sigma_of(&head)?.to_vec1::<f32>()?);
             c.extend(self.rgb_of(&head, d)?.flatten_all()?.to_vec1::<f32>()?);
         }
         Ok((s, c))
@@ -253,74 +290,97 @@ impl Nerf {
         Some(idx[0] + g * (idx[1] + g * idx[2]))
     }
 
-    /// March rays (NeRF frame) through the occupied cells. `jitter` offsets each ray's first sample by a
-    /// random fraction of a step.
-    pub fn march(&self, rays: &[(Point3<f64>, Vector3<f64>)], jitter: Option<&mut rand::rngs::StdRng>) -> Marched {
+    /// March rays through the occupied cells in rounds of a few samples per ray, with densities from a
+    /// forward pass, and keep each ray's samples up to where its transmittance falls below `eps`: the
+    /// samples behind an opaque surface carry no gradient and are never evaluated. Also returns, for
+    /// each ray that became opaque, the point `behind` NeRF units past that sample.
+    pub fn march_until_opaque(&self, rays: &[(Point3<f64>, Vector3<f64>)], jitter: Option<&mut rand::rngs::StdRng>, eps: f32, behind: f32) -> Result<(Marched, Vec<f32>)> {
+        const ROUND: usize = 24;
         let dt = self.step_size() as f64;
         let thr = self.grid_threshold();
         let [lo, hi] = self.frame.aabb;
-        let offsets: Vec<f64> = match jitter {
-            Some(rng) => (0..rays.len()).map(|_| rng.random::<f64>()).collect(),
-            None => vec![0.5; rays.len()],
-        };
-        let per_ray: Vec<Vec<[f32; 3]>> = rays
-            .par_iter()
-            .zip(offsets.par_iter())
-            .map(|((o, d), off)| {
-                let mut pts = Vec::new();
-                if let Some((t0, t1)) = ray_aabb(o, d, lo, hi) {
-                    let mut t = t0 + off * dt;
-                    while t < t1 {
-                        let p = o + d * t;
+        struct Ray {
+            t: f64,
+            t1: f64,
+            trans: f32,
+            active: bool,
+            kept: Vec<[f32; 3]>,
+            inside: Option<[f32; 3]>,
+        }
+        let mut state: Vec<Ray> = rays
+            .iter()
+            .map(|(o, d)| match ray_aabb(o, d, lo, hi) {
+                Some((t0, t1)) => Ray { t: t0, t1, trans: 1.0, active: true, kept: Vec::new(), inside: None },
+                None => Ray { t: 0.0, t1: 0.0, trans: 1.0, active: false, kept: Vec::new(), inside: None },
+            })
+            .collect();
+        match jitter {
+            Some(rng) => state.iter_mut().for_each(|r| r.t += rng.random::<f64>() * dt),
+            None => state.iter_mut().for_each(|r| r.t += 0.5 * dt),
+        }
+        loop {
+            // The next occupied samples of every active ray.
+            let round: Vec<Vec<[f32; 3]>> = state
+                .par_iter_mut()
+                .zip(rays.par_iter())
+                .map(|(r, (o, d))| {
+                    let mut pts = Vec::new();
+                    while r.active && pts.len() < ROUND {
+                        if r.t >= r.t1 {
+                            r.active = false;
+                            break;
+                        }
+                        let p = o + d * r.t;
                         let q = [p.x as f32, p.y as f32, p.z as f32];
                         if self.cell_of(q).is_some_and(|c| self.grid[c] > thr) {
                             pts.push(q);
                         }
-                        t += dt;
+                        r.t += dt;
                     }
+                    pts
+                })
+                .collect();
+            let flat: Vec<f32> = round.iter().flatten().flatten().copied().collect();
+            if flat.is_empty() {
+                break;
+            }
+            let sigma = self.density(&flat)?;
+            let mut k = 0;
+            for ((r, pts), (_, d)) in state.iter_mut().zip(&round).zip(rays) {
+                for q in pts {
+                    if r.inside.is_none() {
+                        r.kept.push(*q);
+                        r.trans *= (-sigma[k] * dt as f32).exp();
+                        if r.trans < eps {
+                            r.active = false;
+                            r.inside = Some([0, 1, 2].map(|c| q[c] + behind * d[c] as f32));
+                        }
+                    }
+                    k += 1;
                 }
-                pts
-            })
-            .collect();
-        let total: usize = per_ray.iter().map(|p| p.len()).sum();
+            }
+        }
+        let total: usize = state.iter().map(|r| r.kept.len()).sum();
         let mut m = Marched { pos: Vec::with_capacity(3 * total), dirs: Vec::with_capacity(3 * total), samples: RaySamples { rays: Vec::with_capacity(rays.len()), deltas: vec![dt as f32; total] } };
-        for (pts, (_, d)) in per_ray.iter().zip(rays) {
-            m.samples.rays.push((m.pos.len() as u32 / 3, pts.len() as u32));
-            for q in pts {
+        let mut inside = Vec::new();
+        for (r, (_, d)) in state.iter().zip(rays) {
+            m.samples.rays.push((m.pos.len() as u32 / 3, r.kept.len() as u32));
+            for q in &r.kept {
                 m.pos.extend_from_slice(q);
                 m.dirs.extend_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
             }
-        }
-        m
-    }
-
-    /// Keep each ray's samples up to where its transmittance falls below `eps` (with densities from a
-    /// forward pass): the samples behind an opaque surface carry no gradient.
-    fn compact(&self, m: Marched, eps: f32) -> Result<Marched> {
-        let sigma = self.density(&m.pos)?;
-        let mut out = Marched { pos: Vec::new(), dirs: Vec::new(), samples: RaySamples { rays: Vec::with_capacity(m.samples.rays.len()), deltas: Vec::new() } };
-        for &(start, count) in &m.samples.rays {
-            let first = out.samples.deltas.len() as u32;
-            let mut t = 1f32;
-            for i in start as usize..(start + count) as usize {
-                out.pos.extend_from_slice(&m.pos[3 * i..3 * i + 3]);
-                out.dirs.extend_from_slice(&m.dirs[3 * i..3 * i + 3]);
-                out.samples.deltas.push(m.samples.deltas[i]);
-                t *= (-sigma[i] * m.samples.deltas[i]).exp();
-                if t < eps {
-                    break;
-                }
+            if let Some(q) = r.inside {
+                inside.extend_from_slice(&q);
             }
-            out.samples.rays.push((first, out.samples.deltas.len() as u32 - first));
         }
-        Ok(out)
+        Ok((m, inside))
     }
 
     /// Render rays (NeRF frame): straight RGB and opacity per ray.
     pub fn render_rays(&self, rays: &[(Point3<f64>, Vector3<f64>)]) -> Result<Vec<[f32; 4]>> {
         let mut out = Vec::with_capacity(rays.len());
         for chunk in rays.chunks(1 << 13) {
-            let m = self.compact(self.march(chunk, None), 1e-4)?;
+            let (m, _) = self.march_until_opaque(chunk, None, 1e-4, 0.0)?;
             let (sigma, rgb) = self.query(&m.pos, &m.dirs)?;
             let comp = Composite { samples: Arc::new(m.samples) }.forward_slice(&sigma, &rgb);
             out.extend(comp.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]));
@@ -334,8 +394,9 @@ impl Nerf {
         Ok(self.render_rays(&rays)?.into_iter().map(|c| [c[0] + (1.0 - c[3]) * background[0], c[1] + (1.0 - c[3]) * background[1], c[2] + (1.0 - c[3]) * background[2]]).collect())
     }
 
-    /// Re-estimate the occupancy grid: the density at a random point of every cell, the old value
-    /// decayed by 0.95 (Instant-NGP's update).
+    /// Re-estimate the occupancy grid: the density at a random point of every cell, against the old
+    /// value decayed. Instant-NGP decays by 0.95 over tens of thousands of steps; our runs are a few
+    /// thousand steps, so the memory is shorter (0.8 per update, one update every 16 steps).
     fn update_grid(&mut self, rng: &mut rand::rngs::StdRng) -> Result<()> {
         let g = self.config.grid_resolution;
         let [lo, hi] = self.frame.aabb;
@@ -352,7 +413,7 @@ impl Nerf {
         }
         let sigma = self.density(&pts)?;
         for (c, s) in self.grid.iter_mut().zip(sigma) {
-            *c = if *c == f32::MAX { s } else { (*c * 0.95).max(s) };
+            *c = if *c == f32::MAX { s } else { (*c * 0.8).max(s) };
         }
         Ok(())
     }
@@ -468,10 +529,15 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
     let total: usize = sizes.iter().sum();
     let mut step = 0;
     let mut last: Option<LogEntry> = None;
+    // Seconds spent in: grid updates, ray generation and marching, compaction, forward, backward, Adam.
+    let mut prof = [0f64; 6];
     while step < config.steps && started.elapsed().as_secs_f64() < config.max_seconds {
         if step % 16 == 0 {
+            let t = std::time::Instant::now();
             nerf.update_grid(&mut rng)?;
+            prof[0] += t.elapsed().as_secs_f64();
         }
+        let t_rays = std::time::Instant::now();
         // Rays through random pixels of random images, over a random background colour.
         let mut rays = Vec::with_capacity(n_rays);
         let mut target = Vec::with_capacity(3 * n_rays);
@@ -493,7 +559,12 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
                 bg.push(b[c]);
             }
         }
-        let marched = nerf.compact(nerf.march(&rays, Some(&mut rng)), 1e-3)?;
+        let behind = config.solid_prior_depth_steps * nerf.step_size();
+        prof[1] += t_rays.elapsed().as_secs_f64();
+        let t_compact = std::time::Instant::now();
+        let (marched, inside) = nerf.march_until_opaque(&rays, Some(&mut rng), 1e-3, behind)?;
+        prof[2] += t_compact.elapsed().as_secs_f64();
+        let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
         let lr = config.lr * if step * 10 >= config.steps * 9 { 0.1 } else if step * 4 >= config.steps * 3 { 0.33 } else { 1.0 };
         let loss = if m == 0 {
@@ -502,7 +573,7 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
             mse
         } else {
             let head = nerf.density_head(&marched.pos)?;
-            let sigma = Nerf::sigma_of(&head)?;
+            let sigma = nerf.sigma_of(&head)?;
             let rgb = nerf.rgb_of(&head, &marched.dirs)?;
             let comp = sigma.apply_op2(&rgb, Composite { samples: Arc::new(marched.samples) })?;
             let color = comp.narrow(1, 0, 3)?;
@@ -510,10 +581,24 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
             let bg_t = Tensor::from_vec(bg, (n_rays, 3), device)?;
             let pred = (color + bg_t.broadcast_mul(&(1.0 - alpha)?)?)?;
             let target_t = Tensor::from_vec(target, (n_rays, 3), device)?;
-            let loss = (pred - target_t)?.sqr()?.mean_all()?;
+            let mse = (pred - target_t)?.sqr()?.mean_all()?;
+            let loss = if config.solid_prior_weight > 0.0 && !inside.is_empty() {
+                // Solid objects: just behind where a ray turned opaque the density stays high, so the
+                // inside, which no camera sees, slices as filled rather than as noise.
+                let logit = (nerf.density_head(&inside)?.narrow(1, 0, 1)? + config.density_bias as f64)?;
+                let short = (logit.neg()? + (SOLID_SIGMA.ln() as f64))?.relu()?;
+                (&mse + (short.sqr()?.mean_all()? * config.solid_prior_weight)?)?
+            } else {
+                mse.clone()
+            };
+            prof[3] += t_fwd.elapsed().as_secs_f64();
+            let t_bwd = std::time::Instant::now();
             let grads = loss.backward()?;
+            prof[4] += t_bwd.elapsed().as_secs_f64();
+            let t_adam = std::time::Instant::now();
             adam.step(&nerf.vars(), &grads, lr)?;
-            loss.to_scalar::<f32>()? as f64
+            prof[5] += t_adam.elapsed().as_secs_f64();
+            mse.to_scalar::<f32>()? as f64
         };
         step += 1;
         let entry = LogEntry { step, seconds: started.elapsed().as_secs_f64(), loss, psnr_db: psnr(loss), rays: n_rays, samples: m };
@@ -529,6 +614,10 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
     if let Some(e) = last.filter(|e| log.last().is_none_or(|l: &LogEntry| l.step != e.step)) {
         log.push(e);
     }
+    tracing::info!(
+        "training time: grid {:.1} s, rays {:.1} s, marching {:.1} s, forward {:.1} s, backward {:.1} s, adam {:.1} s",
+        prof[0], prof[1], prof[2], prof[3], prof[4], prof[5]
+    );
     nerf.update_grid(&mut rng)?;
     let train_seconds = started.elapsed().as_secs_f64();
     let sidecar = Sidecar { format: FORMAT.into(), config, frame: data.frame.clone(), dataset: data.dir.display().to_string(), train_seconds, steps: step, log };

@@ -27,36 +27,82 @@ pub fn levels(n: usize, base: u32, max_res: u32, table_size: usize) -> Vec<Level
         .collect()
 }
 
-#[inline]
-fn corner_index(level: &Level, t: usize, x: u32, y: u32, z: u32) -> usize {
+/// Accumulate `scale` times the trilinear blend of the 8 corners of the cell holding `p` (in [0, 1]^3)
+/// at `level` into `out`, or, with `grad`, scatter `g * weight` into the table's gradient.
+#[inline(always)]
+fn level_point<const F: usize>(level: &Level, mask: usize, p: &[f32], mut visit: impl FnMut(usize, f32)) {
+    let r = level.res as f32;
+    let mut b = [0u32; 3];
+    let mut w1 = [0f32; 3];
+    for d in 0..3 {
+        let s = p[d].clamp(0.0, 1.0) * r;
+        // s >= 0, so truncation is floor (and cheaper than floorf without SSE4.1).
+        let f = (s as u32).min(level.res - 1);
+        b[d] = f;
+        w1[d] = s - f as f32;
+    }
+    let w0 = [1.0 - w1[0], 1.0 - w1[1], 1.0 - w1[2]];
     if level.dense {
-        let r = level.res as usize + 1;
-        x as usize + y as usize * r + z as usize * r * r
+        let n = level.res as usize + 1;
+        let base = b[0] as usize + n * (b[1] as usize + n * b[2] as usize);
+        let off = [0, 1, n, n + 1, n * n, n * n + 1, n * n + n, n * n + n + 1];
+        for (c, o) in off.iter().enumerate() {
+            let w = (if c & 1 == 0 { w0[0] } else { w1[0] }) * (if c & 2 == 0 { w0[1] } else { w1[1] }) * (if c & 4 == 0 { w0[2] } else { w1[2] });
+            visit(base + o, w);
+        }
     } else {
-        // The spatial hash of Teschner et al., as Instant-NGP uses it; t is a power of two.
-        ((x ^ y.wrapping_mul(2_654_435_761) ^ z.wrapping_mul(805_459_861)) as usize) & (t - 1)
+        // The spatial hash of Teschner et al., as Instant-NGP uses it; the table size is a power of two.
+        let hx = [b[0], b[0] + 1];
+        let hy = [b[1].wrapping_mul(2_654_435_761), (b[1] + 1).wrapping_mul(2_654_435_761)];
+        let hz = [b[2].wrapping_mul(805_459_861), (b[2] + 1).wrapping_mul(805_459_861)];
+        for c in 0..8 {
+            let (i, j, k) = (c & 1, (c >> 1) & 1, c >> 2);
+            let w = (if i == 0 { w0[0] } else { w1[0] }) * (if j == 0 { w0[1] } else { w1[1] }) * (if k == 0 { w0[2] } else { w1[2] });
+            visit(((hx[i] ^ hy[j] ^ hz[k]) as usize) & mask, w);
+        }
     }
 }
 
-/// The 8 corners of the cell holding `p` (in [0, 1]^3) at `level`: table entry and trilinear weight.
-#[inline]
-fn corners(level: &Level, t: usize, p: [f32; 3]) -> [(usize, f32); 8] {
-    let r = level.res as f32;
-    let mut base = [0u32; 3];
-    let mut frac = [0f32; 3];
-    for d in 0..3 {
-        let s = p[d].clamp(0.0, 1.0) * r;
-        let f = s.floor().min(r - 1.0).max(0.0);
-        base[d] = f as u32;
-        frac[d] = s - f;
+/// One level's features of every point ([N, F]).
+fn encode_level(level: &Level, t: usize, f: usize, pos: &[f32], tab: &[f32]) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for.
+        return unsafe { encode_level_avx2(level, t, f, pos, tab) };
     }
-    let mut out = [(0usize, 0f32); 8];
-    for (c, o) in out.iter_mut().enumerate() {
-        let (dx, dy, dz) = ((c & 1) as u32, ((c >> 1) & 1) as u32, ((c >> 2) & 1) as u32);
-        let w = (if dx == 1 { frac[0] } else { 1.0 - frac[0] }) * (if dy == 1 { frac[1] } else { 1.0 - frac[1] }) * (if dz == 1 { frac[2] } else { 1.0 - frac[2] });
-        *o = (corner_index(level, t, base[0] + dx, base[1] + dy, base[2] + dz), w);
+    encode_level_generic(level, t, f, pos, tab)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn encode_level_avx2(level: &Level, t: usize, f: usize, pos: &[f32], tab: &[f32]) -> Vec<f32> {
+    encode_level_generic(level, t, f, pos, tab)
+}
+
+#[inline(always)]
+fn encode_level_generic(level: &Level, t: usize, f: usize, pos: &[f32], tab: &[f32]) -> Vec<f32> {
+    let n = pos.len() / 3;
+    let mut o = vec![0f32; n * f];
+    if f == 2 {
+        for (i, p) in pos.chunks_exact(3).enumerate() {
+            let (mut a, mut b) = (0f32, 0f32);
+            level_point::<2>(level, t - 1, p, |idx, w| {
+                a += w * tab[2 * idx];
+                b += w * tab[2 * idx + 1];
+            });
+            o[2 * i] = a;
+            o[2 * i + 1] = b;
+        }
+    } else {
+        for (i, p) in pos.chunks_exact(3).enumerate() {
+            level_point::<0>(level, t - 1, p, |idx, w| {
+                for k in 0..f {
+                    o[i * f + k] += w * tab[idx * f + k];
+                }
+            });
+        }
     }
-    out
+    o
 }
 
 /// `encode(positions [N, 3] in [0,1]^3, table [L * T, F]) -> features [N, L * F]`; the gradient flows to
@@ -80,24 +126,13 @@ impl HashEncode {
     /// Features of `pos` (flattened [N, 3]), written level-major into `out` ([N, L * F]).
     pub fn forward_slice(&self, pos: &[f32], table: &[f32], out: &mut [f32]) {
         let (f, t, nl) = (self.features, self.table_size, self.levels.len());
-        let n = pos.len() / 3;
         // One level per task: each level's table stays in cache. Then interleave.
         let per_level: Vec<Vec<f32>> = self
             .levels
             .par_iter()
             .enumerate()
             .map(|(l, level)| {
-                let tab = &table[l * t * f..(l + 1) * t * f];
-                let mut o = vec![0f32; n * f];
-                for i in 0..n {
-                    let p = [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]];
-                    for (idx, w) in corners(level, t, p) {
-                        for k in 0..f {
-                            o[i * f + k] += w * tab[idx * f + k];
-                        }
-                    }
-                }
-                o
+                encode_level(level, t, f, pos, &table[l * t * f..(l + 1) * t * f])
             })
             .collect();
         out.par_chunks_mut(nl * f).enumerate().for_each(|(i, row)| {
@@ -115,12 +150,11 @@ impl HashEncode {
         grad.par_chunks_mut(t * f).zip(self.levels.par_iter()).enumerate().for_each(|(l, (g, level))| {
             for i in 0..n {
                 let go = &grad_out[i * nl * f + l * f..i * nl * f + (l + 1) * f];
-                let p = [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]];
-                for (idx, w) in corners(level, t, p) {
+                level_point::<0>(level, t - 1, &pos[3 * i..3 * i + 3], |idx, w| {
                     for k in 0..f {
                         g[idx * f + k] += w * go[k];
                     }
-                }
+                });
             }
         });
         grad
@@ -163,6 +197,46 @@ impl CustomOp2 for HashEncode {
         let grad = self.backward_slice(&p, &g);
         Ok((None, Some(Tensor::from_vec(grad, table.shape(), table.device())?)))
     }
+}
+
+/// The density MLP's forward pass for sigma alone, fused: `exp(clamp(relu(enc W1) . w2 + bias))` per
+/// row of `enc` ([N, E]); `w1` is [E, H] row-major and `w2` the first column of the second layer ([H]).
+pub fn density_mlp(enc: &[f32], e: usize, w1: &[f32], w2: &[f32], bias: f32) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for.
+        return unsafe { density_mlp_avx2(enc, e, w1, w2, bias) };
+    }
+    density_mlp_generic(enc, e, w1, w2, bias)
+}
+
+/// The same loops, compiled for AVX2 + FMA: the compiler vectorises the hidden layer 8 wide.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn density_mlp_avx2(enc: &[f32], e: usize, w1: &[f32], w2: &[f32], bias: f32) -> Vec<f32> {
+    density_mlp_generic(enc, e, w1, w2, bias)
+}
+
+#[inline(always)]
+fn density_mlp_generic(enc: &[f32], e: usize, w1: &[f32], w2: &[f32], bias: f32) -> Vec<f32> {
+    let h = w2.len();
+    let n = enc.len() / e;
+    let mut out = vec![0f32; n];
+    out.par_chunks_mut(1024).zip(enc.par_chunks(1024 * e)).for_each(|(o, rows)| {
+        let mut hid = vec![0f32; h];
+        for (k, x) in rows.chunks_exact(e).enumerate() {
+            hid.iter_mut().for_each(|v| *v = 0.0);
+            for (i, &xi) in x.iter().enumerate() {
+                let wr = &w1[i * h..(i + 1) * h];
+                for (v, &w) in hid.iter_mut().zip(wr) {
+                    *v += xi * w;
+                }
+            }
+            let logit: f32 = hid.iter().zip(w2).map(|(&v, &w)| v.max(0.0) * w).sum::<f32>() + bias;
+            o[k] = logit.clamp(-15.0, 15.0).exp();
+        }
+    });
+    out
 }
 
 /// Where each ray's samples lie in the flat sample arrays, and each sample's step length.

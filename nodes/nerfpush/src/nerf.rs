@@ -1,0 +1,373 @@
+//! `nerfpush nerf render|train|eval` and `nerfpush surface`: the object's NeRF and its surface.
+use anyhow::{bail, Context, Result};
+use candle_core::Device;
+use clap::{Args, Subcommand};
+use graph::config::ObjectInfo;
+use nalgebra::Point3;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use surface_server::camera::Camera;
+use surface_server::mesh::ColoredMesh;
+use surface_server::nerf::{self, Nerf, NerfConfig};
+use surface_server::render::{self, RenderOptions};
+use surface_server::surface;
+
+#[derive(Subcommand, Debug)]
+pub enum NerfCommand {
+    /// Render posed views of an object's visual mesh in the NeRF-synthetic (Blender) format.
+    Render(RenderArgs),
+    /// Train an Instant-NGP style NeRF on a transforms_*.json dataset.
+    Train(TrainArgs),
+    /// Test-view PSNR, and the slice's IoU and Hausdorff distance against the mesh's cross-section.
+    Eval(EvalArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    #[arg(long)]
+    pub object: String,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Training views (validation and test views are 10 and 20).
+    #[arg(long, default_value_t = 100)]
+    pub views: usize,
+    /// Image width and height in pixels.
+    #[arg(long, default_value_t = 128)]
+    pub size: u32,
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// A directory with transforms_train.json (ours, or any NeRF-synthetic / instant-ngp dataset).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Model directory to write (model.safetensors + model.json).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 2000)]
+    pub steps: usize,
+    /// Stop training at this wall time (s).
+    #[arg(long, default_value_t = 300.0)]
+    pub max_seconds: f64,
+    /// log2 of the hash table size per level.
+    #[arg(long, default_value_t = 16)]
+    pub log2_table_size: u32,
+    /// Samples per step (after dropping those behind opaque surfaces).
+    #[arg(long, default_value_t = 1 << 15)]
+    pub samples: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The dataset; its test split gives the PSNR.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// World height of the slice (default: the object's slice_z_m).
+    #[arg(long)]
+    pub z: Option<f64>,
+    #[arg(long, default_value_t = 1.0)]
+    pub tau: f64,
+    #[arg(long, default_value_t = 256)]
+    pub res: u32,
+    /// The object whose mesh gives the exact cross-section (default: the one the model was trained on).
+    #[arg(long)]
+    pub object: Option<String>,
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct SurfaceArgs {
+    #[arg(long)]
+    pub model: PathBuf,
+    /// World height (m); the object's slice_z_m by default.
+    #[arg(long, allow_hyphen_values = true)]
+    pub z: Option<f64>,
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub tau: f64,
+    #[arg(long, default_value_t = 256)]
+    pub res: u32,
+    #[arg(long, default_value_t = 64)]
+    pub points: u32,
+    /// Draw the density slice with the contour beside a NeRF rendering (the report's Fig. 2).
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(cmd: NerfCommand) -> Result<()> {
+    match cmd {
+        NerfCommand::Render(a) => render_cmd(a),
+        NerfCommand::Train(a) => train_cmd(a),
+        NerfCommand::Eval(a) => eval_cmd(a),
+    }
+}
+
+/// The object's visual mesh (object frame) and its info, from the assets' URDF.
+pub fn object_mesh(data: &Path, name: &str) -> Result<(ObjectInfo, ColoredMesh)> {
+    let info = ObjectInfo::load(data, name)?;
+    let mesh = ColoredMesh::from_urdf_visuals(&info.urdf_path(data))?;
+    Ok((info, mesh))
+}
+
+fn render_cmd(a: RenderArgs) -> Result<()> {
+    let data = a.data_dir.unwrap_or_else(graph::config::data_dir);
+    let (info, mesh) = object_mesh(&data, &a.object)?;
+    let frame = render::frame_for(&mesh, &info.name, info.com_height_m);
+    let opt = RenderOptions { train_views: a.views, size: a.size, ..Default::default() };
+    let t = Instant::now();
+    render::write_dataset(&mesh, &frame, &a.out, &opt)?;
+    eprintln!(
+        "rendered {} ({} triangles): {} + {} + {} views of {} px in {:.1} s into {}",
+        a.object,
+        mesh.triangles.len(),
+        opt.train_views,
+        opt.val_views,
+        opt.test_views,
+        opt.size,
+        t.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn train_cmd(a: TrainArgs) -> Result<()> {
+    let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
+    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, target_samples: a.samples, seed: a.seed, ..Default::default() };
+    eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
+    let bar = indicatif::ProgressBar::new(config.steps as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));
+    let mut smooth = None::<f64>;
+    let (model, sidecar) = nerf::train(&data, config, &Device::Cpu, |e| {
+        let s = smooth.map_or(e.loss, |s| 0.95 * s + 0.05 * e.loss);
+        smooth = Some(s);
+        bar.set_position(e.step as u64);
+        bar.set_message(format!("loss {:.5} psnr {:.2} dB, {} rays, {} samples", s, nerf::psnr(s), e.rays, e.samples));
+    })?;
+    bar.finish();
+    let val = match surface_server::dataset::Dataset::load(&a.data, "val") {
+        Ok(v) => Some(nerf::test_psnr(&model, &v)?.0),
+        Err(_) => None,
+    };
+    let final_psnr = val.unwrap_or_else(|| nerf::psnr(smooth.unwrap_or(1.0)));
+    model.save(&a.out, &sidecar)?;
+    let out = serde_json::json!({
+        "model": a.out,
+        "train_seconds": sidecar.train_seconds,
+        "steps": sidecar.steps,
+        "final_psnr_db": final_psnr,
+        "psnr_split": if val.is_some() { "val" } else { "train batches" },
+        "occupied_fraction": model.occupied_fraction(),
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!("trained {} steps in {:.1} s, PSNR {:.2} dB; model in {}", sidecar.steps, sidecar.train_seconds, final_psnr, a.out.display());
+    }
+    Ok(())
+}
+
+/// The object a model is of, for defaults that need its info.
+fn model_object(model: &Nerf, explicit: Option<&str>) -> Option<String> {
+    explicit.map(str::to_string).or_else(|| model.frame.object.clone())
+}
+
+fn default_z(model: &Nerf, data: &Path, z: Option<f64>, object: Option<&str>) -> Result<f64> {
+    if let Some(z) = z {
+        return Ok(z);
+    }
+    match model_object(model, object) {
+        Some(name) => Ok(ObjectInfo::load(data, &name)?.slice_z_m),
+        None => bail!("the model names no object: give --z"),
+    }
+}
+
+fn eval_cmd(a: EvalArgs) -> Result<()> {
+    let data_dir = a.data_dir.clone().unwrap_or_else(graph::config::data_dir);
+    let (model, sidecar) = Nerf::load(&a.model, &Device::Cpu)?;
+    let test = surface_server::dataset::Dataset::load(&a.data, "test")?;
+    let t = Instant::now();
+    let (psnr_db, views) = nerf::test_psnr(&model, &test)?;
+    let render_s = t.elapsed().as_secs_f64();
+    let z = default_z(&model, &data_dir, a.z, a.object.as_deref())?;
+    surface::check_query(&model, z, a.tau, a.res, 64).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let name = model_object(&model, a.object.as_deref()).context("the model names no object: give --object for the exact cross-section")?;
+    let (_, mesh) = object_mesh(&data_dir, &name)?;
+    let slice = surface::slice(&model, z, a.res as usize)?;
+    let metrics = match surface::extract(&slice, a.tau, 64) {
+        Ok(s) => surface_server::eval::compare(&slice, a.tau, &s.loops, &mesh, model.frame.world_z_to_object(z)),
+        Err(e) => bail!("{e}"),
+    };
+    let out = serde_json::json!({
+        "object": name,
+        "psnr_db": psnr_db,
+        "psnr_views_db": views,
+        "iou": metrics.iou,
+        "hausdorff_mm": metrics.hausdorff_mm,
+        "nerf_to_mesh_mm": metrics.nerf_to_mesh_mm,
+        "mesh_to_nerf_mm": metrics.mesh_to_nerf_mm,
+        "z_m": z,
+        "tau": a.tau,
+        "res": a.res,
+        "train_seconds": sidecar.train_seconds,
+        "steps": sidecar.steps,
+        "test_views": test.images.len(),
+        "render_seconds": render_s,
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!(
+            "{name}: test PSNR {psnr_db:.2} dB over {} views; at z = {z:.4} m IoU {:.4}, Hausdorff {:.2} mm",
+            test.images.len(),
+            metrics.iou,
+            metrics.hausdorff_mm
+        );
+    }
+    Ok(())
+}
+
+pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
+    let data_dir = a.data_dir.clone().unwrap_or_else(graph::config::data_dir);
+    let (model, _) = Nerf::load(&a.model, &Device::Cpu)?;
+    let z = default_z(&model, &data_dir, a.z, None)?;
+    surface::check_query(&model, z, a.tau, a.res, a.points).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let t = Instant::now();
+    let slice = surface::slice(&model, z, a.res as usize)?;
+    let s = surface::extract(&slice, a.tau, a.points as usize).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let elapsed_ms = t.elapsed().as_secs_f64() * 1e3;
+    if let Some(png) = &a.png {
+        fig2(&model, &slice, &s, png)?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "z_m": z, "tau": a.tau, "points": s.points, "extents_m": s.extents_m, "r_g": s.r_g,
+                "components": s.components, "elapsed_ms": elapsed_ms, "area_m2": s.area_m2,
+                "centroid_m": s.centroid_m, "resolution": a.res,
+            })
+        );
+    } else {
+        println!(
+            "z = {z:.4} m, tau {}: {} points, extents {:.4} x {:.4} m, r_g {:.4} m, {} component(s), {:.1} ms",
+            a.tau,
+            s.points.len(),
+            s.extents_m[0],
+            s.extents_m[1],
+            s.r_g,
+            s.components,
+            elapsed_ms
+        );
+    }
+    Ok(())
+}
+
+/// The report's Fig. 2: the density slice (log scale) with the contour and its resampled points, beside
+/// a NeRF rendering of the object from above at an angle.
+pub fn fig2(model: &Nerf, slice: &surface::Slice, s: &surface::Surface, path: &Path) -> Result<()> {
+    let panel = 384u32;
+    let mut img = image::RgbImage::from_pixel(2 * panel, panel, image::Rgb([255, 255, 255]));
+    let r = slice.res;
+    let max = slice.sigma.iter().cloned().fold(1.0f32, f32::max).ln_1p();
+    for y in 0..panel {
+        for x in 0..panel {
+            let i = (x as usize * r / panel as usize).min(r - 1);
+            let j = ((panel - 1 - y) as usize * r / panel as usize).min(r - 1);
+            let v = slice.sigma[j * r + i].max(0.0).ln_1p() / max;
+            img.put_pixel(x, y, image::Rgb(colormap(v)));
+        }
+    }
+    let to_px = |p: [f64; 2]| (((p[0] - slice.x0) / (slice.cell * r as f64) * panel as f64) as f32, (panel as f64 - (p[1] - slice.y0) / (slice.cell * r as f64) * panel as f64) as f32);
+    for lp in &s.loops {
+        for k in 0..lp.len() {
+            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(lp[k]), to_px(lp[(k + 1) % lp.len()]), image::Rgb([255, 40, 40]));
+        }
+    }
+    for p in &s.points {
+        let (x, y) = to_px(*p);
+        imageproc::drawing::draw_hollow_circle_mut(&mut img, (x as i32, y as i32), 3, image::Rgb([255, 255, 255]));
+    }
+    // The NeRF seen from above at 35 degrees of elevation.
+    let eye = Point3::new(2.2, -1.6, 2.0);
+    let cam = Camera::look_at(eye, Point3::origin(), panel, 0.6911);
+    let rgb = model.render_image(&cam, [1.0; 3])?;
+    for (k, c) in rgb.iter().enumerate() {
+        let (x, y) = (k as u32 % panel, k as u32 / panel);
+        let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+        img.put_pixel(panel + x, y, image::Rgb([q(c[0]), q(c[1]), q(c[2])]));
+    }
+    img.save(path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// A perceptually ordered dark-blue to yellow ramp.
+fn colormap(v: f32) -> [u8; 3] {
+    let stops = [[68.0, 1.0, 84.0], [59.0, 82.0, 139.0], [33.0, 145.0, 140.0], [94.0, 201.0, 98.0], [253.0, 231.0, 37.0]];
+    let t = v.clamp(0.0, 1.0) * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f32;
+    let c = |k: usize| (stops[i][k] * (1.0 - f) + stops[i + 1][k] * f) as u8;
+    [c(0), c(1), c(2)]
+}
+
+/// `nerfpush bench nerf`: hash-encoding and density throughput on random points of the NeRF box, and
+/// the wall time of a 256 x 256 surface query (slice + contour), medians of repeated runs.
+pub fn bench(model_dir: &Path, points: usize, json: bool) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    let (model, _) = Nerf::load(model_dir, &Device::Cpu)?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let [lo, hi] = model.frame.aabb;
+    let pts: Vec<f32> = (0..points).flat_map(|_| (0..3).map(|k| rng.random_range(lo[k]..hi[k]) as f32).collect::<Vec<_>>()).collect();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let time = |f: &mut dyn FnMut() -> Result<()>| -> Result<f64> {
+        f()?;
+        let mut v = Vec::new();
+        for _ in 0..5 {
+            let t = Instant::now();
+            f()?;
+            v.push(t.elapsed().as_secs_f64());
+        }
+        Ok(median(v))
+    };
+    let enc_s = time(&mut || model.encode(&pts).map(|_| ()))?;
+    let dens_s = time(&mut || model.density(&pts).map(|_| ()))?;
+    let z = model.frame.com_height_m;
+    let mut surf = Vec::new();
+    for _ in 0..11 {
+        let t = Instant::now();
+        let slice = surface::slice(&model, z, 256)?;
+        let s = surface::extract(&slice, 1.0, 64);
+        surf.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(s.ok());
+    }
+    let out = serde_json::json!({
+        "points": points,
+        "threads": rayon::current_num_threads(),
+        "hash_encode_points_per_s": points as f64 / enc_s,
+        "density_points_per_s": points as f64 / dens_s,
+        "get_surface_256_ms": median(surf),
+    });
+    if json {
+        println!("{out}");
+    } else {
+        println!("{out:#}");
+    }
+    Ok(())
+}

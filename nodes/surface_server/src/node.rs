@@ -1,0 +1,35 @@
+//! The `surface_server` node's logic, without DDS: a GetSurface request in, its response out.
+use crate::nerf::Nerf;
+use crate::surface::{self, SurfaceError};
+use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, Header, Point32, Polygon, PolygonStamped, Time};
+use std::time::Instant;
+
+/// The frame the contour is given in: the object's (its URDF's) frame, as panda_sim's /tf names it.
+pub const OBJECT_FRAME: &str = "object";
+
+/// Answer one query. Bad numbers and a z that cuts no object give `success = false` with the reason.
+pub fn answer(nerf: &Nerf, req: &GetSurfaceRequest, stamp: Time) -> GetSurfaceResponse {
+    let started = Instant::now();
+    let mut resp = GetSurfaceResponse { contour: PolygonStamped { header: Header { stamp, frame_id: OBJECT_FRAME.into() }, ..Default::default() }, ..Default::default() };
+    let result = surface::check_query(nerf, req.z, req.tau, req.resolution, req.points).and_then(|()| {
+        let slice = surface::slice(nerf, req.z, req.resolution as usize).map_err(|e| SurfaceError::Invalid(format!("density query failed: {e:#}")))?;
+        surface::extract(&slice, req.tau, req.points as usize)
+    });
+    match result {
+        Ok(s) => {
+            resp.success = true;
+            resp.message = format!("{} points, {} component(s)", s.points.len(), s.components);
+            resp.contour.polygon = Polygon { points: s.points.iter().map(|p| Point32 { x: p[0] as f32, y: p[1] as f32, z: nerf.frame.world_z_to_object(req.z) as f32 }).collect() };
+            resp.width_m = s.extents_m[0];
+            resp.length_m = s.extents_m[1];
+            resp.r_g = s.r_g;
+            resp.components = s.components as u32;
+        }
+        Err(e) => {
+            resp.success = false;
+            resp.message = e.to_string();
+        }
+    }
+    resp.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+    resp
+}

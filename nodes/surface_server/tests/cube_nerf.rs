@@ -1,0 +1,106 @@
+//! End to end on a small cube: render a dataset from the mesh, train a small NeRF, and check the
+//! slice against the mesh's exact cross-section; then the model's round trip and the bad inputs.
+use candle_core::Device;
+use nerfpush_msgs::{GetSurfaceRequest, Time};
+use surface_server::dataset::Dataset;
+use surface_server::mesh::ColoredMesh;
+use surface_server::nerf::{self, Nerf, NerfConfig};
+use surface_server::render::{self, RenderOptions};
+use surface_server::{eval, node, surface};
+
+const SIDE: f64 = 0.1;
+const COM: f64 = 0.05;
+
+#[test]
+fn a_small_cube_nerf_slices_like_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("cube");
+    let mesh = ColoredMesh::cuboid([SIDE; 3], [0.8, 0.3, 0.2]);
+    let frame = render::frame_for(&mesh, "cube", COM);
+    let opt = RenderOptions { train_views: 40, val_views: 2, test_views: 3, size: 64, supersample: 2, ..Default::default() };
+    render::write_dataset(&mesh, &frame, &data, &opt).unwrap();
+    let train = Dataset::load(&data, "train").unwrap();
+    assert_eq!(train.images.len(), 40);
+    assert_eq!(train.frame, frame, "the frame mapping travels with the data");
+
+    let config = NerfConfig { steps: 300, max_seconds: 600.0, target_samples: 1 << 13, log2_table_size: 14, max_resolution: 256, ..Default::default() };
+    let (model, sidecar) = nerf::train(&train, config, &Device::Cpu, |_| {}).unwrap();
+    let first = sidecar.log.first().unwrap().loss;
+    let last = sidecar.log.last().unwrap().loss;
+    assert!(last < first / 4.0, "the loss fell from {first} to {last}");
+
+    // Mid-height of the cube: a 10 cm square.
+    let z = COM;
+    let slice = surface::slice(&model, z, 128).unwrap();
+    let s = surface::extract(&slice, 1.0, 64).unwrap();
+    let m = eval::compare(&slice, 1.0, &s.loops, &mesh, frame.world_z_to_object(z));
+    eprintln!("cube: {m:?}, extents {:?}, {} steps in {:.1} s", s.extents_m, sidecar.steps, sidecar.train_seconds);
+    assert!(m.iou >= 0.9, "IoU {}", m.iou);
+    for e in s.extents_m {
+        assert!((e - SIDE).abs() < 0.01, "extents {:?}", s.extents_m);
+    }
+
+    // Saved and loaded, the model answers the same.
+    let model_dir = dir.path().join("model");
+    model.save(&model_dir, &sidecar).unwrap();
+    let (back, side2) = Nerf::load(&model_dir, &Device::Cpu).unwrap();
+    assert_eq!(side2.steps, sidecar.steps);
+    let pts = [0.0f32, 0.0, 0.0, 0.5, 0.2, -0.3];
+    assert_eq!(model.density(&pts).unwrap(), back.density(&pts).unwrap());
+
+    // The service logic: a good query, an empty one above the cube, and refused numbers.
+    let ok = node::answer(&back, &GetSurfaceRequest { z, tau: 1.0, resolution: 64, points: 32 }, Time::default());
+    assert!(ok.success, "{}", ok.message);
+    assert_eq!(ok.contour.polygon.points.len(), 32);
+    assert_eq!(ok.contour.header.frame_id, "object");
+    assert!((ok.width_m - SIDE).abs() < 0.015 && (ok.r_g - (2.0 * SIDE * SIDE / 12.0).sqrt()).abs() < 0.01, "{ok:?}");
+    let (_, top) = frame.world_z_range();
+    let above = node::answer(&back, &GetSurfaceRequest { z: top - 0.005, tau: 1.0, resolution: 64, points: 32 }, Time::default());
+    assert!(!above.success && above.message.contains("empty surface"), "{}", above.message);
+    for (req, what) in [
+        (GetSurfaceRequest { z: f64::NAN, tau: 1.0, resolution: 64, points: 32 }, "z"),
+        (GetSurfaceRequest { z: 5.0, tau: 1.0, resolution: 64, points: 32 }, "outside"),
+        (GetSurfaceRequest { z, tau: -1.0, resolution: 64, points: 32 }, "tau"),
+        (GetSurfaceRequest { z, tau: f64::INFINITY, resolution: 64, points: 32 }, "tau"),
+        (GetSurfaceRequest { z, tau: 1.0, resolution: 0, points: 32 }, "resolution"),
+        (GetSurfaceRequest { z, tau: 1.0, resolution: 64, points: 0 }, "points"),
+    ] {
+        let r = node::answer(&back, &req, Time::default());
+        assert!(!r.success && r.message.contains(what), "{req:?}: {}", r.message);
+    }
+}
+
+#[test]
+fn missing_and_corrupt_inputs_name_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = format!("{:#}", Dataset::load(&dir.path().join("nowhere"), "train").err().unwrap());
+    assert!(err.contains("transforms_train.json"), "{err}");
+
+    std::fs::write(dir.path().join("transforms_train.json"), r#"{"camera_angle_x": 0.7, "frames": [{"file_path": "./train/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]}"#).unwrap();
+    let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
+    assert!(err.contains("r_0.png"), "{err}");
+    std::fs::write(dir.path().join("transforms_train.json"), r#"{"frames": "no"}"#).unwrap();
+    let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
+    assert!(err.contains("frames"), "{err}");
+
+    // A model: the sidecar missing, then the weights corrupt, then a tensor of the wrong shape.
+    let model_dir = dir.path().join("model");
+    let err = format!("{:#}", Nerf::load(&model_dir, &Device::Cpu).err().unwrap());
+    assert!(err.contains("model.json"), "{err}");
+    let small = NerfConfig { log2_table_size: 10, levels: 4, max_resolution: 32, grid_resolution: 8, ..Default::default() };
+    let nerf = Nerf::new(small.clone(), surface_server::camera::FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
+    let sidecar = nerf::Sidecar { format: "nerfpush-ngp-1".into(), config: small.clone(), frame: nerf.frame.clone(), dataset: "x".into(), train_seconds: 0.0, steps: 0, log: vec![] };
+    nerf.save(&model_dir, &sidecar).unwrap();
+    assert!(Nerf::load(&model_dir, &Device::Cpu).is_ok());
+    let weights = model_dir.join("model.safetensors");
+    let bytes = std::fs::read(&weights).unwrap();
+    std::fs::write(&weights, &bytes[..bytes.len() / 2]).unwrap();
+    let err = format!("{:#}", Nerf::load(&model_dir, &Device::Cpu).err().unwrap());
+    assert!(err.contains("model.safetensors"), "{err}");
+    let mut other = sidecar.clone();
+    other.config.log2_table_size = 11;
+    std::fs::write(&weights, &bytes).unwrap();
+    std::fs::write(model_dir.join("model.json"), serde_json::to_string(&other).unwrap()).unwrap();
+    let err = format!("{:#}", Nerf::load(&model_dir, &Device::Cpu).err().unwrap());
+    assert!(err.contains("hash_table"), "{err}");
+}

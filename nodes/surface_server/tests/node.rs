@@ -1,0 +1,104 @@
+//! The surface_server binary on DDS: /surface/get_surface answers and refuses, /surface/contour is
+//! latched. The model is an untrained one, whose density starts at e^bias everywhere (the whole NeRF
+//! box is "inside"), so the contour is known: the box's (x, y) window.
+use candle_core::Device;
+use graph::topics::SURFACE_CONTOUR;
+use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
+use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped};
+use ros2_client::{Name, ServiceMapping, ServiceTypeName};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+use surface_server::camera::FrameMap;
+use surface_server::nerf::{Nerf, NerfConfig, Sidecar};
+
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn node_answers_get_surface_and_latches_the_contour() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = NerfConfig { log2_table_size: 12, levels: 8, max_resolution: 64, grid_resolution: 16, ..Default::default() };
+    let frame = FrameMap { object: Some("box".into()), scale: 10.0, offset_m: [0.0; 3], com_height_m: 0.1, aabb: [[-1.0; 3], [1.0; 3]] };
+    let nerf = Nerf::new(config.clone(), frame.clone(), &Device::Cpu).unwrap();
+    let sidecar = Sidecar { format: "nerfpush-ngp-1".into(), config, frame, dataset: "none".into(), train_seconds: 0.0, steps: 0, log: vec![] };
+    let model = dir.path().join("model");
+    nerf.save(&model, &sidecar).unwrap();
+
+    let domain = 150 + (std::process::id() % 50) as u16;
+    let _server = Kill(
+        Command::new(env!("CARGO_BIN_EXE_surface_server"))
+            .args(["--model", model.to_str().unwrap(), "--z", "0.1", "--points", "16"])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .spawn()
+            .unwrap(),
+    );
+    let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
+    let mut node = GraphNode::with_context(ctx, "test_client", &NodeConfig::default()).unwrap();
+    // A late subscriber still gets the contour published at start.
+    let mut contour = node.subscription::<PolygonStamped>(SURFACE_CONTOUR).unwrap();
+    let (c, _) = contour.recv_timeout(Duration::from_secs(60)).expect("no latched /surface/contour");
+    assert_eq!(c.polygon.points.len(), 16);
+    assert_eq!(c.header.frame_id, "object");
+
+    let qos = graph::qos::default_qos();
+    let client = node
+        .node
+        .create_client::<GetSurfaceRequest, GetSurfaceResponse>(
+            ServiceMapping::Enhanced,
+            &Name::new("/surface", "get_surface").unwrap(),
+            &ServiceTypeName::new("nerfpush_msgs", "GetSurface"),
+            qos.clone(),
+            qos,
+        )
+        .unwrap();
+    let call = |req: GetSurfaceRequest| -> GetSurfaceResponse {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < deadline {
+            let id = client.send_request(req.clone()).unwrap();
+            let resend = Instant::now() + Duration::from_secs(2);
+            while Instant::now() < resend {
+                if let Ok(Some((rid, resp))) = client.receive_response() {
+                    if rid == id {
+                        return resp;
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        panic!("no response to {req:?}");
+    };
+
+    let ok = call(GetSurfaceRequest { z: 0.1, tau: 1.0, resolution: 64, points: 24 });
+    assert!(ok.success, "{}", ok.message);
+    assert_eq!(ok.contour.polygon.points.len(), 24);
+    // The window is 0.2 m a side; the contour runs half a cell inside it.
+    assert!((ok.width_m - 0.2).abs() < 0.2 / 64.0 + 1e-6 && (ok.length_m - 0.2).abs() < 0.2 / 64.0 + 1e-6, "{ok:?}");
+    assert!((ok.r_g - ((ok.width_m.powi(2) + ok.length_m.powi(2)) / 12.0).sqrt()).abs() < 1e-12);
+    assert_eq!(ok.components, 1);
+
+    let bad = call(GetSurfaceRequest { z: 2.0, tau: 1.0, resolution: 64, points: 24 });
+    assert!(!bad.success && bad.message.contains("outside"), "{}", bad.message);
+    let nan = call(GetSurfaceRequest { z: f64::NAN, tau: 1.0, resolution: 64, points: 24 });
+    assert!(!nan.success, "{}", nan.message);
+    let huge = call(GetSurfaceRequest { z: 0.1, tau: 1e9, resolution: 64, points: 24 });
+    assert!(!huge.success && huge.message.contains("tau"), "{}", huge.message);
+    // Still serving, and the new query's contour is published.
+    let again = call(GetSurfaceRequest { z: 0.12, tau: 1.0, resolution: 32, points: 8 });
+    assert!(again.success, "{}", again.message);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut latest = None;
+    while Instant::now() < deadline {
+        if let Some((c, _)) = contour.recv_timeout(Duration::from_millis(200)) {
+            latest = Some(c.polygon.points.len());
+            if latest == Some(8) {
+                break;
+            }
+        }
+    }
+    assert_eq!(latest, Some(8), "the contour of the last query is published");
+}

@@ -59,6 +59,15 @@ pub struct TrainArgs {
     pub samples: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Added to sigma's logit at the start (sigma starts at e^bias everywhere).
+    #[arg(long, default_value_t = NerfConfig::default().density_bias, allow_hyphen_values = true)]
+    pub density_bias: f32,
+    /// Weight of the solid-object prior (0: off).
+    #[arg(long, default_value_t = NerfConfig::default().solid_prior_weight)]
+    pub solid_prior: f64,
+    /// Weight of the penalty on thin density in front of surfaces (0: off).
+    #[arg(long, default_value_t = NerfConfig::default().haze_weight)]
+    pub haze_weight: f64,
     #[arg(long)]
     pub json: bool,
 }
@@ -146,7 +155,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
-    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, target_samples: a.samples, seed: a.seed, ..Default::default() };
+    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
     eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
     let bar = indicatif::ProgressBar::new(config.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));
@@ -218,6 +227,10 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         "iou": metrics.iou,
         "hausdorff_mm": metrics.hausdorff_mm,
         "nerf_to_mesh_mm": metrics.nerf_to_mesh_mm,
+        "outer_iou": metrics.outer_iou,
+        "outer_hausdorff_mm": metrics.outer_hausdorff_mm,
+        "exact_area_m2": metrics.exact_area_m2,
+        "nerf_area_m2": metrics.nerf_area_m2,
         "mesh_to_nerf_mm": metrics.mesh_to_nerf_mm,
         "z_m": z,
         "tau": a.tau,
@@ -231,10 +244,12 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         println!("{out}");
     } else {
         println!(
-            "{name}: test PSNR {psnr_db:.2} dB over {} views; at z = {z:.4} m IoU {:.4}, Hausdorff {:.2} mm",
+            "{name}: test PSNR {psnr_db:.2} dB over {} views; at z = {z:.4} m IoU {:.4}, Hausdorff {:.2} mm; outer contour IoU {:.4}, Hausdorff {:.2} mm",
             test.images.len(),
             metrics.iou,
-            metrics.hausdorff_mm
+            metrics.hausdorff_mm,
+            metrics.outer_iou,
+            metrics.outer_hausdorff_mm
         );
     }
     Ok(())

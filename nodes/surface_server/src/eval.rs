@@ -12,6 +12,12 @@ pub struct SliceMetrics {
     pub nerf_to_mesh_mm: f64,
     pub mesh_to_nerf_mm: f64,
     pub exact_area_m2: f64,
+    pub nerf_area_m2: f64,
+    /// The same two figures for the regions the pushes see: inside the NeRF's largest contour, and the
+    /// exact section with its holes filled (hollow parts, like the clamp's U-channel handles, have
+    /// thin walls at mid-height that no camera sees from outside), against the section's outer outline.
+    pub outer_iou: f64,
+    pub outer_hausdorff_mm: f64,
 }
 
 fn point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -45,7 +51,46 @@ fn directed(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> f64 {
 /// mesh (object frame) cut at the same height, `object_z` in the object frame.
 pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredMesh, object_z: f64) -> SliceMetrics {
     let exact = mesh.cross_section(object_z);
-    let (mut inter, mut union, mut exact_cells) = (0usize, 0usize, 0usize);
+    let r = slice.res;
+    let exact_mask: Vec<bool> = (0..r * r).map(|k| { let c = slice.centre(k % r, k / r); inside_section(&exact, c[0], c[1]) }).collect();
+    let outside = reachable_from_border(&exact_mask, r);
+    // The exact outline: the segments with border-reachable outside next to them.
+    let cell_of = |p: [f64; 2]| -> Option<usize> {
+        let (i, j) = (((p[0] - slice.x0) / slice.cell).floor(), ((p[1] - slice.y0) / slice.cell).floor());
+        (i >= 0.0 && j >= 0.0 && (i as usize) < r && (j as usize) < r).then(|| j as usize * r + i as usize)
+    };
+    let outer_segs: Vec<[[f64; 2]; 2]> = exact
+        .iter()
+        .filter(|[a, b]| {
+            let m = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = (dx * dx + dy * dy).sqrt().max(1e-12);
+            let n = [-dy / l * 0.75 * slice.cell, dx / l * 0.75 * slice.cell];
+            [1.0, -1.0].iter().any(|s| cell_of([m[0] + s * n[0], m[1] + s * n[1]]).is_none_or(|c| outside[c]))
+        })
+        .copied()
+        .collect();
+    let largest: Option<&Vec<[f64; 2]>> = loops.first();
+    let (mut oi, mut ou) = (0usize, 0usize);
+    if let Some(lp) = largest {
+        let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len()).map(|k| [lp[k], lp[(k + 1) % lp.len()]]).collect();
+        for k in 0..r * r {
+            let c = slice.centre(k % r, k / r);
+            let a = inside_section(&lsegs, c[0], c[1]);
+            let b = !outside[k];
+            oi += (a && b) as usize;
+            ou += (a || b) as usize;
+        }
+    }
+    let outer_iou = if ou == 0 { 0.0 } else { oi as f64 / ou as f64 };
+    let outer_hausdorff_mm = match largest {
+        Some(lp) if !outer_segs.is_empty() => {
+            let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len()).map(|k| [lp[k], lp[(k + 1) % lp.len()]]).collect();
+            1e3 * directed(lp, &outer_segs).max(directed(&densify(&outer_segs, slice.cell / 4.0), &lsegs))
+        }
+        _ => f64::INFINITY,
+    };
+    let (mut inter, mut union, mut exact_cells, mut nerf_cells) = (0usize, 0usize, 0usize, 0usize);
     for j in 0..slice.res {
         for i in 0..slice.res {
             let c = slice.centre(i, j);
@@ -54,6 +99,7 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
             inter += (a && b) as usize;
             union += (a || b) as usize;
             exact_cells += b as usize;
+            nerf_cells += a as usize;
         }
     }
     let iou = if union == 0 { 1.0 } else { inter as f64 / union as f64 };
@@ -70,7 +116,33 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
         nerf_to_mesh_mm: 1e3 * a,
         mesh_to_nerf_mm: 1e3 * b,
         exact_area_m2: exact_cells as f64 * slice.cell * slice.cell,
+        nerf_area_m2: nerf_cells as f64 * slice.cell * slice.cell,
+        outer_iou,
+        outer_hausdorff_mm,
     }
+}
+
+/// Cells not in `mask` that connect (4-neighbour) to the grid's border through cells not in `mask`.
+pub fn reachable_from_border(mask: &[bool], r: usize) -> Vec<bool> {
+    let mut out = vec![false; r * r];
+    let mut stack: Vec<usize> = (0..r).flat_map(|i| [i, (r - 1) * r + i, i * r, i * r + r - 1]).filter(|&k| !mask[k]).collect();
+    for &k in &stack {
+        out[k] = true;
+    }
+    while let Some(k) = stack.pop() {
+        let (i, j) = (k % r, k / r);
+        let mut visit = |n: usize| {
+            if !mask[n] && !out[n] {
+                out[n] = true;
+                stack.push(n);
+            }
+        };
+        if i > 0 { visit(k - 1); }
+        if i + 1 < r { visit(k + 1); }
+        if j > 0 { visit(k - r); }
+        if j + 1 < r { visit(k + r); }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -101,5 +173,32 @@ mod tests {
         assert!((m.nerf_to_mesh_mm - 2.0 * 2f64.sqrt()).abs() < 0.25, "{m:?}");
         assert!((m.hausdorff_mm - m.nerf_to_mesh_mm).abs() < 1e-12, "{m:?}");
         assert!((m.exact_area_m2 - 0.0016).abs() < 2e-5);
+        // A solid box has no holes: the outer figures are the same.
+        assert!((m.outer_iou - m.iou).abs() < 0.01 && (m.outer_hausdorff_mm - m.hausdorff_mm).abs() < 0.05, "{m:?}");
+    }
+
+    #[test]
+    fn a_hollow_box_is_filled_for_the_outer_figures() {
+        // A 40 mm box with a 30 mm box inside it (a thin-walled shell, inner faces inward).
+        let mut mesh = ColoredMesh::cuboid([0.04, 0.04, 0.04], [1.0; 3]);
+        let mut inner = ColoredMesh::cuboid([0.03, 0.03, 0.03], [1.0; 3]);
+        inner.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+        mesh.append(&inner, &nalgebra::Isometry3::identity());
+        let res = 200;
+        let cell = 0.1 / res as f64;
+        // The NeRF sees it from outside: a solid 40 mm square.
+        let sigma: Vec<f32> = (0..res * res)
+            .map(|k| {
+                let (x, y) = (-0.05 + ((k % res) as f64 + 0.5) * cell, -0.05 + ((k / res) as f64 + 0.5) * cell);
+                (1.0 + (0.02 - x.abs().max(y.abs())) * 1000.0) as f32
+            })
+            .collect();
+        let slice = Slice { z_m: 0.0, res, x0: -0.05, y0: -0.05, cell, sigma };
+        let s = extract(&slice, 1.0, 64).unwrap();
+        let m = compare(&slice, 1.0, &s.loops, &mesh, 0.0);
+        assert!((m.exact_area_m2 - (0.0016 - 0.0009)).abs() < 2e-5, "{m:?}");
+        assert!((m.iou - 0.7 / 1.6).abs() < 0.01, "{m:?}");
+        assert!((m.hausdorff_mm - 5.0).abs() < 0.1, "the inner walls are 5 mm inside the outline: {m:?}");
+        assert!(m.outer_iou > 0.99 && m.outer_hausdorff_mm < 0.3, "{m:?}");
     }
 }

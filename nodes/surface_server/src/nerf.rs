@@ -37,6 +37,8 @@ pub struct NerfConfig {
     /// `solid_prior_depth_steps` ray steps behind where each training ray became opaque. 0 turns it off.
     pub solid_prior_weight: f64,
     pub solid_prior_depth_steps: f32,
+    /// Weight of the L1 penalty on the optical depth of samples thinner than HAZE_SIGMA. 0 turns it off.
+    pub haze_weight: f64,
     pub lr: f64,
     pub steps: usize,
     /// Stop at this wall time even if `steps` are not done.
@@ -60,6 +62,7 @@ impl Default for NerfConfig {
             density_bias: 3.0,
             solid_prior_weight: 1e-3,
             solid_prior_depth_steps: 2.0,
+            haze_weight: 0.0,
             lr: 1e-2,
             steps: 2000,
             max_seconds: 300.0,
@@ -93,6 +96,9 @@ pub struct Sidecar {
 
 /// The density the solid prior asks for just inside a surface (well above the report's tau = 1).
 pub const SOLID_SIGMA: f32 = 20.0;
+
+/// Densities below this count as haze for `haze_weight`.
+pub const HAZE_SIGMA: f32 = 10.0;
 
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 pub const SIDECAR_FILE: &str = "model.json";
@@ -582,14 +588,22 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
             let pred = (color + bg_t.broadcast_mul(&(1.0 - alpha)?)?)?;
             let target_t = Tensor::from_vec(target, (n_rays, 3), device)?;
             let mse = (pred - target_t)?.sqr()?.mean_all()?;
+            let mut loss = mse.clone();
+            if config.haze_weight > 0.0 {
+                // Haze: thin density (below HAZE_SIGMA) barely changes a rendering when its colour
+                // matches the surface behind it, yet it moves the tau = 1 level set outwards. An L1
+                // penalty on the optical depth of thin samples clears it.
+                let thin = sigma.clamp(0f32, HAZE_SIGMA)?;
+                loss = (loss + (thin.mean_all()? * (config.haze_weight * nerf.step_size() as f64))?)?;
+            }
             let loss = if config.solid_prior_weight > 0.0 && !inside.is_empty() {
                 // Solid objects: just behind where a ray turned opaque the density stays high, so the
                 // inside, which no camera sees, slices as filled rather than as noise.
                 let logit = (nerf.density_head(&inside)?.narrow(1, 0, 1)? + config.density_bias as f64)?;
                 let short = (logit.neg()? + (SOLID_SIGMA.ln() as f64))?.relu()?;
-                (&mse + (short.sqr()?.mean_all()? * config.solid_prior_weight)?)?
+                (&loss + (short.sqr()?.mean_all()? * config.solid_prior_weight)?)?
             } else {
-                mse.clone()
+                loss
             };
             prof[3] += t_fwd.elapsed().as_secs_f64();
             let t_bwd = std::time::Instant::now();

@@ -91,6 +91,9 @@ pub struct EvalArgs {
     pub object: Option<String>,
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
+    /// Draw the slice with the NeRF's iso-lines (red) over the mesh's exact cross-section (green).
+    #[arg(long)]
+    pub png: Option<PathBuf>,
     #[arg(long)]
     pub json: bool,
 }
@@ -216,10 +219,31 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     let name = model_object(&model, a.object.as_deref()).context("the model names no object: give --object for the exact cross-section")?;
     let (_, mesh) = object_mesh(&data_dir, &name)?;
     let slice = surface::slice(&model, z, a.res as usize)?;
-    let metrics = match surface::extract(&slice, a.tau, 64) {
-        Ok(s) => surface_server::eval::compare(&slice, a.tau, &s.loops, &mesh, model.frame.world_z_to_object(z)),
-        Err(e) => bail!("{e}"),
-    };
+    let s = surface::extract(&slice, a.tau, 64).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let object_z = model.frame.world_z_to_object(z);
+    let metrics = surface_server::eval::compare(&slice, a.tau, &s.loops, &mesh, object_z);
+    if let Some(png) = &a.png {
+        let mut img = slice_image(&slice, 512);
+        let to_px = slice_to_px(&slice, 512);
+        let exact = mesh.cross_section(object_z);
+        // Grey where only the exact section is, white where only the NeRF's mask is.
+        let side = slice.cell * slice.res as f64;
+        for (x, y, px) in img.enumerate_pixels_mut() {
+            let p = [slice.x0 + (x as f64 + 0.5) / 512.0 * side, slice.y0 + (512.0 - y as f64 - 0.5) / 512.0 * side];
+            let (i, j) = (((p[0] - slice.x0) / slice.cell) as usize, ((p[1] - slice.y0) / slice.cell) as usize);
+            let nerf_in = slice.sigma[j.min(slice.res - 1) * slice.res + i.min(slice.res - 1)] as f64 > a.tau;
+            match (surface_server::mesh::inside_section_voted(&exact, p[0], p[1]), nerf_in) {
+                (true, false) => *px = image::Rgb([128, 128, 128]),
+                (false, true) => *px = image::Rgb([255, 255, 255]),
+                _ => {}
+            }
+        }
+        for [p, q] in mesh.cross_section(object_z) {
+            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(p), to_px(q), image::Rgb([40, 255, 40]));
+        }
+        draw_loops(&mut img, &s.loops, &to_px);
+        img.save(png).with_context(|| format!("writing {}", png.display()))?;
+    }
     let out = serde_json::json!({
         "object": name,
         "psnr_db": psnr_db,
@@ -296,22 +320,9 @@ pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
 pub fn fig2(model: &Nerf, slice: &surface::Slice, s: &surface::Surface, path: &Path) -> Result<()> {
     let panel = 384u32;
     let mut img = image::RgbImage::from_pixel(2 * panel, panel, image::Rgb([255, 255, 255]));
-    let r = slice.res;
-    let max = slice.sigma.iter().cloned().fold(1.0f32, f32::max).ln_1p();
-    for y in 0..panel {
-        for x in 0..panel {
-            let i = (x as usize * r / panel as usize).min(r - 1);
-            let j = ((panel - 1 - y) as usize * r / panel as usize).min(r - 1);
-            let v = slice.sigma[j * r + i].max(0.0).ln_1p() / max;
-            img.put_pixel(x, y, image::Rgb(colormap(v)));
-        }
-    }
-    let to_px = |p: [f64; 2]| (((p[0] - slice.x0) / (slice.cell * r as f64) * panel as f64) as f32, (panel as f64 - (p[1] - slice.y0) / (slice.cell * r as f64) * panel as f64) as f32);
-    for lp in &s.loops {
-        for k in 0..lp.len() {
-            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(lp[k]), to_px(lp[(k + 1) % lp.len()]), image::Rgb([255, 40, 40]));
-        }
-    }
+    image::imageops::overlay(&mut img, &slice_image(slice, panel), 0, 0);
+    let to_px = slice_to_px(slice, panel);
+    draw_loops(&mut img, &s.loops, &to_px);
     for p in &s.points {
         let (x, y) = to_px(*p);
         imageproc::drawing::draw_hollow_circle_mut(&mut img, (x as i32, y as i32), 3, image::Rgb([255, 255, 255]));
@@ -327,6 +338,31 @@ pub fn fig2(model: &Nerf, slice: &surface::Slice, s: &surface::Surface, path: &P
     }
     img.save(path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+/// The slice's log density, `panel` pixels a side, +y up.
+fn slice_image(slice: &surface::Slice, panel: u32) -> image::RgbImage {
+    let r = slice.res;
+    let max = slice.sigma.iter().cloned().fold(1.0f32, f32::max).ln_1p();
+    image::RgbImage::from_fn(panel, panel, |x, y| {
+        let i = (x as usize * r / panel as usize).min(r - 1);
+        let j = ((panel - 1 - y) as usize * r / panel as usize).min(r - 1);
+        image::Rgb(colormap(slice.sigma[j * r + i].max(0.0).ln_1p() / max))
+    })
+}
+
+/// Object-frame (x, y) to pixel coordinates of `slice_image`.
+fn slice_to_px(slice: &surface::Slice, panel: u32) -> impl Fn([f64; 2]) -> (f32, f32) {
+    let (x0, y0, side) = (slice.x0, slice.y0, slice.cell * slice.res as f64);
+    move |p: [f64; 2]| (((p[0] - x0) / side * panel as f64) as f32, (panel as f64 - (p[1] - y0) / side * panel as f64) as f32)
+}
+
+fn draw_loops(img: &mut image::RgbImage, loops: &[Vec<[f64; 2]>], to_px: &impl Fn([f64; 2]) -> (f32, f32)) {
+    for lp in loops {
+        for k in 0..lp.len() {
+            imageproc::drawing::draw_line_segment_mut(img, to_px(lp[k]), to_px(lp[(k + 1) % lp.len()]), image::Rgb([255, 40, 40]));
+        }
+    }
 }
 
 /// A perceptually ordered dark-blue to yellow ramp.

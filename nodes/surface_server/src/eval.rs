@@ -1,7 +1,7 @@
 //! How well the NeRF's slice matches the object: IoU of its mask and the symmetric Hausdorff distance
 //! of its iso-lines against the exact cross-section of the mesh at the same height (from the mesh,
 //! never from the NeRF).
-use crate::mesh::{inside_section, ColoredMesh};
+use crate::mesh::{inside_section, inside_section_voted, ColoredMesh};
 use crate::surface::Slice;
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -52,7 +52,7 @@ fn directed(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> f64 {
 pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredMesh, object_z: f64) -> SliceMetrics {
     let exact = mesh.cross_section(object_z);
     let r = slice.res;
-    let exact_mask: Vec<bool> = (0..r * r).map(|k| { let c = slice.centre(k % r, k / r); inside_section(&exact, c[0], c[1]) }).collect();
+    let exact_mask: Vec<bool> = (0..r * r).map(|k| { let c = slice.centre(k % r, k / r); inside_section_voted(&exact, c[0], c[1]) }).collect();
     let outside = reachable_from_border(&exact_mask, r);
     // The exact outline: the segments with border-reachable outside next to them.
     let cell_of = |p: [f64; 2]| -> Option<usize> {
@@ -93,9 +93,8 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
     let (mut inter, mut union, mut exact_cells, mut nerf_cells) = (0usize, 0usize, 0usize, 0usize);
     for j in 0..slice.res {
         for i in 0..slice.res {
-            let c = slice.centre(i, j);
             let a = slice.sigma[j * slice.res + i] as f64 > tau;
-            let b = inside_section(&exact, c[0], c[1]);
+            let b = exact_mask[j * slice.res + i];
             inter += (a && b) as usize;
             union += (a || b) as usize;
             exact_cells += b as usize;

@@ -127,11 +127,13 @@ impl ColoredMesh {
         [self.vertices[t[0] as usize], self.vertices[t[1] as usize], self.vertices[t[2] as usize]]
     }
 
-    /// The segments where the plane z = `z` cuts the mesh, as pairs of (x, y) points.
+    /// The segments where the plane z = `z` cuts the mesh, as pairs of (x, y) points, oriented by
+    /// the triangles' winding so the solid lies on the left (counter-clockwise around material).
     pub fn cross_section(&self, z: f64) -> Vec<[[f64; 2]; 2]> {
         let mut out = Vec::new();
         for i in 0..self.triangles.len() {
             let p = self.triangle(i);
+            let n = (p[1] - p[0]).cross(&(p[2] - p[0]));
             let mut hits: Vec<[f64; 2]> = Vec::with_capacity(2);
             for (a, b) in [(0, 1), (1, 2), (2, 0)] {
                 let (za, zb) = (p[a].z - z, p[b].z - z);
@@ -142,25 +144,55 @@ impl ColoredMesh {
                 }
             }
             if hits.len() == 2 {
-                out.push([hits[0], hits[1]]);
+                // Along z x n: with the outward normal n on the right, the inside is on the left.
+                let (tx, ty) = (-n.y, n.x);
+                let (a, b) = (hits[0], hits[1]);
+                if (b[0] - a[0]) * tx + (b[1] - a[1]) * ty >= 0.0 {
+                    out.push([a, b]);
+                } else {
+                    out.push([b, a]);
+                }
             }
         }
         out
     }
 }
 
-/// Whether (x, y) is inside the cross-section made of `segments` (even-odd rule, a ray along +x).
+/// Whether (x, y) is inside the cross-section made of oriented `segments`: a non-zero winding number
+/// (a ray along +x), so shells that overlap, as in meshes built of several closed parts, count as their
+/// union, and a hole (an inward-facing shell) as a hole.
 pub fn inside_section(segments: &[[[f64; 2]; 2]], x: f64, y: f64) -> bool {
-    let mut inside = false;
+    let mut winding = 0i32;
     for [a, b] in segments {
         if (a[1] > y) != (b[1] > y) {
             let t = (y - a[1]) / (b[1] - a[1]);
             if a[0] + t * (b[0] - a[0]) > x {
-                inside = !inside;
+                winding += if b[1] > a[1] { 1 } else { -1 };
             }
         }
     }
-    inside
+    winding != 0
+}
+
+/// Like [`inside_section`], robust to small gaps in a section whose mesh is not watertight (visual
+/// meshes often are not): the winding number along rays in the four axis directions, inside when at
+/// least three of them say so. A gap then leaks along one ray direction only.
+pub fn inside_section_voted(segments: &[[[f64; 2]; 2]], x: f64, y: f64) -> bool {
+    // Winding along +x, -x, +y, -y.
+    let mut w = [0i32; 4];
+    for [a, b] in segments {
+        if (a[1] > y) != (b[1] > y) {
+            let t = (y - a[1]) / (b[1] - a[1]);
+            let s = if b[1] > a[1] { 1 } else { -1 };
+            if a[0] + t * (b[0] - a[0]) > x { w[0] += s } else { w[1] -= s }
+        }
+        if (a[0] > x) != (b[0] > x) {
+            let t = (x - a[0]) / (b[0] - a[0]);
+            let s = if b[0] > a[0] { -1 } else { 1 };
+            if a[1] + t * (b[1] - a[1]) > y { w[2] += s } else { w[3] -= s }
+        }
+    }
+    w.iter().filter(|&&v| v != 0).count() >= 3
 }
 
 fn resolve(base: &Path, filename: &str) -> PathBuf {
@@ -195,6 +227,17 @@ mod tests {
         assert!(!inside_section(&segs, 0.0, -0.051));
         // Above the box there is nothing.
         assert!(m.cross_section(0.03).is_empty());
+        // Two overlapping boxes are their union, not their symmetric difference.
+        let mut two = m.clone();
+        two.append(&m, &Isometry3::translation(0.05, 0.0, 0.0));
+        let segs2 = two.cross_section(0.01);
+        assert!(inside_section(&segs2, 0.0, 0.0) && inside_section(&segs2, 0.12, 0.0) && !inside_section(&segs2, 0.16, 0.0));
+        // With one side's segments missing (a gap), the voted test still finds the box, and no streak.
+        let gapped: Vec<_> = segs.iter().filter(|s| !(s[0][0] < -0.099 && s[1][0] < -0.099)).copied().collect();
+        assert_eq!(gapped.len(), segs.len() - 2);
+        assert!(inside_section_voted(&gapped, 0.0, 0.0) && inside_section_voted(&gapped, 0.05, 0.02));
+        assert!(!inside_section_voted(&gapped, -0.15, 0.0) && !inside_section_voted(&gapped, 0.15, 0.0));
+        assert!((0..8).all(|k| inside_section_voted(&segs, -0.09 + 0.025 * k as f64, 0.01)));
         // The area by sampling agrees with 0.2 x 0.1.
         let n = 200;
         let mut hits = 0;

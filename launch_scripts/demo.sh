@@ -21,7 +21,11 @@ if [ -z "${NERFPUSH_IN_NETNS:-}" ]; then
     [ -f "$d/model/model.json" ] || "$bin/nerfpush" nerf train --data "$d/dataset" --out "$d/model" --steps 100000 --max-seconds "${NERF_SECONDS:-120}" --json > "$d/train.json"
     [ -f "$d/eval.json" ] || "$bin/nerfpush" nerf eval --model "$d/model" --data "$d/dataset" --json > "$d/eval.json"
     "$bin/nerfpush" surface --model "$d/model" --png "$d/surface.png" --json > "$d/surface.json"
-    echo "$o: $(cat "$d/eval.json" | python3 -c 'import json,sys; e=json.load(sys.stdin); print(f"PSNR {e["psnr_db"]:.2f} dB, IoU {e["iou"]:.3f}, Hausdorff {e["hausdorff_mm"]:.1f} mm at z = {e["z_m"]:.4f} m")'); surface in $d/surface.png"
+    python3 - "$o" "$d/eval.json" <<'PY'
+import json, sys
+e = json.load(open(sys.argv[2]))
+print(f"{sys.argv[1]}: test PSNR {e['psnr_db']:.2f} dB; at z = {e['z_m']:.4f} m IoU {e['iou']:.3f}, Hausdorff {e['hausdorff_mm']:.1f} mm (outer contour {e['outer_iou']:.3f}, {e['outer_hausdorff_mm']:.1f} mm)")
+PY
   done
   exec unshare -n env NERFPUSH_IN_NETNS=1 bash "$0" "$@"
 fi
@@ -39,9 +43,14 @@ contact=$(python3 -c 'import json; p=json.load(open("data/nerf/cube/surface.json
 set -- $contact
 "$bin/nerfpush" topic echo /push/result --count 1 --timeout 180 > "bags/$run.push_result.json" &
 echo_pid=$!
-"$bin/nerfpush" topic pub /push/command nerfpush_msgs/msg/PushCommand "{\"push_id\": 1, \"source\": \"demo\", \"contact_point\": {\"x\": $1, \"y\": $2, \"z\": 0.0}, \"direction\": 0.0, \"length_m\": 0.05}" --times 1 --wait-matching 30 --stamp --node-name action_sampler
+"$bin/nerfpush" topic pub /push/command nerfpush_msgs/msg/PushCommand "{\"push_id\": 1, \"source\": \"demo\", \"contact_point\": {\"x\": $1, \"y\": $2, \"z\": 0.0}, \"direction\": 0.0, \"length_m\": 0.05}" --times 1 --wait-matching 30 --subscribers 2 --stamp --node-name action_sampler
 wait "$echo_pid" || true
-python3 -c 'import json,sys; r=json.loads(open(sys.argv[1]).readline()); print(f"push {r[\"push_id\"]}: outcome {r[\"outcome\"]} {r[\"reason\"]}, x {r[\"pose_before\"][\"x\"]:.4f} -> {r[\"pose_after\"][\"x\"]:.4f} m")' "bags/$run.push_result.json" || echo "no push result"
+python3 - "bags/$run.push_result.json" <<'PY' || echo "no push result"
+import json, sys
+r = json.loads(open(sys.argv[1]).readline())
+b, a = r["pose_before"], r["pose_after"]
+print(f"push {r['push_id']}: outcome {r['outcome']} {r['reason']}, object ({b['x']:.4f}, {b['y']:.4f}) -> ({a['x']:.4f}, {a['y']:.4f}) m")
+PY
 sleep 1
 kill -INT "$rec"
 wait "$rec"

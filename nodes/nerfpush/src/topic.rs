@@ -25,9 +25,12 @@ pub enum TopicCommand {
         /// Publish this many times, then exit (0: until interrupted).
         #[arg(short, long, default_value_t = 0)]
         times: u64,
-        /// Wait up to this many seconds for a subscriber before the first message.
+        /// Wait up to this many seconds for subscribers before the first message.
         #[arg(short, long, default_value_t = 0.0)]
         wait_matching: f64,
+        /// How many matched subscribers --wait-matching waits for.
+        #[arg(long, default_value_t = 1)]
+        subscribers: usize,
         /// Set the header stamp (if the type has a header) to the current time.
         #[arg(long)]
         stamp: bool,
@@ -78,9 +81,9 @@ macro_rules! with_type {
 pub fn run(command: TopicCommand) -> Result<()> {
     let stop = crate::cli_bag::stop_flag()?;
     match command {
-        TopicCommand::Pub { topic, type_name, value, rate, times, wait_matching, stamp, node_name } => {
+        TopicCommand::Pub { topic, type_name, value, rate, times, wait_matching, subscribers, stamp, node_name } => {
             let json: serde_json::Value = serde_json::from_str(&value).context("the message is not JSON")?;
-            with_type!(&type_name, M => publish::<M>(&node_name, &topic, json, rate, times, wait_matching, stamp, &stop))
+            with_type!(&type_name, M => publish::<M>(&node_name, &topic, json, rate, times, (wait_matching, subscribers), stamp, &stop))
         }
         TopicCommand::Echo { topic, type_name, count, timeout, best_effort, node_name } => {
             let type_name = match type_name {
@@ -110,15 +113,15 @@ pub fn run(command: TopicCommand) -> Result<()> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn publish<M: RosMessage>(node_name: &str, topic: &str, given: serde_json::Value, rate: f64, times: u64, wait: f64, stamp: bool, stop: &std::sync::atomic::AtomicBool) -> Result<()> {
+fn publish<M: RosMessage>(node_name: &str, topic: &str, given: serde_json::Value, rate: f64, times: u64, (wait, subscribers): (f64, usize), stamp: bool, stop: &std::sync::atomic::AtomicBool) -> Result<()> {
     // Missing fields, at any depth, take the .msg defaults, as `ros2 topic pub` does.
     let mut json = serde_json::to_value(M::default())?;
     merge(&mut json, given);
     let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
     let qos = graph::topics::lookup(topic).filter(|t| t.type_name == M::TYPE_NAME).map_or_else(default_qos, |t| t.qos());
     let publisher = node.publisher_on::<M>(topic, qos)?;
-    if wait > 0.0 && !graph::node::wait_for_subscribers(&node, &publisher, 1, Duration::from_secs_f64(wait)) {
-        tracing::warn!("no subscriber on {topic} after {wait} s; publishing anyway");
+    if wait > 0.0 && !graph::node::wait_for_subscribers(&node, &publisher, subscribers.max(1), Duration::from_secs_f64(wait)) {
+        tracing::warn!("fewer than {subscribers} subscriber(s) on {topic} after {wait} s; publishing anyway");
     }
     let period = Duration::from_secs_f64(1.0 / rate.max(1e-3));
     let mut sent = 0u64;

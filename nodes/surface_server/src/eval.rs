@@ -124,22 +124,8 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
 /// Cells not in `mask` that connect (4-neighbour) to the grid's border through cells not in `mask`.
 pub fn reachable_from_border(mask: &[bool], r: usize) -> Vec<bool> {
     let mut out = vec![false; r * r];
-    let mut stack: Vec<usize> = (0..r).flat_map(|i| [i, (r - 1) * r + i, i * r, i * r + r - 1]).filter(|&k| !mask[k]).collect();
-    for &k in &stack {
-        out[k] = true;
-    }
-    while let Some(k) = stack.pop() {
-        let (i, j) = (k % r, k / r);
-        let mut visit = |n: usize| {
-            if !mask[n] && !out[n] {
-                out[n] = true;
-                stack.push(n);
-            }
-        };
-        if i > 0 { visit(k - 1); }
-        if i + 1 < r { visit(k + 1); }
-        if j > 0 { visit(k - r); }
-        if j + 1 < r { visit(k + r); }
+    for k in (0..r).flat_map(|i| [i, (r - 1) * r + i, i * r, i * r + r - 1]) {
+        crate::surface::flood(k, r, r, |n| !mask[n], &mut out);
     }
     out
 }

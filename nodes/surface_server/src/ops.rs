@@ -184,11 +184,7 @@ impl CustomOp2 for HashEncode {
 
     #[cfg(feature = "cuda")]
     fn cuda_fwd(&self, s1: &candle_core::CudaStorage, l1: &Layout, s2: &candle_core::CudaStorage, l2: &Layout) -> Result<(candle_core::CudaStorage, Shape)> {
-        use candle_core::backend::BackendStorage;
-        let dev = s1.device().clone();
-        let (c1, c2) = (s1.to_cpu_storage()?, s2.to_cpu_storage()?);
-        let (out, shape) = self.cpu_fwd(&c1, l1, &c2, l2)?;
-        Ok((dev.storage_from_cpu_storage(&out)?, shape))
+        on_host(self, s1, l1, s2, l2)
     }
 
     fn bwd(&self, pos: &Tensor, table: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
@@ -237,6 +233,16 @@ fn density_mlp_generic(enc: &[f32], e: usize, w1: &[f32], w2: &[f32], bias: f32)
         }
     });
     out
+}
+
+/// A CUDA build runs the CPU kernel on a host copy of the arguments and uploads the result.
+#[cfg(feature = "cuda")]
+fn on_host(op: &impl CustomOp2, s1: &candle_core::CudaStorage, l1: &Layout, s2: &candle_core::CudaStorage, l2: &Layout) -> Result<(candle_core::CudaStorage, Shape)> {
+    use candle_core::backend::BackendStorage;
+    let dev = s1.device().clone();
+    let (c1, c2) = (s1.to_cpu_storage()?, s2.to_cpu_storage()?);
+    let (out, shape) = op.cpu_fwd(&c1, l1, &c2, l2)?;
+    Ok((dev.storage_from_cpu_storage(&out)?, shape))
 }
 
 /// Where each ray's samples lie in the flat sample arrays, and each sample's step length.
@@ -349,11 +355,7 @@ impl CustomOp2 for Composite {
 
     #[cfg(feature = "cuda")]
     fn cuda_fwd(&self, s1: &candle_core::CudaStorage, l1: &Layout, s2: &candle_core::CudaStorage, l2: &Layout) -> Result<(candle_core::CudaStorage, Shape)> {
-        use candle_core::backend::BackendStorage;
-        let dev = s1.device().clone();
-        let (c1, c2) = (s1.to_cpu_storage()?, s2.to_cpu_storage()?);
-        let (out, shape) = self.cpu_fwd(&c1, l1, &c2, l2)?;
-        Ok((dev.storage_from_cpu_storage(&out)?, shape))
+        on_host(self, s1, l1, s2, l2)
     }
 
     fn bwd(&self, sigma: &Tensor, rgb: &Tensor, res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {

@@ -194,30 +194,34 @@ pub fn resample(p: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
     out
 }
 
+/// Mark in `seen` every cell reachable from `start` through 4-neighbours for which `pass` holds
+/// (`start` included, if it passes), on a w x h row-major grid.
+pub fn flood(start: usize, w: usize, h: usize, pass: impl Fn(usize) -> bool, seen: &mut [bool]) {
+    if !pass(start) || seen[start] {
+        return;
+    }
+    seen[start] = true;
+    let mut stack = vec![start];
+    while let Some(k) = stack.pop() {
+        let (i, j) = (k % w, k / w);
+        let neighbours = [(i > 0).then(|| k - 1), (i + 1 < w).then(|| k + 1), (j > 0).then(|| k - w), (j + 1 < h).then(|| k + w)];
+        for n in neighbours.into_iter().flatten() {
+            if pass(n) && !seen[n] {
+                seen[n] = true;
+                stack.push(n);
+            }
+        }
+    }
+}
+
 /// Connected components (4-neighbour) of a row-major mask.
 pub fn components(mask: &[bool], w: usize, h: usize) -> usize {
-    let mut label = vec![false; mask.len()];
+    let mut seen = vec![false; mask.len()];
     let mut count = 0;
-    let mut stack = Vec::new();
     for s in 0..mask.len() {
-        if !mask[s] || label[s] {
-            continue;
-        }
-        count += 1;
-        label[s] = true;
-        stack.push(s);
-        while let Some(k) = stack.pop() {
-            let (i, j) = (k % w, k / w);
-            let mut visit = |n: usize| {
-                if mask[n] && !label[n] {
-                    label[n] = true;
-                    stack.push(n);
-                }
-            };
-            if i > 0 { visit(k - 1); }
-            if i + 1 < w { visit(k + 1); }
-            if j > 0 { visit(k - w); }
-            if j + 1 < h { visit(k + w); }
+        if mask[s] && !seen[s] {
+            count += 1;
+            flood(s, w, h, |k| mask[k], &mut seen);
         }
     }
     count

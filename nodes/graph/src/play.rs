@@ -50,6 +50,15 @@ impl Writer {
         };
         r.map_err(|e| anyhow!(e))
     }
+
+    /// Block until reliable readers have acknowledged everything written, or `max_wait` passes:
+    /// a player that exits right after its last write would otherwise lose it in flight.
+    fn flush(&self, max_wait: Duration) -> bool {
+        match self {
+            Writer::Little(w) => w.wait_for_acknowledgments(max_wait).unwrap_or(false),
+            Writer::Big(w) => w.wait_for_acknowledgments(max_wait).unwrap_or(false),
+        }
+    }
 }
 
 fn make_writer(node: &GraphNode, publisher: &rustdds::Publisher, ch: &ChannelInfo, big_endian: bool) -> Result<Writer> {
@@ -132,6 +141,11 @@ pub fn play(node: &mut GraphNode, bag: &BagReader, options: &PlayOptions, stop: 
             }
         }
         if !options.looped || stop.load(Ordering::Relaxed) {
+            for (id, w) in &writers {
+                if !w.flush(Duration::from_secs(2)) {
+                    tracing::warn!("{}: not every reader acknowledged the last messages", bag.channel(*id).map_or("?", |c| c.topic.as_str()));
+                }
+            }
             return Ok(stats);
         }
     }

@@ -535,7 +535,7 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
     let total: usize = sizes.iter().sum();
     let mut step = 0;
     let mut last: Option<LogEntry> = None;
-    // Seconds spent in: grid updates, ray generation, marching (with its density passes), forward, backward, Adam.
+    // Seconds spent in: grid updates, ray generation and marching, compaction, forward, backward, Adam.
     let mut prof = [0f64; 6];
     while step < config.steps && started.elapsed().as_secs_f64() < config.max_seconds {
         if step % 16 == 0 {
@@ -572,12 +572,11 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
         prof[2] += t_compact.elapsed().as_secs_f64();
         let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
-        // Steps down at 75 % and 90 % of the run, whichever of the step count and the wall-time budget ends it.
-        let done = (step as f64 / config.steps as f64).max(started.elapsed().as_secs_f64() / config.max_seconds);
-        let lr = config.lr * if done >= 0.9 { 0.1 } else if done >= 0.75 { 0.33 } else { 1.0 };
+        let lr = config.lr * if step * 10 >= config.steps * 9 { 0.1 } else if step * 4 >= config.steps * 3 { 0.33 } else { 1.0 };
         let loss = if m == 0 {
             // Every ray missed the occupied cells: the prediction is the background, exactly.
-            target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64
+            let mse = target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64;
+            mse
         } else {
             let head = nerf.density_head(&marched.pos)?;
             let sigma = nerf.sigma_of(&head)?;

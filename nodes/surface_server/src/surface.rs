@@ -41,7 +41,7 @@ pub fn check_query(nerf: &Nerf, z_m: f64, tau: f64, resolution: u32, points: u32
         return Err(SurfaceError::Invalid(format!("z = {z_m} m is outside the NeRF's box, world z in [{lo:.4}, {hi:.4}] m")));
     }
     if !tau.is_finite() || tau <= 0.0 || tau > 1e6 {
-        return Err(SurfaceError::Invalid(format!("tau = {tau} must be a positive density (the report uses 1)")));
+        return Err(SurfaceError::Invalid(format!("tau = {tau} must be a density in (0, 1e6] (the report uses 1)")));
     }
     if !(8..=MAX_RESOLUTION).contains(&resolution) {
         return Err(SurfaceError::Invalid(format!("resolution {resolution} must be in 8..={MAX_RESOLUTION}")));

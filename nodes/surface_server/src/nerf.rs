@@ -244,25 +244,27 @@ impl Nerf {
     pub fn encode(&self, pos: &[f32]) -> Result<Vec<f32>> {
         let n = pos.len() / 3;
         let mut out = vec![0f32; n * self.config.levels * self.config.features_per_level];
-        let table = self.table.flatten_all()?.to_vec1::<f32>()?;
-        self.encoder().forward_slice(&self.unit(pos), &table, &mut out);
+        with_host(&self.table, |table| self.encoder().forward_slice(&self.unit(pos), table, &mut out))?;
         Ok(out)
     }
 
     /// Density at NeRF-frame points, forward only, through the fused kernels (no autograd graph).
     pub fn density(&self, pos: &[f32]) -> Result<Vec<f32>> {
         let enc_dim = self.config.levels * self.config.features_per_level;
-        let table = self.table.flatten_all()?.to_vec1::<f32>()?;
-        let w1 = self.dw1.flatten_all()?.to_vec1::<f32>()?;
         let w2: Vec<f32> = self.dw2.narrow(1, 0, 1)?.flatten_all()?.to_vec1::<f32>()?;
         let encoder = self.encoder();
         let mut out = Vec::with_capacity(pos.len() / 3);
         let mut enc = Vec::new();
-        for chunk in pos.chunks(3 * (1 << 16)) {
-            enc.resize(chunk.len() / 3 * enc_dim, 0.0);
-            encoder.forward_slice(&self.unit(chunk), &table, &mut enc);
-            out.extend(crate::ops::density_mlp(&enc, enc_dim, &w1, &w2, self.config.density_bias));
-        }
+        // The table (megabytes) and W1 are read in place: this runs several times per training step.
+        with_host(&self.table, |table| {
+            with_host(&self.dw1, |w1| {
+                for chunk in pos.chunks(3 * (1 << 16)) {
+                    enc.resize(chunk.len() / 3 * enc_dim, 0.0);
+                    encoder.forward_slice(&self.unit(chunk), table, &mut enc);
+                    out.extend(crate::ops::density_mlp(&enc, enc_dim, w1, &w2, self.config.density_bias));
+                }
+            })
+        })??;
         Ok(out)
     }
 
@@ -470,6 +472,17 @@ impl Nerf {
         nerf.grid = grid;
         Ok((nerf, sidecar))
     }
+}
+
+/// Run `f` on a tensor's values, in place when it is a contiguous CPU tensor, else on a host copy.
+fn with_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+    {
+        let (storage, layout) = t.storage_and_layout();
+        if let (candle_core::Storage::Cpu(cpu), Some((a, b))) = (&*storage, layout.contiguous_offsets()) {
+            return Ok(f(&cpu.as_slice::<f32>()?[a..b]));
+        }
+    }
+    Ok(f(&t.flatten_all()?.to_vec1::<f32>()?))
 }
 
 fn validate(c: &NerfConfig) -> Result<()> {

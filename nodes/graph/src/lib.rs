@@ -7,6 +7,7 @@ pub mod context;
 pub mod logging;
 pub mod node;
 pub mod play;
+pub mod process;
 pub mod qos;
 pub mod raw;
 pub mod record;

@@ -6,8 +6,6 @@ use graph::play::PlayOptions;
 use graph::record::{RecordOptions, Recorder};
 use graph::{GraphNode, NodeConfig};
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use std::time::Duration;
 
 #[derive(Args, Debug)]
@@ -62,13 +60,7 @@ pub enum BagCommand {
 }
 
 /// SIGINT/SIGTERM set the flag; the recorder then closes its bag cleanly.
-pub fn stop_flag() -> Result<Arc<AtomicBool>> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).context("installing a signal handler")?;
-    }
-    Ok(stop)
-}
+pub use graph::process::stop_flag;
 
 pub fn record(args: RecordArgs, node_name: &str) -> Result<()> {
     let stop = stop_flag()?;

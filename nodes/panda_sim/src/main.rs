@@ -8,7 +8,7 @@ use nerfpush_msgs::{Clock, JointState, PoseStamped, Pose2D, PushCommand, PushRes
 use panda_sim::node::{NodeState, Rates};
 use panda_sim::world::{World, WorldConfig};
 use ros2_client::ParameterValue;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -68,13 +68,7 @@ fn publish_due(state: &mut NodeState, world: &World, pubs: &Pubs) {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    match run(Args::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    graph::process::exit_code(run(Args::parse()))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -84,10 +78,7 @@ fn run(args: Args) -> Result<()> {
     let mut world = World::new(&cfg)?;
     world.reset_object(start[0], start[1], start[2]);
 
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = graph::process::stop_flag()?;
     // `ros2 param set /panda_sim object_reset_pose "[x, y, theta]"` puts the object back.
     let reset: Arc<Mutex<Option<[f64; 3]>>> = Arc::new(Mutex::new(None));
     let reset_in = Arc::clone(&reset);

@@ -8,8 +8,7 @@ use graph::{GraphNode, NodeConfig};
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
 use ros2_client::{Name, ServiceMapping, ServiceTypeName};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 use surface_server::nerf::Nerf;
 
@@ -32,13 +31,7 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    match run(Args::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    graph::process::exit_code(run(Args::parse()))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -50,10 +43,7 @@ fn run(args: Args) -> Result<()> {
             graph::config::ObjectInfo::load(&graph::config::data_dir(), &name)?.slice_z_m
         }
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = graph::process::stop_flag()?;
     let mut node = GraphNode::new("surface_server", &NodeConfig::default())?;
     let contour = node.publisher::<PolygonStamped>(SURFACE_CONTOUR)?;
     let qos = graph::qos::default_qos();

@@ -157,6 +157,76 @@ impl TriMesh {
     }
 }
 
+/// At most this many convex parts per object, and this many vertices per part: contact cost
+/// grows with both (link6's visual mesh, decomposed submesh by submesh, gave 430 parts and
+/// 17,000 vertices, and the world stepped 300 times a second).
+pub const MAX_HULLS: u32 = 16;
+pub const MAX_HULL_VERTICES: usize = 64;
+
+/// The convex parts the simulator collides with: V-HACD on the whole mesh, each part's hull
+/// taken from the mesh's own triangles inside it (so the parts reach the true surface, and the
+/// object rests as the mesh does), thinned to at most [`MAX_HULL_VERTICES`] support points.
+///
+/// V-HACD's voxels (64 across) miss some thin features, and with them some of the points the
+/// mesh rests on: link7's parts touched the table near one point and the link rolled 0.17 rad.
+/// So one more part is the mesh's footprint, the hull of its vertices within [`FOOT_M`] of the
+/// resting plane, 1 mm thick: the object rests on the points the mesh rests on.
+pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> Vec<TriMesh> {
+    use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
+    let params = VHACDParameters { max_convex_hulls: MAX_HULLS, resolution: 64, ..Default::default() };
+    let vhacd = VHACD::decompose(&params, &mesh.vertices, &mesh.indices, true);
+    let mut parts: Vec<TriMesh> = vhacd
+        .compute_exact_convex_hulls(&mesh.vertices, &mesh.indices)
+        .into_iter()
+        .filter_map(|(points, _)| thin_hull(&points, MAX_HULL_VERTICES))
+        .collect();
+    // The resting plane in mesh coordinates: height along `up` of the lowest vertex.
+    let [r, p, y] = frame.rpy;
+    let rot = glam::Quat::from_euler(glam::EulerRot::ZYX, y as f32, p as f32, r as f32);
+    let up = rot.inverse() * Vector::Z;
+    let floor = mesh.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
+    let foot: Vec<Vector> = mesh.vertices.iter().filter(|v| v.dot(up) < floor + FOOT_M).flat_map(|&v| [v, v + up * 1e-3]).collect();
+    if let Some(h) = thin_hull(&foot, MAX_HULL_VERTICES) {
+        parts.push(h);
+    }
+    parts
+}
+
+/// How far above the resting plane a vertex still counts as resting on the table.
+pub const FOOT_M: f32 = 5e-4;
+
+/// The hull of at most `max` of `points`: the extreme points along the axes and along evenly
+/// spread directions (a Fibonacci sphere), which keeps the part's extent in every direction.
+fn thin_hull(points: &[Vector], max: usize) -> Option<TriMesh> {
+    let (v, i) = parry3d::transformation::try_convex_hull(points).ok()?;
+    if i.len() < 4 {
+        return None;
+    }
+    let (vertices, indices) = if v.len() <= max {
+        (v, i)
+    } else {
+        let mut keep: Vec<usize> = Vec::new();
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        let axes = [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z];
+        let n = max.saturating_sub(axes.len()).max(1);
+        let spread = (0..n).map(|k| {
+            let z = 1.0 - 2.0 * (k as f32 + 0.5) / n as f32;
+            let r = (1.0 - z * z).sqrt();
+            let a = golden * k as f32;
+            Vector::new(r * a.cos(), r * a.sin(), z)
+        });
+        for d in axes.into_iter().chain(spread) {
+            let best = (0..v.len()).max_by(|&a, &b| v[a].dot(d).total_cmp(&v[b].dot(d)))?;
+            if !keep.contains(&best) {
+                keep.push(best);
+            }
+        }
+        let pts: Vec<Vector> = keep.iter().map(|&k| v[k]).collect();
+        parry3d::transformation::try_convex_hull(&pts).ok()?
+    };
+    (indices.len() >= 4).then_some(TriMesh { vertices, indices })
+}
+
 /// Mass properties and resting pose of an object mesh.
 #[derive(Debug, Clone)]
 pub struct ObjectFrame {
@@ -313,9 +383,12 @@ const OBJECTS: &[ObjectSource] = &[
     ObjectSource { name: "link7", mesh: Some("robots/panda_description/meshes/visual/link7.dae"), mass: 0.735522, color: [0.9, 0.9, 0.9, 1.0], source: "Franka Panda link7 visual mesh via example-robot-data 6.0.0", license: "Apache-2.0" },
 ];
 
+/// Bumped when what `install` writes per object changes, so old data directories are rewritten.
+const OBJECT_FORMAT: &str = "2: convex collision parts";
+
 pub const OBJECT_NAMES: &[&str] = &["cube", "clamp", "link6", "link7"];
 
-fn urdf_for(name: &str, mesh_file: &str, f: &ObjectFrame, color: [f32; 4]) -> String {
+fn urdf_for(name: &str, mesh_file: &str, collision_files: &[String], f: &ObjectFrame, color: [f32; 4]) -> String {
     let [r, p, y] = f.rpy;
     // The mesh is placed so the link frame is the object frame (COM origin, resting face down).
     let rot = glam::Quat::from_euler(glam::EulerRot::ZYX, y as f32, p as f32, r as f32);
@@ -323,6 +396,11 @@ fn urdf_for(name: &str, mesh_file: &str, f: &ObjectFrame, color: [f32; 4]) -> St
     let [ixx, ixy, ixz, iyy, iyz, izz] = f.inertia;
     let geometry = format!("<geometry><mesh filename=\"{mesh_file}\"/></geometry>");
     let origin = format!("<origin xyz=\"{:.6} {:.6} {:.6}\" rpy=\"{r:.9} {p:.9} {y:.9}\"/>", off.x, off.y, off.z);
+    // The simulator collides with the convex parts (in mesh coordinates, like the visual).
+    let collisions: String = collision_files
+        .iter()
+        .map(|file| format!("\n    <collision name=\"{}\">{origin}<geometry><mesh filename=\"{file}\"/></geometry></collision>", file.trim_end_matches(".stl").replace('/', "_")))
+        .collect();
     format!(
         r#"<?xml version="1.0"?>
 <!-- Written by `nerfpush assets`. Link frame = object frame: origin at the centre of mass, z up
@@ -335,8 +413,7 @@ fn urdf_for(name: &str, mesh_file: &str, f: &ObjectFrame, color: [f32; 4]) -> St
       <mass value="{mass:.6}"/>
       <inertia ixx="{ixx:.6e}" ixy="{ixy:.6e}" ixz="{ixz:.6e}" iyy="{iyy:.6e}" iyz="{iyz:.6e}" izz="{izz:.6e}"/>
     </inertial>
-    <visual>{origin}{geometry}<material name="{name}_color"/></visual>
-    <collision>{origin}{geometry}</collision>
+    <visual>{origin}{geometry}<material name="{name}_color"/></visual>{collisions}
   </link>
 </robot>
 "#,
@@ -371,7 +448,9 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
     for o in OBJECTS {
         let dir = data.join("objects").join(o.name);
         let info_path = dir.join("object.json");
-        if let Ok(text) = std::fs::read_to_string(&info_path) {
+        let version_path = dir.join(".assets_version");
+        let current = std::fs::read_to_string(&version_path).ok().is_some_and(|v| v.trim() == OBJECT_FORMAT);
+        if let (true, Ok(text)) = (current, std::fs::read_to_string(&info_path)) {
             if let Ok(info) = serde_json::from_str::<ObjectInfo>(&text) {
                 if dir.join(&info.urdf).exists() {
                     out.push(info);
@@ -395,7 +474,21 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
             }
         };
         let frame = object_frame(&mesh, o.mass).with_context(|| format!("object {}", o.name))?;
-        std::fs::write(dir.join(format!("{}.urdf", o.name)), urdf_for(o.name, &mesh_file, &frame, o.color))?;
+        // The cube is its own hull; the others are decomposed once here, not at every load.
+        let hulls = if o.mesh.is_none() { vec![mesh.clone()] } else { collision_hulls(&mesh, &frame) };
+        if hulls.is_empty() {
+            bail!("object {}: the convex decomposition of its mesh is empty", o.name);
+        }
+        let _ = std::fs::remove_dir_all(dir.join("collision"));
+        std::fs::create_dir_all(dir.join("collision"))?;
+        let mut collision_files = Vec::new();
+        for (k, h) in hulls.iter().enumerate() {
+            let file = format!("collision/hull_{k:02}.stl");
+            write_stl(h, &dir.join(&file))?;
+            collision_files.push(file);
+        }
+        tracing::info!(object = o.name, parts = hulls.len(), vertices = hulls.iter().map(|h| h.vertices.len()).sum::<usize>(), "collision shape: convex parts");
+        std::fs::write(dir.join(format!("{}.urdf", o.name)), urdf_for(o.name, &mesh_file, &collision_files, &frame, o.color))?;
         let height = frame.extents[2];
         let info = ObjectInfo {
             name: o.name.into(),
@@ -409,6 +502,7 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
             license: o.license.into(),
         };
         std::fs::write(&info_path, serde_json::to_string_pretty(&info)? + "\n")?;
+        std::fs::write(&version_path, OBJECT_FORMAT)?;
         out.push(info);
     }
     Ok(out)
@@ -460,6 +554,35 @@ mod tests {
         let f = object_frame(&m, 1.0).unwrap();
         assert!((f.com_height - 0.01).abs() < 1e-5, "{f:?}");
         assert!((f.extents[2] - 0.02).abs() < 1e-5, "{f:?}");
+    }
+
+    #[test]
+    fn the_collision_parts_keep_a_gap_and_the_footprint() {
+        // Two 4 cm boxes 4 cm apart: one hull of everything would fill the gap.
+        let a = TriMesh::cuboid([0.04, 0.04, 0.04]);
+        let mut m = a.clone();
+        let base = m.vertices.len() as u32;
+        m.vertices.extend(a.vertices.iter().map(|v| *v + Vector::new(0.08, 0.0, 0.0)));
+        m.indices.extend(a.indices.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        let frame = object_frame(&m, 1.0).unwrap();
+        let parts = collision_hulls(&m, &frame);
+        assert!(parts.len() >= 3, "{} parts", parts.len());
+        let gap = Vector::new(0.04, 0.0, 0.0);
+        let inside = |h: &TriMesh, p: Vector| {
+            let poly = parry3d::shape::ConvexPolyhedron::from_convex_hull(&h.vertices).unwrap();
+            parry3d::query::PointQuery::contains_local_point(&poly, p)
+        };
+        // The last part is the footprint (1 mm thick on the resting plane); none of the others
+        // reaches into the gap, and together they hold both boxes' volume.
+        let (foot, bodies) = parts.split_last().unwrap();
+        assert!(bodies.iter().all(|h| !inside(h, gap)), "a part fills the gap");
+        let volume: f32 = bodies.iter().map(|h| h.volume()).sum();
+        assert!((volume - 2.0 * 0.04f32.powi(3)).abs() < 0.1 * 2.0 * 0.04f32.powi(3), "volume {volume}");
+        assert!(bodies.iter().all(|h| h.vertices.len() <= MAX_HULL_VERTICES));
+        let up = glam::Quat::from_euler(glam::EulerRot::ZYX, frame.rpy[2] as f32, frame.rpy[1] as f32, frame.rpy[0] as f32).inverse() * Vector::Z;
+        let heights: Vec<f32> = foot.vertices.iter().map(|v| v.dot(up)).collect();
+        let floor = m.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
+        assert!(heights.iter().all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)), "{heights:?}");
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! rapier3d world (table, arm, object), quasi-static pushes, and what the `panda_sim` node
 //! publishes (its binary, `main.rs`, only moves messages).
 pub mod kinematics;
+pub mod lump;
 pub mod node;
 pub mod push;
 pub mod world;

@@ -3,6 +3,7 @@
 //! one object from its URDF. Fixed time step, no parallelism: the same inputs give the same
 //! bits.
 use crate::kinematics::{Chain, IkOptions, PANDA_READY};
+use crate::lump::lump_fixed_links;
 use nalgebra::Point3;
 use rapier3d::prelude::*;
 use rapier3d_urdf::{urdf_rs, UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
@@ -38,9 +39,13 @@ pub struct WorldConfig {
     pub object_com_height: f64,
     /// Default finger-tip height for pushes on this object (its `push_z_m`).
     pub object_push_z: f64,
-    /// Decompose a non-convex object into convex parts (a convex hull otherwise).
+    /// Decompose each collision mesh into convex parts at load time (V-HACD); otherwise each is
+    /// taken as its convex hull. The asset URDFs list convex parts already.
     pub convex_decomposition: bool,
     pub dt: f64,
+    /// Solver substeps per step (rapier's `num_solver_iterations`) and PGS iterations in each.
+    pub solver_substeps: usize,
+    pub pgs_iterations: usize,
     /// Joint motor stiffness (N m / rad) and damping (N m s / rad).
     pub motor_stiffness: f32,
     pub motor_damping: f32,
@@ -56,8 +61,11 @@ impl WorldConfig {
             object_urdf: info.urdf_path(data),
             object_com_height: com,
             object_push_z: push_z,
-            convex_decomposition: name != "cube",
+            // `nerfpush assets` decomposed the object already: every collision element is convex.
+            convex_decomposition: false,
             dt: DEFAULT_DT,
+            solver_substeps: 1,
+            pgs_iterations: 4,
             motor_stiffness: DEFAULT_STIFFNESS,
             motor_damping: DEFAULT_DAMPING,
         })
@@ -78,7 +86,6 @@ pub struct World {
     pub chain: Chain,
     arm: MultibodyJointHandle,
     joints: Vec<ArmJoint>,
-    fingers: Vec<usize>,
     pub hand_colliders: Vec<ColliderHandle>,
     pub arm_bodies: Vec<(String, RigidBodyHandle)>,
     pub object: RigidBodyHandle,
@@ -106,6 +113,11 @@ impl World {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = cfg.dt as f32;
+        // One substep with four PGS iterations: the multibody's mass matrix is rebuilt once per
+        // substep, and it is most of a step's cost (4 substeps, rapier's default, ran the arm
+        // at 13,000 steps/s, 1 at 30,000; the pushes' outcomes did not change).
+        physics.integration_parameters.num_solver_iterations = cfg.solver_substeps;
+        physics.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations;
 
         // Table: a fixed slab whose top is z = 0.
         let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.5, 0.0, -0.025)));
@@ -124,9 +136,15 @@ impl World {
             mesh_converter: Some(MeshConverter::ConvexHull),
             ..Default::default()
         };
-        let (robot, urdf) = UrdfRobot::from_file(&cfg.panda_urdf, options, None).map_err(|e| load_err(&cfg.panda_urdf, format!("{e:#}")))?;
+        let urdf = urdf_rs::read_file(&cfg.panda_urdf).map_err(|e| load_err(&cfg.panda_urdf, format!("{e:#}")))?;
         let chain = Chain::from_robot(&urdf, "panda_link0", "panda_hand_tcp")?;
-        let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
+        // The hand and the closed fingers ride on link 7 as one body (see `lump`): the
+        // multibody has the 7 arm joints and nothing else.
+        let lumped = lump_fixed_links(&urdf, &["panda_finger_joint1", "panda_finger_joint2"]);
+        let mesh_dir = cfg.panda_urdf.parent().unwrap_or(Path::new("."));
+        let robot = UrdfRobot::from_robot(&lumped.robot, options, mesh_dir);
+        let urdf_links: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();
+        let link_names: Vec<String> = urdf_links.iter().map(|&i| lumped.robot.links[i].name.clone()).collect();
         let handles = robot.insert_using_multibody_joints(
             &mut physics.bodies,
             &mut physics.colliders,
@@ -135,14 +153,18 @@ impl World {
         );
         let mut hand_colliders = Vec::new();
         let mut arm_bodies = Vec::new();
-        for (name, link) in link_names.iter().zip(&handles.links) {
-            let is_hand = name.contains("hand") || name.contains("finger");
-            let groups = if is_hand {
-                InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And)
-            } else {
-                InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And)
-            };
-            for c in &link.colliders {
+        for ((name, link), urdf_link) in link_names.iter().zip(&handles.links).zip(urdf_links) {
+            let sources = &lumped.collision_sources[urdf_link];
+            if sources.len() != link.colliders.len() {
+                return Err(load_err(&cfg.panda_urdf, format!("link {name}: {} collision elements gave {} colliders", sources.len(), link.colliders.len())));
+            }
+            for (c, source) in link.colliders.iter().zip(sources) {
+                let is_hand = source.contains("hand") || source.contains("finger");
+                let groups = if is_hand {
+                    InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And)
+                } else {
+                    InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And)
+                };
                 let col = physics.colliders.get_mut(c.handle).unwrap();
                 col.set_collision_groups(groups);
                 col.set_friction(OBJECT_FRICTION);
@@ -160,15 +182,9 @@ impl World {
         let (mb, _) = physics.multibody_joints.get(arm).unwrap();
         let link_index = |body: RigidBodyHandle| mb.links().position(|l| l.rigid_body_handle() == body);
         let mut joints = Vec::new();
-        for j in urdf.joints.iter().filter(|j| j.name.starts_with("panda_joint") && j.joint_type == urdf_rs::JointType::Revolute) {
+        for j in lumped.robot.joints.iter().filter(|j| j.name.starts_with("panda_joint") && j.joint_type == urdf_rs::JointType::Revolute) {
             let body = body_of(&j.child.link).ok_or_else(|| WorldError::Missing(j.child.link.clone()))?;
             joints.push(ArmJoint { link: link_index(body).ok_or_else(|| WorldError::Missing(j.name.clone()))? });
-        }
-        let mut fingers = Vec::new();
-        for j in urdf.joints.iter().filter(|j| j.joint_type == urdf_rs::JointType::Prismatic) {
-            if let Some(i) = body_of(&j.child.link).and_then(link_index) {
-                fingers.push(i);
-            }
         }
         if joints.len() != 7 {
             return Err(WorldError::Missing(format!("7 revolute panda_joint* (found {})", joints.len())));
@@ -198,7 +214,6 @@ impl World {
             chain,
             arm,
             joints,
-            fingers,
             hand_colliders,
             arm_bodies,
             object,
@@ -242,10 +257,6 @@ impl World {
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&self.physics.bodies, true);
         mb.update_rigid_bodies(&mut self.physics.bodies, false);
-        // Fingers stay closed: the tip is a single blunt pusher.
-        for &f in &self.fingers {
-            mb.link_mut(f).unwrap().joint.data.set_motor_position(JointAxis::LinX, 0.0, self.stiffness, self.damping);
-        }
         self.q_target = *q;
         self.set_joint_targets(q);
     }
@@ -258,24 +269,20 @@ impl World {
         let tip = self.chain.forward(&self.joint_positions());
         let inv = tip.inverse();
         let mut reach = 0.0f64;
-        for (name, body) in &self.arm_bodies {
-            if !(name.contains("finger") || name.contains("hand")) {
-                continue;
-            }
-            for c in self.physics.bodies.get(*body).unwrap().colliders() {
-                let col = self.physics.colliders.get(*c).unwrap();
-                // The support point of each finger shape in the tip's x direction.
-                let dir = tip.rotation * nalgebra::Vector3::x();
-                let world_dir = Vector::new(dir.x as f32, dir.y as f32, dir.z as f32);
-                let Some(support) = col.shape().as_support_map() else { continue };
-                // Collider poses follow their bodies only at the next step: compose them here.
-                let body_pose = *self.physics.bodies.get(*body).unwrap().position();
-                let pose = body_pose * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
-                let local_dir = pose.rotation.inverse() * world_dir;
-                let w = pose.transform_point(support.local_support_point(local_dir));
-                let local = inv * Point3::new(w.x as f64, w.y as f64, w.z as f64);
-                reach = reach.max(local.x);
-            }
+        let dir = tip.rotation * nalgebra::Vector3::x();
+        let world_dir = Vector::new(dir.x as f32, dir.y as f32, dir.z as f32);
+        for c in &self.hand_colliders {
+            let col = self.physics.colliders.get(*c).unwrap();
+            // The support point of each hand shape in the tip's x direction.
+            let Some(support) = col.shape().as_support_map() else { continue };
+            // Collider poses follow their bodies only at the next step: compose them here.
+            let body = col.parent().expect("arm colliders have a body");
+            let body_pose = *self.physics.bodies.get(body).unwrap().position();
+            let pose = body_pose * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
+            let local_dir = pose.rotation.inverse() * world_dir;
+            let w = pose.transform_point(support.local_support_point(local_dir));
+            let local = inv * Point3::new(w.x as f64, w.y as f64, w.z as f64);
+            reach = reach.max(local.x);
         }
         reach
     }
@@ -288,6 +295,11 @@ impl World {
     /// Hold the tip at this yaw from now on (None: free).
     pub fn set_tip_yaw(&mut self, yaw: Option<f64>) {
         self.tip_yaw = yaw;
+    }
+
+    /// Degrees of freedom of the arm's multibody (7: the hand and fingers are lumped into link 7).
+    pub fn arm_dofs(&self) -> usize {
+        self.physics.multibody_joints.get(self.arm).map_or(0, |(mb, _)| mb.ndofs())
     }
 
     /// The arm's joint angles as simulated.

@@ -1,5 +1,5 @@
 //! One quasi-static push: above a pre-contact point behind the contact, down to push height,
-//! along the push direction for the push length, and back up; with the checks that make a push
+//! along the push direction for the push length, back off a little, and up; with the checks that make a push
 //! refused, squeezed, contact-free or off the table.
 use crate::world::World;
 use nalgebra::Point3;
@@ -23,6 +23,8 @@ pub struct PushParams {
     pub standoff_m: f64,
     /// Height above push_z at which the finger travels and retracts.
     pub clearance_m: f64,
+    /// How far the finger backs away from the object at push height before it rises.
+    pub back_off_m: f64,
     pub travel_speed_m_s: f64,
     pub descent_speed_m_s: f64,
     pub push_speed_m_s: f64,
@@ -38,6 +40,7 @@ impl Default for PushParams {
         PushParams {
             standoff_m: 0.02,
             clearance_m: 0.06,
+            back_off_m: 0.02,
             travel_speed_m_s: 0.5,
             descent_speed_m_s: 0.2,
             push_speed_m_s: 0.1,
@@ -99,7 +102,7 @@ enum Phase {
 }
 
 /// Checks a push without moving anything: numbers, workspace, length, reachability.
-pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f64; 3]; 4], String> {
+pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f64; 3]; 5], String> {
     let nums = [spec.contact[0], spec.contact[1], spec.direction, spec.length, spec.push_z];
     if nums.iter().any(|v| !v.is_finite()) {
         return Err(format!("invalid numbers in the push: contact ({}, {}), direction {}, length {}, push_z {}", nums[0], nums[1], nums[2], nums[3], nums[4]));
@@ -122,19 +125,22 @@ pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f6
     let above = [pre[0], pre[1], spec.push_z + params.clearance_m];
     let ahead = spec.length - world.pusher_reach();
     let end = [spec.contact[0] + dx * ahead, spec.contact[1] + dy * ahead, spec.push_z];
-    let up = [end[0], end[1], spec.push_z + params.clearance_m];
-    for p in [above, pre, end, up] {
+    // Back off before lifting: a finger that rises while still pressing drags a light object's
+    // edge up with it (the 125 g clamp tilted 0.15 rad).
+    let back = [end[0] - dx * params.back_off_m, end[1] - dy * params.back_off_m, spec.push_z];
+    let up = [back[0], back[1], spec.push_z + params.clearance_m];
+    for p in [above, pre, end, back, up] {
         if world.chain.solve_ik(Point3::new(p[0], p[1], p[2]), Some(spec.direction), &world.joint_targets(), &Default::default()).is_err() {
             return Err(format!("unreachable: the finger cannot reach ({:.3}, {:.3}, {:.3}) pointing down", p[0], p[1], p[2]));
         }
     }
-    Ok([above, pre, end, up])
+    Ok([above, pre, end, back, up])
 }
 
 /// Carries out `spec`, stepping the world; `on_step` runs after every step (the node publishes
 /// from it). A refused push leaves the world untouched.
 pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step: &mut dyn FnMut(&World)) -> PushReport {
-    let [above, pre, end, up] = match check(world, spec, params) {
+    let [above, pre, end, back, up] = match check(world, spec, params) {
         Ok(w) => w,
         Err(reason) => return PushReport::refused(world.object_pose2d(), reason),
     };
@@ -148,7 +154,8 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
         (Phase::Travel, start, above, params.travel_speed_m_s),
         (Phase::Descend, above, pre, params.descent_speed_m_s),
         (Phase::Push, pre, end, params.push_speed_m_s),
-        (Phase::Retract, end, up, params.descent_speed_m_s),
+        (Phase::Retract, end, back, params.push_speed_m_s),
+        (Phase::Retract, back, up, params.descent_speed_m_s),
     ];
     let com_h = world.object_com_height();
     let (mut contact, mut squeezed, mut off_table) = (false, false, false);

@@ -53,8 +53,15 @@ fn pushes_are_deterministic() {
         push::execute(&mut w, &PushSpec { contact: [0.52, -0.06], direction: 1.5, length: 0.03, push_z: 0.05 }, &PushParams::default(), &mut |_| {});
         w.state_hash()
     };
-    assert_eq!(run(), run());
+    let h = run();
+    eprintln!("state hash after the scripted pushes: {h:#018x}");
+    assert_eq!(h, run());
+    // The same bits on every machine and build profile (enhanced-determinism, one thread): a
+    // change here is a change of the simulation, to be made on purpose.
+    assert_eq!(h, GOLDEN_PUSH_HASH, "the scripted pushes ended in another state: {h:#018x}");
 }
+
+const GOLDEN_PUSH_HASH: u64 = 0x433162faa4397002;
 
 #[test]
 fn bad_pushes_are_refused_and_nothing_moves() {
@@ -78,4 +85,54 @@ fn a_push_that_misses_reports_no_contact() {
     let mut w = world("cube");
     let r = push::execute(&mut w, &PushSpec { contact: [0.45, 0.2], ..cube_push() }, &PushParams::default(), &mut |_| {});
     assert_eq!(r.outcome, Outcome::NoContact, "{r:?}");
+}
+
+#[test]
+fn the_arm_is_seven_joints_and_keeps_the_urdf_mass() {
+    let mut w = world("cube");
+    w.step();
+    assert_eq!(w.arm_dofs(), 7);
+    let urdf = rapier3d_urdf::urdf_rs::read_file(data().join("robots/panda_description/urdf/panda_local.urdf")).unwrap();
+    let urdf_mass: f64 = urdf.links.iter().filter(|l| l.name != "panda_link0").map(|l| l.inertial.mass.value).sum();
+    let sim_mass: f64 = w.arm_bodies.iter().filter(|(n, _)| n != "panda_link0").map(|(_, b)| w.physics.bodies.get(*b).unwrap().mass() as f64).sum();
+    assert!((sim_mass - urdf_mass).abs() < 1e-4, "{sim_mass} vs {urdf_mass}");
+    // The hand and both fingers collide as the pusher; link 7's own shape does not touch the table.
+    assert!(w.hand_colliders.len() >= 9, "{} hand colliders", w.hand_colliders.len());
+}
+
+/// Every object rests flat on its convex parts and moves along a 5 cm push from one side.
+#[test]
+fn every_object_rests_as_its_mesh_does_and_moves_along_a_push() {
+    use std::f64::consts::FRAC_PI_2;
+    for (name, contact, direction) in [("clamp", [0.45, 0.0], 0.0), ("link6", [0.5, 0.05], -FRAC_PI_2), ("link7", [0.45, 0.0], 0.0)] {
+        let mut w = world(name);
+        for _ in 0..120 {
+            w.step();
+        }
+        let (p, _) = w.object_pose();
+        assert!(w.object_tilt() < 0.02, "{name} rests tilted {} rad", w.object_tilt());
+        assert!((p[2] - w.object_com_height()).abs() < 1e-3, "{name} rests at z {} (COM height {})", p[2], w.object_com_height());
+        let spec = PushSpec { contact, direction, length: 0.05, push_z: w.object_push_z() };
+        let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
+        eprintln!("{name}: {r:?}");
+        assert_eq!(r.outcome, Outcome::Ok, "{name}: {}", r.reason);
+        let (d, n) = ([direction.cos(), direction.sin()], [-direction.sin(), direction.cos()]);
+        let moved = [r.after[0] - r.before[0], r.after[1] - r.before[1]];
+        let along = moved[0] * d[0] + moved[1] * d[1];
+        let across = moved[0] * n[0] + moved[1] * n[1];
+        assert!((0.01..=0.06).contains(&along), "{name} moved {along} m along the push");
+        assert!(across.abs() < 0.02, "{name} moved {across} m across the push");
+        assert!(r.max_tracking_error_m <= 0.002, "{name}: tracking error {} m", r.max_tracking_error_m);
+    }
+}
+
+/// A contact point deep inside the cube's outline puts the pre-contact point on its top face:
+/// the finger comes down on the cube, and the push says so.
+#[test]
+fn a_finger_that_lands_on_the_object_is_reported_squeezed() {
+    let mut w = world("cube");
+    let spec = PushSpec { contact: [0.49, 0.0], ..cube_push() };
+    let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
+    assert_eq!(r.outcome, Outcome::Squeezed, "{r:?}");
+    assert!(r.squeezed && r.reason.contains("before reaching push height"), "{}", r.reason);
 }

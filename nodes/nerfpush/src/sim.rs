@@ -109,28 +109,40 @@ pub fn run(command: SimCommand) -> Result<()> {
     }
 }
 
-/// `bench sim`: stepping with the arm holding still, and the standard 5 cm cube push.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Steps per second over `n` steps, the median of `runs` runs.
+fn steps_per_s(world: &mut World, n: usize, runs: usize) -> f64 {
+    median(
+        (0..runs)
+            .map(|_| {
+                let t0 = Instant::now();
+                for _ in 0..n {
+                    world.step();
+                }
+                n as f64 / t0.elapsed().as_secs_f64()
+            })
+            .collect(),
+    )
+}
+
+/// `bench sim`: stepping with the arm holding still (medians of 5 runs of 5000 steps), and the
+/// standard 5 cm cube push (median of 5), on one thread.
 pub fn bench(json: bool) -> Result<()> {
     let mut world = load_world("cube")?;
-    let n = 5000;
     for _ in 0..200 {
         world.step();
     }
-    let t0 = Instant::now();
-    for _ in 0..n {
-        world.step();
-    }
+    let steps_per_s_asleep = steps_per_s(&mut world, 5000, 5);
     // Resting bodies go to sleep in rapier; the awake figure keeps every body simulated, as a
-    // scene that is about to move is.
-    let steps_per_s = n as f64 / t0.elapsed().as_secs_f64();
+    // scene that is about to move is. That is the figure to compare with PyBullet's.
     for (_, b) in world.physics.bodies.iter_mut() {
         *b.activation_mut() = rapier3d::dynamics::RigidBodyActivation::cannot_sleep();
     }
-    let t0 = Instant::now();
-    for _ in 0..n {
-        world.step();
-    }
-    let steps_per_s_awake = n as f64 / t0.elapsed().as_secs_f64();
+    let steps_per_s_awake = steps_per_s(&mut world, 5000, 5);
     let mut walls = Vec::new();
     let mut last = None;
     for _ in 0..5 {
@@ -141,18 +153,22 @@ pub fn bench(json: bool) -> Result<()> {
         walls.push(t.elapsed().as_secs_f64());
         last = Some(r);
     }
-    walls.sort_by(f64::total_cmp);
     let r = last.unwrap();
-    let push_wall_s = walls[walls.len() / 2];
+    let push_wall_s = median(walls);
     let rtf = r.sim_duration_s / push_wall_s;
     if json {
         println!(
             "{}",
-            serde_json::json!({"steps_per_s": steps_per_s, "steps_per_s_awake": steps_per_s_awake, "push_wall_s": push_wall_s, "real_time_factor": rtf, "push_sim_s": r.sim_duration_s,
-                "push_moved_m": r.after[0] - r.before[0], "dt_s": world.physics.integration_parameters.dt})
+            serde_json::json!({"steps_per_s": steps_per_s_awake, "steps_per_s_asleep": steps_per_s_asleep, "push_wall_s": push_wall_s, "real_time_factor": rtf,
+                "push_sim_s": r.sim_duration_s, "push_moved_m": r.after[0] - r.before[0], "push_tracking_error_m": r.max_tracking_error_m,
+                "dt_s": world.physics.integration_parameters.dt})
         );
     } else {
-        println!("holding still: {steps_per_s:.0} steps/s ({steps_per_s_awake:.0} with sleeping off); 5 cm cube push: {push_wall_s:.3} s wall for {:.2} s simulated ({rtf:.1}x real time), moved {:.4} m", r.sim_duration_s, r.after[0] - r.before[0]);
+        println!(
+            "holding still: {steps_per_s_awake:.0} steps/s ({steps_per_s_asleep:.0} once the bodies sleep); 5 cm cube push: {push_wall_s:.3} s wall for {:.2} s simulated ({rtf:.1}x real time), moved {:.4} m",
+            r.sim_duration_s,
+            r.after[0] - r.before[0]
+        );
     }
     Ok(())
 }

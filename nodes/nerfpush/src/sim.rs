@@ -2,6 +2,7 @@
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use panda_sim::push::{self, PushParams, PushReport, PushSpec};
+use panda_sim::snapshot;
 use panda_sim::world::{World, WorldConfig};
 use std::time::Instant;
 
@@ -9,6 +10,20 @@ use std::time::Instant;
 pub enum SimCommand {
     /// Run one push headless and print the poses before and after.
     Push(PushArgs),
+    /// Draw the scene from above (the object resting at --start, the arm at its ready pose).
+    Snapshot(SnapshotArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SnapshotArgs {
+    #[arg(long, default_value = "cube")]
+    pub object: String,
+    /// Object pose x,y,theta (m, m, rad).
+    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true, default_value = "0.5,0,0")]
+    pub start: [f64; 3],
+    /// The PNG to write.
+    #[arg(long)]
+    pub png: std::path::PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -30,6 +45,10 @@ pub struct PushArgs {
     /// Finger-tip height (world, m); the object's push_z_m by default.
     #[arg(long)]
     pub z: Option<f64>,
+    /// Also draw the scene from above after the push: the object where it ended (filled) and
+    /// where it began (outline), the arm, and the finger tip's path.
+    #[arg(long)]
+    pub png: Option<std::path::PathBuf>,
     #[arg(long)]
     pub json: bool,
 }
@@ -78,9 +97,20 @@ pub fn run(command: SimCommand) -> Result<()> {
                 world.step();
             }
             let spec = PushSpec { contact: a.contact, direction: a.direction, length: a.length, push_z };
+            let mut tip_path = Vec::new();
+            let record = a.png.is_some();
             let t0 = Instant::now();
-            let r = push::execute(&mut world, &spec, &PushParams::default(), &mut |_| {});
+            let r = push::execute(&mut world, &spec, &PushParams::default(), &mut |w| {
+                if record {
+                    let t = w.tip_position();
+                    tip_path.push([t[0], t[1]]);
+                }
+            });
             let wall = t0.elapsed().as_secs_f64();
+            if let Some(png) = &a.png {
+                let overlay = snapshot::Overlay { object_before: Some(r.before), tip_path };
+                snapshot::write_png(&world, &overlay, png).map_err(anyhow::Error::msg)?;
+            }
             let out = serde_json::json!({
                 "object": a.object,
                 "before": pose_json(r.before),
@@ -104,6 +134,16 @@ pub fn run(command: SimCommand) -> Result<()> {
                     r.sim_duration_s, wall
                 );
             }
+            Ok(())
+        }
+        SimCommand::Snapshot(a) => {
+            let mut world = load_world(&a.object)?;
+            world.reset_object(a.start[0], a.start[1], a.start[2]);
+            for _ in 0..60 {
+                world.step();
+            }
+            snapshot::write_png(&world, &snapshot::Overlay::default(), &a.png).map_err(anyhow::Error::msg)?;
+            println!("{}", a.png.display());
             Ok(())
         }
     }

@@ -6,6 +6,7 @@ pub mod kinematics;
 pub mod lump;
 pub mod node;
 pub mod push;
+pub mod snapshot;
 pub mod world;
 
 pub use kinematics::{Chain, IkError, IkOptions, IkSolution};

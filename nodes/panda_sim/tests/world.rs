@@ -136,3 +136,20 @@ fn a_finger_that_lands_on_the_object_is_reported_squeezed() {
     assert_eq!(r.outcome, Outcome::Squeezed, "{r:?}");
     assert!(r.squeezed && r.reason.contains("before reaching push height"), "{}", r.reason);
 }
+
+/// The top view puts the object where the world has it, and the push's path behind it.
+#[test]
+fn the_snapshot_shows_the_object_where_it_is() {
+    use panda_sim::snapshot::{draw, to_px, Overlay, OBJECT, TABLE};
+    let mut w = world("cube");
+    w.reset_object(0.6, -0.2, 0.3);
+    let img = draw(&w, &Overlay::default());
+    let px = |x: f64, y: f64| {
+        let (u, v) = to_px(x, y);
+        img.get_pixel(u as u32, v as u32).0
+    };
+    assert_eq!(px(0.6, -0.2), OBJECT.0);
+    assert_eq!(px(0.6, -0.2 + 0.045), OBJECT.0, "inside the turned cube");
+    assert_eq!(px(0.6, 0.2), TABLE.0);
+    assert_eq!(px(0.5, 0.0), TABLE.0, "the object is no longer at its default pose");
+}

@@ -65,3 +65,41 @@ fn node_carries_out_push_commands_and_refuses_bad_ones() {
     let (r, _) = results.recv_timeout(Duration::from_secs(60)).expect("no result after the refusal");
     assert_eq!((r.push_id, r.outcome), (4, PushResult::OUTCOME_OK), "{}", r.reason);
 }
+
+/// The node with each of the other objects: one push each, the same as the world test's.
+#[test]
+fn node_pushes_every_object() {
+    use std::f64::consts::FRAC_PI_2;
+    for (k, (object, contact, direction)) in [("clamp", [0.45, 0.0], 0.0), ("link6", [0.5, 0.05], -FRAC_PI_2), ("link7", [0.45, 0.0], 0.0)].into_iter().enumerate() {
+        let domain = 150 + k as u16 * 10 + (std::process::id() % 10) as u16;
+        let _sim = Kill(
+            Command::new(env!("CARGO_BIN_EXE_panda_sim"))
+                .args(["--object", object, "--real-time-factor", "0"])
+                .env("ROS_DOMAIN_ID", domain.to_string())
+                .env("NERFPUSH_DATA", data())
+                .spawn()
+                .unwrap(),
+        );
+        let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
+        let mut node = GraphNode::with_context(ctx, "test_driver", &NodeConfig::default()).unwrap();
+        let cmds = node.publisher::<PushCommand>(PUSH_COMMAND).unwrap();
+        let mut results = node.subscription::<PushResult>(PUSH_RESULT).unwrap();
+        let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
+        poses.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no /object/pose2d from panda_sim --object {object}"));
+        assert!(graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)));
+        std::thread::sleep(Duration::from_millis(300));
+        let cmd = PushCommand {
+            push_id: 10 + k as u64,
+            source: "test".into(),
+            contact_point: Point { x: contact[0], y: contact[1], z: 0.0 },
+            direction,
+            length_m: 0.05,
+            ..Default::default()
+        };
+        cmds.publish(cmd).unwrap();
+        let (r, _) = results.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no PushResult for {object}"));
+        assert_eq!((r.push_id, r.outcome), (10 + k as u64, PushResult::OUTCOME_OK), "{object}: {}", r.reason);
+        let along = (r.pose_after.x - r.pose_before.x) * direction.cos() + (r.pose_after.y - r.pose_before.y) * direction.sin();
+        assert!((0.01..=0.06).contains(&along), "{object} moved {along} m along the push");
+    }
+}

@@ -72,32 +72,6 @@ impl WorldConfig {
     }
 }
 
-/// The arm links' hulls (not the hand's) keep this many support points. Broad and narrow
-/// phase recompute every moving collider's AABB over all its vertices twice a step; at 152
-/// vertices a link that was a quarter of the step. 64 points stay within about 1.5 mm of the
-/// full hull on links 6 to 12 cm across, and these links only ever meet the object by accident.
-pub const ARM_HULL_POINTS: usize = 64;
-
-/// The convex hull of the shape's support points along `n` directions spread over the sphere
-/// (a Fibonacci lattice, the six axes first); None unless the shape is a larger polyhedron.
-fn thin_hull(shape: &dyn Shape, n: usize) -> Option<SharedShape> {
-    let poly = shape.as_convex_polyhedron()?;
-    if poly.points().len() <= n {
-        return None;
-    }
-    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
-    let m = n - 6;
-    let dirs = [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z].into_iter().chain((0..m).map(|k| {
-        let z = 1.0 - 2.0 * (k as f32 + 0.5) / m as f32;
-        let r = (1.0 - z * z).sqrt();
-        let a = golden * k as f32;
-        Vector::new(r * a.cos(), r * a.sin(), z)
-    }));
-    let mut points: Vec<Vector> = dirs.map(|d| poly.local_support_point(d)).collect();
-    points.dedup_by(|a, b| (*a - *b).length() < 1e-7);
-    SharedShape::convex_hull(&points)
-}
-
 /// Joint servo gains: stiff enough that contact forces barely deflect the tip.
 pub const DEFAULT_STIFFNESS: f32 = 1.0e5;
 pub const DEFAULT_DAMPING: f32 = 2.0e3;
@@ -194,11 +168,6 @@ impl World {
                 let col = physics.colliders.get_mut(c.handle).unwrap();
                 col.set_collision_groups(groups);
                 col.set_friction(OBJECT_FRICTION);
-                if !is_hand {
-                    if let Some(thin) = thin_hull(col.shape(), ARM_HULL_POINTS) {
-                        col.set_shape(thin);
-                    }
-                }
                 if is_hand {
                     hand_colliders.push(c.handle);
                 }

@@ -161,70 +161,86 @@ impl TriMesh {
 /// grows with both (link6's visual mesh, decomposed submesh by submesh, gave 430 parts and
 /// 17,000 vertices, and the world stepped 300 times a second).
 pub const MAX_HULLS: u32 = 16;
-pub const MAX_HULL_VERTICES: usize = 64;
+pub const MAX_HULL_VERTICES: usize = 128;
 
 /// The convex parts the simulator collides with: V-HACD on the whole mesh, each part's hull
 /// taken from the mesh's own triangles inside it (so the parts reach the true surface, and the
-/// object rests as the mesh does), thinned to at most [`MAX_HULL_VERTICES`] support points.
+/// object rests as the mesh does), thinned to at most [`MAX_HULL_VERTICES`] of its vertices
+/// (see [`thin_hull`]). Also returns how far the worst vertex of a part's full hull lies
+/// outside its thinned one.
 ///
 /// V-HACD's voxels (64 across) miss some thin features, and with them some of the points the
 /// mesh rests on: link7's parts touched the table near one point and the link rolled 0.17 rad.
 /// So one more part is the mesh's footprint, the hull of its vertices within [`FOOT_M`] of the
 /// resting plane, 1 mm thick: the object rests on the points the mesh rests on.
-pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> Vec<TriMesh> {
+pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f32) {
     use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
     let params = VHACDParameters { max_convex_hulls: MAX_HULLS, resolution: 64, ..Default::default() };
     let vhacd = VHACD::decompose(&params, &mesh.vertices, &mesh.indices, true);
-    let mut parts: Vec<TriMesh> = vhacd
-        .compute_exact_convex_hulls(&mesh.vertices, &mesh.indices)
-        .into_iter()
-        .filter_map(|(points, _)| thin_hull(&points, MAX_HULL_VERTICES))
-        .collect();
+    let mut worst = 0.0f32;
+    let mut parts: Vec<TriMesh> = Vec::new();
+    for (points, _) in vhacd.compute_exact_convex_hulls(&mesh.vertices, &mesh.indices) {
+        if let Some((h, err)) = thin_hull(&points, MAX_HULL_VERTICES) {
+            worst = worst.max(err);
+            parts.push(h);
+        }
+    }
     // The resting plane in mesh coordinates: height along `up` of the lowest vertex.
     let [r, p, y] = frame.rpy;
     let rot = glam::Quat::from_euler(glam::EulerRot::ZYX, y as f32, p as f32, r as f32);
     let up = rot.inverse() * Vector::Z;
     let floor = mesh.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
     let foot: Vec<Vector> = mesh.vertices.iter().filter(|v| v.dot(up) < floor + FOOT_M).flat_map(|&v| [v, v + up * 1e-3]).collect();
-    if let Some(h) = thin_hull(&foot, MAX_HULL_VERTICES) {
+    if let Some((h, err)) = thin_hull(&foot, MAX_HULL_VERTICES) {
+        worst = worst.max(err);
         parts.push(h);
     }
-    parts
+    (parts, worst)
 }
 
 /// How far above the resting plane a vertex still counts as resting on the table.
 pub const FOOT_M: f32 = 5e-4;
 
-/// The hull of at most `max` of `points`: the extreme points along the axes and along evenly
-/// spread directions (a Fibonacci sphere), which keeps the part's extent in every direction.
-fn thin_hull(points: &[Vector], max: usize) -> Option<TriMesh> {
+/// How far outside a part's thinned hull any vertex of its full hull may stay.
+pub const HULL_TOLERANCE_M: f32 = 5e-4;
+
+/// Distance of `p` outside the convex mesh (v, t): the largest signed distance to a face
+/// plane (exact when the nearest feature is a face, a lower bound otherwise; 0 or less inside).
+fn outside(v: &[Vector], t: &[[u32; 3]], p: Vector) -> f32 {
+    t.iter()
+        .map(|f| {
+            let (a, b, c) = (v[f[0] as usize], v[f[1] as usize], v[f[2] as usize]);
+            (b - a).cross(c - a).normalize_or_zero().dot(p - a)
+        })
+        .fold(f32::NEG_INFINITY, f32::max)
+}
+
+/// The hull of at most `max` of `points`, grown greedily from the six axis extremes by adding,
+/// again and again, the full hull's vertex farthest outside, until none is more than
+/// [`HULL_TOLERANCE_M`] out. Returns the hull and how far out the worst vertex stayed.
+fn thin_hull(points: &[Vector], max: usize) -> Option<(TriMesh, f32)> {
     let (v, i) = parry3d::transformation::try_convex_hull(points).ok()?;
     if i.len() < 4 {
         return None;
     }
-    let (vertices, indices) = if v.len() <= max {
-        (v, i)
-    } else {
-        let mut keep: Vec<usize> = Vec::new();
-        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
-        let axes = [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z];
-        let n = max.saturating_sub(axes.len()).max(1);
-        let spread = (0..n).map(|k| {
-            let z = 1.0 - 2.0 * (k as f32 + 0.5) / n as f32;
-            let r = (1.0 - z * z).sqrt();
-            let a = golden * k as f32;
-            Vector::new(r * a.cos(), r * a.sin(), z)
-        });
-        for d in axes.into_iter().chain(spread) {
-            let best = (0..v.len()).max_by(|&a, &b| v[a].dot(d).total_cmp(&v[b].dot(d)))?;
-            if !keep.contains(&best) {
-                keep.push(best);
-            }
+    if v.len() <= max {
+        return Some((TriMesh { vertices: v, indices: i }, 0.0));
+    }
+    let mut keep: Vec<Vector> = Vec::new();
+    for d in [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z] {
+        let p = *v.iter().max_by(|a, b| a.dot(d).total_cmp(&b.dot(d)))?;
+        if !keep.contains(&p) {
+            keep.push(p);
         }
-        let pts: Vec<Vector> = keep.iter().map(|&k| v[k]).collect();
-        parry3d::transformation::try_convex_hull(&pts).ok()?
-    };
-    (indices.len() >= 4).then_some(TriMesh { vertices, indices })
+    }
+    loop {
+        let (hv, hi) = parry3d::transformation::try_convex_hull(&keep).ok()?;
+        let (far, dist) = v.iter().map(|p| (*p, outside(&hv, &hi, *p))).max_by(|a, b| a.1.total_cmp(&b.1))?;
+        if dist <= HULL_TOLERANCE_M || keep.len() >= max || hi.len() >= 4 && keep.contains(&far) {
+            return (hi.len() >= 4).then_some((TriMesh { vertices: hv, indices: hi }, dist.max(0.0)));
+        }
+        keep.push(far);
+    }
 }
 
 /// Mass properties and resting pose of an object mesh.
@@ -384,7 +400,7 @@ const OBJECTS: &[ObjectSource] = &[
 ];
 
 /// Bumped when what `install` writes per object changes, so old data directories are rewritten.
-const OBJECT_FORMAT: &str = "2: convex collision parts";
+const OBJECT_FORMAT: &str = "3: convex collision parts within 0.5 mm";
 
 pub const OBJECT_NAMES: &[&str] = &["cube", "clamp", "link6", "link7"];
 
@@ -475,7 +491,7 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
         };
         let frame = object_frame(&mesh, o.mass).with_context(|| format!("object {}", o.name))?;
         // The cube is its own hull; the others are decomposed once here, not at every load.
-        let hulls = if o.mesh.is_none() { vec![mesh.clone()] } else { collision_hulls(&mesh, &frame) };
+        let (hulls, thinned_by) = if o.mesh.is_none() { (vec![mesh.clone()], 0.0) } else { collision_hulls(&mesh, &frame) };
         if hulls.is_empty() {
             bail!("object {}: the convex decomposition of its mesh is empty", o.name);
         }
@@ -487,7 +503,8 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
             write_stl(h, &dir.join(&file))?;
             collision_files.push(file);
         }
-        tracing::info!(object = o.name, parts = hulls.len(), vertices = hulls.iter().map(|h| h.vertices.len()).sum::<usize>(), "collision shape: convex parts");
+        let vertices = hulls.iter().map(|h| h.vertices.len()).sum::<usize>();
+        tracing::info!(object = o.name, parts = hulls.len(), vertices, thinned_mm = thinned_by * 1e3, "collision shape: convex parts");
         std::fs::write(dir.join(format!("{}.urdf", o.name)), urdf_for(o.name, &mesh_file, &collision_files, &frame, o.color))?;
         let height = frame.extents[2];
         let info = ObjectInfo {
@@ -565,7 +582,7 @@ mod tests {
         m.vertices.extend(a.vertices.iter().map(|v| *v + Vector::new(0.08, 0.0, 0.0)));
         m.indices.extend(a.indices.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
         let frame = object_frame(&m, 1.0).unwrap();
-        let parts = collision_hulls(&m, &frame);
+        let (parts, _) = collision_hulls(&m, &frame);
         assert!(parts.len() >= 3, "{} parts", parts.len());
         let gap = Vector::new(0.04, 0.0, 0.0);
         let inside = |h: &TriMesh, p: Vector| {
@@ -583,6 +600,26 @@ mod tests {
         let heights: Vec<f32> = foot.vertices.iter().map(|v| v.dot(up)).collect();
         let floor = m.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
         assert!(heights.iter().all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)), "{heights:?}");
+    }
+
+    #[test]
+    fn a_thinned_hull_stays_within_its_tolerance() {
+        // 2000 points on a 5 cm sphere: every one of them within 0.5 mm of the thinned hull.
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        let pts: Vec<Vector> = (0..2000)
+            .map(|k| {
+                let z = 1.0 - 2.0 * (k as f32 + 0.5) / 2000.0;
+                let r = (1.0 - z * z).sqrt();
+                Vector::new(r * (golden * k as f32).cos(), r * (golden * k as f32).sin(), z) * 0.05
+            })
+            .collect();
+        let (h, err) = thin_hull(&pts, 1000).unwrap();
+        assert!(err <= HULL_TOLERANCE_M && h.vertices.len() < 1000, "{} vertices, {err} m", h.vertices.len());
+        let worst = pts.iter().map(|p| outside(&h.vertices, &h.indices, *p)).fold(0.0f32, f32::max);
+        assert!(worst <= HULL_TOLERANCE_M, "{worst}");
+        // Capped at 32 vertices it reports how far out it had to stop.
+        let (h, err) = thin_hull(&pts, 32).unwrap();
+        assert!(h.vertices.len() <= 32 && err > HULL_TOLERANCE_M, "{} vertices, {err}", h.vertices.len());
     }
 
     #[test]

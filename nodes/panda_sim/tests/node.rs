@@ -23,12 +23,20 @@ fn command(id: u64, x: f64) -> PushCommand {
     PushCommand { push_id: id, source: "test".into(), contact_point: Point { x, y: 0.0, z: 0.0 }, direction: 0.0, length_m: 0.05, ..Default::default() }
 }
 
-#[test]
-fn node_carries_out_push_commands_and_refuses_bad_ones() {
-    let domain = 100 + (std::process::id() % 50) as u16;
-    let _sim = Kill(
+/// A panda_sim process on its own domain, and a driver node with the push topics.
+struct Sim {
+    _process: Kill,
+    _node: GraphNode,
+    cmds: ros2_client::Publisher<PushCommand>,
+    results: graph::TypedSubscription<PushResult>,
+    /// The first /object/pose2d it published.
+    pose: Pose2D,
+}
+
+fn start(object: &str, domain: u16) -> Sim {
+    let process = Kill(
         Command::new(env!("CARGO_BIN_EXE_panda_sim"))
-            .args(["--object", "cube", "--real-time-factor", "0"])
+            .args(["--object", object, "--real-time-factor", "0"])
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("NERFPUSH_DATA", data())
             .spawn()
@@ -37,13 +45,19 @@ fn node_carries_out_push_commands_and_refuses_bad_ones() {
     let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
     let mut node = GraphNode::with_context(ctx, "test_driver", &NodeConfig::default()).unwrap();
     let cmds = node.publisher::<PushCommand>(PUSH_COMMAND).unwrap();
-    let mut results = node.subscription::<PushResult>(PUSH_RESULT).unwrap();
+    let results = node.subscription::<PushResult>(PUSH_RESULT).unwrap();
     let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
-    let (pose, _) = poses.recv_timeout(Duration::from_secs(60)).expect("no /object/pose2d from panda_sim");
-    assert!((pose.x - 0.5).abs() < 0.01, "{pose:?}");
+    let (pose, _) = poses.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no /object/pose2d from panda_sim --object {object}"));
     assert!(graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)));
     std::thread::sleep(Duration::from_millis(300));
+    Sim { _process: process, _node: node, cmds, results, pose }
+}
 
+#[test]
+fn node_carries_out_push_commands_and_refuses_bad_ones() {
+    let sim = start("cube", 100 + (std::process::id() % 50) as u16);
+    let (cmds, mut results) = (sim.cmds, sim.results);
+    assert!((sim.pose.x - 0.5).abs() < 0.01, "{:?}", sim.pose);
     cmds.publish(command(1, 0.45)).unwrap();
     let (r, _) = results.recv_timeout(Duration::from_secs(60)).expect("no PushResult");
     assert_eq!((r.push_id, r.outcome), (1, PushResult::OUTCOME_OK), "{}", r.reason);
@@ -71,23 +85,7 @@ fn node_carries_out_push_commands_and_refuses_bad_ones() {
 fn node_pushes_every_object() {
     use std::f64::consts::FRAC_PI_2;
     for (k, (object, contact, direction)) in [("clamp", [0.45, 0.0], 0.0), ("link6", [0.5, 0.05], -FRAC_PI_2), ("link7", [0.45, 0.0], 0.0)].into_iter().enumerate() {
-        let domain = 150 + k as u16 * 10 + (std::process::id() % 10) as u16;
-        let _sim = Kill(
-            Command::new(env!("CARGO_BIN_EXE_panda_sim"))
-                .args(["--object", object, "--real-time-factor", "0"])
-                .env("ROS_DOMAIN_ID", domain.to_string())
-                .env("NERFPUSH_DATA", data())
-                .spawn()
-                .unwrap(),
-        );
-        let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
-        let mut node = GraphNode::with_context(ctx, "test_driver", &NodeConfig::default()).unwrap();
-        let cmds = node.publisher::<PushCommand>(PUSH_COMMAND).unwrap();
-        let mut results = node.subscription::<PushResult>(PUSH_RESULT).unwrap();
-        let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
-        poses.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no /object/pose2d from panda_sim --object {object}"));
-        assert!(graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)));
-        std::thread::sleep(Duration::from_millis(300));
+        let mut sim = start(object, 150 + k as u16 * 10 + (std::process::id() % 10) as u16);
         let cmd = PushCommand {
             push_id: 10 + k as u64,
             source: "test".into(),
@@ -96,8 +94,8 @@ fn node_pushes_every_object() {
             length_m: 0.05,
             ..Default::default()
         };
-        cmds.publish(cmd).unwrap();
-        let (r, _) = results.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no PushResult for {object}"));
+        sim.cmds.publish(cmd).unwrap();
+        let (r, _) = sim.results.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no PushResult for {object}"));
         assert_eq!((r.push_id, r.outcome), (10 + k as u64, PushResult::OUTCOME_OK), "{object}: {}", r.reason);
         let along = (r.pose_after.x - r.pose_before.x) * direction.cos() + (r.pose_after.y - r.pose_before.y) * direction.sin();
         assert!((0.01..=0.06).contains(&along), "{object} moved {along} m along the push");

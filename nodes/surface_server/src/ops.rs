@@ -73,10 +73,68 @@ fn encode_level(level: &Level, t: usize, f: usize, pos: &[f32], tab: &[f32]) -> 
     encode_level_generic(level, t, f, pos, tab)
 }
 
+/// Eight points at a time for F = 2: the cell, weights and hashes in vector lanes, the table
+/// read with gathers; the remaining points (and other F) go through the scalar code.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn encode_level_avx2(level: &Level, t: usize, f: usize, pos: &[f32], tab: &[f32]) -> Vec<f32> {
-    encode_level_generic(level, t, f, pos, tab)
+    use std::arch::x86_64::*;
+    let n = pos.len() / 3;
+    if f != 2 || n < 8 || tab.len() > i32::MAX as usize {
+        return encode_level_generic(level, t, f, pos, tab);
+    }
+    let mut o = vec![0f32; n * 2];
+    let r = _mm256_set1_ps(level.res as f32);
+    let rmax = _mm256_set1_epi32(level.res as i32 - 1);
+    let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
+    let mask = _mm256_set1_epi32((t - 1) as i32);
+    let nside = level.res as i32 + 1;
+    let (p1, p2) = (_mm256_set1_epi32(2_654_435_761u32 as i32), _mm256_set1_epi32(805_459_861));
+    let stride = _mm256_set_epi32(21, 18, 15, 12, 9, 6, 3, 0);
+    let full = n / 8 * 8;
+    let mut i = 0;
+    while i < full {
+        let base = pos.as_ptr().add(3 * i);
+        let mut b = [_mm256_setzero_si256(); 3];
+        let mut w1 = [zero; 3];
+        for d in 0..3 {
+            let p = _mm256_i32gather_ps::<4>(base.add(d), stride);
+            let sc = _mm256_mul_ps(_mm256_min_ps(_mm256_max_ps(p, zero), one), r);
+            let fl = _mm256_min_epi32(_mm256_cvttps_epi32(sc), rmax);
+            b[d] = fl;
+            w1[d] = _mm256_sub_ps(sc, _mm256_cvtepi32_ps(fl));
+        }
+        let w0 = [_mm256_sub_ps(one, w1[0]), _mm256_sub_ps(one, w1[1]), _mm256_sub_ps(one, w1[2])];
+        let (mut a0, mut a1) = (zero, zero);
+        for c in 0..8 {
+            let (ci, cj, ck) = (c & 1, (c >> 1) & 1, c >> 2);
+            let bx = _mm256_add_epi32(b[0], _mm256_set1_epi32(ci as i32));
+            let by = _mm256_add_epi32(b[1], _mm256_set1_epi32(cj as i32));
+            let bz = _mm256_add_epi32(b[2], _mm256_set1_epi32(ck as i32));
+            let idx = if level.dense {
+                let ns = _mm256_set1_epi32(nside);
+                _mm256_add_epi32(bx, _mm256_mullo_epi32(ns, _mm256_add_epi32(by, _mm256_mullo_epi32(ns, bz))))
+            } else {
+                _mm256_and_si256(_mm256_xor_si256(_mm256_xor_si256(bx, _mm256_mullo_epi32(by, p1)), _mm256_mullo_epi32(bz, p2)), mask)
+            };
+            let w = _mm256_mul_ps(
+                _mm256_mul_ps(if ci == 0 { w0[0] } else { w1[0] }, if cj == 0 { w0[1] } else { w1[1] }),
+                if ck == 0 { w0[2] } else { w1[2] },
+            );
+            let i2 = _mm256_slli_epi32::<1>(idx);
+            a0 = _mm256_fmadd_ps(w, _mm256_i32gather_ps::<4>(tab.as_ptr(), i2), a0);
+            a1 = _mm256_fmadd_ps(w, _mm256_i32gather_ps::<4>(tab.as_ptr().add(1), i2), a1);
+        }
+        // Interleave the two features: o[2i + 2k] = a0[k], o[2i + 2k + 1] = a1[k].
+        let lo = _mm256_unpacklo_ps(a0, a1);
+        let hi = _mm256_unpackhi_ps(a0, a1);
+        _mm256_storeu_ps(o.as_mut_ptr().add(2 * i), _mm256_permute2f128_ps::<0x20>(lo, hi));
+        _mm256_storeu_ps(o.as_mut_ptr().add(2 * i + 8), _mm256_permute2f128_ps::<0x31>(lo, hi));
+        i += 8;
+    }
+    let rest = encode_level_generic(level, t, f, &pos[3 * full..], tab);
+    o[2 * full..].copy_from_slice(&rest);
+    o
 }
 
 #[inline(always)]
@@ -386,6 +444,25 @@ mod tests {
         assert!(l[0].dense && !l[15].dense);
         let ratio = l[8].res as f64 / l[7].res as f64;
         assert!((ratio - (32f64.ln() / 15.0).exp()).abs() < 0.03, "{ratio}");
+    }
+
+    #[test]
+    fn the_vector_encoder_matches_the_scalar_one() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            let mut seed = 7u64;
+            let t = 1 << 12;
+            let tab: Vec<f32> = (0..2 * t).map(|_| lcg(&mut seed) * 2.0 - 1.0).collect();
+            // 37 points (a tail of 5), some outside [0, 1] to exercise the clamp.
+            let pos: Vec<f32> = (0..3 * 37).map(|_| lcg(&mut seed) * 1.2 - 0.1).collect();
+            for level in [Level { res: 12, dense: true }, Level { res: 300, dense: false }] {
+                let v = unsafe { encode_level_avx2(&level, t, 2, &pos, &tab) };
+                let g = encode_level_generic(&level, t, 2, &pos, &tab);
+                for (a, b) in v.iter().zip(&g) {
+                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "{a} vs {b} at res {}", level.res);
+                }
+            }
+        }
     }
 
     #[test]

@@ -52,10 +52,13 @@ impl NodeState {
 
 pub fn joint_state(world: &World, stamp: Time) -> JointState {
     let q = world.joint_positions();
+    // Every movable joint of the URDF, so robot_state_publisher can place every link: the
+    // fingers are held closed.
+    let fingers = crate::world::FINGER_JOINTS;
     JointState {
         header: Header::new(stamp, ""),
-        name: world.chain.joints.iter().map(|j| j.name.clone()).collect(),
-        position: q.to_vec(),
+        name: world.chain.joints.iter().map(|j| j.name.clone()).chain(fingers.iter().map(|f| f.to_string())).collect(),
+        position: q.iter().copied().chain(fingers.iter().map(|_| 0.0)).collect(),
         velocity: Vec::new(),
         effort: Vec::new(),
     }

@@ -72,6 +72,9 @@ impl WorldConfig {
     }
 }
 
+/// The gripper's joints, held closed (at 0 m) and lumped into link 7.
+pub const FINGER_JOINTS: [&str; 2] = ["panda_finger_joint1", "panda_finger_joint2"];
+
 /// Joint servo gains: stiff enough that contact forces barely deflect the tip.
 pub const DEFAULT_STIFFNESS: f32 = 1.0e5;
 pub const DEFAULT_DAMPING: f32 = 2.0e3;
@@ -140,7 +143,7 @@ impl World {
         let chain = Chain::from_robot(&urdf, "panda_link0", "panda_hand_tcp")?;
         // The hand and the closed fingers ride on link 7 as one body (see `lump`): the
         // multibody has the 7 arm joints and nothing else.
-        let lumped = lump_fixed_links(&urdf, &["panda_finger_joint1", "panda_finger_joint2"]);
+        let lumped = lump_fixed_links(&urdf, &FINGER_JOINTS);
         let mesh_dir = cfg.panda_urdf.parent().unwrap_or(Path::new("."));
         let robot = UrdfRobot::from_robot(&lumped.robot, options, mesh_dir);
         let urdf_links: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();

@@ -153,3 +153,17 @@ fn the_snapshot_shows_the_object_where_it_is() {
     assert_eq!(px(0.6, 0.2), TABLE.0);
     assert_eq!(px(0.5, 0.0), TABLE.0, "the object is no longer at its default pose");
 }
+
+/// /joint_states names every movable joint of the URDF (robot_state_publisher needs them all
+/// to place the links), the fingers held closed.
+#[test]
+fn joint_states_cover_every_movable_urdf_joint() {
+    let w = world("cube");
+    let js = panda_sim::node::joint_state(&w, Default::default());
+    let urdf = rapier3d_urdf::urdf_rs::read_file(data().join("robots/panda_description/urdf/panda_local.urdf")).unwrap();
+    for j in urdf.joints.iter().filter(|j| j.joint_type != rapier3d_urdf::urdf_rs::JointType::Fixed) {
+        assert!(js.name.contains(&j.name), "{} missing from {:?}", j.name, js.name);
+    }
+    assert_eq!(js.name.len(), js.position.len());
+    assert_eq!(&js.position[7..], &[0.0, 0.0]);
+}

@@ -54,6 +54,10 @@ pub struct TrainArgs {
     /// log2 of the hash table size per level.
     #[arg(long, default_value_t = 16)]
     pub log2_table_size: u32,
+    /// Finest hash-grid resolution (cells per side of the NeRF box); the 16 levels grow
+    /// geometrically from 16 to it.
+    #[arg(long, default_value_t = NerfConfig::default().max_resolution)]
+    pub max_resolution: u32,
     /// Samples per step (after dropping those behind opaque surfaces).
     #[arg(long, default_value_t = 1 << 15)]
     pub samples: usize,
@@ -158,7 +162,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
-    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
+    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
     eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
     let bar = indicatif::ProgressBar::new(config.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));

@@ -66,6 +66,14 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     parse_numbers::<2>(s)
 }
 
+/// A start pose must be numbers on the table (1 m either side of y = 0, x from -0.5 to 1.5 m).
+fn check_start(p: [f64; 3]) -> Result<()> {
+    if p.iter().any(|v| !v.is_finite()) || !(-0.5..=1.5).contains(&p[0]) || !(-1.0..=1.0).contains(&p[1]) {
+        anyhow::bail!("--start {},{},{}: the object must start on the table (x in [-0.5, 1.5] m, y in [-1, 1] m, finite theta)", p[0], p[1], p[2]);
+    }
+    Ok(())
+}
+
 pub fn load_world(object: &str) -> Result<World> {
     let data = crate::assets::data_dir();
     let cfg = WorldConfig::from_assets(&data, object)?;
@@ -89,6 +97,7 @@ fn outcome_name(r: &PushReport) -> &'static str {
 pub fn run(command: SimCommand) -> Result<()> {
     match command {
         SimCommand::Push(a) => {
+            check_start(a.start)?;
             let mut world = load_world(&a.object)?;
             let push_z = a.z.unwrap_or(world.object_push_z());
             world.reset_object(a.start[0], a.start[1], a.start[2]);
@@ -137,6 +146,7 @@ pub fn run(command: SimCommand) -> Result<()> {
             Ok(())
         }
         SimCommand::Snapshot(a) => {
+            check_start(a.start)?;
             let mut world = load_world(&a.object)?;
             world.reset_object(a.start[0], a.start[1], a.start[2]);
             for _ in 0..60 {

@@ -1,5 +1,5 @@
 //! Lumping rigidly attached links into their parent before the URDF becomes a multibody, as
-//! PyBullet's `URDF_MERGE_FIXED_LINKS`, Drake and MuJoCo's compiler do. Every link of a rapier
+//! PyBullet's `URDF_MERGE_FIXED_LINKS` and MuJoCo's `fusestatic` do. Every link of a rapier
 //! multibody costs a Jacobian and two quadratic forms in the mass matrix each step, whether its
 //! joint moves or not; the Panda's hand and closed fingers ride on link 7 and need none of that.
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};

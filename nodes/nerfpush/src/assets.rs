@@ -186,9 +186,7 @@ pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f3
         }
     }
     // The resting plane in mesh coordinates: height along `up` of the lowest vertex.
-    let [r, p, y] = frame.rpy;
-    let rot = glam::Quat::from_euler(glam::EulerRot::ZYX, y as f32, p as f32, r as f32);
-    let up = rot.inverse() * Vector::Z;
+    let up = frame.rotation().inverse() * Vector::Z;
     let floor = mesh.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
     let foot: Vec<Vector> = mesh.vertices.iter().filter(|v| v.dot(up) < floor + FOOT_M).flat_map(|&v| [v, v + up * 1e-3]).collect();
     if let Some((h, err)) = thin_hull(&foot, MAX_HULL_VERTICES) {
@@ -257,6 +255,14 @@ pub struct ObjectFrame {
     pub mass: f64,
     /// Inertia about the centre of mass, in the object frame: ixx, ixy, ixz, iyy, iyz, izz.
     pub inertia: [f64; 6],
+}
+
+impl ObjectFrame {
+    /// The rotation mesh -> object frame (URDF roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll)).
+    pub fn rotation(&self) -> glam::Quat {
+        let [r, p, y] = self.rpy;
+        glam::Quat::from_euler(glam::EulerRot::ZYX, y as f32, p as f32, r as f32)
+    }
 }
 
 /// Finds the most stable resting pose (the hull face with the centre of mass above its interior
@@ -407,7 +413,7 @@ pub const OBJECT_NAMES: &[&str] = &["cube", "clamp", "link6", "link7"];
 fn urdf_for(name: &str, mesh_file: &str, collision_files: &[String], f: &ObjectFrame, color: [f32; 4]) -> String {
     let [r, p, y] = f.rpy;
     // The mesh is placed so the link frame is the object frame (COM origin, resting face down).
-    let rot = glam::Quat::from_euler(glam::EulerRot::ZYX, y as f32, p as f32, r as f32);
+    let rot = f.rotation();
     let off = rot * -f.com;
     let [ixx, ixy, ixz, iyy, iyz, izz] = f.inertia;
     let geometry = format!("<geometry><mesh filename=\"{mesh_file}\"/></geometry>");
@@ -596,7 +602,7 @@ mod tests {
         let volume: f32 = bodies.iter().map(|h| h.volume()).sum();
         assert!((volume - 2.0 * 0.04f32.powi(3)).abs() < 0.1 * 2.0 * 0.04f32.powi(3), "volume {volume}");
         assert!(bodies.iter().all(|h| h.vertices.len() <= MAX_HULL_VERTICES));
-        let up = glam::Quat::from_euler(glam::EulerRot::ZYX, frame.rpy[2] as f32, frame.rpy[1] as f32, frame.rpy[0] as f32).inverse() * Vector::Z;
+        let up = frame.rotation().inverse() * Vector::Z;
         let heights: Vec<f32> = foot.vertices.iter().map(|v| v.dot(up)).collect();
         let floor = m.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
         assert!(heights.iter().all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)), "{heights:?}");

@@ -66,10 +66,14 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     parse_numbers::<2>(s)
 }
 
-/// A start pose must be numbers on the table (1 m either side of y = 0, x from -0.5 to 1.5 m).
+/// A start pose must be numbers on the table.
 fn check_start(p: [f64; 3]) -> Result<()> {
-    if p.iter().any(|v| !v.is_finite()) || !(-0.5..=1.5).contains(&p[0]) || !(-1.0..=1.0).contains(&p[1]) {
-        anyhow::bail!("--start {},{},{}: the object must start on the table (x in [-0.5, 1.5] m, y in [-1, 1] m, finite theta)", p[0], p[1], p[2]);
+    use panda_sim::world::{TABLE_X, TABLE_Y};
+    if p.iter().any(|v| !v.is_finite()) || !World::on_table(p[0], p[1]) {
+        anyhow::bail!(
+            "--start {},{},{}: the object must start on the table (x in [{}, {}] m, y in [{}, {}] m, finite theta)",
+            p[0], p[1], p[2], TABLE_X[0], TABLE_X[1], TABLE_Y[0], TABLE_Y[1]
+        );
     }
     Ok(())
 }

@@ -193,7 +193,7 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
                 }
                 squeezed = true;
             }
-            if p[2] < com_h - 0.02 || !(-0.5..=1.5).contains(&p[0]) || !(-1.0..=1.0).contains(&p[1]) {
+            if p[2] < com_h - 0.02 || !World::on_table(p[0], p[1]) {
                 off_table = true;
             }
         }

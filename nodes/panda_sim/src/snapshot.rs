@@ -3,7 +3,7 @@
 //! filled), the arm's links and hand as their collision shapes' silhouettes (translucent, higher
 //! ones on top), and the finger tip's path.
 use crate::push::PushParams;
-use crate::world::World;
+use crate::world::{World, TABLE_X, TABLE_Y};
 use image::{Rgb, RgbImage};
 use rapier3d::prelude::*;
 
@@ -92,13 +92,6 @@ fn outline(img: &mut RgbImage, poly: &[(f32, f32)], color: Rgb<u8>) {
     }
 }
 
-/// Collider poses follow their bodies only at the next step: compose them, so a drawing made
-/// right after a reset is right too.
-fn collider_pose(world: &World, col: &Collider) -> Pose {
-    let body = col.parent().and_then(|b| world.physics.bodies.get(b));
-    body.map_or(*col.position(), |b| *b.position() * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY))
-}
-
 /// The object's collision parts placed at `pose2d` (x, y, theta), keeping its current height
 /// and tilt relative to the current pose's frame.
 fn object_poses_at(world: &World, pose2d: [f64; 3]) -> Vec<(ColliderHandle, Pose)> {
@@ -112,9 +105,7 @@ fn object_poses_at(world: &World, pose2d: [f64; 3]) -> Vec<(ColliderHandle, Pose
         .object_colliders
         .iter()
         .map(|h| {
-            let col = world.physics.colliders.get(*h).unwrap();
-            let local = col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
-            (*h, shift * turn * *body.position() * local)
+            (*h, shift * turn * world.collider_pose(world.physics.colliders.get(*h).unwrap()))
         })
         .collect()
 }
@@ -124,7 +115,7 @@ pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
     let mut img = RgbImage::from_pixel((WIDTH_M * SCALE) as u32, (HEIGHT_M * SCALE) as u32, Rgb([255, 255, 255]));
     // The table top and the push workspace.
     let corners = |x0: f64, x1: f64, y0: f64, y1: f64| vec![to_px(x0, y0), to_px(x1, y0), to_px(x1, y1), to_px(x0, y1)];
-    fill_convex(&mut img, &corners(-0.5, 1.5, -1.0, 1.0), TABLE, 1.0);
+    fill_convex(&mut img, &corners(TABLE_X[0], TABLE_X[1], TABLE_Y[0], TABLE_Y[1]), TABLE, 1.0);
     let [wx0, wx1, wy0, wy1] = PushParams::default().workspace;
     outline(&mut img, &corners(wx0, wx1, wy0, wy1), WORKSPACE);
     // The arm's base.
@@ -139,7 +130,7 @@ pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
     }
     for h in &world.object_colliders {
         let col = world.physics.colliders.get(*h).unwrap();
-        if let Some(poly) = silhouette(col, &collider_pose(world, col)) {
+        if let Some(poly) = silhouette(col, &world.collider_pose(col)) {
             fill_convex(&mut img, &poly, OBJECT, 1.0);
         }
     }
@@ -155,7 +146,7 @@ pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
     arm.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (_, c, is_hand) in arm {
         let col = world.physics.colliders.get(c).unwrap();
-        if let Some(poly) = silhouette(col, &collider_pose(world, col)) {
+        if let Some(poly) = silhouette(col, &world.collider_pose(col)) {
             fill_convex(&mut img, &poly, if is_hand { HAND } else { ARM }, 0.35);
             outline(&mut img, &poly, if is_hand { HAND } else { ARM });
         }

@@ -10,6 +10,10 @@ use rapier3d_urdf::{urdf_rs, UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot}
 use std::path::Path;
 
 pub const DEFAULT_DT: f64 = 1.0 / 240.0;
+/// The table top (z = 0) spans these x and y (m).
+pub const TABLE_X: [f64; 2] = [-0.5, 1.5];
+pub const TABLE_Y: [f64; 2] = [-1.0, 1.0];
+
 /// Coulomb friction of the object on the table and of the finger on the object.
 pub const OBJECT_FRICTION: f32 = 0.4;
 
@@ -123,8 +127,10 @@ impl World {
         physics.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations;
 
         // Table: a fixed slab whose top is z = 0.
-        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.5, 0.0, -0.025)));
-        let table_collider = ColliderBuilder::cuboid(1.0, 1.0, 0.025)
+        let half = [(TABLE_X[1] - TABLE_X[0]) / 2.0, (TABLE_Y[1] - TABLE_Y[0]) / 2.0];
+        let centre = Vector::new((TABLE_X[0] + half[0]) as f32, (TABLE_Y[0] + half[1]) as f32, -0.025);
+        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(centre));
+        let table_collider = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, 0.025)
             .friction(OBJECT_FRICTION)
             .collision_groups(InteractionGroups::new(G_TABLE, G_OBJECT | G_HAND, InteractionTestMode::And))
             .build();
@@ -278,16 +284,25 @@ impl World {
             let col = self.physics.colliders.get(*c).unwrap();
             // The support point of each hand shape in the tip's x direction.
             let Some(support) = col.shape().as_support_map() else { continue };
-            // Collider poses follow their bodies only at the next step: compose them here.
-            let body = col.parent().expect("arm colliders have a body");
-            let body_pose = *self.physics.bodies.get(body).unwrap().position();
-            let pose = body_pose * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
+            let pose = self.collider_pose(col);
             let local_dir = pose.rotation.inverse() * world_dir;
             let w = pose.transform_point(support.local_support_point(local_dir));
             let local = inv * Point3::new(w.x as f64, w.y as f64, w.z as f64);
             reach = reach.max(local.x);
         }
         reach
+    }
+
+    /// Where a collider is now. Collider poses follow their bodies only at the next step, so
+    /// this composes the body's pose with the collider's: right after a reset too.
+    pub fn collider_pose(&self, col: &Collider) -> Pose {
+        let body = col.parent().and_then(|b| self.physics.bodies.get(b));
+        body.map_or(*col.position(), |b| *b.position() * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY))
+    }
+
+    /// Whether (x, y) lies over the table top.
+    pub fn on_table(x: f64, y: f64) -> bool {
+        (TABLE_X[0]..=TABLE_X[1]).contains(&x) && (TABLE_Y[0]..=TABLE_Y[1]).contains(&y)
     }
 
     /// See [`Self::measure_pusher_reach`].

@@ -8,5 +8,6 @@ pub mod nerf;
 pub mod ops;
 pub mod render;
 pub mod eval;
+pub mod fused;
 pub mod surface;
 pub mod node;

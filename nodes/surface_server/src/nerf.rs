@@ -4,6 +4,7 @@
 //! sidecar (config, frame mapping, training log).
 use crate::camera::{Camera, FrameMap};
 use crate::dataset::Dataset;
+use crate::fused;
 use crate::ops::{levels, Composite, HashEncode, Level, RaySamples};
 use anyhow::{bail, Context, Result};
 use candle_core::{DType, Device, Tensor, Var};
@@ -39,6 +40,11 @@ pub struct NerfConfig {
     pub solid_prior_depth_steps: f32,
     /// Weight of the L1 penalty on the optical depth of samples thinner than HAZE_SIGMA. 0 turns it off.
     pub haze_weight: f64,
+    /// Weight of the L1 loss between each ray's opacity and its pixel's alpha. 0 turns it off.
+    pub alpha_weight: f64,
+    /// Share of each batch's rays drawn from pixels near a silhouette (alpha changes within
+    /// EDGE_RADIUS pixels), where the object's outline is decided. 0: every pixel alike.
+    pub edge_fraction: f64,
     pub lr: f64,
     pub steps: usize,
     /// Stop at this wall time even if `steps` are not done.
@@ -63,6 +69,8 @@ impl Default for NerfConfig {
             solid_prior_weight: 1e-3,
             solid_prior_depth_steps: 2.0,
             haze_weight: 0.0,
+            alpha_weight: 0.0,
+            edge_fraction: 0.0,
             lr: 1e-2,
             steps: 2000,
             max_seconds: 300.0,
@@ -99,6 +107,34 @@ pub const SOLID_SIGMA: f32 = 20.0;
 
 /// Densities below this count as haze for `haze_weight`.
 pub const HAZE_SIGMA: f32 = 10.0;
+
+/// Pixels within this many pixels of an alpha change are silhouette pixels for `edge_fraction`.
+pub const EDGE_RADIUS: i64 = 2;
+
+/// Every pixel, as (image, index), whose (2 EDGE_RADIUS + 1)^2 neighbourhood holds both alpha < 0.5
+/// and alpha >= 0.5: the band around each image's silhouette.
+pub fn silhouette_pixels(data: &Dataset) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for (img, (cam, px)) in data.cameras.iter().zip(&data.images).enumerate() {
+        let (w, h) = (cam.width as i64, cam.height as i64);
+        let inside = |x: i64, y: i64| px[(y * w + x) as usize][3] >= 0.5;
+        for y in 0..h {
+            for x in 0..w {
+                let me = inside(x, y);
+                let mixed = (-EDGE_RADIUS..=EDGE_RADIUS).any(|dy| {
+                    (-EDGE_RADIUS..=EDGE_RADIUS).any(|dx| {
+                        let (u, v) = (x + dx, y + dy);
+                        (0..w).contains(&u) && (0..h).contains(&v) && inside(u, v) != me
+                    })
+                });
+                if mixed {
+                    out.push((img as u32, (y * w + x) as u32));
+                }
+            }
+        }
+    }
+    out
+}
 
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 pub const SIDECAR_FILE: &str = "model.json";
@@ -238,6 +274,69 @@ impl Nerf {
         let logits = h.matmul(self.cw3.as_tensor())?;
         // sigmoid(x) = (tanh(x / 2) + 1) / 2
         Ok((((logits * 0.5)?.tanh()? + 1.0)? * 0.5)?)
+    }
+
+    /// The loss weights `fused::train_step` takes, from the config.
+    fn loss_weights(&self) -> fused::LossWeights {
+        fused::LossWeights { alpha: self.config.alpha_weight, haze: self.config.haze_weight, haze_dt: self.step_size(), solid: self.config.solid_prior_weight }
+    }
+
+    /// `fused::train_step` on this network's parameters (read in place): the loss `graph_loss` builds,
+    /// with its gradients left in `ws.grads`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fused_step(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32], ws: &mut fused::Workspace) -> Result<fused::StepLoss> {
+        let (pos, inside) = (self.unit(pos), self.unit(inside));
+        let batch = fused::Batch { pos: &pos, dirs, composite, target, bg, alpha: alpha_gt, inside: &inside };
+        let guards: Vec<_> = self.vars().iter().map(|v| v.storage_and_layout()).collect();
+        let host: Vec<&[f32]> = guards.iter().map(|(s, l)| cpu_slice(s, l)).collect::<Result<_>>()?;
+        let encoder = self.encoder();
+        let net = fused::Net { encoder: &encoder, table: host[0], w1: host[1], w2: host[2], c1: host[3], c2: host[4], c3: host[5], hidden: self.config.hidden, geo: self.config.geo_features, density_bias: self.config.density_bias };
+        Ok(fused::train_step(&net, &batch, self.loss_weights(), ws))
+    }
+
+    /// The training loss as a candle graph (for autograd): the photometric MSE over each ray's
+    /// background, plus the alpha, haze and solid-prior terms the config turns on. Returns the total
+    /// and the MSE alone. `fused::train_step` computes the same loss and its gradients by hand; this
+    /// is the reference it is tested against, and the path for non-CPU devices.
+    #[allow(clippy::too_many_arguments)]
+    pub fn graph_loss(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32]) -> Result<(Tensor, f64)> {
+        let config = &self.config;
+        let n_rays = composite.samples.rays.len();
+        let device = &self.device;
+        let head = self.density_head(pos)?;
+        let sigma = self.sigma_of(&head)?;
+        let rgb = self.rgb_of(&head, dirs)?;
+        let comp = sigma.apply_op2(&rgb, composite.clone())?;
+        let color = comp.narrow(1, 0, 3)?;
+        let alpha = comp.narrow(1, 3, 1)?;
+        let bg_t = Tensor::from_slice(bg, (n_rays, 3), device)?;
+        let pred = (color + bg_t.broadcast_mul(&(1.0 - &alpha)?)?)?;
+        let target_t = Tensor::from_slice(target, (n_rays, 3), device)?;
+        let mse = (pred - target_t)?.sqr()?.mean_all()?;
+        let mut loss = mse.clone();
+        if config.alpha_weight > 0.0 {
+            // The pixel's alpha says how much of it the object covers: on background pixels an L1
+            // loss pulls stray opacity to zero, where the colour loss over a random background
+            // barely sees it.
+            let a_t = Tensor::from_slice(alpha_gt, (n_rays, 1), device)?;
+            loss = (loss + ((alpha - a_t)?.abs()?.mean_all()? * config.alpha_weight)?)?;
+        }
+        if config.haze_weight > 0.0 {
+            // Haze: thin density (below HAZE_SIGMA) barely changes a rendering when its colour
+            // matches the surface behind it, yet it moves the tau = 1 level set outwards. An L1
+            // penalty on the optical depth of thin samples clears it.
+            let thin = sigma.clamp(0f32, HAZE_SIGMA)?;
+            loss = (loss + (thin.mean_all()? * (config.haze_weight * self.step_size() as f64))?)?;
+        }
+        if config.solid_prior_weight > 0.0 && !inside.is_empty() {
+            // Solid objects: just behind where a ray turned opaque the density stays high, so the
+            // inside, which no camera sees, slices as filled rather than as noise.
+            let logit = (self.density_head(inside)?.narrow(1, 0, 1)? + config.density_bias as f64)?;
+            let short = (logit.neg()? + (SOLID_SIGMA.ln() as f64))?.relu()?;
+            loss = (&loss + (short.sqr()?.mean_all()? * config.solid_prior_weight)?)?;
+        }
+        let mse = mse.to_scalar::<f32>()? as f64;
+        Ok((loss, mse))
     }
 
     /// The hash encoding alone ([N, L * F], row-major), forward only.
@@ -474,6 +573,14 @@ impl Nerf {
     }
 }
 
+/// A contiguous f32 CPU tensor's values, from its storage guard.
+fn cpu_slice<'a>(storage: &'a candle_core::Storage, layout: &candle_core::Layout) -> Result<&'a [f32]> {
+    match (storage, layout.contiguous_offsets()) {
+        (candle_core::Storage::Cpu(cpu), Some((a, b))) => Ok(&cpu.as_slice::<f32>()?[a..b]),
+        _ => bail!("the fused training step needs contiguous f32 tensors on the CPU"),
+    }
+}
+
 /// Run `f` on a tensor's values, in place when it is a contiguous CPU tensor, else on a host copy.
 fn with_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     {
@@ -530,6 +637,56 @@ impl Adam {
         }
         Ok(())
     }
+
+    /// The same update on each parameter's storage in place, from gradients in host vectors.
+    fn step_in_place(&mut self, vars: &[&Var], grads: [&[f32]; 6], lr: f64) -> Result<()> {
+        let (b1, b2) = (0.9f32, 0.99f32);
+        self.t += 1;
+        let (c1, c2) = (1.0 - b1.powi(self.t), 1.0 - b2.powi(self.t));
+        for (i, (var, g)) in vars.iter().zip(grads).enumerate() {
+            if self.m.len() <= i {
+                self.m.push(vec![0.0; g.len()]);
+                self.v.push(vec![0.0; g.len()]);
+            }
+            let op = AdamInPlace { grad: g, m: std::cell::RefCell::new(&mut self.m[i]), v: std::cell::RefCell::new(&mut self.v[i]), lr: lr as f32, c1, c2 };
+            var.inplace_op1(&op)?;
+        }
+        Ok(())
+    }
+}
+
+/// One parameter's Adam update as a candle in-place op, so the parameter is never copied.
+struct AdamInPlace<'a> {
+    grad: &'a [f32],
+    m: std::cell::RefCell<&'a mut Vec<f32>>,
+    v: std::cell::RefCell<&'a mut Vec<f32>>,
+    lr: f32,
+    c1: f32,
+    c2: f32,
+}
+
+impl candle_core::InplaceOp1 for AdamInPlace<'_> {
+    fn name(&self) -> &'static str {
+        "adam"
+    }
+
+    fn cpu_fwd(&self, storage: &mut candle_core::CpuStorage, layout: &candle_core::Layout) -> candle_core::Result<()> {
+        let (b1, b2, eps) = (0.9f32, 0.99f32, 1e-15f32);
+        let candle_core::CpuStorage::F32(data) = storage else { return Err(candle_core::Error::Msg("adam: parameters must be f32".into())) };
+        let Some((a, b)) = layout.contiguous_offsets() else { return Err(candle_core::Error::Msg("adam: parameters must be contiguous".into())) };
+        let p = &mut data[a..b];
+        let (mut m, mut v) = (self.m.borrow_mut(), self.v.borrow_mut());
+        if p.len() != self.grad.len() || m.len() != p.len() {
+            return Err(candle_core::Error::Msg(format!("adam: {} parameters, {} gradients", p.len(), self.grad.len())));
+        }
+        let (lr, c1, c2) = (self.lr, self.c1, self.c2);
+        p.par_iter_mut().zip(m.par_iter_mut()).zip(v.par_iter_mut()).zip(self.grad.par_iter()).for_each(|(((p, m), v), g)| {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
+        });
+        Ok(())
+    }
 }
 
 pub fn psnr(mse: f64) -> f64 {
@@ -541,11 +698,13 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
     let mut nerf = Nerf::new(config.clone(), data.frame.clone(), device)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed ^ 0x9e37_79b9);
     let mut adam = Adam { m: Vec::new(), v: Vec::new(), t: 0 };
+    let mut workspace = fused::Workspace::default();
     let started = std::time::Instant::now();
     let mut log = Vec::new();
     let mut n_rays = 1024usize;
     let sizes: Vec<usize> = data.images.iter().map(|i| i.len()).collect();
     let total: usize = sizes.iter().sum();
+    let edges = if config.edge_fraction > 0.0 { silhouette_pixels(data) } else { Vec::new() };
     let mut step = 0;
     let mut last: Option<LogEntry> = None;
     // Seconds spent in: grid updates, ray generation and marching, compaction, forward, backward, Adam.
@@ -561,18 +720,26 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
         let mut rays = Vec::with_capacity(n_rays);
         let mut target = Vec::with_capacity(3 * n_rays);
         let mut bg = Vec::with_capacity(3 * n_rays);
+        let mut alpha_gt = Vec::with_capacity(n_rays);
         for _ in 0..n_rays {
-            let mut k = rng.random_range(0..total);
-            let mut img = 0;
-            while k >= sizes[img] {
-                k -= sizes[img];
-                img += 1;
-            }
+            let (img, k) = if !edges.is_empty() && rng.random::<f64>() < config.edge_fraction {
+                let (img, k) = edges[rng.random_range(0..edges.len())];
+                (img as usize, k as usize)
+            } else {
+                let mut k = rng.random_range(0..total);
+                let mut img = 0;
+                while k >= sizes[img] {
+                    k -= sizes[img];
+                    img += 1;
+                }
+                (img, k)
+            };
             let cam = &data.cameras[img];
             let (u, v) = ((k as u32 % cam.width) as f64 + rng.random::<f64>(), (k as u32 / cam.width) as f64 + rng.random::<f64>());
             rays.push((cam.origin, cam.ray_dir(u, v)));
             let px = data.images[img][k];
             let b: [f32; 3] = [rng.random(), rng.random(), rng.random()];
+            alpha_gt.push(px[3]);
             for c in 0..3 {
                 target.push(px[c] * px[3] + b[c] * (1.0 - px[3]));
                 bg.push(b[c]);
@@ -588,36 +755,19 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
         let lr = config.lr * if step * 10 >= config.steps * 9 { 0.1 } else if step * 4 >= config.steps * 3 { 0.33 } else { 1.0 };
         let loss = if m == 0 {
             // Every ray missed the occupied cells: the prediction is the background, exactly.
-            let mse = target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64;
-            mse
+            target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64
+        } else if device.is_cpu() {
+            let composite = Composite { samples: Arc::new(marched.samples) };
+            let step_loss = nerf.fused_step(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside, &mut workspace)?;
+            prof[3] += t_fwd.elapsed().as_secs_f64();
+            let t_adam = std::time::Instant::now();
+            let g = &workspace.grads;
+            adam.step_in_place(&nerf.vars(), [&g.table, &g.w1, &g.w2, &g.c1, &g.c2, &g.c3], lr)?;
+            prof[5] += t_adam.elapsed().as_secs_f64();
+            step_loss.mse
         } else {
-            let head = nerf.density_head(&marched.pos)?;
-            let sigma = nerf.sigma_of(&head)?;
-            let rgb = nerf.rgb_of(&head, &marched.dirs)?;
-            let comp = sigma.apply_op2(&rgb, Composite { samples: Arc::new(marched.samples) })?;
-            let color = comp.narrow(1, 0, 3)?;
-            let alpha = comp.narrow(1, 3, 1)?;
-            let bg_t = Tensor::from_vec(bg, (n_rays, 3), device)?;
-            let pred = (color + bg_t.broadcast_mul(&(1.0 - alpha)?)?)?;
-            let target_t = Tensor::from_vec(target, (n_rays, 3), device)?;
-            let mse = (pred - target_t)?.sqr()?.mean_all()?;
-            let mut loss = mse.clone();
-            if config.haze_weight > 0.0 {
-                // Haze: thin density (below HAZE_SIGMA) barely changes a rendering when its colour
-                // matches the surface behind it, yet it moves the tau = 1 level set outwards. An L1
-                // penalty on the optical depth of thin samples clears it.
-                let thin = sigma.clamp(0f32, HAZE_SIGMA)?;
-                loss = (loss + (thin.mean_all()? * (config.haze_weight * nerf.step_size() as f64))?)?;
-            }
-            let loss = if config.solid_prior_weight > 0.0 && !inside.is_empty() {
-                // Solid objects: just behind where a ray turned opaque the density stays high, so the
-                // inside, which no camera sees, slices as filled rather than as noise.
-                let logit = (nerf.density_head(&inside)?.narrow(1, 0, 1)? + config.density_bias as f64)?;
-                let short = (logit.neg()? + (SOLID_SIGMA.ln() as f64))?.relu()?;
-                (&loss + (short.sqr()?.mean_all()? * config.solid_prior_weight)?)?
-            } else {
-                loss
-            };
+            let composite = Composite { samples: Arc::new(marched.samples) };
+            let (loss, mse) = nerf.graph_loss(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside)?;
             prof[3] += t_fwd.elapsed().as_secs_f64();
             let t_bwd = std::time::Instant::now();
             let grads = loss.backward()?;
@@ -625,7 +775,7 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
             let t_adam = std::time::Instant::now();
             adam.step(&nerf.vars(), &grads, lr)?;
             prof[5] += t_adam.elapsed().as_secs_f64();
-            mse.to_scalar::<f32>()? as f64
+            mse
         };
         step += 1;
         let entry = LogEntry { step, seconds: started.elapsed().as_secs_f64(), loss, psnr_db: psnr(loss), rays: n_rays, samples: m };
@@ -642,7 +792,7 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
         log.push(e);
     }
     tracing::info!(
-        "training time: grid {:.1} s, rays {:.1} s, marching {:.1} s, forward {:.1} s, backward {:.1} s, adam {:.1} s",
+        "training time: grid {:.1} s, rays {:.1} s, marching {:.1} s, forward (fused: and backward) {:.1} s, backward {:.1} s, adam {:.1} s",
         prof[0], prof[1], prof[2], prof[3], prof[4], prof[5]
     );
     nerf.update_grid(&mut rng)?;
@@ -661,4 +811,64 @@ pub fn test_psnr(nerf: &Nerf, data: &Dataset) -> Result<(f64, Vec<f64>)> {
     }
     let mean = views.iter().sum::<f64>() / views.len().max(1) as f64;
     Ok((mean, views))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f32 {
+        *seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        ((*seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
+
+    /// The fused step's hand-written gradients against candle's autograd of `graph_loss`, with every
+    /// loss term on, on a small network with a random hash table.
+    #[test]
+    fn the_fused_step_matches_candle_autograd() {
+        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 64, hidden: 16, geo_features: 4, alpha_weight: 0.3, haze_weight: 0.5, solid_prior_weight: 0.2, density_bias: 0.5, ..Default::default() };
+        let nerf = Nerf::new(config, FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
+        let mut seed = 7u64;
+        let table: Vec<f32> = (0..nerf.table.elem_count()).map(|_| lcg(&mut seed)).collect();
+        nerf.table.set(&Tensor::from_vec(table, nerf.table.shape(), &Device::Cpu).unwrap()).unwrap();
+        // 12 rays of 1 to 9 samples each, with gaps between their ranges as march_until_opaque leaves none.
+        let mut rays = Vec::new();
+        let mut n = 0u32;
+        for r in 0..12u32 {
+            let count = 1 + (r * 5) % 9;
+            rays.push((n, count));
+            n += count;
+        }
+        let n = n as usize;
+        let pos: Vec<f32> = (0..3 * n).map(|_| 1.2 * lcg(&mut seed)).collect();
+        let dirs: Vec<f32> = (0..n)
+            .flat_map(|_| {
+                let d = [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed) + 0.1];
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                d.map(|v| v / l)
+            })
+            .collect();
+        let deltas: Vec<f32> = (0..n).map(|_| 0.02 + 0.02 * lcg(&mut seed)).collect();
+        let composite = Composite { samples: Arc::new(RaySamples { rays, deltas }) };
+        let target: Vec<f32> = (0..36).map(|_| 0.5 + 0.5 * lcg(&mut seed)).collect();
+        let bg: Vec<f32> = (0..36).map(|_| 0.5 + 0.5 * lcg(&mut seed)).collect();
+        let alpha: Vec<f32> = (0..12).map(|k| [0.0, 1.0, 0.5][k % 3]).collect();
+        let inside: Vec<f32> = (0..15).map(|_| lcg(&mut seed)).collect();
+
+        let (loss, mse) = nerf.graph_loss(&pos, &dirs, &composite, &target, &bg, &alpha, &inside).unwrap();
+        let grads = loss.backward().unwrap();
+        let mut ws = fused::Workspace::default();
+        let fused = nerf.fused_step(&pos, &dirs, &composite, &target, &bg, &alpha, &inside, &mut ws).unwrap();
+        let total = loss.to_scalar::<f32>().unwrap() as f64;
+        assert!((fused.total - total).abs() <= 1e-5 * total.abs().max(1e-3), "loss {} vs {total}", fused.total);
+        assert!((fused.mse - mse).abs() <= 1e-6, "mse {} vs {mse}", fused.mse);
+        let ours = [&ws.grads.table, &ws.grads.w1, &ws.grads.w2, &ws.grads.c1, &ws.grads.c2, &ws.grads.c3];
+        for ((name, var), g) in Nerf::NAMES.iter().zip(nerf.vars()).zip(ours) {
+            let reference = grads.get(var).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            let scale = reference.iter().fold(0f32, |m, v| m.max(v.abs()));
+            assert!(scale > 1e-6, "{name}: no gradient to compare");
+            let worst = reference.iter().zip(g.iter()).fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+            assert!(worst <= 1e-4 * scale, "{name}: fused gradient off by {worst} (largest {scale})");
+        }
+    }
 }

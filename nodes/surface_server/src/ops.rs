@@ -202,9 +202,15 @@ impl HashEncode {
 
     /// d loss / d table given d loss / d features.
     pub fn backward_slice(&self, pos: &[f32], grad_out: &[f32]) -> Vec<f32> {
+        let mut grad = vec![0f32; self.levels.len() * self.table_size * self.features];
+        self.backward_into(pos, grad_out, &mut grad);
+        grad
+    }
+
+    /// Add d loss / d table into `grad` (the table's shape), given d loss / d features.
+    pub fn backward_into(&self, pos: &[f32], grad_out: &[f32], grad: &mut [f32]) {
         let (f, t, nl) = (self.features, self.table_size, self.levels.len());
         let n = pos.len() / 3;
-        let mut grad = vec![0f32; nl * t * f];
         grad.par_chunks_mut(t * f).zip(self.levels.par_iter()).enumerate().for_each(|(l, (g, level))| {
             for i in 0..n {
                 let go = &grad_out[i * nl * f + l * f..i * nl * f + (l + 1) * f];
@@ -215,7 +221,6 @@ impl HashEncode {
                 });
             }
         });
-        grad
     }
 }
 

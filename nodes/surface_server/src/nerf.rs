@@ -45,6 +45,8 @@ pub struct NerfConfig {
     /// Share of each batch's rays drawn from pixels near a silhouette (alpha changes within
     /// EDGE_RADIUS pixels), where the object's outline is decided. 0: every pixel alike.
     pub edge_fraction: f64,
+    /// Decay the learning rate on the share of the wall-time budget spent too.
+    pub time_schedule: bool,
     pub lr: f64,
     pub steps: usize,
     /// Stop at this wall time even if `steps` are not done.
@@ -69,8 +71,9 @@ impl Default for NerfConfig {
             solid_prior_weight: 1e-3,
             solid_prior_depth_steps: 2.0,
             haze_weight: 0.0,
-            alpha_weight: 0.0,
-            edge_fraction: 0.0,
+            alpha_weight: 0.1,
+            edge_fraction: 0.3,
+            time_schedule: false,
             lr: 1e-2,
             steps: 2000,
             max_seconds: 300.0,
@@ -602,7 +605,28 @@ fn validate(c: &NerfConfig) -> Result<()> {
     if !(c.lr > 0.0 && c.lr.is_finite()) || !(c.max_seconds > 0.0) {
         bail!("config: lr and max_seconds must be positive");
     }
+    for (name, w) in [("alpha_weight", c.alpha_weight), ("haze_weight", c.haze_weight), ("solid_prior_weight", c.solid_prior_weight)] {
+        if !(w >= 0.0 && w.is_finite()) {
+            bail!("config: {name} must be a finite weight >= 0 (got {w})");
+        }
+    }
+    if !(0.0..=1.0).contains(&c.edge_fraction) {
+        bail!("config: edge_fraction must be in [0, 1] (got {})", c.edge_fraction);
+    }
     Ok(())
+}
+
+const ADAM_B1: f32 = 0.9;
+const ADAM_B2: f32 = 0.99;
+const ADAM_EPS: f32 = 1e-15;
+
+/// One Adam update of parameters `p` with moments `m`, `v`, gradient `g` and bias corrections `c1`, `c2`.
+fn adam_update(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], lr: f32, c1: f32, c2: f32) {
+    p.par_iter_mut().zip(m.par_iter_mut()).zip(v.par_iter_mut()).zip(g.par_iter()).with_min_len(4096).for_each(|(((p, m), v), g)| {
+        *m = ADAM_B1 * *m + (1.0 - ADAM_B1) * g;
+        *v = ADAM_B2 * *v + (1.0 - ADAM_B2) * g * g;
+        *p -= lr * (*m / c1) / ((*v / c2).sqrt() + ADAM_EPS);
+    });
 }
 
 /// Adam with bias correction (Kingma and Ba); eps 1e-15 and betas (0.9, 0.99) as Instant-NGP uses.
@@ -614,10 +638,8 @@ struct Adam {
 
 impl Adam {
     fn step(&mut self, vars: &[&Var], grads: &candle_core::backprop::GradStore, lr: f64) -> Result<()> {
-        let (b1, b2, eps) = (0.9f32, 0.99f32, 1e-15f32);
         self.t += 1;
-        let c1 = 1.0 - b1.powi(self.t);
-        let c2 = 1.0 - b2.powi(self.t);
+        let (c1, c2) = (1.0 - ADAM_B1.powi(self.t), 1.0 - ADAM_B2.powi(self.t));
         for (i, var) in vars.iter().enumerate() {
             let Some(g) = grads.get(var) else { continue };
             let g = g.flatten_all()?.to_vec1::<f32>()?;
@@ -626,13 +648,7 @@ impl Adam {
                 self.m.push(vec![0.0; p.len()]);
                 self.v.push(vec![0.0; p.len()]);
             }
-            let (m, v) = (&mut self.m[i], &mut self.v[i]);
-            let lr = lr as f32;
-            p.par_iter_mut().zip(m.par_iter_mut()).zip(v.par_iter_mut()).zip(g.par_iter()).for_each(|(((p, m), v), g)| {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                *p -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
-            });
+            adam_update(&mut p, &mut self.m[i], &mut self.v[i], &g, lr as f32, c1, c2);
             var.set(&Tensor::from_vec(p, var.shape(), var.device())?)?;
         }
         Ok(())
@@ -640,9 +656,8 @@ impl Adam {
 
     /// The same update on each parameter's storage in place, from gradients in host vectors.
     fn step_in_place(&mut self, vars: &[&Var], grads: [&[f32]; 6], lr: f64) -> Result<()> {
-        let (b1, b2) = (0.9f32, 0.99f32);
         self.t += 1;
-        let (c1, c2) = (1.0 - b1.powi(self.t), 1.0 - b2.powi(self.t));
+        let (c1, c2) = (1.0 - ADAM_B1.powi(self.t), 1.0 - ADAM_B2.powi(self.t));
         for (i, (var, g)) in vars.iter().zip(grads).enumerate() {
             if self.m.len() <= i {
                 self.m.push(vec![0.0; g.len()]);
@@ -671,7 +686,6 @@ impl candle_core::InplaceOp1 for AdamInPlace<'_> {
     }
 
     fn cpu_fwd(&self, storage: &mut candle_core::CpuStorage, layout: &candle_core::Layout) -> candle_core::Result<()> {
-        let (b1, b2, eps) = (0.9f32, 0.99f32, 1e-15f32);
         let candle_core::CpuStorage::F32(data) = storage else { return Err(candle_core::Error::Msg("adam: parameters must be f32".into())) };
         let Some((a, b)) = layout.contiguous_offsets() else { return Err(candle_core::Error::Msg("adam: parameters must be contiguous".into())) };
         let p = &mut data[a..b];
@@ -679,12 +693,7 @@ impl candle_core::InplaceOp1 for AdamInPlace<'_> {
         if p.len() != self.grad.len() || m.len() != p.len() {
             return Err(candle_core::Error::Msg(format!("adam: {} parameters, {} gradients", p.len(), self.grad.len())));
         }
-        let (lr, c1, c2) = (self.lr, self.c1, self.c2);
-        p.par_iter_mut().zip(m.par_iter_mut()).zip(v.par_iter_mut()).zip(self.grad.par_iter()).for_each(|(((p, m), v), g)| {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
-        });
+        adam_update(p, &mut m, &mut v, self.grad, self.lr, self.c1, self.c2);
         Ok(())
     }
 }
@@ -752,7 +761,9 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
         prof[2] += t_compact.elapsed().as_secs_f64();
         let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
-        let lr = config.lr * if step * 10 >= config.steps * 9 { 0.1 } else if step * 4 >= config.steps * 3 { 0.33 } else { 1.0 };
+        // The budget spent: of the steps, or of the wall time when that ends the run first.
+        let spent = if config.time_schedule { (step as f64 / config.steps as f64).max(started.elapsed().as_secs_f64() / config.max_seconds) } else { step as f64 / config.steps as f64 };
+        let lr = config.lr * if spent >= 0.9 { 0.1 } else if spent >= 0.75 { 0.33 } else { 1.0 };
         let loss = if m == 0 {
             // Every ray missed the occupied cells: the prediction is the background, exactly.
             target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64

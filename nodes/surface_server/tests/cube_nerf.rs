@@ -37,9 +37,12 @@ fn a_small_cube_nerf_slices_like_the_mesh() {
     let s = surface::extract(&slice, 1.0, 64).unwrap();
     let m = eval::compare(&slice, 1.0, &s.loops, &mesh, frame.world_z_to_object(z));
     eprintln!("cube: {m:?}, extents {:?}, {} steps in {:.1} s", s.extents_m, sidecar.steps, sidecar.train_seconds);
-    assert!(m.iou >= 0.9, "IoU {}", m.iou);
+    // Measured: IoU 0.962 and Hausdorff 2.9 mm (before the alpha loss and silhouette rays, IoU 0.9
+    // was the bar).
+    assert!(m.iou >= 0.95, "IoU {}", m.iou);
+    assert!(m.hausdorff_mm <= 4.0, "Hausdorff {} mm", m.hausdorff_mm);
     for e in s.extents_m {
-        assert!((e - SIDE).abs() < 0.015, "extents {:?}", s.extents_m);
+        assert!((e - SIDE).abs() < 0.008, "extents {:?}", s.extents_m);
     }
 
     // Saved and loaded, the model answers the same.

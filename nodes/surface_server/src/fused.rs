@@ -223,7 +223,8 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
         }
         let da = a - batch.alpha[k];
         alpha_l1 += da.abs() as f64;
-        d_out[4 * k + 3] = d_a + (w.alpha as f32) * da.signum() * (da != 0.0) as u8 as f32 / r as f32;
+        let sign = if da > 0.0 { 1.0 } else if da < 0.0 { -1.0 } else { 0.0 };
+        d_out[4 * k + 3] = d_a + (w.alpha as f32) * sign / r as f32;
     }
     mse /= (3 * r) as f64;
     let mut total = mse + w.alpha * alpha_l1 / r as f64;
@@ -256,12 +257,11 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     let solid_target = crate::nerf::SOLID_SIGMA.ln();
     let mut solid = 0f64;
     for i in 0..p {
-        let hv = ws.head[i * g];
-        let raw = hv + bias;
-        let inside_clamp = raw > -15.0 && raw < 15.0;
+        // sigma = exp(clamp(raw, -15, 15)): no gradient where the clamp holds.
+        let raw = ws.head[i * g] + bias;
         if i < n {
             d_head[i * g..(i + 1) * g].copy_from_slice(&ws.d_x[i * gx..i * gx + g]);
-            if inside_clamp {
+            if raw > -15.0 && raw < 15.0 {
                 d_head[i * g] += d_sigma[i] * ws.sigma[i];
             }
         } else if w.solid > 0.0 {

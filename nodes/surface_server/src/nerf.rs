@@ -38,6 +38,10 @@ pub struct NerfConfig {
     /// `solid_prior_depth_steps` ray steps behind where each training ray became opaque. 0 turns it off.
     pub solid_prior_weight: f64,
     pub solid_prior_depth_steps: f32,
+    /// With this > 0 (NeRF units), a second solid-prior point per opaque ray at a random depth up to
+    /// it behind the surface, kept where the silhouettes' visual hull holds it: it fills the inside of
+    /// a solid deeper than the first point reaches. 0 turns it off.
+    pub solid_prior_max_depth: f32,
     /// Weight of the L1 penalty on the optical depth of samples thinner than HAZE_SIGMA. 0 turns it off.
     pub haze_weight: f64,
     /// Weight of the L1 loss between each ray's opacity and its pixel's alpha. 0 turns it off.
@@ -70,6 +74,7 @@ impl Default for NerfConfig {
             density_bias: 3.0,
             solid_prior_weight: 1e-3,
             solid_prior_depth_steps: 2.0,
+            solid_prior_max_depth: 0.0,
             haze_weight: 0.0,
             alpha_weight: 0.1,
             edge_fraction: 0.3,
@@ -190,6 +195,34 @@ pub struct Marched {
     pub pos: Vec<f32>,
     pub dirs: Vec<f32>,
     pub samples: RaySamples,
+}
+
+/// Where a marched ray became opaque (NeRF frame), and its direction.
+#[derive(Debug, Clone, Copy)]
+pub struct Opaque {
+    pub at: [f32; 3],
+    pub dir: [f32; 3],
+}
+
+/// The visual hull of a dataset's silhouettes: a point is inside when no training image that sees it
+/// shows background (alpha < 0.5) there. It holds the object, and only the concavities no
+/// silhouette reveals besides; it is built from the images alone.
+pub struct VisualHull {
+    views: Vec<(Camera, Vec<bool>)>,
+}
+
+impl VisualHull {
+    pub fn new(data: &Dataset) -> VisualHull {
+        VisualHull { views: data.cameras.iter().zip(&data.images).map(|(c, px)| (c.clone(), px.iter().map(|p| p[3] >= 0.5).collect())).collect() }
+    }
+
+    pub fn contains(&self, p: [f32; 3]) -> bool {
+        let p = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        self.views.iter().all(|(cam, mask)| match cam.project(&p) {
+            Some((u, v, _)) if u >= 0.0 && v >= 0.0 && u < cam.width as f64 && v < cam.height as f64 => mask[v as usize * cam.width as usize + u as usize],
+            _ => true,
+        })
+    }
 }
 
 /// Ray-box intersection: the entry and exit distances, if any.
@@ -370,6 +403,21 @@ impl Nerf {
         Ok(out)
     }
 
+    /// The density the NeRF renders with: `density`, and 0 in the cells its occupancy grid holds
+    /// empty (which rays skip, so training never sees or corrects them). Only the points in occupied
+    /// cells are evaluated.
+    pub fn rendered_density(&self, pos: &[f32]) -> Result<Vec<f32>> {
+        let thr = self.grid_threshold();
+        let occupied: Vec<usize> = (0..pos.len() / 3).filter(|&i| self.cell_of([pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]]).is_some_and(|c| self.grid[c] > thr)).collect();
+        let pts: Vec<f32> = occupied.iter().flat_map(|&i| [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]]).collect();
+        let sigma = self.density(&pts)?;
+        let mut out = vec![0f32; pos.len() / 3];
+        for (&i, s) in occupied.iter().zip(sigma) {
+            out[i] = s;
+        }
+        Ok(out)
+    }
+
     /// Density and colour at NeRF-frame points seen along `dirs`, forward only.
     pub fn query(&self, pos: &[f32], dirs: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
         let (mut s, mut c) = (Vec::new(), Vec::new());
@@ -403,8 +451,8 @@ impl Nerf {
     /// March rays through the occupied cells in rounds of a few samples per ray, with densities from a
     /// forward pass, and keep each ray's samples up to where its transmittance falls below `eps`: the
     /// samples behind an opaque surface carry no gradient and are never evaluated. Also returns, for
-    /// each ray that became opaque, the point `behind` NeRF units past that sample.
-    pub fn march_until_opaque(&self, rays: &[(Point3<f64>, Vector3<f64>)], jitter: Option<&mut rand::rngs::StdRng>, eps: f32, behind: f32) -> Result<(Marched, Vec<f32>)> {
+    /// each ray that became opaque, that sample and the ray's direction.
+    pub fn march_until_opaque(&self, rays: &[(Point3<f64>, Vector3<f64>)], jitter: Option<&mut rand::rngs::StdRng>, eps: f32) -> Result<(Marched, Vec<Opaque>)> {
         const ROUND: usize = 24;
         let dt = self.step_size() as f64;
         let thr = self.grid_threshold();
@@ -415,13 +463,13 @@ impl Nerf {
             trans: f32,
             active: bool,
             kept: Vec<[f32; 3]>,
-            inside: Option<[f32; 3]>,
+            opaque: Option<Opaque>,
         }
         let mut state: Vec<Ray> = rays
             .iter()
             .map(|(o, d)| match ray_aabb(o, d, lo, hi) {
-                Some((t0, t1)) => Ray { t: t0, t1, trans: 1.0, active: true, kept: Vec::new(), inside: None },
-                None => Ray { t: 0.0, t1: 0.0, trans: 1.0, active: false, kept: Vec::new(), inside: None },
+                Some((t0, t1)) => Ray { t: t0, t1, trans: 1.0, active: true, kept: Vec::new(), opaque: None },
+                None => Ray { t: 0.0, t1: 0.0, trans: 1.0, active: false, kept: Vec::new(), opaque: None },
             })
             .collect();
         match jitter {
@@ -458,12 +506,12 @@ impl Nerf {
             let mut k = 0;
             for ((r, pts), (_, d)) in state.iter_mut().zip(&round).zip(rays) {
                 for q in pts {
-                    if r.inside.is_none() {
+                    if r.opaque.is_none() {
                         r.kept.push(*q);
                         r.trans *= (-sigma[k] * dt as f32).exp();
                         if r.trans < eps {
                             r.active = false;
-                            r.inside = Some([0, 1, 2].map(|c| q[c] + behind * d[c] as f32));
+                            r.opaque = Some(Opaque { at: *q, dir: [d.x as f32, d.y as f32, d.z as f32] });
                         }
                     }
                     k += 1;
@@ -472,25 +520,23 @@ impl Nerf {
         }
         let total: usize = state.iter().map(|r| r.kept.len()).sum();
         let mut m = Marched { pos: Vec::with_capacity(3 * total), dirs: Vec::with_capacity(3 * total), samples: RaySamples { rays: Vec::with_capacity(rays.len()), deltas: vec![dt as f32; total] } };
-        let mut inside = Vec::new();
+        let mut opaque = Vec::new();
         for (r, (_, d)) in state.iter().zip(rays) {
             m.samples.rays.push((m.pos.len() as u32 / 3, r.kept.len() as u32));
             for q in &r.kept {
                 m.pos.extend_from_slice(q);
                 m.dirs.extend_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
             }
-            if let Some(q) = r.inside {
-                inside.extend_from_slice(&q);
-            }
+            opaque.extend(r.opaque);
         }
-        Ok((m, inside))
+        Ok((m, opaque))
     }
 
     /// Render rays (NeRF frame): straight RGB and opacity per ray.
     pub fn render_rays(&self, rays: &[(Point3<f64>, Vector3<f64>)]) -> Result<Vec<[f32; 4]>> {
         let mut out = Vec::with_capacity(rays.len());
         for chunk in rays.chunks(1 << 13) {
-            let (m, _) = self.march_until_opaque(chunk, None, 1e-4, 0.0)?;
+            let (m, _) = self.march_until_opaque(chunk, None, 1e-4)?;
             let (sigma, rgb) = self.query(&m.pos, &m.dirs)?;
             let comp = Composite { samples: Arc::new(m.samples) }.forward_slice(&sigma, &rgb);
             out.extend(comp.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]));
@@ -610,6 +656,9 @@ fn validate(c: &NerfConfig) -> Result<()> {
             bail!("config: {name} must be a finite weight >= 0 (got {w})");
         }
     }
+    if !(c.solid_prior_max_depth >= 0.0 && c.solid_prior_max_depth.is_finite()) {
+        bail!("config: solid_prior_max_depth must be a finite depth >= 0 (got {})", c.solid_prior_max_depth);
+    }
     if !(0.0..=1.0).contains(&c.edge_fraction) {
         bail!("config: edge_fraction must be in [0, 1] (got {})", c.edge_fraction);
     }
@@ -714,9 +763,11 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
     let sizes: Vec<usize> = data.images.iter().map(|i| i.len()).collect();
     let total: usize = sizes.iter().sum();
     let edges = if config.edge_fraction > 0.0 { silhouette_pixels(data) } else { Vec::new() };
+    let hull = (config.solid_prior_max_depth > 0.0).then(|| VisualHull::new(data));
     let mut step = 0;
     let mut last: Option<LogEntry> = None;
-    // Seconds spent in: grid updates, ray generation and marching, compaction, forward, backward, Adam.
+    // Seconds spent in: grid updates, ray generation, marching, forward (the fused step: forward and
+    // backward), autograd's backward, Adam.
     let mut prof = [0f64; 6];
     while step < config.steps && started.elapsed().as_secs_f64() < config.max_seconds {
         if step % 16 == 0 {
@@ -754,10 +805,23 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
                 bg.push(b[c]);
             }
         }
-        let behind = config.solid_prior_depth_steps * nerf.step_size();
         prof[1] += t_rays.elapsed().as_secs_f64();
         let t_compact = std::time::Instant::now();
-        let (marched, inside) = nerf.march_until_opaque(&rays, Some(&mut rng), 1e-3, behind)?;
+        let (marched, opaque) = nerf.march_until_opaque(&rays, Some(&mut rng), 1e-3)?;
+        // The solid prior's points: a fixed depth behind where each ray turned opaque, and with
+        // `solid_prior_max_depth`, one more at a random depth up to it where the visual hull holds it.
+        let behind = config.solid_prior_depth_steps * nerf.step_size();
+        let mut inside = Vec::with_capacity(6 * opaque.len());
+        for o in &opaque {
+            inside.extend((0..3).map(|c| o.at[c] + behind * o.dir[c]));
+            if let Some(hull) = &hull {
+                let depth = behind + rng.random::<f32>() * config.solid_prior_max_depth;
+                let p = [0, 1, 2].map(|c| o.at[c] + depth * o.dir[c]);
+                if hull.contains(p) {
+                    inside.extend(p);
+                }
+            }
+        }
         prof[2] += t_compact.elapsed().as_secs_f64();
         let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
@@ -803,8 +867,13 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
         log.push(e);
     }
     tracing::info!(
-        "training time: grid {:.1} s, rays {:.1} s, marching {:.1} s, forward (fused: and backward) {:.1} s, backward {:.1} s, adam {:.1} s",
-        prof[0], prof[1], prof[2], prof[3], prof[4], prof[5]
+        "training time: grid {:.1} s, rays {:.1} s, marching {:.1} s, forward and backward {:.1} s (of which autograd's backward {:.1} s), adam {:.1} s",
+        prof[0],
+        prof[1],
+        prof[2],
+        prof[3] + prof[4],
+        prof[4],
+        prof[5]
     );
     nerf.update_grid(&mut rng)?;
     let train_seconds = started.elapsed().as_secs_f64();
@@ -842,7 +911,7 @@ mod tests {
         let mut seed = 7u64;
         let table: Vec<f32> = (0..nerf.table.elem_count()).map(|_| lcg(&mut seed)).collect();
         nerf.table.set(&Tensor::from_vec(table, nerf.table.shape(), &Device::Cpu).unwrap()).unwrap();
-        // 12 rays of 1 to 9 samples each, with gaps between their ranges as march_until_opaque leaves none.
+        // 12 rays of 1 to 9 samples each, in back-to-back ranges as march_until_opaque lays them out.
         let mut rays = Vec::new();
         let mut n = 0u32;
         for r in 0..12u32 {
@@ -880,6 +949,38 @@ mod tests {
             assert!(scale > 1e-6, "{name}: no gradient to compare");
             let worst = reference.iter().zip(g.iter()).fold(0f32, |m, (a, b)| m.max((a - b).abs()));
             assert!(worst <= 1e-4 * scale, "{name}: fused gradient off by {worst} (largest {scale})");
+        }
+    }
+
+    /// Six axis views of a sphere of radius 0.5: their visual hull holds the sphere and leaves out
+    /// what any one silhouette shows as background.
+    #[test]
+    fn the_visual_hull_holds_what_every_silhouette_covers() {
+        let size = 64;
+        let eyes = [[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, -3.0, 0.0], [0.0, 0.01, 3.0], [0.0, 0.01, -3.0]];
+        let mut cameras = Vec::new();
+        let mut images = Vec::new();
+        for e in eyes {
+            let cam = Camera::look_at(Point3::from(e), Point3::origin(), size, 0.6911);
+            let img: Vec<[f32; 4]> = (0..size * size)
+                .map(|k| {
+                    let d = cam.ray_dir((k % size) as f64 + 0.5, (k / size) as f64 + 0.5);
+                    // Distance from the ray to the centre, against the radius.
+                    let o = cam.origin.coords;
+                    let miss = (o - d * o.dot(&d)).norm();
+                    [1.0, 1.0, 1.0, if miss < 0.5 { 1.0 } else { 0.0 }]
+                })
+                .collect();
+            cameras.push(cam);
+            images.push(img);
+        }
+        let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
+        let hull = VisualHull::new(&data);
+        for p in [[0.0, 0.0, 0.0], [0.45, 0.0, 0.0], [0.0, -0.3, 0.3], [0.28, 0.28, 0.28]] {
+            assert!(hull.contains(p), "{p:?} is in the sphere");
+        }
+        for p in [[0.6, 0.0, 0.0], [0.0, 0.0, -0.6], [0.45, 0.45, 0.0], [0.9, 0.9, 0.9]] {
+            assert!(!hull.contains(p), "{p:?} is outside a silhouette");
         }
     }
 }

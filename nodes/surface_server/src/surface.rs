@@ -52,7 +52,9 @@ pub fn check_query(nerf: &Nerf, z_m: f64, tau: f64, resolution: u32, points: u32
     Ok(())
 }
 
-/// The density at world height `z_m` over the NeRF box's (x, y) window, `res` cells a side.
+/// The density at world height `z_m` over the NeRF box's (x, y) window, `res` cells a side: the
+/// density the NeRF renders with (`Nerf::rendered_density`), so specks in cells its occupancy grid
+/// skips do not count.
 pub fn slice(nerf: &Nerf, z_m: f64, res: usize) -> Result<Slice> {
     let (lo, hi) = nerf.frame.object_xy_window();
     let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
@@ -66,7 +68,7 @@ pub fn slice(nerf: &Nerf, z_m: f64, res: usize) -> Result<Slice> {
             pts.extend(p.map(|v| v as f32));
         }
     }
-    let sigma = nerf.density(&pts)?;
+    let sigma = nerf.rendered_density(&pts)?;
     Ok(Slice { z_m, res, x0, y0, cell, sigma })
 }
 

@@ -147,6 +147,14 @@ fn mm_tn(c: &mut Vec<f32>, a: &[f32], b: &[f32], m: usize, n: usize) {
 /// Elements per task of the elementwise loops.
 const CHUNK: usize = 1 << 14;
 
+/// Backward through `out = input w` (`input` [rows, k], `w` [k, n]): the weight's gradient into
+/// `grad_w` and the input's into `d_in`.
+fn linear_back(grad_w: &mut Vec<f32>, d_in: &mut Vec<f32>, input: &[f32], d_out: &[f32], w: &[f32], k: usize, n: usize) {
+    mm_tn(grad_w, input, d_out, k, n);
+    let d = resize(d_in, input.len());
+    mm_nt(d, d_out, w, n, k);
+}
+
 fn relu_in_place(v: &mut [f32]) {
     v.par_chunks_mut(CHUNK).for_each(|c| c.iter_mut().for_each(|x| *x = x.max(0.0)));
 }
@@ -239,17 +247,11 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     // Colour MLP, backwards.
     let mut d_o = d_rgb;
     d_o.par_chunks_mut(CHUNK).zip(ws.rgb.par_chunks(CHUNK)).for_each(|(d, c)| d.iter_mut().zip(c).for_each(|(d, &c)| *d *= c * (1.0 - c)));
-    mm_tn(&mut ws.grads.c3, &ws.a3, &d_o, h, 3);
-    let d_a3 = resize(&mut ws.d_a3, n * h);
-    mm_nt(d_a3, &d_o, net.c3, 3, h);
-    relu_back(d_a3, &ws.a3);
-    mm_tn(&mut ws.grads.c2, &ws.a2, &ws.d_a3, h, h);
-    let d_a2 = resize(&mut ws.d_a2, n * h);
-    mm_nt(d_a2, &ws.d_a3, net.c2, h, h);
-    relu_back(d_a2, &ws.a2);
-    mm_tn(&mut ws.grads.c1, &ws.x, &ws.d_a2, gx, h);
-    let d_x = resize(&mut ws.d_x, n * gx);
-    mm_nt(d_x, &ws.d_a2, net.c1, h, gx);
+    linear_back(&mut ws.grads.c3, &mut ws.d_a3, &ws.a3, &d_o, net.c3, h, 3);
+    relu_back(&mut ws.d_a3, &ws.a3);
+    linear_back(&mut ws.grads.c2, &mut ws.d_a2, &ws.a2, &ws.d_a3, net.c2, h, h);
+    relu_back(&mut ws.d_a2, &ws.a2);
+    linear_back(&mut ws.grads.c1, &mut ws.d_x, &ws.x, &ws.d_a2, net.c1, gx, h);
 
     // Density head: the colour MLP's share, sigma's logit, and the solid prior on the inside points.
     let d_head = resize(&mut ws.d_head, p * g);
@@ -273,13 +275,9 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     if mi > 0 && w.solid > 0.0 {
         total += w.solid * solid / mi as f64;
     }
-    mm_tn(&mut ws.grads.w2, &ws.a1, &ws.d_head, h, g);
-    let d_a1 = resize(&mut ws.d_a1, p * h);
-    mm_nt(d_a1, &ws.d_head, net.w2, g, h);
-    relu_back(d_a1, &ws.a1);
-    mm_tn(&mut ws.grads.w1, &ws.enc, &ws.d_a1, e, h);
-    let d_enc = resize(&mut ws.d_enc, p * e);
-    mm_nt(d_enc, &ws.d_a1, net.w1, h, e);
+    linear_back(&mut ws.grads.w2, &mut ws.d_a1, &ws.a1, &ws.d_head, net.w2, h, g);
+    relu_back(&mut ws.d_a1, &ws.a1);
+    linear_back(&mut ws.grads.w1, &mut ws.d_enc, &ws.enc, &ws.d_a1, net.w1, e, h);
     let table = resize(&mut ws.grads.table, net.table.len());
     table.fill(0.0);
     net.encoder.backward_into(&ws.all, &ws.d_enc, table);

@@ -212,8 +212,32 @@ pub struct VisualHull {
 }
 
 impl VisualHull {
-    pub fn new(data: &Dataset) -> VisualHull {
-        VisualHull { views: data.cameras.iter().zip(&data.images).map(|(c, px)| (c.clone(), px.iter().map(|p| p[3] >= 0.5).collect())).collect() }
+    /// The hull of the silhouettes eroded by `erode` pixels, so that it lies inside the object's
+    /// outline by about that much rather than up to half a pixel outside it.
+    pub fn new(data: &Dataset, erode: usize) -> VisualHull {
+        let views = data
+            .cameras
+            .iter()
+            .zip(&data.images)
+            .map(|(c, px)| {
+                let (w, h) = (c.width as usize, c.height as usize);
+                let mut mask: Vec<bool> = px.iter().map(|p| p[3] >= 0.5).collect();
+                // A square erosion, one axis at a time.
+                for axis in 0..2 {
+                    let src = mask.clone();
+                    for y in 0..h {
+                        for x in 0..w {
+                            let (i, n) = if axis == 0 { (x, w) } else { (y, h) };
+                            let lo = i.saturating_sub(erode);
+                            let hi = (i + erode).min(n - 1);
+                            mask[y * w + x] = (lo..=hi).all(|j| if axis == 0 { src[y * w + j] } else { src[j * w + x] });
+                        }
+                    }
+                }
+                (c.clone(), mask)
+            })
+            .collect();
+        VisualHull { views }
     }
 
     pub fn contains(&self, p: [f32; 3]) -> bool {
@@ -763,7 +787,7 @@ pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: 
     let sizes: Vec<usize> = data.images.iter().map(|i| i.len()).collect();
     let total: usize = sizes.iter().sum();
     let edges = if config.edge_fraction > 0.0 { silhouette_pixels(data) } else { Vec::new() };
-    let hull = (config.solid_prior_max_depth > 0.0).then(|| VisualHull::new(data));
+    let hull = (config.solid_prior_max_depth > 0.0).then(|| VisualHull::new(data, EDGE_RADIUS as usize));
     let mut step = 0;
     let mut last: Option<LogEntry> = None;
     // Seconds spent in: grid updates, ray generation, marching, forward (the fused step: forward and
@@ -975,12 +999,16 @@ mod tests {
             images.push(img);
         }
         let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
-        let hull = VisualHull::new(&data);
+        let hull = VisualHull::new(&data, 0);
         for p in [[0.0, 0.0, 0.0], [0.45, 0.0, 0.0], [0.0, -0.3, 0.3], [0.28, 0.28, 0.28]] {
             assert!(hull.contains(p), "{p:?} is in the sphere");
         }
         for p in [[0.6, 0.0, 0.0], [0.0, 0.0, -0.6], [0.45, 0.45, 0.0], [0.9, 0.9, 0.9]] {
             assert!(!hull.contains(p), "{p:?} is outside a silhouette");
         }
+        // Eroded by 2 px (about 0.07 units at this distance), it leaves out the sphere's rim.
+        let eroded = VisualHull::new(&data, 2);
+        assert!(eroded.contains([0.0, 0.0, 0.0]) && eroded.contains([0.3, 0.0, 0.0]));
+        assert!(!eroded.contains([0.47, 0.0, 0.0]) && hull.contains([0.47, 0.0, 0.0]));
     }
 }

@@ -776,7 +776,12 @@ pub fn psnr(mse: f64) -> f64 {
 }
 
 /// Train on `data`; `progress` is called after every step with the latest log entry.
-pub fn train(data: &Dataset, config: NerfConfig, device: &Device, mut progress: impl FnMut(&LogEntry)) -> Result<(Nerf, Sidecar)> {
+pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progress: impl FnMut(&LogEntry)) -> Result<(Nerf, Sidecar)> {
+    if config.alpha_weight > 0.0 && data.images.iter().all(|img| img.iter().all(|p| p[3] >= 1.0)) {
+        // RGB images (a user's capture): alpha 1 everywhere says nothing about where the object is.
+        tracing::warn!("the training images have no transparency: the alpha loss is off for this run");
+        config.alpha_weight = 0.0;
+    }
     let mut nerf = Nerf::new(config.clone(), data.frame.clone(), device)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed ^ 0x9e37_79b9);
     let mut adam = Adam { m: Vec::new(), v: Vec::new(), t: 0 };
@@ -1010,5 +1015,21 @@ mod tests {
         let eroded = VisualHull::new(&data, 2);
         assert!(eroded.contains([0.0, 0.0, 0.0]) && eroded.contains([0.3, 0.0, 0.0]));
         assert!(!eroded.contains([0.47, 0.0, 0.0]) && hull.contains([0.47, 0.0, 0.0]));
+    }
+
+    /// A capture without transparency trains without the alpha loss (its sidecar says so); one with
+    /// transparent pixels keeps it.
+    #[test]
+    fn rgb_images_turn_the_alpha_loss_off() {
+        let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();
+        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, steps: 2, target_samples: 1024, ..Default::default() };
+        let mut images = vec![vec![[0.5, 0.5, 0.5, 1.0]; 256]; 2];
+        let data = |images: Vec<Vec<[f32; 4]>>| Dataset { dir: "x".into(), split: "train".into(), cameras: cameras.clone(), images, frame: FrameMap::nerf_synthetic() };
+        let (_, rgb) = train(&data(images.clone()), config.clone(), &Device::Cpu, |_| {}).unwrap();
+        assert_eq!(rgb.config.alpha_weight, 0.0);
+        images[0][0][3] = 0.0;
+        let (_, rgba) = train(&data(images), config.clone(), &Device::Cpu, |_| {}).unwrap();
+        assert_eq!(rgba.config.alpha_weight, config.alpha_weight);
+        assert!(config.alpha_weight > 0.0);
     }
 }

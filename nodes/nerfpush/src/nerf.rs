@@ -107,7 +107,8 @@ pub struct EvalArgs {
     pub object: Option<String>,
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
-    /// Draw the slice with the NeRF's iso-lines (red) over the mesh's exact cross-section (green).
+    /// Draw the slice with the NeRF's iso-lines (red) over the mesh's exact cross-section (green its
+    /// outline, dark green faces inside it), and circles where the Hausdorff distances are reached.
     #[arg(long)]
     pub png: Option<PathBuf>,
     #[arg(long)]
@@ -241,23 +242,32 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     if let Some(png) = &a.png {
         let mut img = slice_image(&slice, 512);
         let to_px = slice_to_px(&slice, 512);
-        let exact = mesh.cross_section(object_z);
         // Grey where only the exact section is, white where only the NeRF's mask is.
-        let side = slice.cell * slice.res as f64;
+        let cells = slice.res as f64 / 512.0;
         for (x, y, px) in img.enumerate_pixels_mut() {
-            let p = [slice.x0 + (x as f64 + 0.5) / 512.0 * side, slice.y0 + (512.0 - y as f64 - 0.5) / 512.0 * side];
-            let (i, j) = (((p[0] - slice.x0) / slice.cell) as usize, ((p[1] - slice.y0) / slice.cell) as usize);
-            let nerf_in = slice.sigma[j.min(slice.res - 1) * slice.res + i.min(slice.res - 1)] as f64 > a.tau;
-            match (surface_server::mesh::inside_section_voted(&exact, p[0], p[1]), nerf_in) {
+            let (i, j) = (((x as f64 + 0.5) * cells) as usize, ((512.0 - y as f64 - 0.5) * cells) as usize);
+            let k = j.min(slice.res - 1) * slice.res + i.min(slice.res - 1);
+            match (metrics.exact_mask[k], slice.sigma[k] as f64 > a.tau) {
                 (true, false) => *px = image::Rgb([128, 128, 128]),
                 (false, true) => *px = image::Rgb([255, 255, 255]),
                 _ => {}
             }
         }
+        // The mesh's section: its outline bright green, faces inside the object dark green.
         for [p, q] in mesh.cross_section(object_z) {
-            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(p), to_px(q), image::Rgb([40, 255, 40]));
+            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(p), to_px(q), image::Rgb([0, 110, 0]));
+        }
+        for [p, q] in &metrics.exact_outline {
+            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(*p), to_px(*q), image::Rgb([40, 255, 40]));
         }
         draw_loops(&mut img, &s.loops, &to_px);
+        // Where the Hausdorff distances are reached: yellow for the mask's two, cyan for the outer one.
+        for (p, color) in [(metrics.worst_nerf_point, [255, 220, 0]), (metrics.worst_mesh_point, [255, 220, 0]), (metrics.worst_outer_point, [0, 220, 255])] {
+            if p[0].is_finite() {
+                let (x, y) = to_px(p);
+                imageproc::drawing::draw_hollow_circle_mut(&mut img, (x as i32, y as i32), 8, image::Rgb(color));
+            }
+        }
         img.save(png).with_context(|| format!("writing {}", png.display()))?;
     }
     let out = serde_json::json!({
@@ -272,6 +282,9 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         "exact_area_m2": metrics.exact_area_m2,
         "nerf_area_m2": metrics.nerf_area_m2,
         "mesh_to_nerf_mm": metrics.mesh_to_nerf_mm,
+        "worst_nerf_point_m": metrics.worst_nerf_point,
+        "worst_mesh_point_m": metrics.worst_mesh_point,
+        "worst_outer_point_m": metrics.worst_outer_point,
         "z_m": z,
         "tau": a.tau,
         "res": a.res,

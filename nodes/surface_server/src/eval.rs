@@ -1,7 +1,7 @@
 //! How well the NeRF's slice matches the object: IoU of its mask and the symmetric Hausdorff distance
 //! of its iso-lines against the exact cross-section of the mesh at the same height (from the mesh,
 //! never from the NeRF).
-use crate::mesh::{inside_section, inside_section_voted, ColoredMesh};
+use crate::mesh::{boundary_segments, inside_section, inside_section_robust, ColoredMesh};
 use crate::surface::Slice;
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -18,6 +18,18 @@ pub struct SliceMetrics {
     /// thin walls at mid-height that no camera sees from outside), against the section's outer outline.
     pub outer_iou: f64,
     pub outer_hausdorff_mm: f64,
+    /// Where (object frame, m) each of the two directed distances is largest: on the NeRF's iso-lines
+    /// and on the exact outline.
+    pub worst_nerf_point: [f64; 2],
+    pub worst_mesh_point: [f64; 2],
+    /// Where the outer Hausdorff distance is reached, on either outline.
+    pub worst_outer_point: [f64; 2],
+    /// The exact section on the slice's grid, row-major, and its outline (the mesh's segments on
+    /// the boundary of its inside), for drawing.
+    #[serde(skip)]
+    pub exact_mask: Vec<bool>,
+    #[serde(skip)]
+    pub exact_outline: Vec<[[f64; 2]; 2]>,
 }
 
 fn point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -41,18 +53,25 @@ fn densify(segs: &[[[f64; 2]; 2]], step: f64) -> Vec<[f64; 2]> {
     out
 }
 
-/// The largest distance from any of `points` to the nearest of `segs`.
-fn directed(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> f64 {
+/// The largest distance from any of `points` to the nearest of `segs`, and the point it is reached at.
+fn directed_at(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> (f64, [f64; 2]) {
     use rayon::prelude::*;
-    points.par_iter().map(|&p| segs.iter().map(|s| point_segment(p, s[0], s[1])).fold(f64::INFINITY, f64::min)).reduce(|| 0.0, f64::max)
+    points
+        .par_iter()
+        .map(|&p| (segs.iter().map(|s| point_segment(p, s[0], s[1])).fold(f64::INFINITY, f64::min), p))
+        .reduce(|| (0.0, [f64::NAN; 2]), |a, b| if b.0 > a.0 { b } else { a })
 }
 
 /// Compare the NeRF's `slice` (its mask sigma > tau and its iso-lines `loops`, object frame) with the
 /// mesh (object frame) cut at the same height, `object_z` in the object frame.
 pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredMesh, object_z: f64) -> SliceMetrics {
-    let exact = mesh.cross_section(object_z);
+    use rayon::prelude::*;
+    let segments = mesh.cross_section(object_z);
     let r = slice.res;
-    let exact_mask: Vec<bool> = (0..r * r).map(|k| { let c = slice.centre(k % r, k / r); inside_section_voted(&exact, c[0], c[1]) }).collect();
+    let exact_mask: Vec<bool> = (0..r * r).into_par_iter().map(|k| { let c = slice.centre(k % r, k / r); inside_section_robust(&segments, c[0], c[1]) }).collect();
+    // Distances are to the section's outline: faces inside it, where a visual mesh's parts overlap,
+    // are no edge of the object.
+    let exact = boundary_segments(&segments, 0.25 * slice.cell);
     let outside = reachable_from_border(&exact_mask, r);
     // The exact outline: the segments with border-reachable outside next to them.
     let cell_of = |p: [f64; 2]| -> Option<usize> {
@@ -83,12 +102,14 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
         }
     }
     let outer_iou = if ou == 0 { 0.0 } else { oi as f64 / ou as f64 };
-    let outer_hausdorff_mm = match largest {
+    let (outer_hausdorff_mm, worst_outer_point) = match largest {
         Some(lp) if !outer_segs.is_empty() => {
             let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len()).map(|k| [lp[k], lp[(k + 1) % lp.len()]]).collect();
-            1e3 * directed(lp, &outer_segs).max(directed(&densify(&outer_segs, slice.cell / 4.0), &lsegs))
+            let (a, b) = (directed_at(lp, &outer_segs), directed_at(&densify(&outer_segs, slice.cell / 4.0), &lsegs));
+            let worst = if a.0 >= b.0 { a } else { b };
+            (1e3 * worst.0, worst.1)
         }
-        _ => f64::INFINITY,
+        _ => (f64::INFINITY, [f64::NAN; 2]),
     };
     let (mut inter, mut union, mut exact_cells, mut nerf_cells) = (0usize, 0usize, 0usize, 0usize);
     for j in 0..slice.res {
@@ -104,10 +125,10 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
     let iou = if union == 0 { 1.0 } else { inter as f64 / union as f64 };
     let nerf_segs: Vec<[[f64; 2]; 2]> = loops.iter().flat_map(|l| (0..l.len()).map(move |k| [l[k], l[(k + 1) % l.len()]])).collect();
     let nerf_points: Vec<[f64; 2]> = loops.iter().flatten().copied().collect();
-    let (a, b) = if exact.is_empty() || nerf_segs.is_empty() {
-        (f64::INFINITY, f64::INFINITY)
+    let ((a, worst_nerf_point), (b, worst_mesh_point)) = if exact.is_empty() || nerf_segs.is_empty() {
+        ((f64::INFINITY, [f64::NAN; 2]), (f64::INFINITY, [f64::NAN; 2]))
     } else {
-        (directed(&nerf_points, &exact), directed(&densify(&exact, slice.cell / 4.0), &nerf_segs))
+        (directed_at(&nerf_points, &exact), directed_at(&densify(&exact, slice.cell / 4.0), &nerf_segs))
     };
     SliceMetrics {
         iou,
@@ -118,6 +139,11 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
         nerf_area_m2: nerf_cells as f64 * slice.cell * slice.cell,
         outer_iou,
         outer_hausdorff_mm,
+        worst_nerf_point,
+        worst_mesh_point,
+        worst_outer_point,
+        exact_mask,
+        exact_outline: exact,
     }
 }
 
@@ -160,6 +186,30 @@ mod tests {
         assert!((m.exact_area_m2 - 0.0016).abs() < 2e-5);
         // A solid box has no holes: the outer figures are the same.
         assert!((m.outer_iou - m.iou).abs() < 0.01 && (m.outer_hausdorff_mm - m.hausdorff_mm).abs() < 0.05, "{m:?}");
+    }
+
+    #[test]
+    fn faces_inside_overlapping_parts_are_no_part_of_the_outline() {
+        // Two 40 mm boxes 20 mm apart: a 60 x 40 mm union whose inside holds a face of each box,
+        // 10 mm from the union's outline. The "NeRF" is that union exactly.
+        let mut mesh = ColoredMesh::cuboid([0.04, 0.04, 0.04], [1.0; 3]);
+        let box2 = mesh.clone();
+        mesh.append(&box2, &nalgebra::Isometry3::translation(0.02, 0.0, 0.0));
+        let res = 200;
+        let cell = 0.1 / res as f64;
+        let sigma: Vec<f32> = (0..res * res)
+            .map(|k| {
+                let (x, y) = (-0.04 + ((k % res) as f64 + 0.5) * cell, -0.05 + ((k / res) as f64 + 0.5) * cell);
+                // Crossing tau = 1 on the union's outline, x in [-0.02, 0.04], y in [-0.02, 0.02].
+                (1.0 + (0.03 - (x - 0.01).abs()).min(0.02 - y.abs()) * 1000.0) as f32
+            })
+            .collect();
+        let slice = Slice { z_m: 0.0, res, x0: -0.04, y0: -0.05, cell, sigma };
+        let s = extract(&slice, 1.0, 64).unwrap();
+        let m = compare(&slice, 1.0, &s.loops, &mesh, 0.0);
+        assert!(m.iou > 0.99, "{m:?}");
+        assert!(m.hausdorff_mm < 0.3, "the faces inside are 10 mm from the outline: {m:?}");
+        assert!((m.exact_area_m2 - 0.0024).abs() < 2e-5, "{m:?}");
     }
 
     #[test]

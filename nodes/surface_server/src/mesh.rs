@@ -174,25 +174,45 @@ pub fn inside_section(segments: &[[[f64; 2]; 2]], x: f64, y: f64) -> bool {
     winding != 0
 }
 
-/// Like [`inside_section`], robust to small gaps in a section whose mesh is not watertight (visual
-/// meshes often are not): the winding number along rays in the four axis directions, inside when at
-/// least three of them say so. A gap then leaks along one ray direction only.
-pub fn inside_section_voted(segments: &[[[f64; 2]; 2]], x: f64, y: f64) -> bool {
-    // Winding along +x, -x, +y, -y.
-    let mut w = [0i32; 4];
+/// The generalised winding number of the oriented `segments` at (x, y) (Jacobson et al., SIGGRAPH
+/// 2013, in 2D): the signed angle they subtend over 2 pi. It is the integer winding number where the
+/// section is closed (1 inside a part, 2 where two parts overlap, 0 outside and in holes) and varies
+/// smoothly across a gap, so a section whose mesh is not watertight (visual meshes often are not)
+/// still has a clear inside: |w| > 1/2.
+pub fn winding_number(segments: &[[[f64; 2]; 2]], x: f64, y: f64) -> f64 {
+    let mut angle = 0.0;
     for [a, b] in segments {
-        if (a[1] > y) != (b[1] > y) {
-            let t = (y - a[1]) / (b[1] - a[1]);
-            let s = if b[1] > a[1] { 1 } else { -1 };
-            if a[0] + t * (b[0] - a[0]) > x { w[0] += s } else { w[1] -= s }
-        }
-        if (a[0] > x) != (b[0] > x) {
-            let t = (x - a[0]) / (b[0] - a[0]);
-            let s = if b[0] > a[0] { -1 } else { 1 };
-            if a[1] + t * (b[1] - a[1]) > y { w[2] += s } else { w[3] -= s }
-        }
+        let (ax, ay, bx, by) = (a[0] - x, a[1] - y, b[0] - x, b[1] - y);
+        angle += (ax * by - ay * bx).atan2(ax * bx + ay * by);
     }
-    w.iter().filter(|&&v| v != 0).count() >= 3
+    angle / std::f64::consts::TAU
+}
+
+/// Inside the section by its generalised winding number: robust to small gaps, overlapping parts
+/// are their union and inward-facing shells are holes.
+pub fn inside_section_robust(segments: &[[[f64; 2]; 2]], x: f64, y: f64) -> bool {
+    winding_number(segments, x, y).abs() > 0.5
+}
+
+/// The segments on the boundary of the section's inside ([`inside_section_robust`]): inside on one
+/// side and outside on the other, `offset` away. Faces inside the object, where the parts of a
+/// visual mesh overlap, are not part of its outline.
+pub fn boundary_segments(segments: &[[[f64; 2]; 2]], offset: f64) -> Vec<[[f64; 2]; 2]> {
+    use rayon::prelude::*;
+    segments
+        .par_iter()
+        .filter(|[a, b]| {
+            let m = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = (dx * dx + dy * dy).sqrt();
+            if l == 0.0 {
+                return false;
+            }
+            let n = [-dy / l * offset, dx / l * offset];
+            inside_section_robust(segments, m[0] + n[0], m[1] + n[1]) != inside_section_robust(segments, m[0] - n[0], m[1] - n[1])
+        })
+        .copied()
+        .collect()
 }
 
 fn resolve(base: &Path, filename: &str) -> PathBuf {
@@ -232,12 +252,21 @@ mod tests {
         two.append(&m, &Isometry3::translation(0.05, 0.0, 0.0));
         let segs2 = two.cross_section(0.01);
         assert!(inside_section(&segs2, 0.0, 0.0) && inside_section(&segs2, 0.12, 0.0) && !inside_section(&segs2, 0.16, 0.0));
-        // With one side's segments missing (a gap), the voted test still finds the box, and no streak.
+        assert!(inside_section_robust(&segs2, 0.0, 0.0) && inside_section_robust(&segs2, 0.12, 0.0) && !inside_section_robust(&segs2, 0.16, 0.0));
+        assert!((winding_number(&segs2, 0.0, 0.0) - 2.0).abs() < 1e-9 && (winding_number(&segs2, 0.12, 0.0) - 1.0).abs() < 1e-9);
+        // Its outline leaves out the face of each box inside the other (x = 0.1 of the first, x = -0.05
+        // of the second): 16 segments less those two faces' four.
+        let outline = boundary_segments(&segs2, 1e-4);
+        assert_eq!(outline.len(), 12, "{outline:?}");
+        let on_face = |s: &[[f64; 2]; 2], x: f64| (s[0][0] - x).abs() < 1e-9 && (s[1][0] - x).abs() < 1e-9;
+        assert!(outline.iter().all(|s| !on_face(s, 0.1) && !on_face(s, -0.05)), "{outline:?}");
+        // With one side's segments missing (a gap), the winding number still finds the box.
         let gapped: Vec<_> = segs.iter().filter(|s| !(s[0][0] < -0.099 && s[1][0] < -0.099)).copied().collect();
         assert_eq!(gapped.len(), segs.len() - 2);
-        assert!(inside_section_voted(&gapped, 0.0, 0.0) && inside_section_voted(&gapped, 0.05, 0.02));
-        assert!(!inside_section_voted(&gapped, -0.15, 0.0) && !inside_section_voted(&gapped, 0.15, 0.0));
-        assert!((0..8).all(|k| inside_section_voted(&segs, -0.09 + 0.025 * k as f64, 0.01)));
+        assert!(inside_section_robust(&gapped, 0.0, 0.0) && inside_section_robust(&gapped, 0.05, 0.02));
+        assert!(!inside_section_robust(&gapped, -0.15, 0.0) && !inside_section_robust(&gapped, 0.15, 0.0));
+        assert!((0..8).all(|k| inside_section_robust(&gapped, -0.09 + 0.025 * k as f64, 0.01)));
+        assert!((0..8).all(|k| inside_section_robust(&segs, -0.09 + 0.025 * k as f64, 0.01)));
         // The area by sampling agrees with 0.2 x 0.1.
         let n = 200;
         let mut hits = 0;

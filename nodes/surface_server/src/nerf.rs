@@ -39,8 +39,9 @@ pub struct NerfConfig {
     pub solid_prior_weight: f64,
     pub solid_prior_depth_steps: f32,
     /// With this > 0 (NeRF units), a second solid-prior point per opaque ray at a random depth up to
-    /// it behind the surface, kept where the silhouettes' visual hull holds it: it fills the inside of
-    /// a solid deeper than the first point reaches. 0 turns it off.
+    /// it behind the surface, kept where the silhouettes' visual hull holds it: it keeps the inside of
+    /// a solid filled deeper than the first point reaches, which long runs otherwise let drift below
+    /// tau. 0 turns it off.
     pub solid_prior_max_depth: f32,
     /// Weight of the L1 penalty on the optical depth of samples thinner than HAZE_SIGMA. 0 turns it off.
     pub haze_weight: f64,
@@ -74,7 +75,7 @@ impl Default for NerfConfig {
             density_bias: 3.0,
             solid_prior_weight: 1e-3,
             solid_prior_depth_steps: 2.0,
-            solid_prior_max_depth: 0.0,
+            solid_prior_max_depth: 0.6,
             haze_weight: 0.0,
             alpha_weight: 0.1,
             edge_fraction: 0.3,
@@ -777,10 +778,12 @@ pub fn psnr(mse: f64) -> f64 {
 
 /// Train on `data`; `progress` is called after every step with the latest log entry.
 pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progress: impl FnMut(&LogEntry)) -> Result<(Nerf, Sidecar)> {
-    if config.alpha_weight > 0.0 && data.images.iter().all(|img| img.iter().all(|p| p[3] >= 1.0)) {
-        // RGB images (a user's capture): alpha 1 everywhere says nothing about where the object is.
-        tracing::warn!("the training images have no transparency: the alpha loss is off for this run");
+    if (config.alpha_weight > 0.0 || config.solid_prior_max_depth > 0.0) && data.images.iter().all(|img| img.iter().all(|p| p[3] >= 1.0)) {
+        // RGB images (a user's capture): alpha 1 everywhere says nothing about where the object is,
+        // and the silhouettes' visual hull would be the whole box.
+        tracing::warn!("the training images have no transparency: the alpha loss and the deep solid prior are off for this run");
         config.alpha_weight = 0.0;
+        config.solid_prior_max_depth = 0.0;
     }
     let mut nerf = Nerf::new(config.clone(), data.frame.clone(), device)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed ^ 0x9e37_79b9);
@@ -1020,16 +1023,16 @@ mod tests {
     /// A capture without transparency trains without the alpha loss (its sidecar says so); one with
     /// transparent pixels keeps it.
     #[test]
-    fn rgb_images_turn_the_alpha_loss_off() {
+    fn rgb_images_turn_the_alpha_loss_and_the_deep_prior_off() {
         let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();
         let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, steps: 2, target_samples: 1024, ..Default::default() };
         let mut images = vec![vec![[0.5, 0.5, 0.5, 1.0]; 256]; 2];
         let data = |images: Vec<Vec<[f32; 4]>>| Dataset { dir: "x".into(), split: "train".into(), cameras: cameras.clone(), images, frame: FrameMap::nerf_synthetic() };
         let (_, rgb) = train(&data(images.clone()), config.clone(), &Device::Cpu, |_| {}).unwrap();
-        assert_eq!(rgb.config.alpha_weight, 0.0);
+        assert_eq!((rgb.config.alpha_weight, rgb.config.solid_prior_max_depth), (0.0, 0.0));
         images[0][0][3] = 0.0;
         let (_, rgba) = train(&data(images), config.clone(), &Device::Cpu, |_| {}).unwrap();
-        assert_eq!(rgba.config.alpha_weight, config.alpha_weight);
-        assert!(config.alpha_weight > 0.0);
+        assert_eq!((rgba.config.alpha_weight, rgba.config.solid_prior_max_depth), (config.alpha_weight, config.solid_prior_max_depth));
+        assert!(config.alpha_weight > 0.0 && config.solid_prior_max_depth > 0.0);
     }
 }

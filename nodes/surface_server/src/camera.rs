@@ -70,7 +70,8 @@ impl Camera {
 
 /// Where the object sits in the NeRF's frame: `p_nerf = scale * (p_object - offset_m)`, the object frame
 /// being the one its URDF is written in (origin at the centre of mass, z up at rest), which rests with its
-/// origin `com_height_m` above the table. The NeRF models the box `aabb` (NeRF units).
+/// origin `com_height_m` above the table. The NeRF models the box `aabb` (NeRF units); where the data
+/// says the object lies within `bound_radius` of the NeRF origin, space outside that sphere is empty.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrameMap {
@@ -81,12 +82,14 @@ pub struct FrameMap {
     #[serde(default)]
     pub com_height_m: f64,
     pub aabb: [[f64; 3]; 2],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound_radius: Option<f64>,
 }
 
 impl FrameMap {
     /// For a dataset without one: the NeRF-synthetic scenes' box, metres taken as NeRF units.
     pub fn nerf_synthetic() -> FrameMap {
-        FrameMap { object: None, scale: 1.0, offset_m: [0.0; 3], com_height_m: 0.0, aabb: [[-1.5; 3], [1.5; 3]] }
+        FrameMap { object: None, scale: 1.0, offset_m: [0.0; 3], com_height_m: 0.0, aabb: [[-1.5; 3], [1.5; 3]], bound_radius: None }
     }
 
     pub fn object_to_nerf(&self, p: [f64; 3]) -> [f64; 3] {
@@ -139,7 +142,7 @@ mod tests {
 
     #[test]
     fn frame_map_round_trips() {
-        let f = FrameMap { object: None, scale: 10.0, offset_m: [0.01, -0.02, 0.005], com_height_m: 0.05, aabb: [[-1.0; 3], [1.0; 3]] };
+        let f = FrameMap { object: None, scale: 10.0, offset_m: [0.01, -0.02, 0.005], com_height_m: 0.05, aabb: [[-1.0; 3], [1.0; 3]], bound_radius: None };
         let p = [0.03, 0.04, -0.01];
         let q = f.nerf_to_object(f.object_to_nerf(p));
         assert!(p.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-15));

@@ -161,6 +161,8 @@ pub struct Nerf {
     cw3: Var,
     /// Per cell, a decaying maximum of the density seen there; cells above the threshold are marched.
     pub grid: Vec<f32>,
+    /// Cells wholly outside the frame's `bound_radius`: empty for good (0 in `grid`).
+    outside_bound: Vec<bool>,
     device: Device,
 }
 
@@ -278,8 +280,22 @@ impl Nerf {
         let cw1 = var(uniform(&mut rng, (g + 16) * h, kaiming(g + 16)), (g + 16, h))?;
         let cw2 = var(uniform(&mut rng, h * h, kaiming(h)), (h, h))?;
         let cw3 = var(uniform(&mut rng, h * 3, kaiming(h) * 0.5), (h, 3))?;
-        let cells = config.grid_resolution.pow(3);
-        Ok(Nerf { levels: Arc::new(lv), table, dw1, dw2, cw1, cw2, cw3, grid: vec![f32::MAX; cells], frame, config, device: device.clone() })
+        let g = config.grid_resolution;
+        let [lo, hi] = frame.aabb;
+        let outside_bound: Vec<bool> = (0..g * g * g)
+            .map(|c| {
+                let Some(r) = frame.bound_radius else { return false };
+                let (mut d2, mut h2) = (0.0, 0.0);
+                for (k, i) in [c % g, c / g % g, c / (g * g)].into_iter().enumerate() {
+                    let size = (hi[k] - lo[k]) / g as f64;
+                    d2 += (lo[k] + (i as f64 + 0.5) * size).powi(2);
+                    h2 += (size / 2.0).powi(2);
+                }
+                d2.sqrt() - h2.sqrt() > r
+            })
+            .collect();
+        let grid = outside_bound.iter().map(|&out| if out { 0.0 } else { f32::MAX }).collect();
+        Ok(Nerf { levels: Arc::new(lv), table, dw1, dw2, cw1, cw2, cw3, grid, outside_bound, frame, config, device: device.clone() })
     }
 
     fn encoder(&self) -> HashEncode {
@@ -593,8 +609,8 @@ impl Nerf {
             }
         }
         let sigma = self.density(&pts)?;
-        for (c, s) in self.grid.iter_mut().zip(sigma) {
-            *c = if *c == f32::MAX { s } else { (*c * 0.8).max(s) };
+        for ((c, s), &out) in self.grid.iter_mut().zip(sigma).zip(&self.outside_bound) {
+            *c = if out { 0.0 } else if *c == f32::MAX { s } else { (*c * 0.8).max(s) };
         }
         Ok(())
     }
@@ -932,6 +948,27 @@ mod tests {
     fn lcg(seed: &mut u64) -> f32 {
         *seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         ((*seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
+
+    #[test]
+    fn space_outside_the_bound_sphere_stays_empty() {
+        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
+        let frame = FrameMap { bound_radius: Some(1.0), aabb: [[-1.05; 3], [1.05; 3]], ..FrameMap::nerf_synthetic() };
+        let mut nerf = Nerf::new(config.clone(), frame, &Device::Cpu).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        nerf.update_grid(&mut rng).unwrap();
+        // Space starts dense (sigma = e^3): inside the sphere, not in the box's corners.
+        let pts = [0.0, 0.0, 0.0, 0.7, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0];
+        let sigma = nerf.rendered_density(&pts).unwrap();
+        assert!(sigma[0] > 5.0 && sigma[1] > 5.0, "{sigma:?}");
+        assert_eq!(&sigma[2..], &[0.0, 0.0]);
+        // The cells cut by the sphere stay live, so nothing inside it is lost.
+        let g = config.grid_resolution;
+        let cut = (0..g * g * g).filter(|&c| !nerf.outside_bound[c]).count();
+        assert!(cut as f64 > (4.0 / 3.0 * std::f64::consts::PI) / 2.1f64.powi(3) * (g * g * g) as f64, "{cut}");
+        // Without a bound, every cell is live.
+        let free = Nerf::new(config, FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
+        assert!(free.outside_bound.iter().all(|&o| !o));
     }
 
     /// The fused step's hand-written gradients against candle's autograd of `graph_loss`, with every

@@ -31,12 +31,14 @@ impl Default for RenderOptions {
 }
 
 /// The mapping that puts the mesh's bounding box centre at the NeRF origin and its bounding sphere in
-/// the unit sphere, inside the box [-1.05, 1.05]^3.
+/// the unit sphere, inside the box [-1.05, 1.05]^3. The sphere is the data's `bound_radius`: the
+/// cameras frame the object so tightly that the box's corners beyond it are only ever seen over the
+/// object or out of frame, where training cannot clear a floater.
 pub fn frame_for(mesh: &ColoredMesh, object: &str, com_height_m: f64) -> FrameMap {
     let (lo, hi) = mesh.bounds();
     let centre = nalgebra::center(&lo, &hi);
     let radius = mesh.vertices.iter().map(|v| (v - centre).norm()).fold(0.0, f64::max).max(1e-6);
-    FrameMap { object: Some(object.to_string()), scale: 1.0 / radius, offset_m: [centre.x, centre.y, centre.z], com_height_m, aabb: [[-1.05; 3], [1.05; 3]] }
+    FrameMap { object: Some(object.to_string()), scale: 1.0 / radius, offset_m: [centre.x, centre.y, centre.z], com_height_m, aabb: [[-1.05; 3], [1.05; 3]], bound_radius: Some(1.0) }
 }
 
 /// `n` directions spread evenly over the sphere (a Fibonacci lattice), rotated by `phase` turns.

@@ -23,7 +23,7 @@ impl Drop for Kill {
 fn node_answers_get_surface_and_latches_the_contour() {
     let dir = tempfile::tempdir().unwrap();
     let config = NerfConfig { log2_table_size: 12, levels: 8, max_resolution: 64, grid_resolution: 16, ..Default::default() };
-    let frame = FrameMap { object: Some("box".into()), scale: 10.0, offset_m: [0.0; 3], com_height_m: 0.1, aabb: [[-1.0; 3], [1.0; 3]] };
+    let frame = FrameMap { object: Some("box".into()), scale: 10.0, offset_m: [0.0; 3], com_height_m: 0.1, aabb: [[-1.0; 3], [1.0; 3]], bound_radius: None };
     let nerf = Nerf::new(config.clone(), frame.clone(), &Device::Cpu).unwrap();
     let sidecar = Sidecar { format: "nerfpush-ngp-1".into(), config, frame, dataset: "none".into(), train_seconds: 0.0, steps: 0, log: vec![] };
     let model = dir.path().join("model");

@@ -17,7 +17,11 @@ if [ -z "${NERFPUSH_IN_NETNS:-}" ]; then
   "$bin/nerfpush" assets
   for o in $objects; do
     d=data/nerf/$o
-    [ -f "$d/dataset/transforms_test.json" ] || "$bin/nerfpush" nerf render --object "$o" --out "$d/dataset"
+    # A dataset of another image size (an older default) is rendered again, and its model retrained.
+    if ! grep -q "\"w\": ${NERF_SIZE:-256}," "$d/dataset/transforms_test.json" 2>/dev/null; then
+      "$bin/nerfpush" nerf render --object "$o" --out "$d/dataset" --size "${NERF_SIZE:-256}"
+      rm -rf "$d/model" "$d/eval.json"
+    fi
     [ -f "$d/model/model.json" ] || "$bin/nerfpush" nerf train --data "$d/dataset" --out "$d/model" --steps 100000 --max-seconds "${NERF_SECONDS:-120}" --json > "$d/train.json"
     [ -f "$d/eval.json" ] || "$bin/nerfpush" nerf eval --model "$d/model" --data "$d/dataset" --json > "$d/eval.json"
     "$bin/nerfpush" surface --model "$d/model" --png "$d/surface.png" --json > "$d/surface.json"

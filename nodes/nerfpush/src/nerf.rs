@@ -32,7 +32,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 100)]
     pub views: usize,
     /// Image width and height in pixels.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = RenderOptions::default().size)]
     pub size: u32,
     #[arg(long)]
     pub data_dir: Option<PathBuf>,

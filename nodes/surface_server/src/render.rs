@@ -26,7 +26,7 @@ pub struct RenderOptions {
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { train_views: 100, val_views: 10, test_views: 20, size: 128, camera_angle_x: 0.6911, camera_distance: 3.2, supersample: 3 }
+        RenderOptions { train_views: 100, val_views: 10, test_views: 20, size: 256, camera_angle_x: 0.6911, camera_distance: 3.2, supersample: 3 }
     }
 }
 

@@ -1057,8 +1057,8 @@ mod tests {
         assert!(!eroded.contains([0.47, 0.0, 0.0]) && hull.contains([0.47, 0.0, 0.0]));
     }
 
-    /// A capture without transparency trains without the alpha loss (its sidecar says so); one with
-    /// transparent pixels keeps it.
+    /// A capture without transparency trains without the alpha loss and the deep solid prior (its
+    /// sidecar says so); one with transparent pixels keeps them.
     #[test]
     fn rgb_images_turn_the_alpha_loss_and_the_deep_prior_off() {
         let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();

@@ -84,6 +84,10 @@ pub struct TrainArgs {
     /// Decay the learning rate on the wall-time budget too.
     #[arg(long)]
     pub time_schedule: bool,
+    /// Keep the occupied space that is not connected to the object (by default it is cleared after
+    /// training: right for one rigid object, not for a scene of several).
+    #[arg(long)]
+    pub keep_floaters: bool,
     #[arg(long)]
     pub json: bool,
 }
@@ -175,7 +179,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
-    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, alpha_weight: a.alpha_weight, edge_fraction: a.edge_fraction, time_schedule: a.time_schedule, solid_prior_max_depth: a.solid_depth, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
+    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, alpha_weight: a.alpha_weight, edge_fraction: a.edge_fraction, time_schedule: a.time_schedule, prune_floaters: !a.keep_floaters, solid_prior_max_depth: a.solid_depth, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
     eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
     let bar = indicatif::ProgressBar::new(config.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));

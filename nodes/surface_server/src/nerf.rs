@@ -52,6 +52,9 @@ pub struct NerfConfig {
     pub edge_fraction: f64,
     /// Decay the learning rate on the share of the wall-time budget spent too.
     pub time_schedule: bool,
+    /// After training, clear the occupied cells not connected to the largest group of them
+    /// ([`Nerf::prune_floaters`]): right for one rigid object, wrong for a scene of several.
+    pub prune_floaters: bool,
     pub lr: f64,
     pub steps: usize,
     /// Stop at this wall time even if `steps` are not done.
@@ -80,6 +83,7 @@ impl Default for NerfConfig {
             alpha_weight: 0.1,
             edge_fraction: 0.3,
             time_schedule: false,
+            prune_floaters: true,
             lr: 1e-2,
             steps: 2000,
             max_seconds: 300.0,
@@ -615,6 +619,55 @@ impl Nerf {
         Ok(())
     }
 
+    /// Clear the occupied cells that are not 26-connected to the largest group of them. A rigid object
+    /// is one piece, so the rest are floaters: specks that training cannot clear, because no view
+    /// sees them against the background often enough and they are below the images' noise (sigma = 1
+    /// over a millimetre is 1 % opacity) but above tau in a slice. Returns how many cells it cleared.
+    pub fn prune_floaters(&mut self) -> usize {
+        let g = self.config.grid_resolution;
+        let thr = self.grid_threshold();
+        let occupied: Vec<bool> = self.grid.iter().map(|&v| v > thr).collect();
+        let mut label = vec![usize::MAX; occupied.len()];
+        let mut sizes = Vec::new();
+        let mut stack = Vec::new();
+        for start in 0..occupied.len() {
+            if !occupied[start] || label[start] != usize::MAX {
+                continue;
+            }
+            let id = sizes.len();
+            label[start] = id;
+            stack.push(start);
+            let mut n = 0;
+            while let Some(c) = stack.pop() {
+                n += 1;
+                let at = [c % g, c / g % g, c / (g * g)];
+                for d in 0..27 {
+                    let step = [d % 3, d / 3 % 3, d / 9];
+                    let Some(nb) = (0..3).try_fold(0, |acc, k| {
+                        let i = (at[k] + step[k]).checked_sub(1).filter(|&i| i < g)?;
+                        Some(acc + i * g.pow(k as u32))
+                    }) else {
+                        continue;
+                    };
+                    if occupied[nb] && label[nb] == usize::MAX {
+                        label[nb] = id;
+                        stack.push(nb);
+                    }
+                }
+            }
+            sizes.push(n);
+        }
+        let Some(keep) = (0..sizes.len()).max_by_key(|&i| sizes[i]) else { return 0 };
+        let mut cleared = 0;
+        for (c, v) in self.grid.iter_mut().enumerate() {
+            if occupied[c] && label[c] != keep {
+                *v = 0.0;
+                cleared += 1;
+            }
+        }
+        cleared
+    }
+
     pub fn occupied_fraction(&self) -> f64 {
         let thr = self.grid_threshold();
         self.grid.iter().filter(|&&v| v > thr).count() as f64 / self.grid.len() as f64
@@ -924,6 +977,10 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
         prof[5]
     );
     nerf.update_grid(&mut rng)?;
+    if config.prune_floaters {
+        let cleared = nerf.prune_floaters();
+        tracing::info!("cleared {cleared} occupancy cells not connected to the object");
+    }
     let train_seconds = started.elapsed().as_secs_f64();
     let sidecar = Sidecar { format: FORMAT.into(), config, frame: data.frame.clone(), dataset: data.dir.display().to_string(), train_seconds, steps: step, log };
     Ok((nerf, sidecar))
@@ -948,6 +1005,26 @@ mod tests {
     fn lcg(seed: &mut u64) -> f32 {
         *seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         ((*seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
+
+    #[test]
+    fn floaters_apart_from_the_object_are_pruned() {
+        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
+        let mut nerf = Nerf::new(config, FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
+        let cell = |x: usize, y: usize, z: usize| x + 8 * (y + 8 * z);
+        nerf.grid.iter_mut().for_each(|v| *v = 0.0);
+        // The object: a 3 x 3 x 3 block, with a cell touching it only at a corner. A floater of two
+        // cells apart from it.
+        for (x, y, z) in (0..27).map(|i| (2 + i % 3, 2 + i / 3 % 3, 2 + i / 9)) {
+            nerf.grid[cell(x, y, z)] = 50.0;
+        }
+        nerf.grid[cell(5, 5, 5)] = 50.0;
+        nerf.grid[cell(7, 0, 7)] = 50.0;
+        nerf.grid[cell(7, 1, 7)] = 50.0;
+        assert_eq!(nerf.prune_floaters(), 2);
+        assert_eq!((nerf.grid[cell(7, 0, 7)], nerf.grid[cell(7, 1, 7)]), (0.0, 0.0));
+        assert_eq!((nerf.grid[cell(3, 3, 3)], nerf.grid[cell(5, 5, 5)]), (50.0, 50.0));
+        assert_eq!(nerf.prune_floaters(), 0);
     }
 
     #[test]

@@ -76,7 +76,7 @@ impl Default for NerfConfig {
             steps_per_diagonal: 384,
             target_samples: 1 << 15,
             density_bias: 3.0,
-            solid_prior_weight: 1e-3,
+            solid_prior_weight: 3e-3,
             solid_prior_depth_steps: 2.0,
             solid_prior_max_depth: 0.6,
             haze_weight: 0.0,

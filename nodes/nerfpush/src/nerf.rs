@@ -251,7 +251,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         for (x, y, px) in img.enumerate_pixels_mut() {
             let (i, j) = (((x as f64 + 0.5) * cells) as usize, ((512.0 - y as f64 - 0.5) * cells) as usize);
             let k = j.min(slice.res - 1) * slice.res + i.min(slice.res - 1);
-            match (metrics.exact_mask[k], slice.sigma[k] as f64 > a.tau) {
+            match (metrics.exact.mask[k], slice.sigma[k] as f64 > a.tau) {
                 (true, false) => *px = image::Rgb([128, 128, 128]),
                 (false, true) => *px = image::Rgb([255, 255, 255]),
                 _ => {}
@@ -261,7 +261,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         for [p, q] in mesh.cross_section(object_z) {
             imageproc::drawing::draw_line_segment_mut(&mut img, to_px(p), to_px(q), image::Rgb([0, 110, 0]));
         }
-        for [p, q] in &metrics.exact_outline {
+        for [p, q] in &metrics.exact.outline {
             imageproc::drawing::draw_line_segment_mut(&mut img, to_px(*p), to_px(*q), image::Rgb([40, 255, 40]));
         }
         draw_loops(&mut img, &s.loops, &to_px);

@@ -24,12 +24,22 @@ pub struct SliceMetrics {
     pub worst_mesh_point: [f64; 2],
     /// Where the outer Hausdorff distance is reached, on either outline.
     pub worst_outer_point: [f64; 2],
-    /// The exact section on the slice's grid, row-major, and its outline (the mesh's segments on
-    /// the boundary of its inside), for drawing.
     #[serde(skip)]
-    pub exact_mask: Vec<bool>,
-    #[serde(skip)]
-    pub exact_outline: Vec<[[f64; 2]; 2]>,
+    pub exact: ExactSection,
+}
+
+/// The exact section on the slice's grid, row-major, and its outline (the mesh's segments on the
+/// boundary of its inside), for drawing.
+#[derive(Clone, Default)]
+pub struct ExactSection {
+    pub mask: Vec<bool>,
+    pub outline: Vec<[[f64; 2]; 2]>,
+}
+
+impl std::fmt::Debug for ExactSection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ExactSection {{ {} of {} cells inside, {} outline segments }}", self.mask.iter().filter(|&&m| m).count(), self.mask.len(), self.outline.len())
+    }
 }
 
 fn point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -142,8 +152,7 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
         worst_nerf_point,
         worst_mesh_point,
         worst_outer_point,
-        exact_mask,
-        exact_outline: exact,
+        exact: ExactSection { mask: exact_mask, outline: exact },
     }
 }
 

@@ -271,6 +271,9 @@ pub fn ray_aabb(o: &Point3<f64>, d: &Vector3<f64>, lo: [f64; 3], hi: [f64; 3]) -
 impl Nerf {
     pub fn new(config: NerfConfig, frame: FrameMap, device: &Device) -> Result<Nerf> {
         validate(&config)?;
+        if let Some(r) = frame.bound_radius.filter(|r| !(r.is_finite() && *r > 0.0)) {
+            bail!("frame: bound_radius must be a finite radius > 0 (got {r})");
+        }
         let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed);
         let t = 1usize << config.log2_table_size;
         let lv = levels(config.levels, config.base_resolution, config.max_resolution, t);
@@ -1044,8 +1047,14 @@ mod tests {
         let cut = (0..g * g * g).filter(|&c| !nerf.outside_bound[c]).count();
         assert!(cut as f64 > (4.0 / 3.0 * std::f64::consts::PI) / 2.1f64.powi(3) * (g * g * g) as f64, "{cut}");
         // Without a bound, every cell is live.
-        let free = Nerf::new(config, FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
+        let free = Nerf::new(config.clone(), FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
         assert!(free.outside_bound.iter().all(|&o| !o));
+        // A bound that is no radius is refused.
+        for r in [0.0, -1.0, f64::NAN] {
+            let bad = FrameMap { bound_radius: Some(r), ..FrameMap::nerf_synthetic() };
+            let err = Nerf::new(config.clone(), bad, &Device::Cpu).err().expect("refused").to_string();
+            assert!(err.contains("bound_radius"), "{err}");
+        }
     }
 
     /// The fused step's hand-written gradients against candle's autograd of `graph_loss`, with every

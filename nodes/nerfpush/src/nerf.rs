@@ -258,8 +258,8 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
             }
         }
         // The mesh's section: its outline bright green, faces inside the object dark green.
-        for [p, q] in mesh.cross_section(object_z) {
-            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(p), to_px(q), image::Rgb([0, 110, 0]));
+        for [p, q] in &metrics.exact.segments {
+            imageproc::drawing::draw_line_segment_mut(&mut img, to_px(*p), to_px(*q), image::Rgb([0, 110, 0]));
         }
         for [p, q] in &metrics.exact.outline {
             imageproc::drawing::draw_line_segment_mut(&mut img, to_px(*p), to_px(*q), image::Rgb([40, 255, 40]));

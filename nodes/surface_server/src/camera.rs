@@ -92,6 +92,14 @@ impl FrameMap {
         FrameMap { object: None, scale: 1.0, offset_m: [0.0; 3], com_height_m: 0.0, aabb: [[-1.5; 3], [1.5; 3]], bound_radius: None }
     }
 
+    /// Refuse a mapping that cannot be used: a `bound_radius` that is no radius would empty the box.
+    pub fn check(&self) -> anyhow::Result<()> {
+        if let Some(r) = self.bound_radius.filter(|r| !(r.is_finite() && *r > 0.0)) {
+            anyhow::bail!("bound_radius must be a finite radius > 0 (got {r})");
+        }
+        Ok(())
+    }
+
     pub fn object_to_nerf(&self, p: [f64; 3]) -> [f64; 3] {
         [self.scale * (p[0] - self.offset_m[0]), self.scale * (p[1] - self.offset_m[1]), self.scale * (p[2] - self.offset_m[2])]
     }

@@ -30,9 +30,7 @@ impl Dataset {
             Some(v) => serde_json::from_value(v.clone()).with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?,
             None => FrameMap::nerf_synthetic(),
         };
-        if let Some(r) = frame.bound_radius.filter(|r| !(r.is_finite() && *r > 0.0)) {
-            bail!(bad(&format!("\"nerfpush_frame\".bound_radius must be a finite radius > 0 (got {r})")));
-        }
+        frame.check().with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?;
         let mut cameras = Vec::new();
         let mut images = Vec::new();
         for (i, f) in frames.iter().enumerate() {

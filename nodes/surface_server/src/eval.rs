@@ -28,17 +28,18 @@ pub struct SliceMetrics {
     pub exact: ExactSection,
 }
 
-/// The exact section on the slice's grid, row-major, and its outline (the mesh's segments on the
-/// boundary of its inside), for drawing.
+/// The exact section, for drawing: the plane's cut through the mesh, its inside on the slice's grid
+/// (row-major), and its outline (the cut segments on the boundary of that inside).
 #[derive(Clone, Default)]
 pub struct ExactSection {
+    pub segments: Vec<[[f64; 2]; 2]>,
     pub mask: Vec<bool>,
     pub outline: Vec<[[f64; 2]; 2]>,
 }
 
 impl std::fmt::Debug for ExactSection {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "ExactSection {{ {} of {} cells inside, {} outline segments }}", self.mask.iter().filter(|&&m| m).count(), self.mask.len(), self.outline.len())
+        write!(f, "ExactSection {{ {} segments, {} of {} cells inside, {} on the outline }}", self.segments.len(), self.mask.iter().filter(|&&m| m).count(), self.mask.len(), self.outline.len())
     }
 }
 
@@ -152,7 +153,7 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
         worst_nerf_point,
         worst_mesh_point,
         worst_outer_point,
-        exact: ExactSection { mask: exact_mask, outline: exact },
+        exact: ExactSection { segments, mask: exact_mask, outline: exact },
     }
 }
 

@@ -271,9 +271,7 @@ pub fn ray_aabb(o: &Point3<f64>, d: &Vector3<f64>, lo: [f64; 3], hi: [f64; 3]) -
 impl Nerf {
     pub fn new(config: NerfConfig, frame: FrameMap, device: &Device) -> Result<Nerf> {
         validate(&config)?;
-        if let Some(r) = frame.bound_radius.filter(|r| !(r.is_finite() && *r > 0.0)) {
-            bail!("frame: bound_radius must be a finite radius > 0 (got {r})");
-        }
+        frame.check()?;
         let mut rng = rand::rngs::StdRng::seed_from_u64(config.seed);
         let t = 1usize << config.log2_table_size;
         let lv = levels(config.levels, config.base_resolution, config.max_resolution, t);

@@ -40,30 +40,33 @@ fn main() -> anyhow::Result<()> {
     };
 
     let slice = surface::slice(&nerf, info_z, 128)?;
-    let segments = mesh.cross_section(frame.world_z_to_object(info_z));
-    let mut seen_by = vec![0usize; 12];
+    let object_z = frame.world_z_to_object(info_z);
+    let segments = mesh.cross_section(object_z);
+    // For each cell above tau outside the section, the training views that see it.
     let mut counts = Vec::new();
-    let mut excess = 0;
     for j in 0..slice.res {
         for i in 0..slice.res {
             let (x, y) = (slice.x0 + (i as f64 + 0.5) * slice.cell, slice.y0 + (j as f64 + 0.5) * slice.cell);
             if slice.sigma[j * slice.res + i] <= 1.0 || mesh::inside_section_robust(&segments, x, y) {
                 continue;
             }
-            excess += 1;
-            let p = frame.object_to_nerf([x, y, frame.world_z_to_object(info_z)]);
+            let p = frame.object_to_nerf([x, y, object_z]);
             let views = train.cameras.iter().filter(|cam| {
                 let o = [cam.origin.x, cam.origin.y, cam.origin.z];
                 let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
                 let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 first_hit(o, d.map(|v| v / len), len * 0.999).is_none()
             }).count();
-            seen_by[views.min(11)] += 1;
             counts.push(views);
         }
     }
+    let excess = counts.len();
     let area_cm2 = excess as f64 * slice.cell * slice.cell * 1e4;
     println!("slice at z = {info_z:.4} m: {excess} cells ({area_cm2:.1} cm^2) above tau outside the mesh's section");
+    let mut seen_by = vec![0usize; 12];
+    for &v in &counts {
+        seen_by[v.min(11)] += 1;
+    }
     counts.sort_unstable();
     let median = counts.get(counts.len() / 2).copied().unwrap_or(0);
     println!("training views that see each of them, 0..=10 and 11+: {seen_by:?}; median {median} of {}", train.cameras.len());
@@ -78,9 +81,12 @@ fn main() -> anyhow::Result<()> {
         for y in 0..cam.height {
             let rays: Vec<_> = (0..cam.width).map(|x| (cam.origin, cam.ray_dir(x as f64 + 0.5, y as f64 + 0.5))).collect();
             let (_, opaque) = nerf.march_until_opaque(&rays, None, 0.5)?;
-            for (x, (o, d)) in rays.iter().enumerate() {
-                let dir = [d.x as f32, d.y as f32, d.z as f32];
-                let nerf_t = opaque.iter().find(|q| q.dir == dir).map(|q| (0..3).map(|c| (q.at[c] as f64 - o[c]) * d[c]).sum::<f64>());
+            let mut nerf_at = vec![None; rays.len()];
+            for q in opaque {
+                nerf_at[q.ray] = Some(q.at);
+            }
+            for (x, ((o, d), at)) in rays.iter().zip(nerf_at).enumerate() {
+                let nerf_t = at.map(|at| (0..3).map(|c| (at[c] as f64 - o[c]) * d[c]).sum::<f64>());
                 let mesh_t = first_hit([o.x, o.y, o.z], [d.x, d.y, d.z], 100.0);
                 let px = match (nerf_t, mesh_t) {
                     (Some(n), Some(m)) => {

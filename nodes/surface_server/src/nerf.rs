@@ -204,11 +204,13 @@ pub struct Marched {
     pub samples: RaySamples,
 }
 
-/// Where a marched ray became opaque (NeRF frame), and its direction.
+/// Where a marched ray became opaque (NeRF frame), its direction, and its index among the rays
+/// marched.
 #[derive(Debug, Clone, Copy)]
 pub struct Opaque {
     pub at: [f32; 3],
     pub dir: [f32; 3],
+    pub ray: usize,
 }
 
 /// The visual hull of a dataset's silhouettes: a point is inside when no training image that sees it
@@ -550,14 +552,14 @@ impl Nerf {
             }
             let sigma = self.density(&flat)?;
             let mut k = 0;
-            for ((r, pts), (_, d)) in state.iter_mut().zip(&round).zip(rays) {
+            for (i, ((r, pts), (_, d))) in state.iter_mut().zip(&round).zip(rays).enumerate() {
                 for q in pts {
                     if r.opaque.is_none() {
                         r.kept.push(*q);
                         r.trans *= (-sigma[k] * dt as f32).exp();
                         if r.trans < eps {
                             r.active = false;
-                            r.opaque = Some(Opaque { at: *q, dir: [d.x as f32, d.y as f32, d.z as f32] });
+                            r.opaque = Some(Opaque { at: *q, dir: [d.x as f32, d.y as f32, d.z as f32], ray: i });
                         }
                     }
                     k += 1;

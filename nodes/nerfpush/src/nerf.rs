@@ -75,10 +75,17 @@ pub struct TrainArgs {
     /// Weight of the L1 loss between each ray's opacity and its pixel's alpha (0: off).
     #[arg(long, default_value_t = NerfConfig::default().alpha_weight)]
     pub alpha_weight: f64,
+    /// Weight of the multi-view photo-consistency cost along object pixels' rays (0: off).
+    #[arg(long, default_value_t = NerfConfig::default().photo_weight)]
+    pub photo_weight: f64,
+    /// Share of the run before the alpha loss and the solid prior start (0: from the start).
+    #[arg(long, default_value_t = NerfConfig::default().carve_fraction)]
+    pub carve_fraction: f64,
     /// Share of rays drawn from pixels near the images' silhouettes (0: uniform over pixels).
     #[arg(long, default_value_t = NerfConfig::default().edge_fraction)]
     pub edge_fraction: f64,
-    /// Depth (NeRF units) of the solid prior's second, random-depth point inside the visual hull (0: off).
+    /// Depth (NeRF units) of the solid prior's second, random-depth point inside the visual hull (0: off;
+    /// with --carve-fraction > 0 that point is drawn anywhere in the space the NeRF hides from every view).
     #[arg(long, default_value_t = NerfConfig::default().solid_prior_max_depth)]
     pub solid_depth: f32,
     /// Decay the learning rate on the wall-time budget too.
@@ -179,7 +186,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
-    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, alpha_weight: a.alpha_weight, edge_fraction: a.edge_fraction, time_schedule: a.time_schedule, prune_floaters: !a.keep_floaters, solid_prior_max_depth: a.solid_depth, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
+    let config = NerfConfig { steps: a.steps, max_seconds: a.max_seconds, log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, alpha_weight: a.alpha_weight, photo_weight: a.photo_weight, carve_fraction: a.carve_fraction, edge_fraction: a.edge_fraction, time_schedule: a.time_schedule, prune_floaters: !a.keep_floaters, solid_prior_max_depth: a.solid_depth, density_bias: a.density_bias, solid_prior_weight: a.solid_prior, ..Default::default() };
     eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
     let bar = indicatif::ProgressBar::new(config.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));

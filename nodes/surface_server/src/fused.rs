@@ -32,6 +32,8 @@ pub struct Batch<'a> {
     pub bg: &'a [f32],
     pub alpha: &'a [f32],
     pub inside: &'a [f32],
+    /// Each sample's photo-consistency cost (empty: none), composited along its ray.
+    pub photo: &'a [f32],
 }
 
 /// The loss terms' weights (see `NerfConfig`); `haze_dt` is the ray step the haze penalty scales by.
@@ -41,6 +43,7 @@ pub struct LossWeights {
     pub haze: f64,
     pub haze_dt: f32,
     pub solid: f64,
+    pub photo: f64,
 }
 
 /// Gradients, in the parameters' layouts.
@@ -237,6 +240,18 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     mse /= (3 * r) as f64;
     let mut total = mse + w.alpha * alpha_l1 / r as f64;
     let (mut d_sigma, d_rgb) = comp.backward_slice(&ws.sigma, &ws.rgb, &out, &d_out);
+    if w.photo > 0.0 && batch.photo.len() == n {
+        // The expected cost along each ray: the cost composited as a colour (no gradient to it).
+        let cost: Vec<f32> = batch.photo.iter().flat_map(|&c| [c, 0.0, 0.0]).collect();
+        let acc = comp.forward_slice(&ws.sigma, &cost);
+        total += w.photo * (0..r).map(|k| acc[4 * k] as f64).sum::<f64>() / r as f64;
+        let mut d_acc = vec![0f32; 4 * r];
+        for k in 0..r {
+            d_acc[4 * k] = (w.photo / r as f64) as f32;
+        }
+        let (d_s, _) = comp.backward_slice(&ws.sigma, &cost, &acc, &d_acc);
+        d_sigma.iter_mut().zip(&d_s).for_each(|(a, b)| *a += b);
+    }
     if w.haze > 0.0 {
         let scale = w.haze * w.haze_dt as f64;
         total += scale * ws.sigma.iter().map(|&s| s.clamp(0.0, crate::nerf::HAZE_SIGMA) as f64).sum::<f64>() / n as f64;

@@ -39,14 +39,24 @@ pub struct NerfConfig {
     pub solid_prior_weight: f64,
     pub solid_prior_depth_steps: f32,
     /// With this > 0 (NeRF units), a second solid-prior point per opaque ray at a random depth up to
-    /// it behind the surface, kept where the silhouettes' visual hull holds it: it keeps the inside of
-    /// a solid filled deeper than the first point reaches, which long runs otherwise let drift below
-    /// tau. 0 turns it off.
+    /// it behind the surface, kept where the silhouettes' visual hull holds it (with
+    /// `carve_fraction` > 0: one point per opaque ray anywhere in the NeRF's [`DepthHull`]): it keeps
+    /// the inside of a solid filled deeper than the first point reaches, which long runs otherwise let
+    /// drift below tau. 0 turns it off.
     pub solid_prior_max_depth: f32,
     /// Weight of the L1 penalty on the optical depth of samples thinner than HAZE_SIGMA. 0 turns it off.
     pub haze_weight: f64,
     /// Weight of the L1 loss between each ray's opacity and its pixel's alpha. 0 turns it off.
     pub alpha_weight: f64,
+    /// Weight of the multi-view photo-consistency cost ([`PhotoConsistency`]) composited along
+    /// the rays of wholly covered pixels. 0 turns it off.
+    pub photo_weight: f64,
+    /// Share of the run (of the steps, or of the wall time when that ends it first) before the alpha
+    /// loss and the solid prior start, so that the colour and photo-consistency losses carve the
+    /// concavities first. The deep solid-prior points are then drawn throughout the space the NeRF's
+    /// depth maps hide from every view ([`DepthHull`]) rather than along the rays within the
+    /// silhouettes' visual hull, which holds the concavities. 0: the priors from the start.
+    pub carve_fraction: f64,
     /// Share of each batch's rays drawn from pixels near a silhouette (alpha changes within
     /// EDGE_RADIUS pixels), where the object's outline is decided. 0: every pixel alike.
     pub edge_fraction: f64,
@@ -76,11 +86,13 @@ impl Default for NerfConfig {
             steps_per_diagonal: 384,
             target_samples: 1 << 15,
             density_bias: 3.0,
-            solid_prior_weight: 3e-3,
+            solid_prior_weight: 1e-2,
             solid_prior_depth_steps: 2.0,
             solid_prior_max_depth: 0.6,
             haze_weight: 0.0,
             alpha_weight: 0.1,
+            photo_weight: 3.0,
+            carve_fraction: 0.6,
             edge_fraction: 0.3,
             time_schedule: false,
             prune_floaters: true,
@@ -258,6 +270,192 @@ impl VisualHull {
     }
 }
 
+/// The space no training camera sees, by the NeRF's own depth maps: a point is inside when, in every
+/// training view it projects into, it lies behind that pixel's surface (where the transmittance falls
+/// to 0.5) by more than a margin; a pixel the silhouette shows as background, or whose ray the NeRF
+/// lets through, sees all of its ray. Unlike the silhouettes' visual hull, it leaves out concavities
+/// the cameras see into, once the NeRF has carved them.
+pub struct DepthHull {
+    views: Vec<(Camera, usize, Vec<f32>)>,
+    margin: f32,
+    /// The lower corners of the occupancy-grid cells whose centre the hull holds, and their size.
+    cells: Vec<[f32; 3]>,
+    cell: [f32; 3],
+}
+
+impl DepthHull {
+    /// From the NeRF's depth maps, every `stride` pixels of every view of `data`.
+    pub fn new(nerf: &Nerf, data: &Dataset, stride: usize, margin: f32) -> Result<DepthHull> {
+        let mut views = Vec::new();
+        for (cam, img) in data.cameras.iter().zip(&data.images) {
+            let (w, h) = (cam.width as usize, cam.height as usize);
+            let (ws, hs) = (w.div_ceil(stride), h.div_ceil(stride));
+            let mut depth = vec![f32::INFINITY; ws * hs];
+            let mut rays = Vec::new();
+            let mut slots = Vec::new();
+            for j in 0..hs {
+                for i in 0..ws {
+                    let (u, v) = (i * stride + stride / 2, j * stride + stride / 2);
+                    if u < w && v < h && img[v * w + u][3] >= 0.5 {
+                        rays.push((cam.origin, cam.ray_dir(u as f64 + 0.5, v as f64 + 0.5)));
+                        slots.push(j * ws + i);
+                    }
+                }
+            }
+            let (_, opaque) = nerf.march_until_opaque(&rays, None, 0.5)?;
+            for o in opaque {
+                let d = [0, 1, 2].map(|c| o.at[c] as f64 - cam.origin[c]);
+                depth[slots[o.ray]] = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() as f32;
+            }
+            views.push((cam.clone(), stride, depth));
+        }
+        Ok(DepthHull::from_depths(views, margin, nerf.frame.aabb, nerf.config.grid_resolution))
+    }
+
+    /// From depth maps (distance along each pixel's ray; infinite where the ray meets nothing), one
+    /// per camera, each sampled every `stride` pixels; the cells to draw points from are those of a
+    /// `g`^3 grid over `aabb`.
+    pub fn from_depths(views: Vec<(Camera, usize, Vec<f32>)>, margin: f32, aabb: [[f64; 3]; 2], g: usize) -> DepthHull {
+        let [lo, hi] = aabb;
+        let cell = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / g as f64) as f32);
+        let mut hull = DepthHull { views, margin, cells: Vec::new(), cell };
+        let corners: Vec<[f32; 3]> = (0..g * g * g).map(|i| [i % g, (i / g) % g, i / (g * g)]).map(|c| [0, 1, 2].map(|k| lo[k] as f32 + c[k] as f32 * cell[k])).collect();
+        hull.cells = corners.into_par_iter().filter(|c| hull.contains([0, 1, 2].map(|k| c[k] + 0.5 * cell[k]))).collect();
+        hull
+    }
+
+    /// Up to `n` random points the hull holds, drawn uniformly in the cells whose centre it holds.
+    pub fn sample(&self, rng: &mut rand::rngs::StdRng, n: usize) -> Vec<f32> {
+        let mut out = Vec::with_capacity(3 * n);
+        if self.cells.is_empty() {
+            return out;
+        }
+        for _ in 0..n {
+            let c = self.cells[rng.random_range(0..self.cells.len())];
+            let p = [0, 1, 2].map(|k| c[k] + rng.random::<f32>() * self.cell[k]);
+            if self.contains(p) {
+                out.extend(p);
+            }
+        }
+        out
+    }
+
+    pub fn contains(&self, p: [f32; 3]) -> bool {
+        let q = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        self.views.iter().all(|(cam, stride, depth)| match cam.project(&q) {
+            Some((u, v, _)) if u >= 0.0 && v >= 0.0 && u < cam.width as f64 && v < cam.height as f64 => {
+                let ws = (cam.width as usize).div_ceil(*stride);
+                let d = depth[(v as usize / stride) * ws + u as usize / stride];
+                (q - cam.origin).norm() as f32 > d + self.margin
+            }
+            _ => true,
+        })
+    }
+}
+
+/// Multi-view photo-consistency of points along the training rays, from the posed images alone: a
+/// point on a ray of view i that lies on the (Lambertian) surface shows the same colour in the views
+/// near i that see it; one in front of a concavity's floor, such as a lid over the clamp's
+/// channels, projects onto different parts of the floor in different views. The cost of a point is
+/// the mean of the two smallest of its colour differences to its pixel in the four nearest views
+/// (the smallest two, as an MVS matcher does, so that a view in which the point is occluded does not
+/// count against it); training penalises the ray weights on costly points.
+pub struct PhotoConsistency {
+    neighbours: Vec<Vec<usize>>,
+    images: Vec<Vec<[f32; 4]>>,
+}
+
+impl PhotoConsistency {
+    pub const VIEWS: usize = 4;
+
+    pub fn new(data: &Dataset) -> PhotoConsistency {
+        let centre = Point3::origin();
+        let dirs: Vec<Vector3<f64>> = data.cameras.iter().map(|c| (c.origin - centre).normalize()).collect();
+        let neighbours = dirs
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let mut by: Vec<(f64, usize)> = dirs.iter().enumerate().filter(|&(j, _)| j != i).map(|(j, e)| (-d.dot(e), j)).collect();
+                by.sort_by(|a, b| a.0.total_cmp(&b.0));
+                by.iter().take(Self::VIEWS).map(|&(_, j)| j).collect()
+            })
+            .collect();
+        // A 3 x 3 box blur, so that a point's colour does not alias between pixels.
+        let images = data
+            .cameras
+            .iter()
+            .zip(&data.images)
+            .map(|(c, px)| {
+                let (w, h) = (c.width as i64, c.height as i64);
+                let mut out = vec![[0f32; 4]; px.len()];
+                for y in 0..h {
+                    for x in 0..w {
+                        let mut acc = [0f32; 4];
+                        let mut n = 0f32;
+                        for dy in -1..=1 {
+                            for dx in -1..=1 {
+                                let (u, v) = (x + dx, y + dy);
+                                if (0..w).contains(&u) && (0..h).contains(&v) {
+                                    let p = px[(v * w + u) as usize];
+                                    // Premultiplied, so background pixels add no colour.
+                                    for c in 0..3 {
+                                        acc[c] += p[c] * p[3];
+                                    }
+                                    acc[3] += p[3];
+                                    n += 1.0;
+                                }
+                            }
+                        }
+                        out[(y * w + x) as usize] = [acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n];
+                    }
+                }
+                out
+            })
+            .collect();
+        PhotoConsistency { neighbours, images }
+    }
+
+    fn sample(&self, data: &Dataset, view: usize, p: &Point3<f64>) -> Option<[f32; 4]> {
+        let cam = &data.cameras[view];
+        let (u, v, _) = cam.project(p)?;
+        let (x, y) = (u - 0.5, v - 0.5);
+        if x < 0.0 || y < 0.0 || x >= cam.width as f64 - 1.0 || y >= cam.height as f64 - 1.0 {
+            return None;
+        }
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let w = cam.width as usize;
+        let img = &self.images[view];
+        let at = |xx: usize, yy: usize| img[yy * w + xx];
+        let (a, b, c, d) = (at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1));
+        Some(std::array::from_fn(|k| (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy))
+    }
+
+    /// The cost of point `p` (NeRF frame) on a ray of view `view` whose pixel (blurred,
+    /// premultiplied) is `px`.
+    pub fn cost(&self, data: &Dataset, view: usize, px: [f32; 4], p: [f32; 3]) -> f32 {
+        let p = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        let mut costs = [f32::INFINITY; Self::VIEWS];
+        for (slot, &j) in costs.iter_mut().zip(&self.neighbours[view]) {
+            if let Some(q) = self.sample(data, j, &p) {
+                *slot = (0..4).map(|c| (q[c] - px[c]).abs()).sum::<f32>() / 4.0;
+            }
+        }
+        costs.sort_by(|a, b| a.total_cmp(b));
+        match (costs[0].is_finite(), costs[1].is_finite()) {
+            (true, true) => 0.5 * (costs[0] + costs[1]),
+            (true, false) => costs[0],
+            // Out of frame in every neighbour: nothing to compare.
+            _ => 0.0,
+        }
+    }
+
+    /// The blurred pixel `k` of view `view`.
+    pub fn pixel(&self, view: usize, k: usize) -> [f32; 4] {
+        self.images[view][k]
+    }
+}
+
 /// Ray-box intersection: the entry and exit distances, if any.
 pub fn ray_aabb(o: &Point3<f64>, d: &Vector3<f64>, lo: [f64; 3], hi: [f64; 3]) -> Option<(f64, f64)> {
     let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
@@ -362,15 +560,15 @@ impl Nerf {
 
     /// The loss weights `fused::train_step` takes, from the config.
     fn loss_weights(&self) -> fused::LossWeights {
-        fused::LossWeights { alpha: self.config.alpha_weight, haze: self.config.haze_weight, haze_dt: self.step_size(), solid: self.config.solid_prior_weight }
+        fused::LossWeights { alpha: self.config.alpha_weight, haze: self.config.haze_weight, haze_dt: self.step_size(), solid: self.config.solid_prior_weight, photo: self.config.photo_weight }
     }
 
     /// `fused::train_step` on this network's parameters (read in place): the loss `graph_loss` builds,
     /// with its gradients left in `ws.grads`.
     #[allow(clippy::too_many_arguments)]
-    pub fn fused_step(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32], ws: &mut fused::Workspace) -> Result<fused::StepLoss> {
+    pub fn fused_step(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32], photo: &[f32], ws: &mut fused::Workspace) -> Result<fused::StepLoss> {
         let (pos, inside) = (self.unit(pos), self.unit(inside));
-        let batch = fused::Batch { pos: &pos, dirs, composite, target, bg, alpha: alpha_gt, inside: &inside };
+        let batch = fused::Batch { pos: &pos, dirs, composite, target, bg, alpha: alpha_gt, inside: &inside, photo };
         let guards: Vec<_> = self.vars().iter().map(|v| v.storage_and_layout()).collect();
         let host: Vec<&[f32]> = guards.iter().map(|(s, l)| cpu_slice(s, l)).collect::<Result<_>>()?;
         let encoder = self.encoder();
@@ -383,7 +581,7 @@ impl Nerf {
     /// and the MSE alone. `fused::train_step` computes the same loss and its gradients by hand; this
     /// is the reference it is tested against, and the path for non-CPU devices.
     #[allow(clippy::too_many_arguments)]
-    pub fn graph_loss(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32]) -> Result<(Tensor, f64)> {
+    pub fn graph_loss(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32], photo: &[f32]) -> Result<(Tensor, f64)> {
         let config = &self.config;
         let n_rays = composite.samples.rays.len();
         let device = &self.device;
@@ -411,6 +609,13 @@ impl Nerf {
             // penalty on the optical depth of thin samples clears it.
             let thin = sigma.clamp(0f32, HAZE_SIGMA)?;
             loss = (loss + (thin.mean_all()? * (config.haze_weight * self.step_size() as f64))?)?;
+        }
+        if config.photo_weight > 0.0 && photo.len() == pos.len() / 3 {
+            // Each ray's expected photo-consistency cost: the samples' costs composited as a colour.
+            let cost: Vec<f32> = photo.iter().flat_map(|&c| [c, 0.0, 0.0]).collect();
+            let cost = Tensor::from_vec(cost, (photo.len(), 3), device)?;
+            let expected = sigma.apply_op2(&cost, composite.clone())?.narrow(1, 0, 1)?;
+            loss = (loss + (expected.mean_all()? * config.photo_weight)?)?;
         }
         if config.solid_prior_weight > 0.0 && !inside.is_empty() {
             // Solid objects: just behind where a ray turned opaque the density stays high, so the
@@ -748,13 +953,16 @@ fn validate(c: &NerfConfig) -> Result<()> {
     if !(c.lr > 0.0 && c.lr.is_finite()) || !(c.max_seconds > 0.0) {
         bail!("config: lr and max_seconds must be positive");
     }
-    for (name, w) in [("alpha_weight", c.alpha_weight), ("haze_weight", c.haze_weight), ("solid_prior_weight", c.solid_prior_weight)] {
+    for (name, w) in [("alpha_weight", c.alpha_weight), ("haze_weight", c.haze_weight), ("solid_prior_weight", c.solid_prior_weight), ("photo_weight", c.photo_weight)] {
         if !(w >= 0.0 && w.is_finite()) {
             bail!("config: {name} must be a finite weight >= 0 (got {w})");
         }
     }
     if !(c.solid_prior_max_depth >= 0.0 && c.solid_prior_max_depth.is_finite()) {
         bail!("config: solid_prior_max_depth must be a finite depth >= 0 (got {})", c.solid_prior_max_depth);
+    }
+    if !(0.0..=1.0).contains(&c.carve_fraction) {
+        bail!("config: carve_fraction must be in [0, 1] (got {})", c.carve_fraction);
     }
     if !(0.0..=1.0).contains(&c.edge_fraction) {
         bail!("config: edge_fraction must be in [0, 1] (got {})", c.edge_fraction);
@@ -867,7 +1075,15 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
     let sizes: Vec<usize> = data.images.iter().map(|i| i.len()).collect();
     let total: usize = sizes.iter().sum();
     let edges = if config.edge_fraction > 0.0 { silhouette_pixels(data) } else { Vec::new() };
-    let hull = (config.solid_prior_max_depth > 0.0).then(|| VisualHull::new(data, EDGE_RADIUS as usize));
+    let hull = (config.solid_prior_max_depth > 0.0 && config.carve_fraction == 0.0).then(|| VisualHull::new(data, EDGE_RADIUS as usize));
+    let mut depth_hull: Option<DepthHull> = None;
+    let mut carving = config.carve_fraction > 0.0;
+    let (alpha_w, solid_w) = (config.alpha_weight, config.solid_prior_weight);
+    if carving {
+        nerf.config.alpha_weight = 0.0;
+        nerf.config.solid_prior_weight = 0.0;
+    }
+    let photo = (config.photo_weight > 0.0).then(|| PhotoConsistency::new(data));
     let mut step = 0;
     let mut last: Option<LogEntry> = None;
     // Seconds spent in: grid updates, ray generation, marching, forward (the fused step: forward and
@@ -879,12 +1095,24 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
             nerf.update_grid(&mut rng)?;
             prof[0] += t.elapsed().as_secs_f64();
         }
+        let used = (step as f64 / config.steps as f64).max(started.elapsed().as_secs_f64() / config.max_seconds);
+        if carving && used >= config.carve_fraction {
+            carving = false;
+            nerf.config.alpha_weight = alpha_w;
+            nerf.config.solid_prior_weight = solid_w;
+            let t = std::time::Instant::now();
+            if config.solid_prior_max_depth > 0.0 {
+                depth_hull = Some(DepthHull::new(&nerf, data, 2, 2.0 * nerf.step_size())?);
+            }
+            tracing::info!("step {step}: carving done, alpha loss and solid prior on (depth hull: {} cells, {:.1} s)", depth_hull.as_ref().map_or(0, |h| h.cells.len()), t.elapsed().as_secs_f64());
+        }
         let t_rays = std::time::Instant::now();
         // Rays through random pixels of random images, over a random background colour.
         let mut rays = Vec::with_capacity(n_rays);
         let mut target = Vec::with_capacity(3 * n_rays);
         let mut bg = Vec::with_capacity(3 * n_rays);
         let mut alpha_gt = Vec::with_capacity(n_rays);
+        let mut source = Vec::with_capacity(n_rays);
         for _ in 0..n_rays {
             let (img, k) = if !edges.is_empty() && rng.random::<f64>() < config.edge_fraction {
                 let (img, k) = edges[rng.random_range(0..edges.len())];
@@ -902,6 +1130,7 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
             let (u, v) = ((k as u32 % cam.width) as f64 + rng.random::<f64>(), (k as u32 / cam.width) as f64 + rng.random::<f64>());
             rays.push((cam.origin, cam.ray_dir(u, v)));
             let px = data.images[img][k];
+            source.push((img, k));
             let b: [f32; 3] = [rng.random(), rng.random(), rng.random()];
             alpha_gt.push(px[3]);
             for c in 0..3 {
@@ -916,7 +1145,7 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
         // `solid_prior_max_depth`, one more at a random depth up to it where the visual hull holds it.
         let behind = config.solid_prior_depth_steps * nerf.step_size();
         let mut inside = Vec::with_capacity(6 * opaque.len());
-        for o in &opaque {
+        for o in opaque.iter().filter(|_| !carving) {
             inside.extend((0..3).map(|c| o.at[c] + behind * o.dir[c]));
             if let Some(hull) = &hull {
                 let depth = behind + rng.random::<f32>() * config.solid_prior_max_depth;
@@ -926,6 +1155,31 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
                 }
             }
         }
+        if let Some(hull) = &depth_hull {
+            // The hidden inside, throughout: as many points as there were opaque rays.
+            inside.extend(hull.sample(&mut rng, opaque.len()));
+        }
+        // The photo-consistency cost of every sample on the ray of a wholly covered pixel (the
+        // rays' samples lie back to back, in order).
+        let photo_cost: Vec<f32> = match &photo {
+            Some(pc) => marched
+                .samples
+                .rays
+                .par_iter()
+                .enumerate()
+                .map(|(ray, &(start, count))| {
+                    let samples = start as usize..(start + count) as usize;
+                    if alpha_gt[ray] < 0.999 {
+                        return vec![0.0; samples.len()];
+                    }
+                    let (img, k) = source[ray];
+                    let px = pc.pixel(img, k);
+                    samples.map(|s| pc.cost(data, img, px, [marched.pos[3 * s], marched.pos[3 * s + 1], marched.pos[3 * s + 2]])).collect()
+                })
+                .collect::<Vec<Vec<f32>>>()
+                .concat(),
+            None => Vec::new(),
+        };
         prof[2] += t_compact.elapsed().as_secs_f64();
         let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
@@ -937,7 +1191,7 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
             target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64
         } else if device.is_cpu() {
             let composite = Composite { samples: Arc::new(marched.samples) };
-            let step_loss = nerf.fused_step(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside, &mut workspace)?;
+            let step_loss = nerf.fused_step(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside, &photo_cost, &mut workspace)?;
             prof[3] += t_fwd.elapsed().as_secs_f64();
             let t_adam = std::time::Instant::now();
             let g = &workspace.grads;
@@ -946,7 +1200,7 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
             step_loss.mse
         } else {
             let composite = Composite { samples: Arc::new(marched.samples) };
-            let (loss, mse) = nerf.graph_loss(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside)?;
+            let (loss, mse) = nerf.graph_loss(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside, &photo_cost)?;
             prof[3] += t_fwd.elapsed().as_secs_f64();
             let t_bwd = std::time::Instant::now();
             let grads = loss.backward()?;
@@ -1061,7 +1315,7 @@ mod tests {
     /// loss term on, on a small network with a random hash table.
     #[test]
     fn the_fused_step_matches_candle_autograd() {
-        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 64, hidden: 16, geo_features: 4, alpha_weight: 0.3, haze_weight: 0.5, solid_prior_weight: 0.2, density_bias: 0.5, ..Default::default() };
+        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 64, hidden: 16, geo_features: 4, alpha_weight: 0.3, haze_weight: 0.5, solid_prior_weight: 0.2, density_bias: 0.5, photo_weight: 0.7, ..Default::default() };
         let nerf = Nerf::new(config, FrameMap::nerf_synthetic(), &Device::Cpu).unwrap();
         let mut seed = 7u64;
         let table: Vec<f32> = (0..nerf.table.elem_count()).map(|_| lcg(&mut seed)).collect();
@@ -1089,11 +1343,12 @@ mod tests {
         let bg: Vec<f32> = (0..36).map(|_| 0.5 + 0.5 * lcg(&mut seed)).collect();
         let alpha: Vec<f32> = (0..12).map(|k| [0.0, 1.0, 0.5][k % 3]).collect();
         let inside: Vec<f32> = (0..15).map(|_| lcg(&mut seed)).collect();
+        let photo: Vec<f32> = (0..n).map(|_| 0.2 + 0.2 * lcg(&mut seed)).collect();
 
-        let (loss, mse) = nerf.graph_loss(&pos, &dirs, &composite, &target, &bg, &alpha, &inside).unwrap();
+        let (loss, mse) = nerf.graph_loss(&pos, &dirs, &composite, &target, &bg, &alpha, &inside, &photo).unwrap();
         let grads = loss.backward().unwrap();
         let mut ws = fused::Workspace::default();
-        let fused = nerf.fused_step(&pos, &dirs, &composite, &target, &bg, &alpha, &inside, &mut ws).unwrap();
+        let fused = nerf.fused_step(&pos, &dirs, &composite, &target, &bg, &alpha, &inside, &photo, &mut ws).unwrap();
         let total = loss.to_scalar::<f32>().unwrap() as f64;
         assert!((fused.total - total).abs() <= 1e-5 * total.abs().max(1e-3), "loss {} vs {total}", fused.total);
         assert!((fused.mse - mse).abs() <= 1e-6, "mse {} vs {mse}", fused.mse);
@@ -1141,6 +1396,97 @@ mod tests {
         let eroded = VisualHull::new(&data, 2);
         assert!(eroded.contains([0.0, 0.0, 0.0]) && eroded.contains([0.3, 0.0, 0.0]));
         assert!(!eroded.contains([0.47, 0.0, 0.0]) && hull.contains([0.47, 0.0, 0.0]));
+    }
+
+    /// Six axis views of a sphere of radius 0.5 with its exact depth maps, one of them with a pit
+    /// seen into: the hull holds the sphere's inside, not the space in front of it, nor the pit.
+    #[test]
+    fn the_depth_hull_holds_what_no_view_sees() {
+        let size = 64u32;
+        let eyes = [[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, -3.0, 0.0], [0.0, 0.01, 3.0], [0.0, 0.01, -3.0]];
+        let views: Vec<(Camera, usize, Vec<f32>)> = eyes
+            .iter()
+            .map(|e| {
+                let cam = Camera::look_at(Point3::from(*e), Point3::origin(), size, 0.6911);
+                let depth = (0..size * size)
+                    .map(|k| {
+                        let d = cam.ray_dir((k % size) as f64 + 0.5, (k / size) as f64 + 0.5);
+                        let o = cam.origin.coords;
+                        let b = o.dot(&d);
+                        let disc = b * b - (o.norm_squared() - 0.25);
+                        if disc < 0.0 { return f32::INFINITY; }
+                        let t = -b - disc.sqrt();
+                        // The view from +x sees 0.3 deep into a pit around the x axis.
+                        let hit = o + d * t;
+                        if e[0] > 0.0 && hit.y.hypot(hit.z) < 0.15 { (t + 0.3) as f32 } else { t as f32 }
+                    })
+                    .collect();
+                (cam, 1, depth)
+            })
+            .collect();
+        let hull = DepthHull::from_depths(views, 0.02, [[-1.0; 3], [1.0; 3]], 16);
+        for p in [[0.0, 0.0, 0.0], [0.0, 0.3, 0.0], [-0.4, 0.0, 0.0], [0.0, -0.2, 0.35], [0.1, 0.0, 0.0]] {
+            assert!(hull.contains(p), "{p:?} is inside the sphere, behind every view's surface");
+        }
+        for p in [[0.6, 0.0, 0.0], [0.0, 0.0, -0.55], [0.4, 0.4, 0.0], [0.4, 0.0, 0.0], [0.3, 0.05, 0.0]] {
+            assert!(!hull.contains(p), "{p:?} is in front of a surface or in the pit");
+        }
+        // The cells it draws from lie within the sphere's bounds, and so do its points.
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let pts = hull.sample(&mut rng, 500);
+        assert!(pts.len() >= 3 * 200, "{} of 500 points drawn", pts.len() / 3);
+        assert!(pts.chunks(3).all(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() < 0.5), "a point outside the sphere");
+    }
+
+    /// A textured plane seen from five views 20 degrees apart: a point on it costs (nearly) nothing,
+    /// one 0.15 units in front of it along the ray costs much more.
+    #[test]
+    fn photo_consistency_prefers_the_surface() {
+        let size = 64u32;
+        let colour = |x: f64, y: f64| {
+            let t = (8.0 * x).sin() * (8.0 * y).sin();
+            [(0.5 + 0.4 * t) as f32, (0.5 - 0.3 * t) as f32, 0.3, if x.abs() < 1.5 && y.abs() < 1.5 { 1.0 } else { 0.0 }]
+        };
+        let tilt = 20f64.to_radians();
+        let eyes: Vec<Point3<f64>> = std::iter::once(Point3::new(0.01, 0.01, 3.0))
+            .chain((0..4).map(|k| {
+                let b = k as f64 * std::f64::consts::FRAC_PI_2;
+                Point3::new(3.0 * tilt.sin() * b.cos(), 3.0 * tilt.sin() * b.sin(), 3.0 * tilt.cos())
+            }))
+            .collect();
+        let mut cameras = Vec::new();
+        let mut images = Vec::new();
+        for e in eyes {
+            let cam = Camera::look_at(e, Point3::origin(), size, 0.6911);
+            let img: Vec<[f32; 4]> = (0..size * size)
+                .map(|k| {
+                    let d = cam.ray_dir((k % size) as f64 + 0.5, (k / size) as f64 + 0.5);
+                    let t = -cam.origin.z / d.z;
+                    colour(cam.origin.x + t * d.x, cam.origin.y + t * d.y)
+                })
+                .collect();
+            cameras.push(cam);
+            images.push(img);
+        }
+        let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
+        let pc = PhotoConsistency::new(&data);
+        let cam = &data.cameras[0];
+        let mut on = Vec::new();
+        let mut off = Vec::new();
+        for (u, v) in [(20u32, 20u32), (32, 40), (45, 25), (30, 30)] {
+            let d = cam.ray_dir(u as f64 + 0.5, v as f64 + 0.5);
+            let t = -cam.origin.z / d.z;
+            let px = pc.pixel(0, (v * size + u) as usize);
+            let at = |s: f64| {
+                let p = cam.origin + d * s;
+                [p.x as f32, p.y as f32, p.z as f32]
+            };
+            on.push(pc.cost(&data, 0, px, at(t)));
+            off.push(pc.cost(&data, 0, px, at(t - 0.15)));
+        }
+        let (on, off) = (on.iter().sum::<f32>() / 4.0, off.iter().sum::<f32>() / 4.0);
+        assert!(on < 0.01, "cost on the surface {on}");
+        assert!(off > 5.0 * on && off > 0.004, "cost in front of it {off} (on it {on})");
     }
 
     /// A capture without transparency trains without the alpha loss and the deep solid prior (its

@@ -86,13 +86,13 @@ impl Default for NerfConfig {
             steps_per_diagonal: 384,
             target_samples: 1 << 15,
             density_bias: 3.0,
-            solid_prior_weight: 1e-2,
+            solid_prior_weight: 3e-3,
             solid_prior_depth_steps: 2.0,
             solid_prior_max_depth: 0.6,
             haze_weight: 0.0,
             alpha_weight: 0.1,
-            photo_weight: 3.0,
-            carve_fraction: 0.6,
+            photo_weight: 0.0,
+            carve_fraction: 0.0,
             edge_fraction: 0.3,
             time_schedule: false,
             prune_floaters: true,
@@ -1487,6 +1487,22 @@ mod tests {
         let (on, off) = (on.iter().sum::<f32>() / 4.0, off.iter().sum::<f32>() / 4.0);
         assert!(on < 0.01, "cost on the surface {on}");
         assert!(off > 5.0 * on && off > 0.004, "cost in front of it {off} (on it {on})");
+    }
+
+    /// Training with the photo-consistency loss and a carving phase runs through the switch to the
+    /// priors (the depth hull built from the NeRF itself) with a finite loss.
+    #[test]
+    fn carving_then_priors_trains() {
+        let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5], [-3.0, 0.3, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();
+        // A disc of object in the middle of each view, over transparency.
+        let images: Vec<Vec<[f32; 4]>> = (0..3).map(|_| (0..256).map(|k| { let (x, y) = ((k % 16) as f32 - 7.5, (k / 16) as f32 - 7.5); if x * x + y * y < 16.0 { [0.2, 0.6, 0.4, 1.0] } else { [0.0; 4] } }).collect()).collect();
+        let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
+        let config = NerfConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, steps: 6, target_samples: 1024, photo_weight: 1.0, carve_fraction: 0.5, ..Default::default() };
+        let mut losses = Vec::new();
+        let (_, sidecar) = train(&data, config, &Device::Cpu, |e| losses.push(e.loss)).unwrap();
+        assert_eq!(sidecar.steps, 6);
+        assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+        assert_eq!((sidecar.config.photo_weight, sidecar.config.carve_fraction), (1.0, 0.5));
     }
 
     /// A capture without transparency trains without the alpha loss and the deep solid prior (its

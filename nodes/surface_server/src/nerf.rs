@@ -1095,6 +1095,7 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
             nerf.update_grid(&mut rng)?;
             prof[0] += t.elapsed().as_secs_f64();
         }
+        // The share of the run used: of the steps, or of the wall time when that ends the run first.
         let used = (step as f64 / config.steps as f64).max(started.elapsed().as_secs_f64() / config.max_seconds);
         if carving && used >= config.carve_fraction {
             carving = false;
@@ -1183,8 +1184,8 @@ pub fn train(data: &Dataset, mut config: NerfConfig, device: &Device, mut progre
         prof[2] += t_compact.elapsed().as_secs_f64();
         let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
-        // The budget spent: of the steps, or of the wall time when that ends the run first.
-        let spent = if config.time_schedule { (step as f64 / config.steps as f64).max(started.elapsed().as_secs_f64() / config.max_seconds) } else { step as f64 / config.steps as f64 };
+        // The learning-rate schedule counts the wall time too only with `time_schedule`.
+        let spent = if config.time_schedule { used } else { step as f64 / config.steps as f64 };
         let lr = config.lr * if spent >= 0.9 { 0.1 } else if spent >= 0.75 { 0.33 } else { 1.0 };
         let loss = if m == 0 {
             // Every ray missed the occupied cells: the prediction is the background, exactly.

@@ -12,6 +12,7 @@ pub mod process;
 pub mod qos;
 pub mod raw;
 pub mod record;
+pub mod ros_args;
 pub mod service;
 pub mod topics;
 

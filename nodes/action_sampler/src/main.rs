@@ -55,7 +55,7 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse()))
+    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
 }
 
 /// The contour at push height and the slices above it, from surface_server.
@@ -113,6 +113,7 @@ fn run(args: Args) -> Result<()> {
                     Ok(())
                 }
                 ("explore", _) => Err("explore takes a boolean".into()),
+                ("push_z_m", ParameterValue::Double(z)) if !(0.001..=0.5).contains(z) => Err(format!("push_z_m {z} m is not a push height in [0.001, 0.5]")),
                 ("push_z_m" | "squeeze_check" | "seed" | "trajectory_length", _) if created_in.load(Ordering::Relaxed) => Err(format!("{name} is read-only: set it on the command line")),
                 _ => Ok(()),
             })),
@@ -120,6 +121,9 @@ fn run(args: Args) -> Result<()> {
     // The declared value ran the set action already.
     explore_set.lock().unwrap().take();
     created.store(true, Ordering::Relaxed);
+    // The node runs with its parameters: a --ros-args -p or params file wins over the flags.
+    let (seed, length) = (node.parameter::<i64>("seed")?, node.parameter::<i64>("trajectory_length")?);
+    let args = Args { explore: node.parameter("explore")?, push_z: node.parameter("push_z_m")?, squeeze_check: node.parameter("squeeze_check")?, seed: u64::try_from(seed).map_err(|_| anyhow!("seed {seed} is negative"))?, trajectory_length: u32::try_from(length).map_err(|_| anyhow!("trajectory_length {length} is not a count"))?, ..args };
     let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
     let results_out = node.publisher::<PushResult>(PUSH_RESULT)?;
     let requests = node.subscription::<PushCommand>(PUSH_REQUEST)?;

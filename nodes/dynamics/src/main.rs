@@ -24,7 +24,7 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse()))
+    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
 }
 
 fn load(dirs: &[PathBuf]) -> Result<Models> {
@@ -62,8 +62,11 @@ fn run(args: Args) -> Result<()> {
             Ok(())
         })),
     )?;
-    // The declared value ran the set action once: those models are loaded already.
-    pending.lock().unwrap().take();
+    // The declared value ran the set action once: those models are loaded already (a value from
+    // --ros-args is loaded and waits to replace them).
+    if !node.overridden("models") {
+        pending.lock().unwrap().take();
+    }
     let server = node.server::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH)?;
     tracing::info!("dynamics ready: {} model(s)", models.models.len());
     while !stop.load(Ordering::Relaxed) {

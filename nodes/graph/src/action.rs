@@ -5,6 +5,7 @@
 //! Both are polled from the node's own loop, like the typed subscriptions.
 use crate::node::GraphNode;
 use crate::qos::{default_qos, latched_qos};
+use crate::ros_args::NameKind;
 use crate::service::{mapping_from_env, split_name, wait_for_service};
 use anyhow::{anyhow, bail, Result};
 use nerfpush_msgs::RosMessage;
@@ -119,9 +120,10 @@ impl GraphNode {
             // As rcl_action's status default: transient local, so a late client sees the states.
             status_publisher: latched_qos(),
         };
+        let name = split_name(&self.resolve(spec.name, NameKind::Topic)?)?;
         let inner = self
             .node
-            .create_action_server::<G, R, F>(mapping_from_env(), &split_name(spec.name)?, &action_type(spec)?, policies)
+            .create_action_server::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies)
             .map_err(|e| anyhow!("creating the action server {}: {e:?}", spec.name))?;
         Ok(GoalServer { inner, name: spec.name.to_string(), goals: BTreeMap::new(), order: Vec::new(), unanswered: BTreeMap::new() })
     }
@@ -142,9 +144,10 @@ impl GraphNode {
             feedback_subscription: qos,
             status_subscription: latched_qos(),
         };
+        let name = split_name(&self.resolve(spec.name, NameKind::Topic)?)?;
         let inner = self
             .node
-            .create_action_client::<G, R, F>(mapping_from_env(), &split_name(spec.name)?, &action_type(spec)?, policies)
+            .create_action_client::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies)
             .map_err(|e| anyhow!("creating the action client {}: {e:?}", spec.name))?;
         Ok(GoalClient { inner, name: spec.name.to_string() })
     }

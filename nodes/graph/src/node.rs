@@ -1,12 +1,15 @@
 //! A ROS node on the graph's context: typed publishers and subscriptions that use the topic table,
-//! malformed or non-finite samples logged and dropped, and ROS time that follows `/clock` when
-//! `use_sim_time` is set.
+//! malformed or non-finite samples logged and dropped, ROS time that follows `/clock` when
+//! `use_sim_time` is set, and the process's `--ros-args` applied (name, namespace, remapped
+//! names, parameter values), as rcl applies them to a ROS 2 node.
 use crate::context::DdsSettings;
+use crate::ros_args::{NameKind, RosArgs};
 use crate::topics::TopicSpec;
-use anyhow::{anyhow, Context as _, Result};
+use anyhow::{anyhow, bail, Context as _, Result};
 use nerfpush_msgs::{RosMessage, Time};
 use ros2_client::{Context, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
 use rustdds::mio1::{Events, Interest, Poll, Token};
+use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
@@ -20,11 +23,15 @@ pub struct GraphNode {
     pub node: Node,
     pub context: Context,
     name: String,
+    namespace: String,
+    ros_args: RosArgs,
+    overridden: BTreeSet<String>,
 }
 
 impl GraphNode {
     /// Creates ROS node `name` (in namespace `/`) on a context built from the environment, and
-    /// starts its spinner (parameter services, `/clock` for sim time, graph updates).
+    /// starts its spinner (parameter services, `/clock` for sim time, graph updates). The
+    /// process's `--ros-args` apply ([`crate::ros_args::global`]).
     pub fn new(name: &str, config: &NodeConfig) -> Result<GraphNode> {
         Self::with_options(name, config, NodeOptions::new())
     }
@@ -40,11 +47,22 @@ impl GraphNode {
     }
 
     pub fn with_context_and_options(context: Context, name: &str, config: &NodeConfig, options: NodeOptions) -> Result<GraphNode> {
+        Self::with_ros_args(context, name, config, options, crate::ros_args::global())
+    }
+
+    /// Like [`Self::with_context_and_options`], with these ROS arguments rather than the
+    /// process's: `__node`/`__ns` rename the node, remap rules apply to the names the topic,
+    /// service and action helpers are given, and parameter values replace the declared ones
+    /// (typed as declared; a name the node does not declare is an error, but for a wildcard
+    /// section of a params file).
+    pub fn with_ros_args(context: Context, name: &str, config: &NodeConfig, options: NodeOptions, ros_args: &RosArgs) -> Result<GraphNode> {
+        let (namespace, name) = ros_args.node_identity("/", name);
         let options = options
-            .enable_rosout(true)
+            .enable_rosout(ros_args.rosout_logs())
             .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
-        let node_name = NodeName::new("/", name).map_err(|e| anyhow!("bad node name {name:?}: {e:?}"))?;
+        let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow!("bad node name {namespace:?} {name:?}: {e:?}"))?;
         let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
+        let overridden = apply_overrides(&node, ros_args)?;
         let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
         std::thread::Builder::new()
             .name(format!("{name}-spin"))
@@ -54,11 +72,37 @@ impl GraphNode {
                 }
             })
             .context("spawning the spinner thread")?;
-        Ok(GraphNode { node, context, name: name.to_string() })
+        Ok(GraphNode { node, context, name, namespace, ros_args: ros_args.clone(), overridden })
     }
 
+    /// The node's name (after a `__node` remap).
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The node's namespace (`/` unless `__ns` says otherwise).
+    pub fn namespace(&self) -> &str {
+        &self.namespace
+    }
+
+    pub fn fully_qualified_name(&self) -> String {
+        self.node.fully_qualified_name()
+    }
+
+    /// `name` as this node uses it: fully qualified in the node's namespace, then remapped.
+    pub fn resolve(&self, name: &str, kind: NameKind) -> Result<String> {
+        self.ros_args.resolve(name, kind, &self.namespace, &self.name).map_err(|e| anyhow!("{e}"))
+    }
+
+    /// Whether the node was started with a value for parameter `name` (`-p`, `--params-file`).
+    pub fn overridden(&self, name: &str) -> bool {
+        self.overridden.contains(name)
+    }
+
+    /// The value of parameter `name`, as a `T`.
+    pub fn parameter<T: FromParameter>(&self, name: &str) -> Result<T> {
+        let v = self.node.get_parameter(name).ok_or_else(|| anyhow!("node {} has no parameter {name}", self.fully_qualified_name()))?;
+        T::from_parameter(&v).ok_or_else(|| anyhow!("parameter {name} is {v:?}, not a {}", std::any::type_name::<T>()))
     }
 
     /// ROS time: sim time from `/clock` when `use_sim_time` is on, else the system clock.
@@ -66,12 +110,20 @@ impl GraphNode {
         Time::from_nanos(self.node.time_now().to_nanos())
     }
 
-    fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
+    /// Whether [`Self::now`] follows `/clock`.
+    pub fn use_sim_time(&self) -> bool {
+        matches!(self.node.get_parameter("use_sim_time"), Some(ParameterValue::Boolean(true)))
+    }
+
+    fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<(rustdds::Topic, String)> {
         let (pkg, ty) = M::package_and_name();
-        let topic_name = Name::parse(name).map_err(|e| anyhow!("bad topic name {name:?}: {e:?}"))?;
-        self.node
+        let resolved = self.resolve(name, NameKind::Topic)?;
+        let topic_name = Name::parse(&resolved).map_err(|e| anyhow!("bad topic name {resolved:?}: {e:?}"))?;
+        let topic = self
+            .node
             .create_topic(&topic_name, MessageTypeName::new(pkg, ty), qos)
-            .map_err(|e| anyhow!("creating topic {name}: {e:?}"))
+            .map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
+        Ok((topic, resolved))
     }
 
     /// A publisher on a topic of the table, with the table's QoS.
@@ -81,8 +133,8 @@ impl GraphNode {
     }
 
     pub fn publisher_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
-        let topic = self.topic::<M>(name, &qos)?;
-        self.node.create_publisher(&topic, Some(qos)).map_err(|e| anyhow!("publisher on {name}: {e:?}"))
+        let (topic, resolved) = self.topic::<M>(name, &qos)?;
+        self.node.create_publisher(&topic, Some(qos)).map_err(|e| anyhow!("publisher on {resolved}: {e:?}"))
     }
 
     /// A subscription on a topic of the table, with the table's QoS.
@@ -92,12 +144,58 @@ impl GraphNode {
     }
 
     pub fn subscription_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<TypedSubscription<M>> {
-        let topic = self.topic::<M>(name, &qos)?;
+        let (topic, resolved) = self.topic::<M>(name, &qos)?;
         let inner: Subscription<M> =
-            self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow!("subscription on {name}: {e:?}"))?;
-        TypedSubscription::new(inner, name)
+            self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow!("subscription on {resolved}: {e:?}"))?;
+        TypedSubscription::new(inner, &resolved)
     }
 }
+
+/// Sets the node's parameters to the values its ROS arguments give them, typed as declared.
+/// Returns the names set.
+fn apply_overrides(node: &Node, ros_args: &RosArgs) -> Result<BTreeSet<String>> {
+    let fqn = node.fully_qualified_name();
+    let mut set = BTreeSet::new();
+    for o in ros_args.overrides_for(&fqn) {
+        let declared = match node.get_parameter(&o.name) {
+            Some(v) => v,
+            None if node.allow_undeclared_parameters() => ParameterValue::NotSet,
+            None if o.strict => {
+                let mut names = node.list_parameters();
+                names.sort();
+                bail!("node {fqn} has no parameter {:?} ({} sets it); its parameters are {}", o.name, o.origin, names.join(", "));
+            }
+            None => {
+                tracing::debug!("{}: {fqn} has no parameter {:?}; left for other nodes", o.origin, o.name);
+                continue;
+            }
+        };
+        let value = crate::ros_args::typed_value(&o, &declared).map_err(|e| anyhow!("node {fqn}: {e}"))?;
+        node.set_parameter(&o.name, value).map_err(|e| anyhow!("node {fqn}: {} refused {}: {e}", o.name, o.origin))?;
+        set.insert(o.name);
+    }
+    Ok(set)
+}
+
+/// Parameter values as Rust values, for [`GraphNode::parameter`].
+pub trait FromParameter: Sized {
+    fn from_parameter(v: &ParameterValue) -> Option<Self>;
+}
+
+macro_rules! from_parameter {
+    ($($t:ty => $variant:ident),* $(,)?) => {$(
+        impl FromParameter for $t {
+            fn from_parameter(v: &ParameterValue) -> Option<Self> {
+                match v {
+                    ParameterValue::$variant(x) => Some(x.clone()),
+                    _ => None,
+                }
+            }
+        }
+    )*};
+}
+
+from_parameter!(bool => Boolean, i64 => Integer, f64 => Double, String => String, Vec<bool> => BooleanArray, Vec<i64> => IntegerArray, Vec<f64> => DoubleArray, Vec<String> => StringArray);
 
 fn check_type<M: RosMessage>(spec: TopicSpec) -> Result<()> {
     if spec.type_name != M::TYPE_NAME {

@@ -3,6 +3,7 @@
 //! a timeout, and the parameter client every node's `set_parameters` service answers.
 use crate::node::GraphNode;
 use crate::qos::default_qos;
+use crate::ros_args::NameKind;
 use anyhow::{anyhow, bail, Result};
 use futures::FutureExt;
 use nerfpush_msgs::RosMessage;
@@ -77,9 +78,10 @@ impl GraphNode {
     /// A client of any service: `name` and its type `pkg/srv/T`.
     pub fn client_on<Req: Message + Clone + 'static, Resp: Message + 'static>(&mut self, name: &str, type_name: &str) -> Result<ServiceClient<Req, Resp>> {
         let qos = default_qos();
+        let resolved = self.resolve(name, NameKind::Service)?;
         let inner = self
             .node
-            .create_client::<Req, Resp>(mapping_from_env(), &split_name(name)?, &service_type(type_name)?, qos.clone(), qos)
+            .create_client::<Req, Resp>(mapping_from_env(), &split_name(&resolved)?, &service_type(type_name)?, qos.clone(), qos)
             .map_err(|e| anyhow!("creating a client of {name}: {e:?}"))?;
         Ok(ServiceClient { inner, name: name.to_string() })
     }
@@ -88,8 +90,9 @@ impl GraphNode {
     pub fn server<Req: RosMessage + Message, Resp: RosMessage + Message>(&mut self, spec: ServiceSpec) -> Result<Server<Req, Resp>> {
         check_types::<Req, Resp>(spec)?;
         let qos = default_qos();
+        let resolved = self.resolve(spec.name, NameKind::Service)?;
         self.node
-            .create_server::<Req, Resp>(mapping_from_env(), &split_name(spec.name)?, &service_type(spec.type_name)?, qos.clone(), qos)
+            .create_server::<Req, Resp>(mapping_from_env(), &split_name(&resolved)?, &service_type(spec.type_name)?, qos.clone(), qos)
             .map_err(|e| anyhow!("creating the server of {}: {e:?}", spec.name))
     }
 }

@@ -53,7 +53,7 @@ struct ConfigFile {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse()))
+    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
 }
 
 fn goal_of(msg: &PoseStamped) -> Result<Pose2, String> {

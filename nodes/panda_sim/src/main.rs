@@ -81,7 +81,7 @@ fn settle(world: &mut World, on_step: &mut dyn FnMut(&World)) {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse()))
+    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -117,8 +117,11 @@ fn run(args: Args) -> Result<()> {
             })),
     )?;
     // ros2-client runs the set action once for each declared value as the node is created; the
-    // object is at `start` already, and a second reset would settle and drop it again.
-    reset.lock().unwrap().take();
+    // object is at `start` already, and a second reset would settle and drop it again. A value
+    // from --ros-args is a reset to carry out.
+    if !node.overridden("object_reset_pose") {
+        reset.lock().unwrap().take();
+    }
     let pubs = Pubs {
         clock: node.publisher(CLOCK)?,
         joints: node.publisher(JOINT_STATES)?,

@@ -31,7 +31,7 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse()))
+    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
 }
 
 fn run(args: Args) -> Result<()> {

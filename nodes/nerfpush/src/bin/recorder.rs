@@ -13,7 +13,7 @@ struct Args {
 
 fn main() -> ExitCode {
     graph::logging::init();
-    match cli_bag::record(Args::parse().record, "recorder") {
+    match cli_bag::record(Args::parse_from(graph::ros_args::args()).record, "recorder") {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -20,12 +20,28 @@ pub struct NodeConfig {
 }
 
 pub struct GraphNode {
+    // Dropped in this order: the logs stop going to the node's /rosout writer, the node (its drop
+    // tells the spinner to stop), our handle on the context, and then the spinner thread is
+    // joined, whose readers go while its own handle keeps the participant up.
+    _rosout: Option<crate::logging::RosoutSink>,
     pub node: Node,
     pub context: Context,
+    _spinner: SpinnerThread,
     name: String,
     namespace: String,
     ros_args: RosArgs,
     overridden: BTreeSet<String>,
+}
+
+/// The node's spinner thread, joined on drop (after the node has told it to stop).
+struct SpinnerThread(Option<std::thread::JoinHandle<()>>);
+
+impl Drop for SpinnerThread {
+    fn drop(&mut self) {
+        if let Some(h) = self.0.take() {
+            let _ = h.join();
+        }
+    }
 }
 
 impl GraphNode {
@@ -64,15 +80,19 @@ impl GraphNode {
         let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
         let overridden = apply_overrides(&node, ros_args)?;
         let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
-        std::thread::Builder::new()
+        let keep = context.clone();
+        let thread = std::thread::Builder::new()
             .name(format!("{name}-spin"))
             .spawn(move || {
                 if let Err(e) = futures::executor::block_on(spinner.spin()) {
                     tracing::warn!("node spinner stopped: {e:?}");
                 }
+                // The spinner's readers are gone now; the participant may go too.
+                drop(keep);
             })
             .context("spawning the spinner thread")?;
-        Ok(GraphNode { node, context, name, namespace, ros_args: ros_args.clone(), overridden })
+        let rosout = ros_args.rosout_logs().then(|| crate::logging::rosout_sink(node.logging_handle(), crate::logging::logger_name(&namespace, &name)));
+        Ok(GraphNode { _rosout: rosout, node, context, _spinner: SpinnerThread(Some(thread)), name, namespace, ros_args: ros_args.clone(), overridden })
     }
 
     /// The node's name (after a `__node` remap).

@@ -32,10 +32,12 @@ struct Reader {
 }
 
 pub struct Recorder {
+    // Fields drop in this order: the readers before the node, whose context is the participant
+    // they must tell (after it they log `Cannot remove Reader ... Disconnected`).
+    readers: Vec<Reader>,
+    subscriber: rustdds::Subscriber,
     node: GraphNode,
     bag: BagWriter,
-    subscriber: rustdds::Subscriber,
-    readers: Vec<Reader>,
     recorded: HashSet<String>,
     options: RecordOptions,
     last_scan: Option<Instant>,

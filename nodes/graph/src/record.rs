@@ -1,5 +1,7 @@
 //! The recorder: subscribes to topics as raw CDR (types and offered QoS from discovery, so types
-//! it has never heard of record too) and writes them to a bag as they arrive.
+//! it has never heard of record too) and writes them to a bag as they arrive. A message's log_time
+//! is when it arrived: by the system clock, or, with `use_sim_time`, by `/clock` (as
+//! `ros2 bag record --use-sim-time`: nothing is recorded before the first `/clock`).
 use crate::bag::{BagMetadata, BagWriter};
 use crate::node::GraphNode;
 use crate::qos::adapted_qos;
@@ -41,6 +43,8 @@ pub struct Recorder {
     recorded: HashSet<String>,
     options: RecordOptions,
     last_scan: Option<Instant>,
+    /// Messages that came, with `use_sim_time`, before the first `/clock`.
+    before_clock: u64,
 }
 
 /// What discovery knows of the writers of one topic.
@@ -65,7 +69,7 @@ impl Recorder {
             .domain_participant()
             .create_subscriber(&QosPolicies::from(&QosProfile::subscription_default()))
             .map_err(|e| anyhow!("creating a subscriber: {e:?}"))?;
-        Ok(Recorder { node, bag, subscriber, readers: Vec::new(), recorded: HashSet::new(), options, last_scan: None })
+        Ok(Recorder { node, bag, subscriber, readers: Vec::new(), recorded: HashSet::new(), options, last_scan: None, before_clock: 0 })
     }
 
     pub fn node(&self) -> &GraphNode {
@@ -125,13 +129,20 @@ impl Recorder {
             self.last_scan = Some(Instant::now());
         }
         let mut n = 0;
+        // Read once a spin: `ros2 param set /recorder use_sim_time true` may change it.
+        let sim_time = self.node.use_sim_time();
         for r in &self.readers {
             r.reader.drain_read_notifications();
             loop {
                 match r.reader.try_take_one() {
                     Ok(Some(cc)) => {
-                        let log_time = timestamp_nanos(cc.receive_instant);
-                        let publish_time = cc.source_timestamp().map(timestamp_nanos).unwrap_or(log_time);
+                        let received = timestamp_nanos(cc.receive_instant);
+                        let log_time = if sim_time { self.node.now().to_nanos() } else { received };
+                        if log_time == 0 {
+                            self.before_clock += 1;
+                            continue;
+                        }
+                        let publish_time = cc.source_timestamp().map(timestamp_nanos).unwrap_or(received);
                         self.bag.write(r.channel, log_time, publish_time, &cc.sample.0)?;
                         n += 1;
                     }
@@ -160,6 +171,9 @@ impl Recorder {
     }
 
     pub fn finish(self) -> Result<BagMetadata> {
+        if self.before_clock > 0 {
+            tracing::info!("{} messages came before the first /clock and were not recorded", self.before_clock);
+        }
         let path = self.bag.path().to_path_buf();
         self.bag.finish().with_context(|| format!("closing {}", path.display()))
     }

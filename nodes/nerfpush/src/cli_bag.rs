@@ -19,7 +19,8 @@ pub struct RecordArgs {
     /// Stop after this many seconds.
     #[arg(long = "max-duration")]
     pub max_duration: Option<f64>,
-    /// Use /clock for the node's time.
+    /// Stamp messages (log_time) with /clock's time, not the system clock's; nothing is recorded
+    /// before the first /clock (as `ros2 bag record --use-sim-time`).
     #[arg(long)]
     pub use_sim_time: bool,
     /// ROS topic names to record.

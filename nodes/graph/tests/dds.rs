@@ -49,3 +49,35 @@ fn use_sim_time_follows_clock() {
     // A node without use_sim_time keeps the system clock.
     assert!(sim.now().sec > 1_600_000_000);
 }
+
+/// Issue 15: a subscriber already in the graph missed the first messages of a bag that play sent
+/// before discovery had matched it (all of them, for a short bag).
+#[test]
+fn play_reaches_a_waiting_subscriber_from_the_first_message() {
+    use graph::bag::{BagReader, BagWriter};
+    use graph::play::{play, PlayOptions};
+    use graph::qos::default_qos;
+    use nerfpush_msgs::{cdr, RosMessage};
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("poses");
+    let n = 50;
+    let mut w = BagWriter::create(&dir).unwrap();
+    let ch = w.add_channel(OBJECT_POSE2D.name, Pose2D::TYPE_NAME, None, &[default_qos()]).unwrap();
+    for i in 0..n {
+        let t = 1_000_000_000 + i as i64 * 5_000_000;
+        w.write(ch, t, t, &cdr::to_cdr(&Pose2D::new(i as f64, 0.0, 0.0)).unwrap()).unwrap();
+    }
+    w.finish().unwrap();
+    let s = settings(3);
+    let mut waiting = GraphNode::with_context(s.context().unwrap(), "test_waiting", &NodeConfig::default()).unwrap();
+    // Deep enough to hold the whole bag: what is missing never came.
+    let mut sub = waiting.subscription_on::<Pose2D>(OBJECT_POSE2D.name, graph::qos::adapted_qos(&[default_qos()], 1000)).unwrap();
+    let mut player = GraphNode::with_context(s.context().unwrap(), "test_player", &NodeConfig::default()).unwrap();
+    let stats = play(&mut player, &BagReader::open(&dir).unwrap(), &PlayOptions::default(), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    assert_eq!(stats.published, n as u64);
+    let mut got = Vec::new();
+    while let Some((m, _)) = sub.recv_timeout(Duration::from_secs(2)) {
+        got.push(m.x);
+    }
+    assert_eq!(got, (0..n).map(|i| i as f64).collect::<Vec<_>>());
+}

@@ -42,9 +42,13 @@ pub struct PlayArgs {
     /// Publish /clock from bag time, at this rate in Hz (40 if no value is given).
     #[arg(long, num_args = 0..=1, default_missing_value = "40")]
     pub clock: Option<f64>,
-    /// Seconds to wait after creating the publishers, for subscribers to be discovered.
+    /// Seconds to wait before the first message, after the subscribers already in the graph
+    /// have been discovered and matched (which play waits for, up to --match-timeout).
     #[arg(short, long, default_value_t = 0.0)]
     pub delay: f64,
+    /// Seconds to wait at most for discovery to settle and its subscribers to be matched.
+    #[arg(long, default_value_t = 5.0)]
+    pub match_timeout: f64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -83,6 +87,7 @@ pub fn play(args: PlayArgs) -> Result<()> {
         looped: args.looped,
         clock_hz: args.clock,
         delay: Duration::from_secs_f64(args.delay.max(0.0)),
+        match_timeout: Duration::from_secs_f64(args.match_timeout.max(0.0)),
     };
     let stats = graph::play::play(&mut node, &reader, &options, &stop)?;
     eprintln!("published {} messages ({} skipped)", stats.published, stats.skipped);

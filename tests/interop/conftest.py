@@ -1,5 +1,6 @@
-"""Interop tests against independent peers: Eclipse Cyclone DDS (Python binding) on loopback, and
-the bag readers mcap-ros2-support and rosbags.
+"""Interop tests against independent peers: Eclipse Cyclone DDS (Python binding) on loopback, ROS 2
+Jazzy's rclpy on rmw_fastrtps_cpp (the `ros` fixture), and the bag readers mcap-ros2-support and
+rosbags.
 
 Every test gets its own ROS_DOMAIN_ID, so tests never hear each other. Run them inside a network
 namespace with only loopback up (tests/run does that).
@@ -45,6 +46,25 @@ def nerfpush_bin() -> str:
     return path
 
 
+def node_bin(name: str) -> str:
+    """A node binary (panda_sim, mppi, recorder, ...), built beside `nerfpush`."""
+    path = Path(nerfpush_bin()).with_name(name)
+    if not path.exists():
+        pytest.fail(f'{path} not built: cargo build --workspace --bins (tests/run does)')
+    return str(path)
+
+
+# What rclpy needs in the environment (../shared/ROS2_FROM_PIP.md): set in this process when the
+# `ros` fixture first runs, and kept from the node processes, which need none of it.
+VENV = Path(sys.prefix)
+ROS_ENV = {
+    'LD_LIBRARY_PATH': f"{VENV / 'lib'}",
+    'AMENT_PREFIX_PATH': str(VENV),
+    'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
+}
+_ORIGINAL_ENV = {k: os.environ.get(k) for k in ROS_ENV}
+
+
 class Procs:
     """Starts nerfpush processes on the test's domain and ends them after the test."""
 
@@ -54,6 +74,11 @@ class Procs:
 
     def env(self):
         env = dict(os.environ)
+        for k, v in _ORIGINAL_ENV.items():
+            if v is None:
+                env.pop(k, None)
+            else:
+                env[k] = v
         env['ROS_DOMAIN_ID'] = str(self.domain)
         env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
         env.setdefault('RUST_LOG', 'warn')
@@ -62,8 +87,15 @@ class Procs:
     def start(self, *args, **kw):
         """Starts `nerfpush ARGS`; stdout is a pipe, stderr goes to a file (`stderr_of(p)`), so a
         chatty process never blocks on a full pipe."""
+        return self.start_bin(nerfpush_bin(), *args, **kw)
+
+    def start_node(self, name, *args, **kw):
+        """Starts node binary `name` (`panda_sim`, `recorder`, ...) with ARGS, as `start` does."""
+        return self.start_bin(node_bin(name), *args, **kw)
+
+    def start_bin(self, path, *args, env=None, **kw):
         err = tempfile.NamedTemporaryFile('w+', prefix='nerfpush-stderr-', delete=False)
-        p = subprocess.Popen([nerfpush_bin(), *args], env=self.env(), stdout=subprocess.PIPE, stderr=err, text=True, **kw)
+        p = subprocess.Popen([path, *args], env={**self.env(), **(env or {})}, stdout=subprocess.PIPE, stderr=err, text=True, **kw)
         p.stderr_path = err.name
         self.procs.append(p)
         return p
@@ -93,6 +125,61 @@ def procs(domain):
     p = Procs(domain)
     yield p
     p.stop()
+
+
+class Ros:
+    """An rclpy node on the test's domain, with an executor to spin it."""
+
+    def __init__(self, domain: int):
+        os.environ.update(ROS_ENV)
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        self.rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('interop_peer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, pred, timeout):
+        """Spins until `pred()` is true or `timeout` seconds pass; returns `pred()`."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            v = pred()
+            if v:
+                return v
+            self.executor.spin_once(timeout_sec=0.05)
+        return pred()
+
+    def spin_for(self, seconds):
+        self.spin_until(lambda: False, seconds)
+
+    def collect(self, msg_type, topic, qos=10):
+        """Subscribes to `topic`; the messages land in the returned list."""
+        got = []
+        self.node.create_subscription(msg_type, topic, got.append, qos)
+        return got
+
+    def call(self, srv_type, name, request, timeout=20):
+        client = self.node.create_client(srv_type, name)
+        assert self.spin_until(client.service_is_ready, timeout), f'no service {name}'
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout), f'{name} did not answer'
+        return future.result()
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros(domain):
+    """rclpy (Jazzy, rmw_fastrtps_cpp) on the test's domain."""
+    r = Ros(domain)
+    yield r
+    r.close()
 
 
 def stderr_of(p) -> str:

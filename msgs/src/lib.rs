@@ -173,7 +173,7 @@ pub fn all_types() -> Vec<TypeInfo> {
 /// Looks a type up by its ROS name (`pkg/msg/T`; `pkg/T` is accepted too).
 pub fn lookup(type_name: &str) -> Option<TypeInfo> {
     let full = schema::normalize_type_name(type_name, "");
-    all_types().into_iter().find(|t| t.name == full)
+    all_types().into_iter().chain(types::event_types()).find(|t| t.name == full)
 }
 
 /// Splits `include_str!` text of a `.srv`/`.action` file into its `---` sections.

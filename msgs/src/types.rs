@@ -441,3 +441,52 @@ pub(crate) fn registry() -> Vec<TypeInfo> {
         PushToGoalFeedback::type_info(),
     ]
 }
+
+// ---- service events (REP 2011's service introspection) ------------------------------------------
+
+/// nerfpush_msgs/srv/PredictBatch_Event: one event of a `/dynamics/predict` call (the request as
+/// received, or the response as sent), published on `/dynamics/predict/_service_event` as rcl's
+/// service introspection does; rosbag2 records services this way. rosidl derives the type from
+/// the service (its hash is [`crate::type_hash`]'s), so it has no `.msg` file of its own.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct PredictBatchEvent {
+    pub info: ServiceEventInfo,
+    /// The request, in a REQUEST_* event (at most one).
+    pub request: Vec<PredictBatchRequest>,
+    /// The response, in a RESPONSE_* event (at most one).
+    pub response: Vec<PredictBatchResponse>,
+}
+
+impl crate::Validate for PredictBatchEvent {
+    fn validate_at(&self, path: &mut String) -> Result<(), crate::InvalidField> {
+        crate::Validate::validate_field(&self.info, path, "info")?;
+        crate::Validate::validate_field(&self.request, path, "request")?;
+        crate::Validate::validate_field(&self.response, path, "response")
+    }
+
+    fn zero_non_finite(&mut self) {
+        self.request.zero_non_finite();
+        self.response.zero_non_finite();
+    }
+}
+
+impl RosMessage for PredictBatchEvent {
+    const TYPE_NAME: &'static str = "nerfpush_msgs/srv/PredictBatch_Event";
+
+    fn type_info() -> TypeInfo {
+        TypeInfo {
+            name: Self::TYPE_NAME,
+            definition: "service_msgs/ServiceEventInfo info\nPredictBatch_Request[<=1] request\nPredictBatch_Response[<=1] response\n",
+            fields: &[("info", "ServiceEventInfo"), ("request", "Vec<PredictBatchRequest>"), ("response", "Vec<PredictBatchResponse>")],
+            dependencies: || vec![ServiceEventInfo::type_info(), PredictBatchRequest::type_info(), PredictBatchResponse::type_info()],
+        }
+    }
+}
+
+impl ros2_client::Message for PredictBatchEvent {}
+
+/// The service event types: known to [`crate::lookup`] (for a bag's schema), not part of the
+/// registry the type descriptions are built from (they derive every `_Event` themselves).
+pub(crate) fn event_types() -> Vec<TypeInfo> {
+    vec![PredictBatchEvent::type_info()]
+}

@@ -4,6 +4,7 @@
 //! against the NeRF's slices above push height ([`descent`], beyond the report), and the node's
 //! logic ([`node`]); `main.rs` only moves messages. It knows the object only through
 //! surface_server: no mesh is read here.
+pub mod cli;
 pub mod descent;
 pub mod explore;
 pub mod node;

@@ -1,94 +1,23 @@
 //! The `action_sampler` node: grounds `/push/request`s on the NeRF contour and sends them on
 //! `/push/command`, refusing what it cannot ground on `/push/result`; with `explore` on it draws
 //! random pushes itself, one per `/push/result`, trajectory after trajectory.
-use action_sampler::descent::{slice_heights, DescentCheck, Overhang, Slice};
-use action_sampler::{Output, PlanParams, Sampler, SamplerConfig};
+use action_sampler::cli::{fetch_surface, Args};
+use action_sampler::{Output, Sampler};
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use graph::service::{ParamValue, ParameterClient, ServiceClient, GET_SURFACE};
+use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
 use graph::{GraphNode, NodeConfig};
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushResult, Validate};
-use planar::{Contour, Pose2};
+use planar::Pose2;
 use ros2_client::ParameterValue;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-#[derive(Parser, Debug)]
-#[command(name = "action_sampler", about = "The report's push actions on the object's NeRF contour")]
-struct Args {
-    /// World height of the finger tip while pushing (the object's push_z_m).
-    #[arg(long)]
-    push_z: f64,
-    /// Draw random pushes, one per result (data collection).
-    #[arg(long)]
-    explore: bool,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Pushes per random trajectory.
-    #[arg(long, default_value_t = 10)]
-    trajectory_length: u32,
-    /// The first push id of explore mode (several samplers can share a bag).
-    #[arg(long, default_value_t = 1)]
-    first_push_id: u64,
-    /// Check the finger's descent against the NeRF's slices above push height (true) or push
-    /// where the report's rule says (false).
-    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
-    squeeze_check: bool,
-    /// How far farther back than usual the finger may come down to clear the object (m).
-    #[arg(long, default_value_t = 0.1)]
-    max_approach: f64,
-    /// Points along the contour the actions are grounded on.
-    #[arg(long, default_value_t = 128)]
-    contour_points: u32,
-    /// Grid cells per side of each NeRF slice.
-    #[arg(long, default_value_t = 128)]
-    resolution: u32,
-    /// Height between the slices above push height (m).
-    #[arg(long, default_value_t = 0.005)]
-    slice_step: f64,
-    /// The node whose `object_reset_pose` puts the object back between trajectories.
-    #[arg(long, default_value = "/panda_sim")]
-    sim_node: String,
-}
-
 fn main() -> std::process::ExitCode {
     graph::logging::init();
     graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
-}
-
-/// The contour at push height and the slices above it, from surface_server.
-fn fetch_surface(node: &GraphNode, client: &ServiceClient<GetSurfaceRequest, GetSurfaceResponse>, args: &Args) -> Result<(Contour, Overhang)> {
-    let call = |z: f64| client.call(node, GetSurfaceRequest { z, tau: 1.0, resolution: args.resolution, points: args.contour_points }, Duration::from_secs(10));
-    let at_push = call(args.push_z)?;
-    if !at_push.success {
-        return Err(anyhow!("surface_server has no contour at push height z = {} m: {}", args.push_z, at_push.message));
-    }
-    let contour = contour_of(&at_push)?;
-    let mut slices = Vec::new();
-    // From the finger's bottom up to the top of the NeRF's box: a height where nothing is
-    // (a gap under an overhang) does not end the search, only the box does.
-    for z in slice_heights(args.push_z, &planar::PANDA_HAND, args.slice_step, args.push_z + 0.5) {
-        let r = call(z)?;
-        if !r.success {
-            if r.message.contains("outside") {
-                break;
-            }
-            continue;
-        }
-        let mut loops = vec![contour_of(&r)?];
-        // The other pieces (and holes) at this height; a loop too small to be a polygon is skipped.
-        loops.extend(r.other_loops.iter().filter_map(|p| Contour::new(p.points.iter().map(|q| [q.x as f64, q.y as f64]).collect()).ok()));
-        slices.push(Slice { z_m: z, loops });
-    }
-    Ok((contour, Overhang { push_z_m: args.push_z, slices }))
-}
-
-fn contour_of(r: &GetSurfaceResponse) -> Result<Contour> {
-    // The largest loop: what actions are grounded on.
-    let pts: Vec<[f64; 2]> = r.contour.polygon.points.iter().map(|p| [p.x as f64, p.y as f64]).collect();
-    Contour::new(pts).map_err(|e| anyhow!("surface_server's contour: {e}"))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -136,23 +65,14 @@ fn run(args: Args) -> Result<()> {
     let surface = node.client::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?;
     let params = ParameterClient::new(&mut node, &args.sim_node)?;
 
-    let check = args.squeeze_check.then(|| DescentCheck { max_approach_m: args.max_approach, ..DescentCheck::default() });
-    let cfg = SamplerConfig {
-        plan: PlanParams { push_z_m: args.push_z, check, ..PlanParams::default() },
-        explore: args.explore,
-        seed: args.seed,
-        trajectory_length: args.trajectory_length,
-        first_push_id: args.first_push_id,
-        ..SamplerConfig::default()
-    };
-    let mut sampler = Sampler::new(cfg);
+    let mut sampler = Sampler::new(args.sampler_config());
     let mut next_fetch = Instant::now();
     tracing::info!("action_sampler ready: push height {} m, squeeze check {}, explore {}", args.push_z, args.squeeze_check, args.explore);
 
     while !stop.load(Ordering::Relaxed) {
         let mut outputs = std::collections::VecDeque::new();
         if !sampler.has_surface() && Instant::now() >= next_fetch {
-            match fetch_surface(&node, &surface, &args) {
+            match fetch_surface(|req| surface.call(&node, req, Duration::from_secs(10)), &args) {
                 Ok((contour, overhang)) => {
                     let e = contour.extents();
                     tracing::info!("contour: {} points, {:.3} x {:.3} m; {} slices above push height", contour.len(), e[0], e[1], overhang.slices.len());

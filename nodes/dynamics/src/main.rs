@@ -1,26 +1,18 @@
 //! The `dynamics` node: loads one or two models (absolute, residual; the first is the default)
 //! and serves `/dynamics/predict`. Setting the parameter `models` (a list of model directories)
 //! loads them anew; a list that does not load is refused with the reason and the old models stay.
-use anyhow::{anyhow, Result};
+use anyhow::Result;
+use graph::qos::default_qos;
 use clap::Parser;
-use dynamics::node::Models;
-use dynamics::Predictor;
+use dynamics::node::{Args, Models};
 use graph::service::PREDICT_BATCH;
 use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::{PredictBatchRequest, PredictBatchResponse};
+use nerfpush_msgs::{PredictBatchEvent, PredictBatchRequest, PredictBatchResponse, ServiceEventInfo};
 use ros2_client::ParameterValue;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-
-#[derive(Parser, Debug)]
-#[command(name = "dynamics", about = "Learned SE(2) push dynamics: /dynamics/predict")]
-struct Args {
-    /// Model directories from `nerfpush dynamics train` (the first is the default).
-    #[arg(long = "model", required = true)]
-    models: Vec<PathBuf>,
-}
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
@@ -28,16 +20,7 @@ fn main() -> std::process::ExitCode {
 }
 
 fn load(dirs: &[PathBuf]) -> Result<Models> {
-    let mut models = Vec::new();
-    for d in dirs {
-        let (p, side) = Predictor::load(d)?;
-        if models.iter().any(|(k, _)| *k == side.architecture.kind) {
-            return Err(anyhow!("two {} models ({})", side.architecture.kind, d.display()));
-        }
-        tracing::info!("{}: {} model, hidden {:?}, r_g {:.4}, val loss {:.3e}", d.display(), side.architecture.kind, side.architecture.hidden, side.r_g, side.curve.last().map_or(f64::NAN, |e| e.val_loss));
-        models.push((p.kind(), p));
-    }
-    Ok(Models { models })
+    Models::load(dirs)
 }
 
 fn run(args: Args) -> Result<()> {
@@ -68,6 +51,10 @@ fn run(args: Args) -> Result<()> {
         pending.lock().unwrap().take();
     }
     let server = node.server::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH)?;
+    let events = match args.service_events {
+        true => Some(node.publisher_on::<PredictBatchEvent>(&format!("{}/_service_event", PREDICT_BATCH.name), default_qos())?),
+        false => None,
+    };
     tracing::info!("dynamics ready: {} model(s)", models.models.len());
     while !stop.load(Ordering::Relaxed) {
         if let Some(m) = pending.lock().unwrap().take() {
@@ -80,8 +67,20 @@ fn run(args: Args) -> Result<()> {
                 if !resp.success {
                     tracing::info!("predict refused: {}", resp.message);
                 }
+                // The events go out after the response, off the caller's critical path.
+                let event = events.as_ref().map(|_| (req, resp.clone()));
                 if let Err(e) = server.send_response(id, resp) {
                     tracing::warn!("sending the response: {e:?}");
+                }
+                if let (Some(publisher), Some((req, resp))) = (&events, event) {
+                    let info = |event_type| ServiceEventInfo { event_type, stamp: node.now(), client_gid: *id.writer_gid.as_bytes(), sequence_number: id.sequence_number };
+                    let received = PredictBatchEvent { info: info(ServiceEventInfo::REQUEST_RECEIVED), request: vec![req], response: Vec::new() };
+                    let sent = PredictBatchEvent { info: info(ServiceEventInfo::RESPONSE_SENT), request: Vec::new(), response: vec![resp] };
+                    for e in [received, sent] {
+                        if let Err(e) = publisher.publish(e) {
+                            tracing::warn!("publishing a service event: {e:?}");
+                        }
+                    }
                 }
             }
             Ok(None) => std::thread::sleep(Duration::from_micros(200)),

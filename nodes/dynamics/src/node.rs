@@ -5,6 +5,36 @@ use nerfpush_msgs::{PredictBatchRequest, PredictBatchResponse, Validate};
 use planar::{Pose2, PushAction};
 
 /// The loaded models: at least one; the first loaded is the default.
+/// The node's command line (shared with `nerfpush replay-check`).
+#[derive(clap::Parser, Debug)]
+#[command(name = "dynamics", about = "Learned SE(2) push dynamics: /dynamics/predict")]
+pub struct Args {
+    /// Model directories from `nerfpush dynamics train` (the first is the default).
+    #[arg(long = "model", required = true)]
+    pub models: Vec<std::path::PathBuf>,
+    /// Publish each call's request and response on `/dynamics/predict/_service_event` (rcl's
+    /// service introspection, contents on), so that a recording keeps the calls and
+    /// `nerfpush replay-check --node dynamics` can answer them again. Off by default, as in rcl.
+    #[arg(long)]
+    pub service_events: bool,
+}
+
+impl Models {
+    /// Loads the model directories (one model per kind; the first is the default).
+    pub fn load(dirs: &[std::path::PathBuf]) -> anyhow::Result<Models> {
+        let mut models = Vec::new();
+        for d in dirs {
+            let (p, side) = Predictor::load(d)?;
+            if models.iter().any(|(k, _)| *k == side.architecture.kind) {
+                anyhow::bail!("two {} models ({})", side.architecture.kind, d.display());
+            }
+            tracing::info!("{}: {} model, hidden {:?}, r_g {:.4}, val loss {:.3e}", d.display(), side.architecture.kind, side.architecture.hidden, side.r_g, side.curve.last().map_or(f64::NAN, |e| e.val_loss));
+            models.push((p.kind(), p));
+        }
+        Ok(Models { models })
+    }
+}
+
 pub struct Models {
     pub models: Vec<(ModelKind, Predictor)>,
 }

@@ -141,7 +141,7 @@ impl GraphNode {
         let topic_name = Name::parse(&resolved).map_err(|e| anyhow!("bad topic name {resolved:?}: {e:?}"))?;
         let topic = self
             .node
-            .create_topic(&topic_name, MessageTypeName::new(pkg, ty), qos)
+            .create_topic(&topic_name, message_type_name::<M>(pkg, ty), qos)
             .map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
         Ok((topic, resolved))
     }
@@ -216,6 +216,15 @@ macro_rules! from_parameter {
 }
 
 from_parameter!(bool => Boolean, i64 => Integer, f64 => Double, String => String, Vec<bool> => BooleanArray, Vec<i64> => IntegerArray, Vec<f64> => DoubleArray, Vec<String> => StringArray);
+
+/// The DDS type name of a topic's type: `pkg::msg::dds_::T_`, or `pkg::srv::dds_::S_Event_` for
+/// a type rosidl derives from a service.
+fn message_type_name<M: RosMessage>(pkg: &str, ty: &str) -> MessageTypeName {
+    match M::TYPE_NAME.split('/').nth(1) {
+        Some(kind) if kind != "msg" => MessageTypeName::new_prefix(pkg, ty, kind.to_string()),
+        _ => MessageTypeName::new(pkg, ty),
+    }
+}
 
 fn check_type<M: RosMessage>(spec: TopicSpec) -> Result<()> {
     if spec.type_name != M::TYPE_NAME {

@@ -2,6 +2,7 @@
 //! the episode around it (goals checked, pushes counted, tolerances, the status and the action's
 //! feedback and result: [`episode`]), and the graph path's model, `/dynamics/predict` as a
 //! [`controller::Model`] ([`remote`]). `main.rs` only moves messages.
+pub mod cli;
 pub mod controller;
 pub mod episode;
 pub mod remote;

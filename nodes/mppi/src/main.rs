@@ -6,50 +6,15 @@ use clap::Parser;
 use graph::action::{ActionRequest, GoalEnd, PUSH_TO_GOAL};
 use graph::topics::{GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT};
 use graph::{GraphNode, NodeConfig};
+use mppi::cli::{Args, Resolved};
 use mppi::episode::check_goal;
 use mppi::remote::RemoteModel;
-use mppi::{Controller, EpisodeConfig, Model, Mppi, MppiConfig, Output, Source};
+use mppi::{Controller, EpisodeConfig, Model, Mppi, Output, Source};
 use nerfpush_msgs::{ControllerStatus, Pose2D, PoseStamped, PushCommand, PushResult, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
 use planar::Pose2;
 use std::collections::HashMap;
-use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
-
-#[derive(Parser, Debug)]
-#[command(name = "mppi", about = "MPPI over the learned push dynamics: /goal_pose and /push_to_goal")]
-struct Args {
-    /// The dynamics model to roll out through in process (the fast path): the directory the
-    /// dynamics node serves.
-    #[arg(long, conflicts_with = "remote")]
-    model: Option<PathBuf>,
-    /// Roll out through /dynamics/predict instead (the graph path), asking for this model.
-    #[arg(long, value_name = "absolute|residual")]
-    remote: Option<String>,
-    /// MPPI and episode settings (YAML or JSON: samples, horizon_steps, temperature, noise_sigma,
-    /// terminal_weight, iterations, seed; max_pushes, position_tolerance_m, angle_tolerance_rad,
-    /// max_refusals). The command line's values win.
-    #[arg(long)]
-    config: Option<PathBuf>,
-    #[arg(long)]
-    samples: Option<usize>,
-    #[arg(long)]
-    horizon: Option<usize>,
-    #[arg(long)]
-    seed: Option<u64>,
-    /// r_g of the cost (default: the model's, from its contour).
-    #[arg(long)]
-    r_g: Option<f64>,
-}
-
-#[derive(Debug, Default, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ConfigFile {
-    #[serde(default)]
-    mppi: Option<MppiConfig>,
-    #[serde(default)]
-    episode: Option<EpisodeConfig>,
-}
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
@@ -64,36 +29,9 @@ fn goal_of(msg: &PoseStamped) -> Result<Pose2, String> {
 }
 
 fn run(args: Args) -> Result<()> {
-    let file: ConfigFile = match &args.config {
-        Some(p) => graph::config::load(p)?,
-        None => ConfigFile::default(),
-    };
-    let mut cfg = file.mppi.unwrap_or_default();
-    let episode = file.episode.unwrap_or_default();
-    if let Some(k) = args.samples {
-        cfg.samples = k;
-    }
-    if let Some(h) = args.horizon {
-        cfg.horizon_steps = h;
-    }
-    if let Some(s) = args.seed {
-        cfg.seed = s;
-    }
-    let mut local = match &args.model {
-        Some(dir) => {
-            let (p, side) = dynamics::Predictor::load(dir)?;
-            tracing::info!("rolling out in process through {} ({} model, r_g {:.4})", dir.display(), side.architecture.kind, side.r_g);
-            cfg.r_g = side.r_g;
-            Some(p)
-        }
-        None if args.remote.is_some() => None,
-        None => return Err(anyhow!("give the model to roll out through: --model DIR (in process) or --remote absolute|residual (through /dynamics/predict)")),
-    };
-    if let Some(r) = args.r_g {
-        cfg.r_g = r;
-    }
-    if !(cfg.r_g.is_finite() && cfg.r_g > 0.0) {
-        return Err(anyhow!("r_g = {} is not a radius", cfg.r_g));
+    let Resolved { mppi: cfg, episode, mut local } = args.resolve()?;
+    if let Some(dir) = &args.model {
+        tracing::info!("rolling out in process through {} (r_g {:.4})", dir.display(), cfg.r_g);
     }
     let stop = graph::process::stop_flag()?;
     let mut node = GraphNode::new("mppi", &NodeConfig::default())?;

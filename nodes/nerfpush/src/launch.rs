@@ -175,12 +175,21 @@ impl Graph {
     pub fn start(desc: &LaunchDescription, vars: &BTreeMap<String, String>, bag: PathBuf, stop: &AtomicBool) -> Result<Graph> {
         let mut procs = Procs::new();
         let mut node = GraphNode::new("launch", &NodeConfig::default())?;
+        let mut launched = Vec::new();
         for entry in &desc.nodes {
             let args = LaunchDescription::arguments(entry, vars)?;
+            launched.push(serde_json::json!({"name": entry.name, "executable": entry.executable, "arguments": args}));
             let t0 = Instant::now();
             procs.spawn(&entry.name, &entry.executable, &args, &[])?;
             wait_ready(&mut node, &entry.ready.condition(&entry.name)?, &mut procs, &entry.name, stop, Duration::from_secs(300))?;
             eprintln!("launch: {} ready in {:.1} s", entry.name, t0.elapsed().as_secs_f64());
+        }
+        // What ran, beside the bag (the recorder made its directory): `nerfpush replay-check`
+        // replays each node with its own arguments.
+        let record = serde_json::json!({"nodes": launched, "variables": vars});
+        let path = bag.join("launch.json");
+        if let Err(e) = std::fs::write(&path, serde_json::to_string_pretty(&record)? + "\n") {
+            eprintln!("launch: could not write {}: {e}", path.display());
         }
         Ok(Graph { procs, node, bag })
     }

@@ -9,6 +9,7 @@ pub mod cli_bag;
 pub mod msgs;
 pub mod nerf;
 pub mod procs;
+pub mod replay;
 pub mod report;
 pub mod sim;
 pub mod soak;

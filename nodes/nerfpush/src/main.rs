@@ -2,7 +2,7 @@
 //! surface, collection, dynamics), the whole task (launch, run, eval), recording, playback, bag
 //! inspection, topic tools, interface hashes and benchmarks.
 use anyhow::Result;
-use nerfpush::{bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, sim, topic};
+use nerfpush::{bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, replay, sim, topic};
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -69,6 +69,9 @@ enum Command {
     Run(episode::RunArgs),
     /// Seeded random starts and goals per object: success rate, pushes, final errors.
     Eval(episode::EvalArgs),
+    /// Feed a node's recorded inputs through its library and check its outputs against the
+    /// recording (mppi, action_sampler, dynamics).
+    ReplayCheck(replay::ReplayArgs),
     /// Benchmarks that print their figures.
     Bench {
         #[command(subcommand)]
@@ -112,6 +115,7 @@ fn main() -> ExitCode {
         Command::Launch(a) => launch::launch(a),
         Command::Run(a) => episode::run(a),
         Command::Eval(a) => episode::eval(a),
+        Command::ReplayCheck(a) => replay::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

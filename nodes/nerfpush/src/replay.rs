@@ -1,0 +1,268 @@
+//! `nerfpush replay-check BAG --node mppi|action_sampler|dynamics`: a node's recorded inputs fed
+//! through its library, its outputs checked against the recording. The node's command line comes
+//! from the run's `launch.json` (written by `nerfpush launch`/`run`/`eval` beside the bag) or
+//! after `--`, so the replay runs with the settings the node ran with.
+//!
+//! - mppi: every `/push/request` it sent is planned again, in order, from the pose the request was
+//!   planned from and its episode's goal (`/mppi/status`), with the node's seed and model; MPPI is
+//!   seeded, so the actions must be equal (to 1e-9).
+//! - action_sampler: every `/push/request` is grounded again on the NeRF's slices (computed in
+//!   process from the model surface_server served, with the requests action_sampler sends it)
+//!   and the object's recorded poses; the `/push/command` (or the refusal on `/push/result`)
+//!   must be the recorded one.
+//! - dynamics: every `/dynamics/predict` call recorded (its service events, which rosbag2 records
+//!   as `/dynamics/predict/_service_event`) is answered again by the model and must give the
+//!   recorded next states.
+use anyhow::{anyhow, bail, Context, Result};
+use clap::{Args, Parser, ValueEnum};
+use graph::bag::BagReader;
+use nerfpush_msgs::{cdr, ControllerStatus, Pose2D, PredictBatchEvent, PushCommand, PushResult, RosMessage, Time};
+use planar::{Pose2, PushAction};
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NodeKind {
+    Mppi,
+    #[value(name = "action_sampler")]
+    ActionSampler,
+    Dynamics,
+}
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// The run's bag directory.
+    pub bag: PathBuf,
+    #[arg(long, value_enum)]
+    pub node: NodeKind,
+    /// The NeRF model surface_server served (action_sampler; default: from launch.json).
+    #[arg(long)]
+    pub nerf_model: Option<PathBuf>,
+    /// One JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// The node's own arguments, instead of launch.json's.
+    #[arg(last = true)]
+    pub node_args: Vec<String>,
+}
+
+#[derive(Debug, Deserialize)]
+struct LaunchRecord {
+    nodes: Vec<LaunchedNode>,
+}
+
+#[derive(Debug, Deserialize)]
+struct LaunchedNode {
+    name: String,
+    arguments: Vec<String>,
+}
+
+/// `launch.json` beside the bag: each node's arguments as launched.
+fn launched(bag: &Path, node: &str) -> Result<Vec<String>> {
+    let path = bag.join("launch.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {} (give the node's arguments after --)", path.display()))?;
+    let rec: LaunchRecord = serde_json::from_str(&text).with_context(|| format!("{} is not a launch record", path.display()))?;
+    rec.nodes.into_iter().find(|n| n.name == node).map(|n| n.arguments).ok_or_else(|| anyhow!("{} has no node {node}", path.display()))
+}
+
+/// The node's arguments (after `--`, or launch.json's), without ROS arguments, for its parser.
+fn node_argv(a: &ReplayArgs, node: &str) -> Result<Vec<String>> {
+    let args = if a.node_args.is_empty() { launched(&a.bag, node)? } else { a.node_args.clone() };
+    let (plain, _) = graph::ros_args::split(std::iter::once(node.into()).chain(args.iter().map(Into::into))).map_err(|e| anyhow!("{node}'s arguments: {e}"))?;
+    Ok(plain.into_iter().map(|s| s.to_string_lossy().into_owned()).collect())
+}
+
+/// A bag's messages of one topic and type, decoded, with their log times.
+fn read<M: RosMessage + for<'de> Deserialize<'de>>(r: &BagReader, topic: &str) -> Result<Vec<(i64, M)>> {
+    let ids: Vec<u16> = r.channels().filter(|c| c.topic == topic && c.type_name == M::TYPE_NAME).map(|c| c.id).collect();
+    let mut out = Vec::new();
+    for m in r.messages().filter(|m| ids.contains(&m.channel_id)) {
+        out.push((m.log_time, cdr::from_cdr::<M>(m.data).map_err(|e| anyhow!("{topic} at {} ns: {e}", m.log_time))?));
+    }
+    Ok(out)
+}
+
+/// What a check found.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct Report {
+    pub node: String,
+    pub checked: usize,
+    pub mismatches: usize,
+    /// The first few mismatches, in words.
+    pub first: Vec<String>,
+    pub max_abs_diff: f64,
+}
+
+impl Report {
+    fn new(node: &str) -> Report {
+        Report { node: node.into(), ..Default::default() }
+    }
+
+    /// One output checked: equal within `tol`, or a mismatch.
+    fn compare(&mut self, what: &str, recorded: &[f64], replayed: &[f64], tol: f64) {
+        let d = recorded.iter().zip(replayed).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let d = if recorded.len() != replayed.len() || d.is_nan() { f64::INFINITY } else { d };
+        self.max_abs_diff = self.max_abs_diff.max(d);
+        if d > tol {
+            self.mismatch(format!("{what}: recorded {recorded:?}, replayed {replayed:?}"));
+        } else {
+            self.checked += 1;
+        }
+    }
+
+    fn mismatch(&mut self, why: String) {
+        self.checked += 1;
+        self.mismatches += 1;
+        if self.first.len() < 5 {
+            self.first.push(why);
+        }
+    }
+}
+
+fn action_vec(a: &PushAction) -> [f64; 3] {
+    [a.phi, a.theta, a.length_fraction]
+}
+
+fn command_vec(c: &PushCommand) -> Vec<f64> {
+    vec![c.contact_point.x, c.contact_point.y, c.contact_point.z, c.contact_point_object.x, c.contact_point_object.y, c.direction, c.length_m, c.descent_offset_m]
+}
+
+/// MPPI: every request it sent, planned again in order.
+pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
+    let args = mppi::cli::Args::try_parse_from(&argv).map_err(|e| anyhow!("mppi's arguments {argv:?}: {e}"))?;
+    let resolved = args.resolve()?;
+    let mut model: Box<dyn mppi::Model> = match resolved.local {
+        Some(p) => Box::new(p),
+        None => bail!("mppi ran with --remote: replay it with the model the dynamics node served, `-- --model DIR` and its other arguments"),
+    };
+    let r = BagReader::open(bag)?;
+    let goals: HashMap<u64, Pose2> = read::<ControllerStatus>(&r, "/mppi/status")?.into_iter().filter(|(_, s)| s.episode_id > 0).map(|(_, s)| (s.episode_id, Pose2::from(&s.goal))).collect();
+    let requests: Vec<PushCommand> = read::<PushCommand>(&r, "/push/request")?.into_iter().map(|(_, c)| c).filter(|c| c.source == "mppi").collect();
+    if requests.is_empty() {
+        bail!("{} has no /push/request from mppi", bag.display());
+    }
+    let mut planner = mppi::Mppi::new(resolved.mppi);
+    let mut report = Report::new("mppi");
+    let mut episode = None;
+    for req in &requests {
+        let goal = *goals.get(&req.trajectory_id).ok_or_else(|| anyhow!("push {}: no /mppi/status of its episode {}", req.push_id, req.trajectory_id))?;
+        if episode != Some(req.trajectory_id) {
+            planner.reset();
+            episode = Some(req.trajectory_id);
+        }
+        let plan = planner.command(model.as_mut(), &Pose2::from(&req.object_pose), &goal).map_err(|e| anyhow!("push {}: planning failed: {e}", req.push_id))?;
+        report.compare(&format!("push {} (episode {})", req.push_id, req.trajectory_id), &action_vec(&PushAction::from(&req.action)), &action_vec(&plan.action), 1e-9);
+    }
+    Ok(report)
+}
+
+/// action_sampler: every request grounded again on the NeRF's slices.
+pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) -> Result<Report> {
+    use action_sampler::{Output, Sampler};
+    let args = action_sampler::cli::Args::try_parse_from(&argv).map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
+    if args.explore {
+        bail!("action_sampler explored (random pushes of its own): only requests are replayed");
+    }
+    let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu).with_context(|| format!("the NeRF model {}", nerf_model.display()))?;
+    let (contour, overhang) = action_sampler::cli::fetch_surface(|req| Ok(surface_server::node::answer(&nerf, &req, Time::default())), &args)?;
+    let mut sampler = Sampler::new(args.sampler_config());
+    sampler.set_surface(contour, Some(overhang));
+    let r = BagReader::open(bag)?;
+    let poses = read::<Pose2D>(&r, "/object/pose2d")?;
+    let requests = read::<PushCommand>(&r, "/push/request")?;
+    let commands: HashMap<u64, PushCommand> = read::<PushCommand>(&r, "/push/command")?.into_iter().map(|(_, c)| (c.push_id, c)).collect();
+    let refusals: HashMap<u64, PushResult> =
+        read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| p).filter(|p| p.outcome == PushResult::OUTCOME_REFUSED).map(|p| (p.push_id, p)).collect();
+    if requests.is_empty() {
+        bail!("{} has no /push/request", bag.display());
+    }
+    let mut report = Report::new("action_sampler");
+    let mut next_pose = 0;
+    for (t, req) in &requests {
+        // The poses the node had heard by the time the request came.
+        while next_pose < poses.len() && poses[next_pose].0 <= *t {
+            sampler.set_pose(Pose2::from(&poses[next_pose].1));
+            next_pose += 1;
+        }
+        let what = format!("push {}", req.push_id);
+        match (sampler.on_request(req, Time::default()), commands.get(&req.push_id), refusals.get(&req.push_id)) {
+            (Output::Command(c), Some(rec), _) => report.compare(&what, &command_vec(rec), &command_vec(&c), 1e-9),
+            (Output::Refusal(p), None, Some(rec)) => {
+                if p.reason != rec.reason {
+                    report.mismatch(format!("{what}: refused as recorded, but \"{}\" instead of \"{}\"", p.reason, rec.reason));
+                } else {
+                    report.checked += 1;
+                }
+            }
+            (Output::Command(_), None, Some(rec)) => report.mismatch(format!("{what}: grounded now, refused in the recording ({})", rec.reason)),
+            (Output::Refusal(p), Some(_), _) => report.mismatch(format!("{what}: refused now ({}), grounded in the recording", p.reason)),
+            (_, None, None) => report.mismatch(format!("{what}: the recording has neither its command nor its refusal")),
+            (other, ..) => report.mismatch(format!("{what}: replayed as {other:?}")),
+        }
+    }
+    Ok(report)
+}
+
+/// dynamics: every recorded `/dynamics/predict` call answered again.
+pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
+    let args = dynamics::node::Args::try_parse_from(&argv).map_err(|e| anyhow!("dynamics' arguments {argv:?}: {e}"))?;
+    let mut models = dynamics::node::Models::load(&args.models)?;
+    let r = BagReader::open(bag)?;
+    let events = read::<PredictBatchEvent>(&r, "/dynamics/predict/_service_event")?;
+    let mut requests = HashMap::new();
+    let mut report = Report::new("dynamics");
+    for (_, e) in events {
+        let key = (e.info.client_gid, e.info.sequence_number);
+        if let Some(req) = e.request.into_iter().next() {
+            requests.insert(key, req);
+        }
+        if let Some(resp) = e.response.into_iter().next() {
+            let Some(req) = requests.remove(&key) else {
+                report.mismatch(format!("call {}: a response without its request", key.1));
+                continue;
+            };
+            let again = models.answer(&req);
+            let flat = |s: &[Pose2D]| s.iter().flat_map(|p| [p.x, p.y, p.theta]).collect::<Vec<f64>>();
+            if again.success != resp.success {
+                report.mismatch(format!("call {}: success {} now, {} recorded ({})", key.1, again.success, resp.success, resp.message));
+                continue;
+            }
+            report.compare(&format!("call {} ({} states)", key.1, req.states.len()), &flat(&resp.next_states), &flat(&again.next_states), 1e-9);
+        }
+    }
+    if report.checked == 0 {
+        bail!("{} has no recorded /dynamics/predict calls (mppi rolled out in process; run it with --remote to go through the dynamics node)", bag.display());
+    }
+    Ok(report)
+}
+
+pub fn run(a: ReplayArgs) -> Result<()> {
+    let report = match a.node {
+        NodeKind::Mppi => check_mppi(&a.bag, node_argv(&a, "mppi")?)?,
+        NodeKind::ActionSampler => {
+            let nerf = match &a.nerf_model {
+                Some(m) => m.clone(),
+                None => {
+                    let argv = launched(&a.bag, "surface_server")?;
+                    let i = argv.iter().position(|x| x == "--model").ok_or_else(|| anyhow!("surface_server's launch arguments have no --model: give --nerf-model"))?;
+                    PathBuf::from(argv.get(i + 1).ok_or_else(|| anyhow!("surface_server's --model has no value"))?)
+                }
+            };
+            check_action_sampler(&a.bag, node_argv(&a, "action_sampler")?, &nerf)?
+        }
+        NodeKind::Dynamics => check_dynamics(&a.bag, node_argv(&a, "dynamics")?)?,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!("{}: {} outputs replayed, {} differ from the recording (largest difference {:.3e})", report.node, report.checked, report.mismatches, report.max_abs_diff);
+        for m in &report.first {
+            println!("  {m}");
+        }
+    }
+    if report.mismatches > 0 {
+        bail!("{} of {} replayed outputs of {} differ from the recording", report.mismatches, report.checked, report.node);
+    }
+    Ok(())
+}

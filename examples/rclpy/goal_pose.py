@@ -44,6 +44,11 @@ def main(argv=None):
         if pub.get_subscription_count() == 0:
             print('nothing subscribes to /goal_pose (is the mppi node running?)', file=sys.stderr)
             return 2
+        # A refusal is one status message: hear the status (mppi sends it every second) before
+        # the goal goes out, so that the subscription is matched when it comes.
+        while not seen and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        seen.clear()
         msg = PoseStamped()
         msg.header.frame_id = args.frame
         msg.header.stamp = node.get_clock().now().to_msg()

@@ -131,7 +131,13 @@ class Ros:
     """An rclpy node on the test's domain, with an executor to spin it."""
 
     def __init__(self, domain: int):
-        os.environ.update(ROS_ENV)
+        # Prepended: the venv's start-up has put the wheels' vendored-library dirs (*.libs) on
+        # LD_LIBRARY_PATH already, and every rclpy child process needs them too.
+        for k, v in ROS_ENV.items():
+            old = os.environ.get(k)
+            if k == 'LD_LIBRARY_PATH' and old:
+                v = old if v in old.split(':') else f'{v}:{old}'
+            os.environ[k] = v
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor

@@ -31,6 +31,9 @@ const fn latched(name: &'static str, type_name: &'static str) -> TopicSpec {
 pub const CLOCK: TopicSpec = topic("/clock", "rosgraph_msgs/msg/Clock");
 pub const JOINT_STATES: TopicSpec = topic("/joint_states", "sensor_msgs/msg/JointState");
 pub const TF: TopicSpec = topic("/tf", "tf2_msgs/msg/TFMessage");
+/// The transforms that never change, sent once: reliable, transient local, keep-last 1, as tf2's
+/// StaticTransformBroadcaster offers them (so every static transform goes in the one message).
+pub const TF_STATIC: TopicSpec = latched("/tf_static", "tf2_msgs/msg/TFMessage");
 pub const OBJECT_POSE: TopicSpec = topic("/object/pose", "geometry_msgs/msg/PoseStamped");
 pub const OBJECT_POSE2D: TopicSpec = topic("/object/pose2d", "geometry_msgs/msg/Pose2D");
 pub const SURFACE_CONTOUR: TopicSpec = latched("/surface/contour", "geometry_msgs/msg/PolygonStamped");
@@ -47,6 +50,7 @@ pub const TOPICS: &[TopicSpec] = &[
     CLOCK,
     JOINT_STATES,
     TF,
+    TF_STATIC,
     OBJECT_POSE,
     OBJECT_POSE2D,
     SURFACE_CONTOUR,
@@ -113,5 +117,6 @@ mod tests {
             assert!(nerfpush_msgs::lookup(t.type_name).is_some(), "{} has unknown type {}", t.name, t.type_name);
         }
         assert!(lookup("/surface/contour").unwrap().latched);
+        assert!(lookup("/tf_static").unwrap().latched && !lookup("/tf").unwrap().latched);
     }
 }

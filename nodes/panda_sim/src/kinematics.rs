@@ -46,7 +46,7 @@ pub struct Chain {
     pub tip_offset: Isometry3<f64>,
 }
 
-fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
+pub(crate) fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
     let [r, pi, ya] = p.rpy.0;
     Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, pi, ya))

@@ -2,11 +2,13 @@
 //! (forward kinematics from the URDF chain, damped-least-squares IK for the finger tip), the
 //! rapier3d world (table, arm, object), quasi-static pushes, and what the `panda_sim` node
 //! publishes (its binary, `main.rs`, only moves messages).
+pub mod description;
 pub mod kinematics;
 pub mod lump;
 pub mod node;
 pub mod push;
 pub mod snapshot;
+pub mod tf;
 pub mod world;
 
 pub use kinematics::{Chain, IkError, IkOptions, IkSolution};

@@ -2,7 +2,7 @@
 //! answers each with a `/push/result`.
 use anyhow::{Context, Result};
 use clap::Parser;
-use graph::topics::{CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION, TF};
+use graph::topics::{CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION, TF, TF_STATIC};
 use graph::{GraphNode, NodeConfig};
 use nerfpush_msgs::{Clock, JointState, PoseStamped, Pose2D, PushCommand, PushResult, StringMsg, TFMessage};
 use panda_sim::node::{NodeState, Rates};
@@ -129,9 +129,13 @@ fn run(args: Args) -> Result<()> {
         pose: node.publisher(OBJECT_POSE)?,
         pose2d: node.publisher(OBJECT_POSE2D)?,
     };
+    // Once, latched: the fixed joints never move, and the arm's base stays where it is.
+    let tf_static = node.publisher::<TFMessage>(TF_STATIC)?;
+    tf_static.publish(panda_sim::node::static_transforms(&world, nerfpush_msgs::Time::from_secs_f64(world.time()))).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let description = node.publisher::<StringMsg>(ROBOT_DESCRIPTION)?;
-    let urdf_path = data.join("robots/panda_description/urdf/panda.urdf");
-    let urdf = std::fs::read_to_string(&urdf_path).with_context(|| format!("reading {}", urdf_path.display()))?;
+    // The URDF's package:// mesh URIs resolve only in a ROS install with that package; viewers
+    // (RViz, Foxglove) load the file:// URIs of the files here.
+    let urdf = panda_sim::description::panda_description(&data).context("the robot description")?;
     description.publish(StringMsg { data: urdf }).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let results = node.publisher::<PushResult>(PUSH_RESULT)?;
     let commands = node.subscription::<PushCommand>(PUSH_COMMAND)?;

@@ -4,6 +4,7 @@
 //! bits.
 use crate::kinematics::{Chain, IkOptions, PANDA_READY};
 use crate::lump::lump_fixed_links;
+use crate::tf::Tree;
 use nalgebra::Point3;
 use planar::{Pose2, TABLE};
 use rapier3d::prelude::*;
@@ -31,6 +32,8 @@ pub enum WorldError {
     Kinematics(#[from] crate::kinematics::ChainError),
     #[error("the URDF has no link or joint named {0}")]
     Missing(String),
+    #[error("{0}")]
+    Tree(#[from] crate::tf::TreeError),
 }
 
 /// Where to find the robot and the object.
@@ -96,6 +99,8 @@ struct ArmJoint {
 pub struct World {
     pub(crate) physics: PhysicsWorld,
     chain: Chain,
+    /// The URDF's whole tree, before the hand and fingers were lumped into link 7.
+    tree: Tree,
     arm: MultibodyJointHandle,
     joints: Vec<ArmJoint>,
     pub(crate) hand_colliders: Vec<ColliderHandle>,
@@ -159,6 +164,7 @@ impl World {
         };
         let urdf = urdf_rs::read_file(&cfg.panda_urdf).map_err(|e| load_err(&cfg.panda_urdf, format!("{e:#}")))?;
         let chain = Chain::from_robot(&urdf, "panda_link0", "panda_hand_tcp")?;
+        let tree = Tree::from_robot(&urdf)?;
         // The hand and the closed fingers ride on link 7 as one body (see `lump`): the
         // multibody has the 7 arm joints and nothing else.
         let lumped = lump_fixed_links(&urdf, &FINGER_JOINTS);
@@ -233,6 +239,7 @@ impl World {
         let mut world = World {
             physics,
             chain,
+            tree,
             arm,
             joints,
             hand_colliders,
@@ -527,6 +534,12 @@ impl World {
     /// The arm's kinematic chain (base to finger tip) from the URDF.
     pub fn chain(&self) -> &Chain {
         &self.chain
+    }
+
+    /// Every link and joint of the arm's URDF (the simulated bodies are the links left after
+    /// lumping; see [`Self::arm_link_poses`]).
+    pub fn tree(&self) -> &Tree {
+        &self.tree
     }
 
     /// Each arm link's name and pose in the world: position and rotation (x, y, z, w).

@@ -1,13 +1,19 @@
 """The conventions ROS 2 users' tools assume, checked with rclpy (Jazzy, rmw_fastrtps_cpp) against
 the node binaries: `--ros-args` (node name and namespace, remaps, `-p`, `--params-file`), one type
 per topic across the graph, logs on /rosout, /parameter_events with rclcpp's QoS, one time base
-with `use_sim_time`, `nerfpush play` reaching a subscriber that was waiting, and a clean SIGINT."""
+with `use_sim_time`, `nerfpush play` reaching a subscriber that was waiting, a clean SIGINT, and
+TF as the URDF's tree with a /robot_description whose meshes load."""
+import json
 import re
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 from conftest import ROOT, Ros, stderr_of, wait_for
+from rclpy_env import ros_env
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -205,3 +211,51 @@ def test_play_reaches_a_subscriber_that_was_waiting_from_the_first_message(procs
     assert ros.spin_until(lambda: play.poll() is not None and len(got) >= n, 60), (len(got), stderr_of(play))
     assert play.returncode == 0, stderr_of(play)
     assert [m.pose.position.x for m in got] == [float(i) for i in range(n)]
+
+
+def mesh_uris(urdf):
+    import xml.etree.ElementTree as ET
+    return [m.get('filename') for m in ET.fromstring(urdf).iter('mesh')]
+
+
+def test_tf_is_the_urdfs_tree_from_world_and_the_description_meshes_exist(procs, ros):
+    from geometry_msgs.msg import Pose2D
+    poses = ros.collect(Pose2D, '/object/pose2d')
+    procs.start_node('panda_sim', '--object', 'cube')
+    # Up and publishing: /tf_static and /robot_description went out before this, so the peer
+    # joins late and gets them only if they are transient local.
+    assert ros.spin_until(lambda: len(poses) >= 3, 60), 'panda_sim did not come up'
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name('tf_peer.py')), '30'], env=ros_env(procs.domain, base=procs.env()), capture_output=True, text=True, timeout=90)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    assert len(got['tf_static']) == 1, 'tf_static is one latched message'
+    assert got['tf_count'] >= 5, got['tf_count']
+
+    static = {(p, c) for p, c, _ in got['tf_static'][0]}
+    moving = [{(p, c) for p, c, _ in m} for m in got['tf']]
+    assert all(m == moving[0] for m in moving), 'every /tf message carries the same frames'
+    parents = {}
+    for p, c in sorted(static) + sorted(moving[0]):
+        assert c not in parents, f'{c} has two parents: {parents[c]} and {p}'
+        parents[c] = p
+    assert parents['panda_link0'] == 'world' and ('world', 'panda_link0') in static
+    assert ('panda_link7', 'panda_link8') in static and ('panda_link8', 'panda_hand') in static
+    assert ('panda_hand', 'panda_leftfinger') in moving[0] and ('panda_hand', 'panda_rightfinger') in moving[0]
+    assert ('world', 'object') in moving[0]
+    for frame in ['panda_hand', 'panda_leftfinger', 'panda_rightfinger', 'object']:
+        chain, f = [frame], frame
+        while f != 'world':
+            f = parents.get(f)
+            assert f is not None and f not in chain, f'{frame} does not reach world: {chain}'
+            chain.append(f)
+    # The object rests where --start put it.
+    obj = [xyz for p, c, xyz in got['tf'][-1] if c == 'object'][0]
+    assert abs(obj[0] - 0.5) < 0.01 and abs(obj[1]) < 0.01, obj
+
+    [description] = got['robot_description']
+    uris = mesh_uris(description)
+    assert len(uris) >= 10, uris
+    for uri in uris:
+        u = urlparse(uri)
+        assert u.scheme == 'file' and u.netloc == '', uri
+        assert Path(unquote(u.path)).is_file(), uri

@@ -56,7 +56,7 @@ fn every_topic_has_one_type_across_the_graph() {
     let several: Vec<_> = types.iter().filter(|(_, ty)| ty.len() != 1).collect();
     assert!(several.is_empty(), "topics with more than one type: {several:?}");
     assert_eq!(types["rt/clock"], BTreeSet::from(["rosgraph_msgs::msg::dds_::Clock_".to_string()]));
-    for t in ["rt/joint_states", "rt/tf", "rt/object/pose", "rt/push/result", "rt/rosout", "rt/parameter_events", "rt/push_to_goal/_action/status"] {
+    for t in ["rt/joint_states", "rt/tf", "rt/tf_static", "rt/robot_description", "rt/object/pose", "rt/push/result", "rt/rosout", "rt/parameter_events", "rt/push_to_goal/_action/status"] {
         assert!(types.contains_key(t), "{t} not in the graph: {:?}", types.keys());
     }
 }

@@ -1,0 +1,1 @@
+../../../../msgs/std/tf2_msgs/msg/TFMessage.msg

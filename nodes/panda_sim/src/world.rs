@@ -142,6 +142,11 @@ impl World {
         // most 0.5 m/s, 2 mm a step. At 2 cm the solver gave impulses across gaps of 6 mm: the
         // palm, 5.7 mm above the cube, pushed it before the fingers reached its face.
         physics.integration_parameters.normalized_prediction_distance = PREDICTION_DISTANCE_M as f32;
+        // Coulomb friction at every contact point. rapier's default ("Simplified") solves one
+        // friction constraint per manifold plus a "twist" constraint that removes the rotation
+        // in the contact plane: a flat face on the table (the cube's) could then not turn at
+        // all, whatever the push (0.000 rad after a 10 cm push 4 cm off its centre).
+        physics.integration_parameters.friction_model = rapier3d::dynamics::FrictionModel::Coulomb;
 
         // Table: a fixed slab whose top is z = 0.
         let half = [(TABLE.x[1] - TABLE.x[0]) / 2.0, (TABLE.y[1] - TABLE.y[0]) / 2.0];

@@ -77,3 +77,25 @@ def test_a_replay_with_another_seed_or_push_height_differs(run_bag):
 def test_a_bag_without_launch_record_or_calls_is_a_clear_error(tmp_path):
     r = subprocess.run([nerfpush_bin(), 'replay-check', str(tmp_path), '--node', 'mppi'], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and 'launch.json' in r.stderr, r.stderr
+
+
+def test_the_launch_ros_file_starts_what_nerfpush_launch_started(run_bag):
+    # launch/launch_ros have no wheels on the index: the description's node list is checked by
+    # running its pure part against the launch record of the same run, and its launch part by
+    # what it imports and builds.
+    import ast
+    import importlib.util
+    path = ROOT / 'launch_scripts' / 'nerfpush.launch.py'
+    spec = importlib.util.spec_from_file_location('nerfpush_launch', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    launched = json.loads((run_bag / 'launch.json').read_text())
+    description = run_bag.parent.parent / 'graph.yaml'
+    got = [(name, exe, args) for name, exe, args, _ in mod.commands(launched['variables'], description)]
+    want = [(n['name'], n['executable'], n['arguments']) for n in launched['nodes']]
+    assert got == want
+    # Defaults as `nerfpush launch` fills them: the object's push height to the last digit.
+    assert mod.variables({'object': 'cube'})['push_z'] == launched['variables']['push_z']
+    names = {n.id for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.Name)}
+    imports = {a.name for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.ImportFrom) for a in n.names}
+    assert {'Node', 'LaunchDescription', 'OnProcessExit', 'Shutdown'} <= imports and 'Node' in names

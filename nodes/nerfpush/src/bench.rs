@@ -45,8 +45,6 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// A panda_sim process over DDS: random cube pushes, idle gaps and resets; every command
-    /// answered once and every answer checked against the world.
     /// Prediction with a dynamics model: 10,000 states in process, and the /dynamics/predict
     /// round trip for 1,000 states through a dynamics node started for it.
     Dynamics {
@@ -70,6 +68,8 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// A panda_sim process over DDS: random cube pushes, idle gaps and resets; every command
+    /// answered once and every answer checked against the world.
     Soak {
         #[arg(long, default_value_t = 200)]
         pushes: usize,

@@ -139,9 +139,7 @@ impl Debug for TypeInfo {
 }
 
 /// A ROS 2 message type.
-pub trait RosMessage:
-    Serialize + DeserializeOwned + Clone + Debug + PartialEq + Default + Validate + Send + Sync + 'static
-{
+pub trait RosMessage: Serialize + DeserializeOwned + Clone + Debug + PartialEq + Default + Validate + Send + Sync + 'static {
     /// `pkg/msg/T`.
     const TYPE_NAME: &'static str;
 

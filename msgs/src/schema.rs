@@ -3,10 +3,7 @@
 //! 80 `=` and `MSG: pkg/msg/T`.
 use crate::TypeInfo;
 
-const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
-    "int64", "uint64", "string", "wstring",
-];
+const PRIMITIVES: &[&str] = &["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"];
 
 /// Array-ness of a field.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -195,11 +195,7 @@ fn scalar_default(base: &str, raw: &str, in_tuple: bool) -> String {
             _ => raw.to_string(),
         },
         b if b.starts_with("string") || b.starts_with("wstring") => {
-            let unquoted = ['"', '\'']
-                .iter()
-                .find_map(|q| raw.strip_prefix(*q).and_then(|r| r.strip_suffix(*q)))
-                .unwrap_or(raw)
-                .to_string();
+            let unquoted = ['"', '\''].iter().find_map(|q| raw.strip_prefix(*q).and_then(|r| r.strip_suffix(*q))).unwrap_or(raw).to_string();
             if in_tuple {
                 format!("'{}'", unquoted.replace('\\', "\\\\").replace('\'', "\\'"))
             } else {
@@ -230,11 +226,7 @@ pub fn individual(info: &TypeInfo) -> Result<IndividualTypeDescription, TypeHash
     let spec = parse_msg(info.definition, package).map_err(|e| error(info.name, e.to_string()))?;
     let mut fields = Vec::with_capacity(spec.fields.len().max(1));
     for f in &spec.fields {
-        fields.push(Field {
-            name: f.name.clone(),
-            field_type: field_type(info.name, &f.base_type, &f.array)?,
-            default_value: default_value(&f.base_type, &f.array, f.default.as_deref()),
-        });
+        fields.push(Field { name: f.name.clone(), field_type: field_type(info.name, &f.base_type, &f.array)?, default_value: default_value(&f.base_type, &f.array, f.default.as_deref()) });
     }
     if fields.is_empty() {
         // rosidl_adapter gives an empty message this member, and it is hashed like any other.
@@ -244,19 +236,11 @@ pub fn individual(info: &TypeInfo) -> Result<IndividualTypeDescription, TypeHash
 }
 
 fn plain(name: &str, type_id: u8) -> Field {
-    Field {
-        name: name.into(),
-        field_type: FieldType { type_id, capacity: 0, string_capacity: 0, nested_type_name: String::new() },
-        default_value: String::new(),
-    }
+    Field { name: name.into(), field_type: FieldType { type_id, capacity: 0, string_capacity: 0, nested_type_name: String::new() }, default_value: String::new() }
 }
 
 fn nested(name: &str, type_name: &str) -> Field {
-    Field {
-        name: name.into(),
-        field_type: FieldType { type_id: field_type::NESTED_TYPE, capacity: 0, string_capacity: 0, nested_type_name: type_name.into() },
-        default_value: String::new(),
-    }
+    Field { name: name.into(), field_type: FieldType { type_id: field_type::NESTED_TYPE, capacity: 0, string_capacity: 0, nested_type_name: type_name.into() }, default_value: String::new() }
 }
 
 fn insert(map: &mut BTreeMap<String, IndividualTypeDescription>, type_name: String, fields: Vec<Field>) {
@@ -454,10 +438,7 @@ impl TypeDescription {
     /// (with default values) as `type_description_msg`, and `type_hashes` for it and each
     /// referenced type, in that order.
     pub fn rosidl_json(&self) -> String {
-        let known: BTreeMap<String, IndividualTypeDescription> = std::iter::once(&self.type_description)
-            .chain(&self.referenced_type_descriptions)
-            .map(|t| (t.type_name.clone(), t.clone()))
-            .collect();
+        let known: BTreeMap<String, IndividualTypeDescription> = std::iter::once(&self.type_description).chain(&self.referenced_type_descriptions).map(|t| (t.type_name.clone(), t.clone())).collect();
         let mut out = String::from("{\"type_description_msg\": ");
         out.push_str(&self.to_json(true));
         out.push_str(", \"type_hashes\": [");
@@ -493,7 +474,18 @@ mod tests {
 
     #[test]
     fn floats_print_as_python_repr() {
-        for (v, s) in [(1.0, "1.0"), (0.0, "0.0"), (-2.5, "-2.5"), (0.1, "0.1"), (1e16, "1e+16"), (1234.5, "1234.5"), (0.0001, "0.0001"), (0.00001, "1e-05"), (123456789012345.0, "123456789012345.0"), (1.5e-7, "1.5e-07")] {
+        for (v, s) in [
+            (1.0, "1.0"),
+            (0.0, "0.0"),
+            (-2.5, "-2.5"),
+            (0.1, "0.1"),
+            (1e16, "1e+16"),
+            (1234.5, "1234.5"),
+            (0.0001, "0.0001"),
+            (0.00001, "1e-05"),
+            (123456789012345.0, "123456789012345.0"),
+            (1.5e-7, "1.5e-07"),
+        ] {
             assert_eq!(python_float_repr(v), s, "{v}");
         }
     }

@@ -67,8 +67,7 @@ fn compare(type_name: &str, text: &str, info: &TypeInfo) {
     let package = type_name.split('/').next().unwrap();
     let spec = parse_msg(text, package).unwrap_or_else(|e| panic!("{type_name}: {e}"));
     let from_file: Vec<(String, String)> = spec.fields.iter().map(|f| (f.name.clone(), rust_type_of(f))).collect();
-    let from_rust: Vec<(String, String)> =
-        info.fields.iter().map(|(n, t)| (n.to_string(), t.replace(' ', ""))).collect();
+    let from_rust: Vec<(String, String)> = info.fields.iter().map(|(n, t)| (n.to_string(), t.replace(' ', ""))).collect();
     assert_eq!(from_rust, from_file, "{type_name}: Rust struct fields differ from the interface file");
     assert_eq!(info.definition.trim(), text.trim(), "{type_name}: embedded definition differs from the file");
 }

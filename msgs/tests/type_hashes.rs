@@ -88,17 +88,7 @@ fn a_types_own_description_agrees_with_the_table() {
 fn descriptions_list_referenced_types_sorted_by_name() {
     let d = type_description("nerfpush_msgs/msg/PushResult").unwrap();
     let names: Vec<&str> = d.referenced_type_descriptions.iter().map(|t| t.type_name.as_str()).collect();
-    assert_eq!(
-        names,
-        [
-            "builtin_interfaces/msg/Time",
-            "geometry_msgs/msg/Point",
-            "geometry_msgs/msg/Pose2D",
-            "nerfpush_msgs/msg/PushAction",
-            "nerfpush_msgs/msg/PushCommand",
-            "std_msgs/msg/Header",
-        ]
-    );
+    assert_eq!(names, ["builtin_interfaces/msg/Time", "geometry_msgs/msg/Point", "geometry_msgs/msg/Pose2D", "nerfpush_msgs/msg/PushAction", "nerfpush_msgs/msg/PushCommand", "std_msgs/msg/Header",]);
     let event = type_description("nerfpush_msgs/srv/GetSurface_Event").unwrap();
     let request = &event.type_description.fields[1];
     assert_eq!((request.name.as_str(), request.field_type.type_id, request.field_type.capacity), ("request", 97, 1));
@@ -115,13 +105,9 @@ fn a_changed_field_changes_the_hash() {
     let real = golden()["geometry_msgs/msg/Pose2D"].clone();
     let info = Pose2D::type_info();
     assert_eq!(with_definition(info, "float64 x\nfloat64 y\nfloat64 theta\n").type_hash().unwrap(), real);
-    for changed in [
-        "float64 x\nfloat64 y\nfloat32 theta\n",
-        "float64 x\nfloat64 y\nfloat64 yaw\n",
-        "float64 y\nfloat64 x\nfloat64 theta\n",
-        "float64 x\nfloat64 y\nfloat64[1] theta\n",
-        "float64 x\nfloat64 y\n",
-    ] {
+    for changed in
+        ["float64 x\nfloat64 y\nfloat32 theta\n", "float64 x\nfloat64 y\nfloat64 yaw\n", "float64 y\nfloat64 x\nfloat64 theta\n", "float64 x\nfloat64 y\nfloat64[1] theta\n", "float64 x\nfloat64 y\n"]
+    {
         assert_ne!(with_definition(info, changed).type_hash().unwrap(), real, "{changed:?}");
     }
     // A change deep down reaches the top: PushResult embeds PushCommand, which embeds PushAction.

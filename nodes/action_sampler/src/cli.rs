@@ -95,4 +95,3 @@ pub fn contour_of(r: &GetSurfaceResponse) -> Result<Contour> {
     let pts: Vec<[f64; 2]> = r.contour.polygon.points.iter().map(|p| [p.x as f64, p.y as f64]).collect();
     Contour::new(pts).map_err(|e| anyhow!("surface_server's contour: {e}"))
 }
-

@@ -90,11 +90,7 @@ impl DescentCheck {
                 Some(_) => {}
             }
         }
-        Err(format!(
-            "the finger would land on the object (the NeRF's slice at z = {:.3} m) wherever it came down up to {:.3} m behind the contact",
-            blocked.unwrap_or(f64::NAN),
-            self.max_approach_m
-        ))
+        Err(format!("the finger would land on the object (the NeRF's slice at z = {:.3} m) wherever it came down up to {:.3} m behind the contact", blocked.unwrap_or(f64::NAN), self.max_approach_m))
     }
 }
 

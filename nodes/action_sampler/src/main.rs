@@ -56,7 +56,14 @@ fn run(args: Args) -> Result<()> {
     created.store(true, Ordering::Relaxed);
     // The node runs with its parameters: a --ros-args -p or params file wins over the flags.
     let (seed, length) = (node.parameter::<i64>("seed")?, node.parameter::<i64>("trajectory_length")?);
-    let args = Args { explore: node.parameter("explore")?, push_z: node.parameter("push_z_m")?, squeeze_check: node.parameter("squeeze_check")?, seed: u64::try_from(seed).map_err(|_| anyhow!("seed {seed} is negative"))?, trajectory_length: u32::try_from(length).map_err(|_| anyhow!("trajectory_length {length} is not a count"))?, ..args };
+    let args = Args {
+        explore: node.parameter("explore")?,
+        push_z: node.parameter("push_z_m")?,
+        squeeze_check: node.parameter("squeeze_check")?,
+        seed: u64::try_from(seed).map_err(|_| anyhow!("seed {seed} is negative"))?,
+        trajectory_length: u32::try_from(length).map_err(|_| anyhow!("trajectory_length {length} is not a count"))?,
+        ..args
+    };
     let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
     let results_out = node.publisher::<PushResult>(PUSH_RESULT)?;
     let requests = node.subscription::<PushCommand>(PUSH_REQUEST)?;
@@ -111,7 +118,15 @@ fn run(args: Args) -> Result<()> {
         while let Some(o) = outputs.pop_front() {
             match o {
                 Output::Command(c) => {
-                    tracing::debug!("push {}: contact ({:.3}, {:.3}), direction {:.3}, length {:.3}, descent offset {:.3}", c.push_id, c.contact_point.x, c.contact_point.y, c.direction, c.length_m, c.descent_offset_m);
+                    tracing::debug!(
+                        "push {}: contact ({:.3}, {:.3}), direction {:.3}, length {:.3}, descent offset {:.3}",
+                        c.push_id,
+                        c.contact_point.x,
+                        c.contact_point.y,
+                        c.direction,
+                        c.length_m,
+                        c.descent_offset_m
+                    );
                     commands.publish(c).map_err(|e| anyhow!("publishing a command: {e:?}"))?;
                 }
                 Output::Refusal(r) => {

@@ -141,10 +141,7 @@ impl Sampler {
         }
         if let Some(now) = self.pose {
             if now.distance(&pose) > self.cfg.stale_position_m || now.angle_distance(&pose) > self.cfg.stale_angle_rad {
-                let reason = format!(
-                    "the request was planned from ({:.3}, {:.3}, {:.3}) but the object is at ({:.3}, {:.3}, {:.3}): stale",
-                    pose.x, pose.y, pose.theta, now.x, now.y, now.theta
-                );
+                let reason = format!("the request was planned from ({:.3}, {:.3}, {:.3}) but the object is at ({:.3}, {:.3}, {:.3}): stale", pose.x, pose.y, pose.theta, now.x, now.y, now.theta);
                 return self.refuse(req.clone(), &pose, reason, stamp);
             }
         }

@@ -88,7 +88,6 @@ pub fn thin_hull(points: &[Vector], max: usize) -> Option<(TriMesh, f32)> {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

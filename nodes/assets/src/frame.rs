@@ -50,7 +50,7 @@ pub fn object_frame(mesh: &TriMesh, mass: f64) -> Result<ObjectFrame> {
         }
         let n = n.normalize();
         let height = (a - com).dot(n); // distance from the COM to the face plane along n (> 0)
-        // Support polygon: every hull vertex on this plane; the COM must project inside it.
+                                       // Support polygon: every hull vertex on this plane; the COM must project inside it.
         let on_plane: Vec<Vector> = hull_v.iter().copied().filter(|p| ((*p - a).dot(n)).abs() < 1e-5).collect();
         if !projects_inside(com, n, &on_plane) {
             continue;
@@ -120,7 +120,6 @@ fn projects_inside(p: Vector, n: Vector, pts: &[Vector]) -> bool {
         (ex * (py - ay) - ey * (px - ax)) / len > margin
     })
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -54,7 +54,6 @@ pub fn write_stl(m: &TriMesh, path: &Path) -> Result<()> {
     std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! The loss curves as a PNG: training and validation loss against epoch, log scale.
 use crate::model::Epoch;
 use image::{Rgb, RgbImage};
-use imageproc::drawing::{draw_line_segment_mut, draw_hollow_rect_mut};
+use imageproc::drawing::{draw_hollow_rect_mut, draw_line_segment_mut};
 use imageproc::rect::Rect;
 
 const W: u32 = 800;

@@ -2,9 +2,9 @@
 //! and serves `/dynamics/predict`. Setting the parameter `models` (a list of model directories)
 //! loads them anew; a list that does not load is refused with the reason and the old models stay.
 use anyhow::Result;
-use graph::qos::default_qos;
 use clap::Parser;
 use dynamics::node::{Args, Models};
+use graph::qos::default_qos;
 use graph::service::PREDICT_BATCH;
 use graph::{GraphNode, NodeConfig};
 use nerfpush_msgs::{PredictBatchEvent, PredictBatchRequest, PredictBatchResponse, ServiceEventInfo};

@@ -174,10 +174,8 @@ impl Weights {
             tensors.push((wn, (vec![*dout, *din], bytes(w))));
             tensors.push((bn, (vec![*dout], bytes(b))));
         }
-        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = tensors
-            .iter()
-            .map(|(n, (shape, data))| (n.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), data).expect("shape matches data")))
-            .collect();
+        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> =
+            tensors.iter().map(|(n, (shape, data))| (n.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), data).expect("shape matches data"))).collect();
         let path = dir.join(WEIGHTS_FILE);
         safetensors::serialize_to_file(views, None, &path).map_err(|e| file_err(&path, &e))?;
         let path = dir.join(SIDECAR_FILE);

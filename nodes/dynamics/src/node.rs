@@ -28,7 +28,14 @@ impl Models {
             if models.iter().any(|(k, _)| *k == side.architecture.kind) {
                 anyhow::bail!("two {} models ({})", side.architecture.kind, d.display());
             }
-            tracing::info!("{}: {} model, hidden {:?}, r_g {:.4}, val loss {:.3e}", d.display(), side.architecture.kind, side.architecture.hidden, side.r_g, side.curve.last().map_or(f64::NAN, |e| e.val_loss));
+            tracing::info!(
+                "{}: {} model, hidden {:?}, r_g {:.4}, val loss {:.3e}",
+                d.display(),
+                side.architecture.kind,
+                side.architecture.hidden,
+                side.r_g,
+                side.curve.last().map_or(f64::NAN, |e| e.val_loss)
+            );
             models.push((p.kind(), p));
         }
         Ok(Models { models })

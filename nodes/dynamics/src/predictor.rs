@@ -50,29 +50,7 @@ fn gemm_onto(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], w: &[f3
     assert!(dst.len() >= m * n && lhs.len() >= m * k && w.len() >= n * k, "gemm operands too short for {m}x{k} by {k}x{n}");
     // SAFETY: the asserts above bound every address the strides reach: dst m x n (row stride n),
     // lhs m x k (row stride k), w^T k x n read as w[j * k + i]; dst is a distinct &mut.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            true,
-            lhs.as_ptr(),
-            1,
-            k as isize,
-            w.as_ptr(),
-            k as isize,
-            1,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        )
-    }
+    unsafe { gemm::gemm(m, n, k, dst.as_mut_ptr(), 1, n as isize, true, lhs.as_ptr(), 1, k as isize, w.as_ptr(), k as isize, 1, 1.0, 1.0, false, false, false, gemm::Parallelism::None) }
 }
 
 impl Predictor {

@@ -9,7 +9,7 @@ use crate::ros_args::NameKind;
 use crate::service::{mapping_from_env, split_name, wait_for_service};
 use anyhow::{anyhow, bail, Result};
 use nerfpush_msgs::RosMessage;
-use ros2_client::action::{ActionClient, ActionClientQosPolicies, ActionServer, ActionServerQosPolicies, GoalId, GoalInfo, GoalStatusEnum, GetResultResponse, SendGoalResponse};
+use ros2_client::action::{ActionClient, ActionClientQosPolicies, ActionServer, ActionServerQosPolicies, GetResultResponse, GoalId, GoalInfo, GoalStatusEnum, SendGoalResponse};
 use ros2_client::action_msgs::{CancelGoalResponse, CancelGoalResponseEnum, GoalStatus, GoalStatusArray};
 use ros2_client::builtin_interfaces::Time as RosTime;
 use ros2_client::service::request_id::RmwRequestId;
@@ -121,10 +121,7 @@ impl GraphNode {
             status_publisher: latched_qos(),
         };
         let name = split_name(&self.resolve(spec.name, NameKind::Topic)?)?;
-        let inner = self
-            .node
-            .create_action_server::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies)
-            .map_err(|e| anyhow!("creating the action server {}: {e:?}", spec.name))?;
+        let inner = self.node.create_action_server::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies).map_err(|e| anyhow!("creating the action server {}: {e:?}", spec.name))?;
         Ok(GoalServer { inner, name: spec.name.to_string(), goals: BTreeMap::new(), order: Vec::new(), unanswered: BTreeMap::new() })
     }
 
@@ -137,18 +134,9 @@ impl GraphNode {
     {
         check_types::<G, R, F>(spec)?;
         let qos = default_qos();
-        let policies = ActionClientQosPolicies {
-            goal_service: qos.clone(),
-            result_service: qos.clone(),
-            cancel_service: qos.clone(),
-            feedback_subscription: qos,
-            status_subscription: latched_qos(),
-        };
+        let policies = ActionClientQosPolicies { goal_service: qos.clone(), result_service: qos.clone(), cancel_service: qos.clone(), feedback_subscription: qos, status_subscription: latched_qos() };
         let name = split_name(&self.resolve(spec.name, NameKind::Topic)?)?;
-        let inner = self
-            .node
-            .create_action_client::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies)
-            .map_err(|e| anyhow!("creating the action client {}: {e:?}", spec.name))?;
+        let inner = self.node.create_action_client::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies).map_err(|e| anyhow!("creating the action client {}: {e:?}", spec.name))?;
         Ok(GoalClient { inner, name: spec.name.to_string() })
     }
 }
@@ -311,11 +299,7 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
     }
 
     fn publish_status(&self) {
-        let status_list = self
-            .order
-            .iter()
-            .filter_map(|id| self.goals.get(id).map(|g| GoalStatus { goal_info: GoalInfo { goal_id: *id, stamp: g.stamp }, status: g.status }))
-            .collect();
+        let status_list = self.order.iter().filter_map(|id| self.goals.get(id).map(|g| GoalStatus { goal_info: GoalInfo { goal_id: *id, stamp: g.stamp }, status: g.status })).collect();
         if let Err(e) = self.inner.send_goal_statuses(GoalStatusArray { status_list }) {
             tracing::warn!(action = %self.name, "publishing the goal statuses: {e:?}");
         }
@@ -345,9 +329,7 @@ impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 's
     pub fn wait_for_server(&self, node: &GraphNode, timeout: Duration) -> bool {
         let deadline = Instant::now() + timeout;
         let left = || deadline.saturating_duration_since(Instant::now());
-        wait_for_service(self.inner.goal_client(), node, left())
-            && wait_for_service(self.inner.cancel_client(), node, left())
-            && wait_for_service(self.inner.result_client(), node, left())
+        wait_for_service(self.inner.goal_client(), node, left()) && wait_for_service(self.inner.cancel_client(), node, left()) && wait_for_service(self.inner.result_client(), node, left())
     }
 
     /// Sends a goal; `Ok((id, accepted))` once the server answered.

@@ -67,14 +67,7 @@ impl log::Log for QuietLog {
 
     fn log(&self, record: &log::Record<'_>) {
         if harmless(record) {
-            let debug = log::Record::builder()
-                .args(*record.args())
-                .level(log::Level::Debug)
-                .target(record.target())
-                .module_path(record.module_path())
-                .file(record.file())
-                .line(record.line())
-                .build();
+            let debug = log::Record::builder().args(*record.args()).level(log::Level::Debug).target(record.target()).module_path(record.module_path()).file(record.file()).line(record.line()).build();
             self.0.log(&debug);
         } else {
             self.0.log(record);

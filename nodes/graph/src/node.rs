@@ -73,9 +73,7 @@ impl GraphNode {
     /// section of a params file).
     pub fn with_ros_args(context: Context, name: &str, config: &NodeConfig, options: NodeOptions, ros_args: &RosArgs) -> Result<GraphNode> {
         let (namespace, name) = ros_args.node_identity("/", name);
-        let options = options
-            .enable_rosout(ros_args.rosout_logs())
-            .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
+        let options = options.enable_rosout(ros_args.rosout_logs()).declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
         let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow!("bad node name {namespace:?} {name:?}: {e:?}"))?;
         let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
         let overridden = apply_overrides(&node, ros_args)?;
@@ -139,10 +137,7 @@ impl GraphNode {
         let (pkg, ty) = M::package_and_name();
         let resolved = self.resolve(name, NameKind::Topic)?;
         let topic_name = Name::parse(&resolved).map_err(|e| anyhow!("bad topic name {resolved:?}: {e:?}"))?;
-        let topic = self
-            .node
-            .create_topic(&topic_name, message_type_name::<M>(pkg, ty), qos)
-            .map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
+        let topic = self.node.create_topic(&topic_name, message_type_name::<M>(pkg, ty), qos).map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
         Ok((topic, resolved))
     }
 
@@ -165,8 +160,7 @@ impl GraphNode {
 
     pub fn subscription_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<TypedSubscription<M>> {
         let (topic, resolved) = self.topic::<M>(name, &qos)?;
-        let inner: Subscription<M> =
-            self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow!("subscription on {resolved}: {e:?}"))?;
+        let inner: Subscription<M> = self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow!("subscription on {resolved}: {e:?}"))?;
         TypedSubscription::new(inner, &resolved)
     }
 }

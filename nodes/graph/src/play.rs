@@ -170,11 +170,7 @@ pub fn play(node: &mut GraphNode, bag: &BagReader, options: &PlayOptions, stop: 
     if let Some(why) = bag.truncated() {
         tracing::warn!("{}: {why}; playing what is readable", bag.mcap_path().display());
     }
-    let publisher = node
-        .context
-        .domain_participant()
-        .create_publisher(&QosPolicies::from(&default_qos()))
-        .map_err(|e| anyhow!("creating a publisher: {e:?}"))?;
+    let publisher = node.context.domain_participant().create_publisher(&QosPolicies::from(&default_qos())).map_err(|e| anyhow!("creating a publisher: {e:?}"))?;
     let mut writers: HashMap<u16, Played> = HashMap::new();
     let mut stats = PlayStats::default();
     for ch in bag.channels() {

@@ -73,8 +73,7 @@ impl<const BE: bool> SerializerAdapter<RawCdr> for RawAdapter<BE> {
 /// The DDS topic of ROS topic `topic` carrying ROS type `type_name` (`/x` -> `rt/x`,
 /// `pkg/msg/T` -> `pkg::msg::dds_::T_`), for raw readers and writers.
 pub fn ros_topic(dp: &rustdds::DomainParticipant, topic: &str, type_name: &str, policies: &rustdds::QosPolicies) -> anyhow::Result<rustdds::Topic> {
-    dp.create_topic(crate::topics::dds_topic_name(topic), crate::topics::dds_type_name(type_name), policies, rustdds::TopicKind::NoKey)
-        .map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))
+    dp.create_topic(crate::topics::dds_topic_name(topic), crate::topics::dds_type_name(type_name), policies, rustdds::TopicKind::NoKey).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))
 }
 
 /// Nanoseconds since the epoch of a DDS timestamp.

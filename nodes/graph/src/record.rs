@@ -64,11 +64,7 @@ impl Recorder {
             }
         }
         let bag = BagWriter::create(dir)?;
-        let subscriber = node
-            .context
-            .domain_participant()
-            .create_subscriber(&QosPolicies::from(&QosProfile::subscription_default()))
-            .map_err(|e| anyhow!("creating a subscriber: {e:?}"))?;
+        let subscriber = node.context.domain_participant().create_subscriber(&QosPolicies::from(&QosProfile::subscription_default())).map_err(|e| anyhow!("creating a subscriber: {e:?}"))?;
         Ok(Recorder { node, bag, subscriber, readers: Vec::new(), recorded: HashSet::new(), options, last_scan: None, before_clock: 0 })
     }
 
@@ -110,10 +106,7 @@ impl Recorder {
         let qos = adapted_qos(&offered.qos, READER_DEPTH);
         let policies = QosPolicies::from(&qos);
         let dds_topic = ros_topic(&self.node.context.domain_participant(), topic, &offered.type_name, &policies)?;
-        let reader = self
-            .subscriber
-            .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies))
-            .map_err(|e| anyhow!("reader for {topic}: {e:?}"))?;
+        let reader = self.subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies)).map_err(|e| anyhow!("reader for {topic}: {e:?}"))?;
         let channel = self.bag.add_channel(topic, &offered.type_name, None, &offered.qos)?;
         tracing::info!("recording {topic} ({})", offered.type_name);
         self.recorded.insert(topic.to_string());

@@ -46,21 +46,7 @@ pub const MPPI_STATUS: TopicSpec = topic("/mppi/status", "nerfpush_msgs/msg/Cont
 pub const ROBOT_DESCRIPTION: TopicSpec = latched("/robot_description", "std_msgs/msg/String");
 
 /// Every topic of the graph.
-pub const TOPICS: &[TopicSpec] = &[
-    CLOCK,
-    JOINT_STATES,
-    TF,
-    TF_STATIC,
-    OBJECT_POSE,
-    OBJECT_POSE2D,
-    SURFACE_CONTOUR,
-    PUSH_REQUEST,
-    PUSH_COMMAND,
-    PUSH_RESULT,
-    GOAL_POSE,
-    MPPI_STATUS,
-    ROBOT_DESCRIPTION,
-];
+pub const TOPICS: &[TopicSpec] = &[CLOCK, JOINT_STATES, TF, TF_STATIC, OBJECT_POSE, OBJECT_POSE2D, SURFACE_CONTOUR, PUSH_REQUEST, PUSH_COMMAND, PUSH_RESULT, GOAL_POSE, MPPI_STATUS, ROBOT_DESCRIPTION];
 
 /// ROS node names.
 pub const NODES: &[&str] = &["surface_server", "action_sampler", "panda_sim", "dynamics", "mppi", "recorder"];

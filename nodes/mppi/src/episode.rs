@@ -275,7 +275,8 @@ mod tests {
     fn an_episode_requests_pushes_until_the_goal_is_reached() {
         let mut c = controller();
         assert_eq!(c.status(Time::default()).state, ControllerStatus::IDLE);
-        let mut out = c.start(Pose2::new(0.62, 0.08, 0.5), EpisodeConfig { max_pushes: 0, position_tolerance_m: 0.0, angle_tolerance_rad: 0.0, max_refusals: 0 }, Source::Topic, &mut Law, Time::default());
+        let mut out =
+            c.start(Pose2::new(0.62, 0.08, 0.5), EpisodeConfig { max_pushes: 0, position_tolerance_m: 0.0, angle_tolerance_rad: 0.0, max_refusals: 0 }, Source::Topic, &mut Law, Time::default());
         // No pose yet: it waits for one.
         assert!(!out.iter().any(|o| matches!(o, Output::Request(_))));
         out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());

@@ -29,10 +29,14 @@ fn main() -> anyhow::Result<()> {
     let mesh = ColoredMesh::from_urdf_visuals(&info.urdf_path(&data_dir))?;
     let info_z = info.slice_z_m;
     let frame = &train.frame;
-    let vertices: Vec<Vector> = mesh.vertices.iter().map(|v| {
-        let p = frame.object_to_nerf([v.x, v.y, v.z]);
-        Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
-    }).collect();
+    let vertices: Vec<Vector> = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            let p = frame.object_to_nerf([v.x, v.y, v.z]);
+            Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
+        })
+        .collect();
     let trimesh = TriMesh::new(vertices, mesh.triangles.clone()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let first_hit = |o: [f64; 3], d: [f64; 3], max: f64| {
         let ray = Ray::new(Vector::new(o[0] as f32, o[1] as f32, o[2] as f32), Vector::new(d[0] as f32, d[1] as f32, d[2] as f32));
@@ -51,12 +55,16 @@ fn main() -> anyhow::Result<()> {
                 continue;
             }
             let p = frame.object_to_nerf([x, y, object_z]);
-            let views = train.cameras.iter().filter(|cam| {
-                let o = [cam.origin.x, cam.origin.y, cam.origin.z];
-                let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
-                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                first_hit(o, d.map(|v| v / len), len * 0.999).is_none()
-            }).count();
+            let views = train
+                .cameras
+                .iter()
+                .filter(|cam| {
+                    let o = [cam.origin.x, cam.origin.y, cam.origin.z];
+                    let d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+                    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    first_hit(o, d.map(|v| v / len), len * 0.999).is_none()
+                })
+                .count();
             counts.push(views);
         }
     }
@@ -94,7 +102,11 @@ fn main() -> anyhow::Result<()> {
                         let gap = (m - n) * mm_per_unit;
                         front += (gap > 3.0) as usize;
                         let v = (gap.abs() * 25.0).min(255.0) as u8;
-                        if gap > 0.0 { [v, 40, 40] } else { [40, 40, v] }
+                        if gap > 0.0 {
+                            [v, 40, 40]
+                        } else {
+                            [40, 40, v]
+                        }
                     }
                     (Some(_), None) => [255, 255, 0],
                     (None, Some(_)) => [0, 255, 0],

@@ -200,10 +200,7 @@ fn echo(count: usize) -> Result<()> {
     Ok(())
 }
 
-const JOINTS: [&str; 9] = [
-    "panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7",
-    "panda_finger_joint1", "panda_finger_joint2",
-];
+const JOINTS: [&str; 9] = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7", "panda_finger_joint1", "panda_finger_joint2"];
 
 /// Publishes the load and prints `{"joint_states": n, "pose": n, "burst": n}` when done.
 fn load(seconds: f64) -> Result<()> {
@@ -240,8 +237,7 @@ fn load(seconds: f64) -> Result<()> {
         .map_err(|e| anyhow!("{e:?}"))?;
         n_js += 1;
         if tick % 10 == 0 {
-            pose.publish(PoseStamped { header: Header::new(stamp, "world"), pose: Pose { orientation: Quaternion::from_yaw(t), ..Default::default() } })
-                .map_err(|e| anyhow!("{e:?}"))?;
+            pose.publish(PoseStamped { header: Header::new(stamp, "world"), pose: Pose { orientation: Quaternion::from_yaw(t), ..Default::default() } }).map_err(|e| anyhow!("{e:?}"))?;
             n_pose += 1;
         }
         if tick % 1000 < 500 {

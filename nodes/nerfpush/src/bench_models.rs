@@ -111,7 +111,10 @@ pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize, json: boo
                 "step_ms": l50, "step_ms_p10": l10, "step_ms_p90": l90, "graph_step_ms": r50, "graph_step_ms_p10": r10, "graph_step_ms_p90": r90})
         );
     } else {
-        println!("one MPPI update, K = {samples}, H = {horizon}, {} model {:?}: in process {l50:.3} ms (p10 {l10:.3}, p90 {l90:.3}); through /dynamics/predict {r50:.3} ms (p10 {r10:.3}, p90 {r90:.3})", side.architecture.kind, side.architecture.hidden);
+        println!(
+            "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}: in process {l50:.3} ms (p10 {l10:.3}, p90 {l90:.3}); through /dynamics/predict {r50:.3} ms (p10 {r10:.3}, p90 {r90:.3})",
+            side.architecture.kind, side.architecture.hidden
+        );
     }
     Ok(())
 }

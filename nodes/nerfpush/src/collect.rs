@@ -93,7 +93,12 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
     let info = assets::ObjectInfo::load(&data, &a.object)?;
     let model = a.model.clone().unwrap_or_else(|| default_model(&data, &a.object));
     if !model.join("model.json").exists() {
-        bail!("no NeRF model in {} (train one: nerfpush nerf render --object {o} --out data/nerf/{o}/dataset && nerfpush nerf train --data data/nerf/{o}/dataset --out {m})", model.display(), o = a.object, m = model.display());
+        bail!(
+            "no NeRF model in {} (train one: nerfpush nerf render --object {o} --out data/nerf/{o}/dataset && nerfpush nerf train --data data/nerf/{o}/dataset --out {m})",
+            model.display(),
+            o = a.object,
+            m = model.display()
+        );
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let base = match a.domain_base {
@@ -165,7 +170,9 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
 
     let t0 = Instant::now();
     let bar = indicatif::ProgressBar::new(a.pushes as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{prefix} {bar:40} {pos}/{len} pushes, {per_sec}, {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix} {bar:40} {pos}/{len} pushes, {per_sec}, {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     bar.set_prefix(format!("collect {}", a.object));
     let mut report = CollectReport { object: a.object.clone(), workers: a.workers, squeeze_check: a.squeeze_check, bags: bags.clone(), ..Default::default() };
     let mut done = 0usize;

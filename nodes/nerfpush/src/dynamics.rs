@@ -173,7 +173,15 @@ fn table(a: TableArgs) -> Result<()> {
             let r = &m[kind];
             let f = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.6}"));
             let g = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
-            println!("{o:8} {kind:9} {:>11} {:>11} {:>13} {:>13} {:>9} {:>9}", f("train_loss"), f("val_loss"), f("report_train_loss"), f("report_val_loss"), g("open_loop_pos_mm"), g("open_loop_ang_deg"));
+            println!(
+                "{o:8} {kind:9} {:>11} {:>11} {:>13} {:>13} {:>9} {:>9}",
+                f("train_loss"),
+                f("val_loss"),
+                f("report_train_loss"),
+                f("report_val_loss"),
+                g("open_loop_pos_mm"),
+                g("open_loop_ang_deg")
+            );
         }
     }
     Ok(())

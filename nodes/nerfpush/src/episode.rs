@@ -226,7 +226,14 @@ pub fn eval(a: EvalArgs) -> Result<()> {
             let t0 = Instant::now();
             let r = push_to(&g, &client, &goal, a.max_pushes, &stop)?;
             let success = r.state == ControllerStatus::SUCCEEDED;
-            eprintln!("{object} trial {k}: {} in {} pushes, {:.1} mm, {:.3} rad ({})", ControllerStatus::state_name(r.state), r.pushes_used, r.position_error_m * 1e3, r.angle_error_rad.abs(), r.reason);
+            eprintln!(
+                "{object} trial {k}: {} in {} pushes, {:.1} mm, {:.3} rad ({})",
+                ControllerStatus::state_name(r.state),
+                r.pushes_used,
+                r.position_error_m * 1e3,
+                r.angle_error_rad.abs(),
+                r.reason
+            );
             trials.push(serde_json::json!({
                 "start": {"x": start.x, "y": start.y, "theta": start.theta},
                 "goal": {"x": goal.x, "y": goal.y, "theta": goal.theta},
@@ -267,7 +274,11 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     for (o, e) in out["objects"].as_object().unwrap() {
         println!(
             "{o:6}: {}/{} succeeded, median {} pushes, final error {:.1} mm, {:.3} rad (medians){}",
-            e["successes"], e["trials"], e["median_pushes"], e["final_pos_err_m"].as_f64().unwrap_or(f64::NAN) * 1e3, e["final_ang_err_rad"].as_f64().unwrap_or(f64::NAN),
+            e["successes"],
+            e["trials"],
+            e["median_pushes"],
+            e["final_pos_err_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            e["final_ang_err_rad"].as_f64().unwrap_or(f64::NAN),
             if o == "link6" { "; the report: 5/10" } else { "" }
         );
     }

@@ -1,11 +1,11 @@
 //! The `nerfpush` command line's subcommands, shared by the `nerfpush` and `recorder` binaries.
 pub mod bench;
 pub mod bench_models;
+pub mod cli_bag;
 pub mod collect;
 pub mod dynamics;
 pub mod episode;
 pub mod launch;
-pub mod cli_bag;
 pub mod msgs;
 pub mod nerf;
 pub mod procs;

@@ -2,8 +2,8 @@
 //! surface, collection, dynamics), the whole task (launch, run, eval), recording, playback, bag
 //! inspection, topic tools, interface hashes and benchmarks.
 use anyhow::Result;
-use nerfpush::{bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, replay, sim, topic};
 use clap::{Parser, Subcommand};
+use nerfpush::{bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, replay, sim, topic};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -86,10 +86,7 @@ fn run_assets(data_dir: Option<std::path::PathBuf>, json: bool) -> Result<()> {
         println!("{}", serde_json::json!({"data_dir": data, "objects": objects}));
     } else {
         for o in &objects {
-            println!(
-                "{:6} {:.3} kg, {:.3} x {:.3} x {:.3} m, push/slice z {:.4} m  ({})",
-                o.name, o.mass_kg, o.extents_m[0], o.extents_m[1], o.extents_m[2], o.push_z_m, o.source
-            );
+            println!("{:6} {:.3} kg, {:.3} x {:.3} x {:.3} m, push/slice z {:.4} m  ({})", o.name, o.mass_kg, o.extents_m[0], o.extents_m[1], o.extents_m[2], o.push_z_m, o.source);
         }
         println!("assets in {}", data.display());
     }

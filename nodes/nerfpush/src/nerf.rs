@@ -1,8 +1,8 @@
 //! `nerfpush nerf render|train|eval` and `nerfpush surface`: the object's NeRF and its surface.
 use anyhow::{bail, Context, Result};
+use assets::ObjectInfo;
 use candle_core::Device;
 use clap::{Args, Subcommand};
-use assets::ObjectInfo;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use surface_server::mesh::ColoredMesh;
@@ -185,7 +185,22 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
     let model = ModelConfig { log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, density_bias: a.density_bias, ..Default::default() };
-    let settings = TrainConfig { steps: a.steps, max_seconds: a.max_seconds, target_samples: a.samples, seed: a.seed, haze_weight: a.haze_weight, alpha_weight: a.alpha_weight, photo_weight: a.photo_weight, carve_fraction: a.carve_fraction, edge_fraction: a.edge_fraction, time_schedule: a.time_schedule, prune_floaters: !a.keep_floaters, solid_prior_max_depth: a.solid_depth, solid_prior_weight: a.solid_prior, ..Default::default() };
+    let settings = TrainConfig {
+        steps: a.steps,
+        max_seconds: a.max_seconds,
+        target_samples: a.samples,
+        seed: a.seed,
+        haze_weight: a.haze_weight,
+        alpha_weight: a.alpha_weight,
+        photo_weight: a.photo_weight,
+        carve_fraction: a.carve_fraction,
+        edge_fraction: a.edge_fraction,
+        time_schedule: a.time_schedule,
+        prune_floaters: !a.keep_floaters,
+        solid_prior_max_depth: a.solid_depth,
+        solid_prior_weight: a.solid_prior,
+        ..Default::default()
+    };
     eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
     let bar = indicatif::ProgressBar::new(settings.steps as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));

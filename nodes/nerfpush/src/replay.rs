@@ -172,8 +172,7 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
     let poses = read::<Pose2D>(&r, "/object/pose2d")?;
     let requests = read::<PushCommand>(&r, "/push/request")?;
     let commands: HashMap<u64, PushCommand> = read::<PushCommand>(&r, "/push/command")?.into_iter().map(|(_, c)| (c.push_id, c)).collect();
-    let refusals: HashMap<u64, PushResult> =
-        read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| p).filter(|p| p.outcome == PushResult::OUTCOME_REFUSED).map(|p| (p.push_id, p)).collect();
+    let refusals: HashMap<u64, PushResult> = read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| p).filter(|p| p.outcome == PushResult::OUTCOME_REFUSED).map(|p| (p.push_id, p)).collect();
     if requests.is_empty() {
         bail!("{} has no /push/request", bag.display());
     }

@@ -74,10 +74,7 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
 fn check_start(p: [f64; 3]) -> Result<()> {
     let t = planar::TABLE;
     if p.iter().any(|v| !v.is_finite()) || !t.contains(p[0], p[1]) {
-        anyhow::bail!(
-            "--start {},{},{}: the object must start on the table (x in [{}, {}] m, y in [{}, {}] m, finite theta)",
-            p[0], p[1], p[2], t.x[0], t.x[1], t.y[0], t.y[1]
-        );
+        anyhow::bail!("--start {},{},{}: the object must start on the table (x in [{}, {}] m, y in [{}, {}] m, finite theta)", p[0], p[1], p[2], t.x[0], t.x[1], t.y[0], t.y[1]);
     }
     Ok(())
 }
@@ -141,9 +138,17 @@ pub fn run(command: SimCommand) -> Result<()> {
             } else {
                 println!(
                     "{}: ({:.4}, {:.4}, {:.4}) -> ({:.4}, {:.4}, {:.4}); {}{}; {:.2} s simulated in {:.3} s",
-                    a.object, r.before.x, r.before.y, r.before.theta, r.after.x, r.after.y, r.after.theta, outcome_name(&r),
+                    a.object,
+                    r.before.x,
+                    r.before.y,
+                    r.before.theta,
+                    r.after.x,
+                    r.after.y,
+                    r.after.theta,
+                    outcome_name(&r),
                     if r.reason.is_empty() { String::new() } else { format!(" ({})", r.reason) },
-                    r.sim_duration_s, wall
+                    r.sim_duration_s,
+                    wall
                 );
             }
             Ok(())

@@ -135,7 +135,8 @@ impl Headless {
 
     fn push(&mut self, cmd: &PushCommand) -> push::PushReport {
         push::settle(&mut self.world, push::MAX_SETTLE_S, &mut |_| {});
-        let spec = PushSpec { contact: [cmd.contact_point.x, cmd.contact_point.y], direction: cmd.direction, length: cmd.length_m, push_z: self.world.object_push_z(), descent_offset: cmd.descent_offset_m };
+        let spec =
+            PushSpec { contact: [cmd.contact_point.x, cmd.contact_point.y], direction: cmd.direction, length: cmd.length_m, push_z: self.world.object_push_z(), descent_offset: cmd.descent_offset_m };
         push::execute(&mut self.world, &spec, &PushParams::default(), &mut |_| {})
     }
 }

@@ -96,12 +96,8 @@ pub fn run(command: TopicCommand) -> Result<()> {
         TopicCommand::List { wait } => {
             let node = GraphNode::new("topic_list", &NodeConfig::default())?;
             std::thread::sleep(Duration::from_secs_f64(wait.max(0.0)));
-            let mut seen: Vec<(String, String)> = node
-                .context
-                .discovered_topics()
-                .into_iter()
-                .filter_map(|t| Some((ros_topic_name(&t.name)?, ros_type_name(&t.type_name).unwrap_or(t.type_name))))
-                .collect();
+            let mut seen: Vec<(String, String)> =
+                node.context.discovered_topics().into_iter().filter_map(|t| Some((ros_topic_name(&t.name)?, ros_type_name(&t.type_name).unwrap_or(t.type_name)))).collect();
             seen.sort();
             seen.dedup();
             for (name, ty) in seen {
@@ -113,7 +109,16 @@ pub fn run(command: TopicCommand) -> Result<()> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn publish<M: RosMessage>(node_name: &str, topic: &str, given: serde_json::Value, rate: f64, times: u64, (wait, subscribers): (f64, usize), stamp: bool, stop: &std::sync::atomic::AtomicBool) -> Result<()> {
+fn publish<M: RosMessage>(
+    node_name: &str,
+    topic: &str,
+    given: serde_json::Value,
+    rate: f64,
+    times: u64,
+    (wait, subscribers): (f64, usize),
+    stamp: bool,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<()> {
     // Missing fields, at any depth, take the .msg defaults, as `ros2 topic pub` does.
     let mut json = serde_json::to_value(M::default())?;
     merge(&mut json, given);

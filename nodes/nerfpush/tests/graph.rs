@@ -86,7 +86,27 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("pushes");
     let d = domain(40);
-    let out = run(&["collect", "--object", "cube", "--pushes", "24", "--workers", "2", "--trajectory-length", "4", "--model", model.to_str().unwrap(), "--out", bag.to_str().unwrap(), "--domain-base", &d.to_string(), "--json"], d);
+    let out = run(
+        &[
+            "collect",
+            "--object",
+            "cube",
+            "--pushes",
+            "24",
+            "--workers",
+            "2",
+            "--trajectory-length",
+            "4",
+            "--model",
+            model.to_str().unwrap(),
+            "--out",
+            bag.to_str().unwrap(),
+            "--domain-base",
+            &d.to_string(),
+            "--json",
+        ],
+        d,
+    );
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     eprintln!("collect: {r}");
     assert!(r["pushes"].as_u64().unwrap() >= 24, "{r}");
@@ -100,7 +120,8 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
     assert!(summary.r_g.is_some_and(|r| (r - (0.02f64 / 12.0).sqrt()).abs() < 0.01), "r_g from the NeRF contour: {summary:?}");
 
     let m = dir.path().join("absolute");
-    let fit: serde_json::Value = serde_json::from_str(run(&["dynamics", "train", "--bag", bag.to_str().unwrap(), "--model", "absolute", "--epochs", "30", "--out", m.to_str().unwrap(), "--json"], d).trim()).unwrap();
+    let fit: serde_json::Value =
+        serde_json::from_str(run(&["dynamics", "train", "--bag", bag.to_str().unwrap(), "--model", "absolute", "--epochs", "30", "--out", m.to_str().unwrap(), "--json"], d).trim()).unwrap();
     assert!(fit["train_loss"].as_f64().unwrap().is_finite() && m.join("loss.png").exists(), "{fit}");
 
     let _dyn = start("dynamics", &["--model", m.to_str().unwrap()], d);

@@ -42,12 +42,7 @@ struct Sim {
 
 fn start(domain: u16, start: &str) -> Sim {
     let process = Kill(
-        Command::new(panda_sim_bin())
-            .args(["--object", "cube", "--real-time-factor", "0", "--start", start])
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("NERFPUSH_DATA", data())
-            .spawn()
-            .unwrap(),
+        Command::new(panda_sim_bin()).args(["--object", "cube", "--real-time-factor", "0", "--start", start]).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).spawn().unwrap(),
     );
     let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
     let mut node = GraphNode::with_context(ctx, "test_driver", &NodeConfig::default()).unwrap();
@@ -154,15 +149,7 @@ fn the_node_and_sim_push_agree_with_and_without_an_idle_gap() {
 /// The short soak (`nerfpush bench soak` runs the long one).
 #[test]
 fn soak_every_push_is_answered_once_and_agrees_with_the_world() {
-    let opts = nerfpush::soak::SoakOptions {
-        pushes: 10,
-        max_gap_s: 3.0,
-        reset_probability: 0.3,
-        seed: 7,
-        panda_sim: panda_sim_bin(),
-        data: data(),
-        domain: Some(domain(180)),
-    };
+    let opts = nerfpush::soak::SoakOptions { pushes: 10, max_gap_s: 3.0, reset_probability: 0.3, seed: 7, panda_sim: panda_sim_bin(), data: data(), domain: Some(domain(180)) };
     let r = nerfpush::soak::run(&opts).unwrap();
     eprintln!("{}", serde_json::to_string(&r).unwrap());
     assert!(r.problems.is_empty(), "{:#?}", r.problems);

@@ -226,14 +226,7 @@ pub struct IkOptions {
 
 impl Default for IkOptions {
     fn default() -> Self {
-        IkOptions {
-            max_iterations: 300,
-            position_tolerance_m: 1e-5,
-            orientation_tolerance_rad: 1e-4,
-            damping: 0.02,
-            max_step_m: 0.05,
-            nullspace_gain: 0.05,
-        }
+        IkOptions { max_iterations: 300, position_tolerance_m: 1e-5, orientation_tolerance_rad: 1e-4, damping: 0.02, max_step_m: 0.05, nullspace_gain: 0.05 }
     }
 }
 

@@ -36,10 +36,7 @@ pub fn combine_inertials(a: &Inertial, b: &Inertial, b_in_a: &Isometry3<f64>) ->
     let shift = |mass: f64, d: Vector3<f64>| (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * mass;
     let ra = ta.rotation.to_rotation_matrix().into_inner();
     let rb = tb.rotation.to_rotation_matrix().into_inner();
-    let i = ra * inertia_matrix(&a.inertia) * ra.transpose()
-        + rb * inertia_matrix(&b.inertia) * rb.transpose()
-        + shift(ma, ca - com)
-        + shift(mb, cb - com);
+    let i = ra * inertia_matrix(&a.inertia) * ra.transpose() + rb * inertia_matrix(&b.inertia) * rb.transpose() + shift(ma, ca - com) + shift(mb, cb - com);
     Inertial {
         origin: Pose { xyz: Vec3([com.x, com.y, com.z]), rpy: Vec3([0.0, 0.0, 0.0]) },
         mass: Mass { value: m },
@@ -94,11 +91,7 @@ mod tests {
     use super::*;
 
     fn point(m: f64, xyz: [f64; 3]) -> Inertial {
-        Inertial {
-            origin: Pose { xyz: Vec3(xyz), rpy: Vec3([0.0; 3]) },
-            mass: Mass { value: m },
-            inertia: Inertia { ixx: 0.0, ixy: 0.0, ixz: 0.0, iyy: 0.0, iyz: 0.0, izz: 0.0 },
-        }
+        Inertial { origin: Pose { xyz: Vec3(xyz), rpy: Vec3([0.0; 3]) }, mass: Mass { value: m }, inertia: Inertia { ixx: 0.0, ixy: 0.0, ixz: 0.0, iyy: 0.0, iyz: 0.0, izz: 0.0 } }
     }
 
     #[test]

@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use graph::topics::{CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION, TF, TF_STATIC};
 use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::{Clock, JointState, PoseStamped, Pose2D, PushCommand, PushResult, StringMsg, TFMessage};
+use nerfpush_msgs::{Clock, JointState, Pose2D, PoseStamped, PushCommand, PushResult, StringMsg, TFMessage};
 use panda_sim::node::{NodeState, Rates};
 use panda_sim::world::{World, WorldConfig};
 use ros2_client::ParameterValue;
@@ -99,22 +99,20 @@ fn run(args: Args) -> Result<()> {
     let mut node = GraphNode::with_options(
         "panda_sim",
         &NodeConfig::default(),
-        ros2_client::NodeOptions::new()
-            .declare_parameter("object_reset_pose", ParameterValue::DoubleArray(start.to_vec()))
-            .parameter_set_action(Box::new(move |name, value| {
-                if name != "object_reset_pose" {
-                    return Ok(());
+        ros2_client::NodeOptions::new().declare_parameter("object_reset_pose", ParameterValue::DoubleArray(start.to_vec())).parameter_set_action(Box::new(move |name, value| {
+            if name != "object_reset_pose" {
+                return Ok(());
+            }
+            match value {
+                ParameterValue::DoubleArray(v) if v.len() == 3 => {
+                    let p = [v[0], v[1], v[2]];
+                    panda_sim::node::check_object_pose(p)?;
+                    *reset_in.lock().unwrap() = Some(p);
+                    Ok(())
                 }
-                match value {
-                    ParameterValue::DoubleArray(v) if v.len() == 3 => {
-                        let p = [v[0], v[1], v[2]];
-                        panda_sim::node::check_object_pose(p)?;
-                        *reset_in.lock().unwrap() = Some(p);
-                        Ok(())
-                    }
-                    _ => Err("object_reset_pose takes three numbers [x, y, theta]".into()),
-                }
-            })),
+                _ => Err("object_reset_pose takes three numbers [x, y, theta]".into()),
+            }
+        })),
     )?;
     // ros2-client runs the set action once for each declared value as the node is created; the
     // object is at `start` already, and a second reset would settle and drop it again. A value
@@ -122,13 +120,7 @@ fn run(args: Args) -> Result<()> {
     if !node.overridden("object_reset_pose") {
         reset.lock().unwrap().take();
     }
-    let pubs = Pubs {
-        clock: node.publisher(CLOCK)?,
-        joints: node.publisher(JOINT_STATES)?,
-        tf: node.publisher(TF)?,
-        pose: node.publisher(OBJECT_POSE)?,
-        pose2d: node.publisher(OBJECT_POSE2D)?,
-    };
+    let pubs = Pubs { clock: node.publisher(CLOCK)?, joints: node.publisher(JOINT_STATES)?, tf: node.publisher(TF)?, pose: node.publisher(OBJECT_POSE)?, pose2d: node.publisher(OBJECT_POSE2D)? };
     // Once, latched: the fixed joints never move, and the arm's base stays where it is.
     let tf_static = node.publisher::<TFMessage>(TF_STATIC)?;
     tf_static.publish(panda_sim::node::static_transforms(&world, nerfpush_msgs::Time::from_secs_f64(world.time()))).map_err(|e| anyhow::anyhow!("{e:?}"))?;

@@ -3,7 +3,7 @@
 use crate::push::{PushReport, PushSpec};
 use crate::world::World;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use nerfpush_msgs::{Header, JointState, Point, Pose, PoseStamped, Pose2D, PushCommand, PushResult, Quaternion, TFMessage, Time, Transform, TransformStamped, Vector3};
+use nerfpush_msgs::{Header, JointState, Point, Pose, Pose2D, PoseStamped, PushCommand, PushResult, Quaternion, TFMessage, Time, Transform, TransformStamped, Vector3};
 use std::collections::HashMap;
 
 pub const WORLD_FRAME: &str = "world";
@@ -68,10 +68,7 @@ pub fn joint_state(world: &World, stamp: Time) -> JointState {
 
 pub fn object_pose(world: &World, stamp: Time) -> PoseStamped {
     let (p, q) = world.object_pose();
-    PoseStamped {
-        header: Header::new(stamp, WORLD_FRAME),
-        pose: Pose { position: Point { x: p[0], y: p[1], z: p[2] }, orientation: Quaternion { x: q[0], y: q[1], z: q[2], w: q[3] } },
-    }
+    PoseStamped { header: Header::new(stamp, WORLD_FRAME), pose: Pose { position: Point { x: p[0], y: p[1], z: p[2] }, orientation: Quaternion { x: q[0], y: q[1], z: q[2], w: q[3] } } }
 }
 
 fn transform_stamped(stamp: Time, parent: &str, child: &str, t: &Isometry3<f64>) -> TransformStamped {
@@ -200,7 +197,6 @@ mod tests {
         assert!((counts[3] as i64 - 300).abs() <= 2, "{counts:?}");
     }
 }
-
 
 #[cfg(test)]
 mod tf_tests {

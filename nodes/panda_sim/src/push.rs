@@ -117,17 +117,7 @@ pub struct PushReport {
 impl PushReport {
     /// A push that was not carried out: the object stays at `pose`.
     pub fn refused(pose: Pose2, reason: String) -> PushReport {
-        PushReport {
-            before: pose,
-            after: pose,
-            pushed_length_m: 0.0,
-            contact: false,
-            squeezed: false,
-            outcome: Outcome::Refused,
-            reason,
-            sim_duration_s: 0.0,
-            max_tracking_error_m: 0.0,
-        }
+        PushReport { before: pose, after: pose, pushed_length_m: 0.0, contact: false, squeezed: false, outcome: Outcome::Refused, reason, sim_duration_s: 0.0, max_tracking_error_m: 0.0 }
     }
 }
 
@@ -168,10 +158,7 @@ pub fn travel_z(world: &World, spec: &PushSpec, params: &PushParams) -> f64 {
 pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f64; 3]; 5], String> {
     let nums = [spec.contact[0], spec.contact[1], spec.direction, spec.length, spec.push_z, spec.descent_offset];
     if nums.iter().any(|v| !v.is_finite()) {
-        return Err(format!(
-            "invalid numbers in the push: contact ({}, {}), direction {}, length {}, push_z {}, descent offset {}",
-            nums[0], nums[1], nums[2], nums[3], nums[4], nums[5]
-        ));
+        return Err(format!("invalid numbers in the push: contact ({}, {}), direction {}, length {}, push_z {}, descent offset {}", nums[0], nums[1], nums[2], nums[3], nums[4], nums[5]));
     }
     if !(0.0..=params.max_descent_offset_m).contains(&spec.descent_offset) {
         return Err(format!("descent offset {} m is outside [0, {}]", spec.descent_offset, params.max_descent_offset_m));
@@ -345,15 +332,5 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
     } else {
         Outcome::Ok
     };
-    PushReport {
-        before,
-        after,
-        pushed_length_m: spec.length,
-        contact,
-        squeezed,
-        outcome,
-        reason,
-        sim_duration_s: world.time() - t0,
-        max_tracking_error_m: max_err,
-    }
+    PushReport { before, after, pushed_length_m: spec.length, contact, squeezed, outcome, reason, sim_duration_s: world.time() - t0, max_tracking_error_m: max_err }
 }

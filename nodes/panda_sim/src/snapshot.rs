@@ -4,8 +4,8 @@
 //! ones on top), and the finger tip's path.
 use crate::push::PushParams;
 use crate::world::World;
-use planar::Pose2;
 use image::{Rgb, RgbImage};
+use planar::Pose2;
 use rapier3d::prelude::*;
 
 /// Pixels per metre and the world rectangle drawn (x from `X0`, y centred on 0).
@@ -65,10 +65,12 @@ fn fill_convex(img: &mut RgbImage, poly: &[(f32, f32)], color: Rgb<u8>, alpha: f
     let y0 = poly.iter().map(|p| p.1).fold(f32::INFINITY, f32::min).floor().max(0.0) as i64;
     let y1 = (poly.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max).ceil() as i64).min(h - 1);
     // The polygon's winding, from its signed area, decides which side of each edge is inside.
-    let area: f32 = (0..poly.len()).map(|i| {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        a.0 * b.1 - b.0 * a.1
-    }).sum();
+    let area: f32 = (0..poly.len())
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            a.0 * b.1 - b.0 * a.1
+        })
+        .sum();
     let sign = area.signum();
     for y in y0..=y1 {
         for x in x0..=x1 {
@@ -102,13 +104,7 @@ fn object_poses_at(world: &World, pose2d: Pose2) -> Vec<(ColliderHandle, Pose)> 
     // Rotate about the object's own vertical axis through its centre.
     let c = body.translation();
     let turn = Pose::from_parts(c, Rotation::from_rotation_z((pose2d.theta - now.theta) as f32)) * Pose::from_parts(-c, Rotation::IDENTITY);
-    world
-        .object_colliders
-        .iter()
-        .map(|h| {
-            (*h, shift * turn * world.collider_pose(world.physics.colliders.get(*h).unwrap()))
-        })
-        .collect()
+    world.object_colliders.iter().map(|h| (*h, shift * turn * world.collider_pose(world.physics.colliders.get(*h).unwrap()))).collect()
 }
 
 /// Draws the scene from above.

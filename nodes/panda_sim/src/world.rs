@@ -177,12 +177,7 @@ impl World {
         let robot = UrdfRobot::from_robot(&lumped.robot, options, mesh_dir);
         let urdf_links: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();
         let link_names: Vec<String> = urdf_links.iter().map(|&i| lumped.robot.links[i].name.clone()).collect();
-        let handles = robot.insert_using_multibody_joints(
-            &mut physics.bodies,
-            &mut physics.colliders,
-            &mut physics.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
+        let handles = robot.insert_using_multibody_joints(&mut physics.bodies, &mut physics.colliders, &mut physics.multibody_joints, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
         let mut hand_colliders = Vec::new();
         let mut arm_bodies = Vec::new();
         for ((name, link), urdf_link) in link_names.iter().zip(&handles.links).zip(urdf_links) {
@@ -192,11 +187,7 @@ impl World {
             }
             for (c, source) in link.colliders.iter().zip(sources) {
                 let is_hand = source.contains("hand") || source.contains("finger");
-                let groups = if is_hand {
-                    InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And)
-                } else {
-                    InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And)
-                };
+                let groups = if is_hand { InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And) } else { InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And) };
                 let col = physics.colliders.get_mut(c.handle).unwrap();
                 col.set_collision_groups(groups);
                 col.set_friction(OBJECT_FRICTION);
@@ -269,8 +260,7 @@ impl World {
         // either side: the larger reach of the two is the pusher's front.
         world.pusher_reach = world.measure_pusher_reach(1.0).max(world.measure_pusher_reach(-1.0));
         let boxes = world.hand_boxes();
-        world.pusher_parts =
-            world.hand_colliders.clone().iter().zip(&boxes).map(|(c, b)| (world.collider_reach(*c, 1.0).max(world.collider_reach(*c, -1.0)), b.bottom_m)).collect();
+        world.pusher_parts = world.hand_colliders.clone().iter().zip(&boxes).map(|(c, b)| (world.collider_reach(*c, 1.0).max(world.collider_reach(*c, -1.0)), b.bottom_m)).collect();
         world.reset_object(0.5, 0.0, 0.0);
         Ok(world)
     }
@@ -517,9 +507,7 @@ impl World {
     /// impulse. rapier makes predictive contacts out to [`PREDICTION_DISTANCE_M`], so a hand part
     /// that close to the object counts as touching it.
     pub fn hand_touches_object(&self) -> bool {
-        self.hand_colliders.iter().any(|h| {
-            self.object_colliders.iter().any(|o| self.physics.narrow_phase.contact_pair(*h, *o).is_some_and(|p| p.total_impulse_magnitude() > 1e-6))
-        })
+        self.hand_colliders.iter().any(|h| self.object_colliders.iter().any(|o| self.physics.narrow_phase.contact_pair(*h, *o).is_some_and(|p| p.total_impulse_magnitude() > 1e-6)))
     }
 
     /// Simulated time (s) and steps since the world was made.

@@ -35,12 +35,7 @@ struct Sim {
 
 fn start(object: &str, domain: u16) -> Sim {
     let process = Kill(
-        Command::new(env!("CARGO_BIN_EXE_panda_sim"))
-            .args(["--object", object, "--real-time-factor", "0"])
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("NERFPUSH_DATA", data())
-            .spawn()
-            .unwrap(),
+        Command::new(env!("CARGO_BIN_EXE_panda_sim")).args(["--object", object, "--real-time-factor", "0"]).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).spawn().unwrap(),
     );
     let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
     let mut node = GraphNode::with_context(ctx, "test_driver", &NodeConfig::default()).unwrap();
@@ -87,14 +82,7 @@ fn node_pushes_every_object() {
     use std::f64::consts::FRAC_PI_2;
     for (k, (object, contact, direction)) in [("clamp", [0.45, 0.0], 0.0), ("link6", [0.5, 0.06], -FRAC_PI_2), ("link7", [0.45, 0.0], 0.0)].into_iter().enumerate() {
         let mut sim = start(object, 150 + k as u16 * 10 + (std::process::id() % 10) as u16);
-        let cmd = PushCommand {
-            push_id: 10 + k as u64,
-            source: "test".into(),
-            contact_point: Point { x: contact[0], y: contact[1], z: 0.0 },
-            direction,
-            length_m: 0.05,
-            ..Default::default()
-        };
+        let cmd = PushCommand { push_id: 10 + k as u64, source: "test".into(), contact_point: Point { x: contact[0], y: contact[1], z: 0.0 }, direction, length_m: 0.05, ..Default::default() };
         sim.cmds.publish(cmd).unwrap();
         let (r, _) = sim.results.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no PushResult for {object}"));
         assert_eq!(r.push_id, 10 + k as u64);

@@ -95,11 +95,7 @@ impl PushAction {
 
     /// The action with each number clamped into its range (phi wrapped).
     pub fn clamped(&self) -> PushAction {
-        PushAction {
-            phi: wrap_angle(self.phi),
-            theta: self.theta.clamp(THETA_RANGE[0], THETA_RANGE[1]),
-            length_fraction: self.length_fraction.clamp(LENGTH_RANGE[0], LENGTH_RANGE[1]),
-        }
+        PushAction { phi: wrap_angle(self.phi), theta: self.theta.clamp(THETA_RANGE[0], THETA_RANGE[1]), length_fraction: self.length_fraction.clamp(LENGTH_RANGE[0], LENGTH_RANGE[1]) }
     }
 
     /// An action from three numbers in [0, 1) (a sampler's uniforms).

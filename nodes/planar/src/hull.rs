@@ -55,8 +55,7 @@ mod tests {
 
     #[test]
     fn inner_duplicate_and_collinear_points_are_dropped() {
-        let pts: Vec<Point2<f32>> =
-            [(0.0, 0.0), (1.0, 0.0), (0.5, 0.0), (1.0, 1.0), (0.0, 1.0), (0.5, 0.5), (1.0, 1.0 + 1e-9)].iter().map(|&(x, y)| Point2::new(x, y)).collect();
+        let pts: Vec<Point2<f32>> = [(0.0, 0.0), (1.0, 0.0), (0.5, 0.0), (1.0, 1.0), (0.0, 1.0), (0.5, 0.5), (1.0, 1.0 + 1e-9)].iter().map(|&(x, y)| Point2::new(x, y)).collect();
         let h = convex_hull(&pts, 1e-7);
         assert_eq!(h, vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0), Point2::new(1.0, 1.0), Point2::new(0.0, 1.0)]);
         let two = convex_hull(&[Point2::new(0.0f64, 0.0), Point2::new(1.0, 1.0)], 1e-12);

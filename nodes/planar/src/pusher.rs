@@ -30,10 +30,7 @@ pub struct Pusher {
 pub const PANDA_HAND: Pusher = Pusher {
     reach_m: 0.0317,
     standoff_m: 0.02,
-    boxes: &[
-        PusherBox { x: [-0.0317, 0.0317], y: [-0.105, 0.105], bottom_m: 0.037 },
-        PusherBox { x: [-0.0115, 0.0115], y: [-0.0265, 0.0265], bottom_m: -0.010 },
-    ],
+    boxes: &[PusherBox { x: [-0.0317, 0.0317], y: [-0.105, 0.105], bottom_m: 0.037 }, PusherBox { x: [-0.0115, 0.0115], y: [-0.0265, 0.0265], bottom_m: -0.010 }],
 };
 
 impl Pusher {

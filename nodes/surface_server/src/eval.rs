@@ -68,10 +68,7 @@ fn densify(segs: &[[[f64; 2]; 2]], step: f64) -> Vec<[f64; 2]> {
 /// The largest distance from any of `points` to the nearest of `segs`, and the point it is reached at.
 fn directed_at(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> (f64, [f64; 2]) {
     use rayon::prelude::*;
-    points
-        .par_iter()
-        .map(|&p| (segs.iter().map(|s| point_segment(p, s[0], s[1])).fold(f64::INFINITY, f64::min), p))
-        .reduce(|| (0.0, [f64::NAN; 2]), |a, b| if b.0 > a.0 { b } else { a })
+    points.par_iter().map(|&p| (segs.iter().map(|s| point_segment(p, s[0], s[1])).fold(f64::INFINITY, f64::min), p)).reduce(|| (0.0, [f64::NAN; 2]), |a, b| if b.0 > a.0 { b } else { a })
 }
 
 /// Compare the NeRF's `slice` (its mask sigma > tau and its iso-lines `loops`, object frame) with the
@@ -80,7 +77,13 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
     use rayon::prelude::*;
     let segments = mesh.cross_section(object_z);
     let r = slice.res;
-    let exact_mask: Vec<bool> = (0..r * r).into_par_iter().map(|k| { let c = slice.centre(k % r, k / r); inside_robust(&segments, c[0], c[1]) }).collect();
+    let exact_mask: Vec<bool> = (0..r * r)
+        .into_par_iter()
+        .map(|k| {
+            let c = slice.centre(k % r, k / r);
+            inside_robust(&segments, c[0], c[1])
+        })
+        .collect();
     // Distances are to the section's outline: faces inside it, where a visual mesh's parts overlap,
     // are no edge of the object.
     let exact = boundary_segments(&segments, 0.25 * slice.cell);

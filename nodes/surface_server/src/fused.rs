@@ -116,29 +116,7 @@ fn gemm_into(m: usize, n: usize, k: usize, dst: &mut [f32], dst_rs: usize, lhs: 
     assert!(rhs.len() >= span(k, n, rhs_rs, rhs_cs), "gemm: rhs of {} values for [{k}, {n}] at strides ({rhs_rs}, {rhs_cs})", rhs.len());
     // SAFETY: the asserts above keep every element the strides address inside its slice, and dst
     // does not alias lhs or rhs (it is a distinct &mut).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            dst_rs as isize,
-            accumulate,
-            lhs.as_ptr(),
-            lhs_cs,
-            lhs_rs,
-            rhs.as_ptr(),
-            rhs_cs,
-            rhs_rs,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        )
-    }
+    unsafe { gemm::gemm(m, n, k, dst.as_mut_ptr(), 1, dst_rs as isize, accumulate, lhs.as_ptr(), lhs_cs, lhs_rs, rhs.as_ptr(), rhs_cs, rhs_rs, 1.0, 1.0, false, false, false, gemm::Parallelism::None) }
 }
 
 /// `c[m, n] = a[m, k] b[k, n]`, rows in parallel.
@@ -186,7 +164,13 @@ fn relu_in_place(v: &mut [f32]) {
 
 /// `d *= (a > 0)`: the gradient through a ReLU whose output is `a`.
 fn relu_back(d: &mut [f32], a: &[f32]) {
-    d.par_chunks_mut(CHUNK).zip(a.par_chunks(CHUNK)).for_each(|(d, a)| d.iter_mut().zip(a).for_each(|(d, &a)| if a <= 0.0 { *d = 0.0 }));
+    d.par_chunks_mut(CHUNK).zip(a.par_chunks(CHUNK)).for_each(|(d, a)| {
+        d.iter_mut().zip(a).for_each(|(d, &a)| {
+            if a <= 0.0 {
+                *d = 0.0
+            }
+        })
+    });
 }
 
 /// The losses of one step, with the photometric MSE alone (for the PSNR) and the total.
@@ -256,7 +240,13 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
         }
         let da = a - batch.alpha[k];
         alpha_l1 += da.abs() as f64;
-        let sign = if da > 0.0 { 1.0 } else if da < 0.0 { -1.0 } else { 0.0 };
+        let sign = if da > 0.0 {
+            1.0
+        } else if da < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
         d_out[4 * k + 3] = d_a + (w.alpha as f32) * sign / r as f32;
     }
     mse /= (3 * r) as f64;
@@ -278,7 +268,11 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
         let scale = w.haze * w.haze_dt as f64;
         total += scale * ws.sigma.iter().map(|&s| s.clamp(0.0, HAZE_SIGMA) as f64).sum::<f64>() / n as f64;
         let d = (scale / n as f64) as f32;
-        d_sigma.iter_mut().zip(&ws.sigma).for_each(|(ds, &s)| if s < HAZE_SIGMA { *ds += d });
+        d_sigma.iter_mut().zip(&ws.sigma).for_each(|(ds, &s)| {
+            if s < HAZE_SIGMA {
+                *ds += d
+            }
+        });
     }
 
     // Colour MLP, backwards.

@@ -4,12 +4,12 @@
 //! of both (`figures`).
 pub mod camera;
 pub mod dataset;
-pub mod mesh;
-pub mod nerf;
-pub mod ops;
-pub mod render;
 pub mod eval;
 pub mod figures;
 pub mod fused;
-pub mod surface;
+pub mod mesh;
+pub mod nerf;
 pub mod node;
+pub mod ops;
+pub mod render;
+pub mod surface;

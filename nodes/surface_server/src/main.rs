@@ -55,13 +55,7 @@ fn run(args: Args) -> Result<()> {
     } else {
         tracing::warn!("no contour at start: {}", first.message);
     }
-    tracing::info!(
-        "surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms",
-        args.model.display(),
-        sidecar.steps,
-        first.message,
-        first.elapsed_ms
-    );
+    tracing::info!("surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms", args.model.display(), sidecar.steps, first.message, first.elapsed_ms);
     while !stop.load(Ordering::Relaxed) {
         match server.receive_request() {
             Ok(Some((id, req))) => {

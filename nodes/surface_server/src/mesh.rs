@@ -25,22 +25,14 @@ impl ColoredMesh {
     pub fn from_urdf_visuals(urdf_path: &Path) -> Result<ColoredMesh> {
         let robot = urdf_rs::read_file(urdf_path).with_context(|| format!("reading URDF {}", urdf_path.display()))?;
         let base = urdf_path.parent().unwrap_or(Path::new("."));
-        let named: std::collections::HashMap<String, [f32; 3]> = robot
-            .materials
-            .iter()
-            .filter_map(|m| m.color.as_ref().map(|c| (m.name.clone(), [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32])))
-            .collect();
+        let named: std::collections::HashMap<String, [f32; 3]> =
+            robot.materials.iter().filter_map(|m| m.color.as_ref().map(|c| (m.name.clone(), [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32]))).collect();
         let mut out = ColoredMesh::default();
         for link in &robot.links {
             for visual in &link.visual {
-                let urdf_color = visual.material.as_ref().and_then(|m| {
-                    m.color.as_ref().map(|c| [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32]).or_else(|| named.get(&m.name).copied())
-                });
+                let urdf_color = visual.material.as_ref().and_then(|m| m.color.as_ref().map(|c| [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32]).or_else(|| named.get(&m.name).copied()));
                 let o = &visual.origin;
-                let pose = Isometry3::from_parts(
-                    Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
-                    UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
-                );
+                let pose = Isometry3::from_parts(Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]), UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]));
                 let part = match &visual.geometry {
                     urdf_rs::Geometry::Box { size } => ColoredMesh::cuboid([size[0], size[1], size[2]], urdf_color.unwrap_or(DEFAULT_COLOR)),
                     urdf_rs::Geometry::Mesh { filename, scale } => {
@@ -69,13 +61,7 @@ impl ColoredMesh {
         let scene = mesh_loader::Loader::default().load(path).with_context(|| format!("loading mesh {}", path.display()))?;
         let mut out = ColoredMesh::default();
         for (i, mesh) in scene.meshes.iter().enumerate() {
-            let color = scene
-                .materials
-                .get(i)
-                .and_then(|m| m.color.diffuse)
-                .map(|c| [c[0], c[1], c[2]])
-                .or(fallback)
-                .unwrap_or(DEFAULT_COLOR);
+            let color = scene.materials.get(i).and_then(|m| m.color.diffuse).map(|c| [c[0], c[1], c[2]]).or(fallback).unwrap_or(DEFAULT_COLOR);
             let base = out.vertices.len() as u32;
             out.vertices.extend(mesh.vertices.iter().map(|v| Point3::new(v[0] as f64, v[1] as f64, v[2] as f64)));
             for f in &mesh.faces {
@@ -92,9 +78,7 @@ impl ColoredMesh {
     /// An axis-aligned box centred on the origin.
     pub fn cuboid(size: [f64; 3], color: [f32; 3]) -> ColoredMesh {
         let h = Vector3::new(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0);
-        let vertices = (0..8)
-            .map(|i| Point3::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z }))
-            .collect();
+        let vertices = (0..8).map(|i| Point3::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z })).collect();
         // Outward-facing, counter-clockwise seen from outside.
         let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
         let mut triangles = Vec::new();

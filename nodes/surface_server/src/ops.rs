@@ -133,10 +133,7 @@ unsafe fn encode_level_avx2(level: &Level, t: usize, f: usize, pos: &[f32], tab:
             } else {
                 _mm256_and_si256(_mm256_xor_si256(_mm256_xor_si256(bx, _mm256_mullo_epi32(by, p1)), _mm256_mullo_epi32(bz, p2)), mask)
             };
-            let w = _mm256_mul_ps(
-                _mm256_mul_ps(if ci == 0 { w0[0] } else { w1[0] }, if cj == 0 { w0[1] } else { w1[1] }),
-                if ck == 0 { w0[2] } else { w1[2] },
-            );
+            let w = _mm256_mul_ps(_mm256_mul_ps(if ci == 0 { w0[0] } else { w1[0] }, if cj == 0 { w0[1] } else { w1[1] }), if ck == 0 { w0[2] } else { w1[2] });
             let i2 = _mm256_slli_epi32::<1>(idx);
             a0 = _mm256_fmadd_ps(w, _mm256_i32gather_ps::<4>(tab.as_ptr(), i2), a0);
             a1 = _mm256_fmadd_ps(w, _mm256_i32gather_ps::<4>(tab.as_ptr().add(1), i2), a1);
@@ -201,14 +198,7 @@ impl HashEncode {
     pub fn forward_slice(&self, pos: &[f32], table: &[f32], out: &mut [f32]) {
         let (f, t, nl) = (self.features, self.table_size, self.levels.len());
         // One level per task: each level's table stays in cache. Then interleave.
-        let per_level: Vec<Vec<f32>> = self
-            .levels
-            .par_iter()
-            .enumerate()
-            .map(|(l, level)| {
-                encode_level(level, t, f, pos, &table[l * t * f..(l + 1) * t * f])
-            })
-            .collect();
+        let per_level: Vec<Vec<f32>> = self.levels.par_iter().enumerate().map(|(l, level)| encode_level(level, t, f, pos, &table[l * t * f..(l + 1) * t * f])).collect();
         out.par_chunks_mut(nl * f).enumerate().for_each(|(i, row)| {
             for (l, o) in per_level.iter().enumerate() {
                 row[l * f..(l + 1) * f].copy_from_slice(&o[i * f..(i + 1) * f]);
@@ -572,7 +562,12 @@ mod tests {
         assert!((out[3] - a).abs() < 1e-5, "{} vs {a}", out[3]);
         assert!((out[2] - 0.8 * a).abs() < 1e-5);
         // A colour ramp c(t) = t: integral of t sigma exp(-sigma t) dt over [0, L].
-        let rgb: Vec<f32> = (0..n).flat_map(|i| { let t = (i as f32 + 0.0) * len / n as f32; [t, t, t] }).collect();
+        let rgb: Vec<f32> = (0..n)
+            .flat_map(|i| {
+                let t = (i as f32 + 0.0) * len / n as f32;
+                [t, t, t]
+            })
+            .collect();
         let out = op.forward_slice(&vec![sigma; n as usize], &rgb);
         let exact = (1.0 - (-sigma * len).exp() * (1.0 + sigma * len)) / sigma;
         assert!((out[0] - exact).abs() < 2e-3, "{} vs {exact}", out[0]);

@@ -97,7 +97,13 @@ pub fn marching_squares(values: &[f32], w: usize, h: usize, level: f32) -> Vec<V
         } else {
             let v = values[(j - 1) * w + (i - 1)] - level;
             // Exactly on the level counts as inside, consistently with `v > 0` elsewhere being inside.
-            if v == 0.0 { f32::MIN_POSITIVE } else if v.is_nan() { -1.0 } else { v }
+            if v == 0.0 {
+                f32::MIN_POSITIVE
+            } else if v.is_nan() {
+                -1.0
+            } else {
+                v
+            }
         }
     };
     // Edge ids: horizontal edge from (i, j) to (i+1, j) is 2 (j pw + i); vertical (i, j)-(i, j+1) is +1.
@@ -138,8 +144,20 @@ pub fn marching_squares(values: &[f32], w: usize, h: usize, level: f32) -> Vec<V
                 4 | 11 => vec![(right, top)],
                 6 | 9 => vec![(bottom, top)],
                 7 | 8 => vec![(left, top)],
-                5 => if centre_in { vec![(bottom, right), (left, top)] } else { vec![(left, bottom), (right, top)] },
-                10 => if centre_in { vec![(left, bottom), (right, top)] } else { vec![(bottom, right), (left, top)] },
+                5 => {
+                    if centre_in {
+                        vec![(bottom, right), (left, top)]
+                    } else {
+                        vec![(left, bottom), (right, top)]
+                    }
+                }
+                10 => {
+                    if centre_in {
+                        vec![(left, bottom), (right, top)]
+                    } else {
+                        vec![(bottom, right), (left, top)]
+                    }
+                }
                 _ => unreachable!(),
             };
             for (p, q) in pairs {
@@ -256,7 +274,11 @@ mod tests {
         let v = grid(res, |x, y| {
             let sq = (10.0..40.0).contains(&x) && (10.0..40.0).contains(&y) && !((20.0..30.0).contains(&x) && (20.0..30.0).contains(&y));
             let speck = (50.0..53.0).contains(&x) && (50.0..53.0).contains(&y);
-            if sq || speck { 5.0 } else { 0.0 }
+            if sq || speck {
+                5.0
+            } else {
+                0.0
+            }
         });
         let slice = Slice { z_m: 0.0, res, x0: 0.0, y0: 0.0, cell: 0.001, sigma: v };
         let s = extract(&slice, 1.0, 100).unwrap();

@@ -82,14 +82,19 @@ fn missing_and_corrupt_inputs_name_the_file() {
     let err = format!("{:#}", Dataset::load(&dir.path().join("nowhere"), "train").err().unwrap());
     assert!(err.contains("transforms_train.json"), "{err}");
 
-    std::fs::write(dir.path().join("transforms_train.json"), r#"{"camera_angle_x": 0.7, "frames": [{"file_path": "./train/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]}"#).unwrap();
+    std::fs::write(dir.path().join("transforms_train.json"), r#"{"camera_angle_x": 0.7, "frames": [{"file_path": "./train/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]}"#)
+        .unwrap();
     let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
     assert!(err.contains("r_0.png"), "{err}");
     std::fs::write(dir.path().join("transforms_train.json"), r#"{"frames": "no"}"#).unwrap();
     let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
     assert!(err.contains("frames"), "{err}");
     let frame = r#""nerfpush_frame": {"scale": 1.0, "offset_m": [0, 0, 0], "aabb": [[-1, -1, -1], [1, 1, 1]], "bound_radius": -1.0}"#;
-    std::fs::write(dir.path().join("transforms_train.json"), format!(r#"{{"camera_angle_x": 0.7, {frame}, "frames": [{{"file_path": "./train/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}}]}}"#)).unwrap();
+    std::fs::write(
+        dir.path().join("transforms_train.json"),
+        format!(r#"{{"camera_angle_x": 0.7, {frame}, "frames": [{{"file_path": "./train/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}}]}}"#),
+    )
+    .unwrap();
     let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
     assert!(err.contains("transforms_train.json") && err.contains("bound_radius"), "{err}");
 

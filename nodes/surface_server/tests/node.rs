@@ -29,13 +29,8 @@ fn node_answers_get_surface_and_latches_the_contour() {
     nerf.save(&model, &sidecar).unwrap();
 
     let domain = 150 + (std::process::id() % 50) as u16;
-    let _server = Kill(
-        Command::new(env!("CARGO_BIN_EXE_surface_server"))
-            .args(["--model", model.to_str().unwrap(), "--z", "0.1", "--points", "16"])
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .spawn()
-            .unwrap(),
-    );
+    let _server =
+        Kill(Command::new(env!("CARGO_BIN_EXE_surface_server")).args(["--model", model.to_str().unwrap(), "--z", "0.1", "--points", "16"]).env("ROS_DOMAIN_ID", domain.to_string()).spawn().unwrap());
     let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();
     let mut node = GraphNode::with_context(ctx, "test_client", &NodeConfig::default()).unwrap();
     // A late subscriber still gets the contour published at start.

@@ -114,13 +114,7 @@ impl BagReader {
                         break;
                     };
                     ch.message_count += 1;
-                    reader.messages.push(Stored {
-                        channel_id: header.channel_id,
-                        sequence: header.sequence,
-                        log_time: header.log_time,
-                        publish_time: header.publish_time,
-                        data: data.into_owned(),
-                    });
+                    reader.messages.push(Stored { channel_id: header.channel_id, sequence: header.sequence, log_time: header.log_time, publish_time: header.publish_time, data: data.into_owned() });
                 }
                 Record::DataEnd(_) => break,
                 _ => {}
@@ -161,13 +155,7 @@ impl BagReader {
 
     /// Messages in log-time order.
     pub fn messages(&self) -> impl Iterator<Item = BagMessage<'_>> {
-        self.messages.iter().map(|m| BagMessage {
-            channel_id: m.channel_id,
-            sequence: m.sequence,
-            log_time: m.log_time as i64,
-            publish_time: m.publish_time as i64,
-            data: &m.data,
-        })
+        self.messages.iter().map(|m| BagMessage { channel_id: m.channel_id, sequence: m.sequence, log_time: m.log_time as i64, publish_time: m.publish_time as i64, data: &m.data })
     }
 
     pub fn start_ns(&self) -> i64 {

@@ -52,10 +52,7 @@ impl BagWriter {
     /// writes a temporary file that is renamed into place).
     pub(crate) fn create_file(path: &Path, dir: &Path, file_name: &str) -> Result<BagWriter, BagError> {
         let file = File::create(path).map_err(io(path))?;
-        let options = mcap::WriteOptions::new()
-            .profile("ros2")
-            .library(concat!("nerfpush-", env!("CARGO_PKG_VERSION")))
-            .compression(None);
+        let options = mcap::WriteOptions::new().profile("ros2").library(concat!("nerfpush-", env!("CARGO_PKG_VERSION"))).compression(None);
         let mcap = options.create(BufWriter::with_capacity(1 << 20, file))?;
         Ok(BagWriter {
             dir: dir.to_path_buf(),
@@ -83,14 +80,7 @@ impl BagWriter {
 
     /// [`add_channel`](Self::add_channel) with the topic's type hash given (reindex keeps the one
     /// a bag has); `None` or an empty one falls back to nerfpush_msgs' hash for the type.
-    pub fn add_channel_with_hash(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        schema: Option<&str>,
-        offered_qos: &[QosProfile],
-        type_hash: Option<&str>,
-    ) -> Result<usize, BagError> {
+    pub fn add_channel_with_hash(&mut self, topic: &str, type_name: &str, schema: Option<&str>, offered_qos: &[QosProfile], type_hash: Option<&str>) -> Result<usize, BagError> {
         let text = match schema {
             Some(s) => s.to_string(),
             None => nerfpush_msgs::lookup(type_name).map(|t| nerfpush_msgs::schema::schema_text(&t)).unwrap_or_default(),
@@ -107,13 +97,7 @@ impl BagWriter {
         let mcap_id = self.mcap.add_channel(schema_id, topic, "cdr", &meta)?;
         self.channels.push(Channel {
             mcap_id,
-            info: TopicInfo {
-                name: topic.into(),
-                type_name: type_name.into(),
-                offered_qos: offered_qos.to_vec(),
-                type_description_hash: hash,
-                message_count: 0,
-            },
+            info: TopicInfo { name: topic.into(), type_name: type_name.into(), offered_qos: offered_qos.to_vec(), type_description_hash: hash, message_count: 0 },
             sequence: 0,
         });
         Ok(self.channels.len() - 1)
@@ -124,12 +108,7 @@ impl BagWriter {
         let ch = &mut self.channels[channel];
         ch.sequence = ch.sequence.wrapping_add(1);
         ch.info.message_count += 1;
-        let header = MessageHeader {
-            channel_id: ch.mcap_id,
-            sequence: ch.sequence,
-            log_time: log_time.max(0) as u64,
-            publish_time: publish_time.max(0) as u64,
-        };
+        let header = MessageHeader { channel_id: ch.mcap_id, sequence: ch.sequence, log_time: log_time.max(0) as u64, publish_time: publish_time.max(0) as u64 };
         self.mcap.write_to_known_channel(&header, data)?;
         self.count += 1;
         self.start_ns = self.start_ns.min(log_time);

@@ -41,15 +41,7 @@ pub fn bin(name: &str) -> PathBuf {
 
 /// `name ARGS` in ROS domain `domain`, as a user starts it.
 pub fn start(name: &str, args: &[&str], domain: u16) -> Kill {
-    Kill(
-        Command::new(bin(name))
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("NERFPUSH_DATA", data())
-            .stdin(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {name}: {e}")),
-    )
+    Kill(Command::new(bin(name)).args(args).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).stdin(Stdio::null()).spawn().unwrap_or_else(|e| panic!("starting {name}: {e}")))
 }
 
 /// `nerfpush ARGS`, its stdout; fails the test with its stderr if it fails.
@@ -70,7 +62,27 @@ pub fn small_cube_nerf() -> &'static Path {
             let _ = std::fs::remove_dir_all(&dir);
             run(&["nerf", "render", "--object", "cube", "--out", dataset.to_str().unwrap(), "--views", "60", "--size", "128"], 0);
             let tmp = dir.join("model.partial");
-            run(&["nerf", "train", "--data", dataset.to_str().unwrap(), "--out", tmp.to_str().unwrap(), "--steps", "600", "--max-seconds", "900", "--samples", "8192", "--log2-table-size", "14", "--max-resolution", "256"], 0);
+            run(
+                &[
+                    "nerf",
+                    "train",
+                    "--data",
+                    dataset.to_str().unwrap(),
+                    "--out",
+                    tmp.to_str().unwrap(),
+                    "--steps",
+                    "600",
+                    "--max-seconds",
+                    "900",
+                    "--samples",
+                    "8192",
+                    "--log2-table-size",
+                    "14",
+                    "--max-resolution",
+                    "256",
+                ],
+                0,
+            );
             std::fs::rename(&tmp, &model).unwrap();
         }
         model

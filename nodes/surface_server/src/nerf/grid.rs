@@ -45,7 +45,13 @@ impl Nerf {
         }
         let sigma = self.density(&pts)?;
         for ((c, s), &out) in self.grid.iter_mut().zip(sigma).zip(&self.outside_bound) {
-            *c = if out { 0.0 } else if *c == f32::MAX { s } else { (*c * 0.8).max(s) };
+            *c = if out {
+                0.0
+            } else if *c == f32::MAX {
+                s
+            } else {
+                (*c * 0.8).max(s)
+            };
         }
         Ok(())
     }

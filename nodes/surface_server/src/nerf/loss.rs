@@ -11,13 +11,36 @@ impl Nerf {
     /// `fused::train_step` on this network's parameters (read in place): the loss `graph_loss` builds
     /// with the same weights `w`, with its gradients left in `ws.grads`.
     #[allow(clippy::too_many_arguments)]
-    pub fn fused_step(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32], photo: &[f32], w: fused::LossWeights, ws: &mut fused::Workspace) -> Result<fused::StepLoss> {
+    pub fn fused_step(
+        &self,
+        pos: &[f32],
+        dirs: &[f32],
+        composite: &Composite,
+        target: &[f32],
+        bg: &[f32],
+        alpha_gt: &[f32],
+        inside: &[f32],
+        photo: &[f32],
+        w: fused::LossWeights,
+        ws: &mut fused::Workspace,
+    ) -> Result<fused::StepLoss> {
         let (pos, inside) = (self.unit(pos), self.unit(inside));
         let batch = fused::Batch { pos: &pos, dirs, composite, target, bg, alpha: alpha_gt, inside: &inside, photo };
         let guards: Vec<_> = self.vars().iter().map(|v| v.storage_and_layout()).collect();
         let host: Vec<&[f32]> = guards.iter().map(|(s, l)| cpu_slice(s, l)).collect::<Result<_>>()?;
         let encoder = self.encoder();
-        let net = fused::Net { encoder: &encoder, table: host[0], w1: host[1], w2: host[2], c1: host[3], c2: host[4], c3: host[5], hidden: self.config.hidden, geo: self.config.geo_features, density_bias: self.config.density_bias };
+        let net = fused::Net {
+            encoder: &encoder,
+            table: host[0],
+            w1: host[1],
+            w2: host[2],
+            c1: host[3],
+            c2: host[4],
+            c3: host[5],
+            hidden: self.config.hidden,
+            geo: self.config.geo_features,
+            density_bias: self.config.density_bias,
+        };
         Ok(fused::train_step(&net, &batch, w, ws))
     }
 
@@ -27,7 +50,18 @@ impl Nerf {
     /// and the MSE alone. `fused::train_step` computes the same loss and its gradients by hand; this
     /// is the reference it is tested against, and the path for non-CPU devices.
     #[allow(clippy::too_many_arguments)]
-    pub fn graph_loss(&self, pos: &[f32], dirs: &[f32], composite: &Composite, target: &[f32], bg: &[f32], alpha_gt: &[f32], inside: &[f32], photo: &[f32], w: fused::LossWeights) -> Result<(Tensor, f64)> {
+    pub fn graph_loss(
+        &self,
+        pos: &[f32],
+        dirs: &[f32],
+        composite: &Composite,
+        target: &[f32],
+        bg: &[f32],
+        alpha_gt: &[f32],
+        inside: &[f32],
+        photo: &[f32],
+        w: fused::LossWeights,
+    ) -> Result<(Tensor, f64)> {
         let n_rays = composite.samples.rays.len();
         let device = &self.device;
         let head = self.density_head(pos)?;

@@ -71,7 +71,23 @@ impl Default for FlatConfig {
 impl From<NerfConfig> for FlatConfig {
     fn from(c: NerfConfig) -> Self {
         let ModelConfig { levels, features_per_level, log2_table_size, base_resolution, max_resolution, hidden, geo_features, grid_resolution, steps_per_diagonal, density_bias } = c.model;
-        let TrainConfig { target_samples, solid_prior_weight, solid_prior_depth_steps, solid_prior_max_depth, haze_weight, alpha_weight, photo_weight, carve_fraction, edge_fraction, time_schedule, prune_floaters, lr, steps, max_seconds, seed } = c.train;
+        let TrainConfig {
+            target_samples,
+            solid_prior_weight,
+            solid_prior_depth_steps,
+            solid_prior_max_depth,
+            haze_weight,
+            alpha_weight,
+            photo_weight,
+            carve_fraction,
+            edge_fraction,
+            time_schedule,
+            prune_floaters,
+            lr,
+            steps,
+            max_seconds,
+            seed,
+        } = c.train;
         FlatConfig {
             levels,
             features_per_level,
@@ -133,7 +149,23 @@ impl From<FlatConfig> for NerfConfig {
         } = f;
         NerfConfig {
             model: ModelConfig { levels, features_per_level, log2_table_size, base_resolution, max_resolution, hidden, geo_features, grid_resolution, steps_per_diagonal, density_bias },
-            train: TrainConfig { target_samples, solid_prior_weight, solid_prior_depth_steps, solid_prior_max_depth, haze_weight, alpha_weight, photo_weight, carve_fraction, edge_fraction, time_schedule, prune_floaters, lr, steps, max_seconds, seed },
+            train: TrainConfig {
+                target_samples,
+                solid_prior_weight,
+                solid_prior_depth_steps,
+                solid_prior_max_depth,
+                haze_weight,
+                alpha_weight,
+                photo_weight,
+                carve_fraction,
+                edge_fraction,
+                time_schedule,
+                prune_floaters,
+                lr,
+                steps,
+                max_seconds,
+                seed,
+            },
         }
     }
 }
@@ -207,7 +239,18 @@ mod tests {
     fn model_json_written_before_the_split_reads_and_writes_back_the_same() {
         let old = r#"{"levels":8,"features_per_level":4,"log2_table_size":14,"base_resolution":12,"max_resolution":256,"hidden":32,"geo_features":8,"grid_resolution":32,"steps_per_diagonal":256,"target_samples":8192,"density_bias":2.5,"solid_prior_weight":0.004,"solid_prior_depth_steps":3.0,"solid_prior_max_depth":0.5,"haze_weight":0.25,"alpha_weight":0.2,"photo_weight":0.1,"carve_fraction":0.24,"edge_fraction":0.4,"time_schedule":true,"prune_floaters":false,"lr":0.02,"steps":3000,"max_seconds":120.0,"seed":7}"#;
         let c: NerfConfig = serde_json::from_str(old).unwrap();
-        let model = ModelConfig { levels: 8, features_per_level: 4, log2_table_size: 14, base_resolution: 12, max_resolution: 256, hidden: 32, geo_features: 8, grid_resolution: 32, steps_per_diagonal: 256, density_bias: 2.5 };
+        let model = ModelConfig {
+            levels: 8,
+            features_per_level: 4,
+            log2_table_size: 14,
+            base_resolution: 12,
+            max_resolution: 256,
+            hidden: 32,
+            geo_features: 8,
+            grid_resolution: 32,
+            steps_per_diagonal: 256,
+            density_bias: 2.5,
+        };
         assert_eq!(c.model, model);
         let train = TrainConfig {
             target_samples: 8192,

@@ -327,11 +327,17 @@ mod tests {
                         let o = cam.origin.coords;
                         let b = o.dot(&d);
                         let disc = b * b - (o.norm_squared() - 0.25);
-                        if disc < 0.0 { return f32::INFINITY; }
+                        if disc < 0.0 {
+                            return f32::INFINITY;
+                        }
                         let t = -b - disc.sqrt();
                         // The view from +x sees 0.3 deep into a pit around the x axis.
                         let hit = o + d * t;
-                        if e[0] > 0.0 && hit.y.hypot(hit.z) < 0.15 { (t + 0.3) as f32 } else { t as f32 }
+                        if e[0] > 0.0 && hit.y.hypot(hit.z) < 0.15 {
+                            (t + 0.3) as f32
+                        } else {
+                            t as f32
+                        }
                     })
                     .collect();
                 (cam, 1, depth)

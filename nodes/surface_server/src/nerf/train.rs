@@ -154,7 +154,14 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
         let m = marched.samples.deltas.len();
         // The learning-rate schedule counts the wall time too only with `time_schedule`.
         let spent = if settings.time_schedule { used } else { step as f64 / settings.steps as f64 };
-        let lr = settings.lr * if spent >= 0.9 { 0.1 } else if spent >= 0.75 { 0.33 } else { 1.0 };
+        let lr = settings.lr
+            * if spent >= 0.9 {
+                0.1
+            } else if spent >= 0.75 {
+                0.33
+            } else {
+                1.0
+            };
         let weights = loss_weights(&settings, carving, nerf.step_size());
         let loss = if m == 0 {
             // Every ray missed the occupied cells: the prediction is the background, exactly.
@@ -209,7 +216,15 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
         tracing::info!("cleared {cleared} occupancy cells not connected to the object");
     }
     let train_seconds = started.elapsed().as_secs_f64();
-    let sidecar = Sidecar { format: FORMAT.into(), config: NerfConfig { model: nerf.config.clone(), train: settings }, frame: data.frame.clone(), dataset: data.dir.display().to_string(), train_seconds, steps: step, log };
+    let sidecar = Sidecar {
+        format: FORMAT.into(),
+        config: NerfConfig { model: nerf.config.clone(), train: settings },
+        frame: data.frame.clone(),
+        dataset: data.dir.display().to_string(),
+        train_seconds,
+        steps: step,
+        log,
+    };
     Ok((nerf, sidecar))
 }
 
@@ -248,7 +263,20 @@ mod tests {
     fn carving_then_priors_trains() {
         let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5], [-3.0, 0.3, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();
         // A disc of object in the middle of each view, over transparency.
-        let images: Vec<Vec<[f32; 4]>> = (0..3).map(|_| (0..256).map(|k| { let (x, y) = ((k % 16) as f32 - 7.5, (k / 16) as f32 - 7.5); if x * x + y * y < 16.0 { [0.2, 0.6, 0.4, 1.0] } else { [0.0; 4] } }).collect()).collect();
+        let images: Vec<Vec<[f32; 4]>> = (0..3)
+            .map(|_| {
+                (0..256)
+                    .map(|k| {
+                        let (x, y) = ((k % 16) as f32 - 7.5, (k / 16) as f32 - 7.5);
+                        if x * x + y * y < 16.0 {
+                            [0.2, 0.6, 0.4, 1.0]
+                        } else {
+                            [0.0; 4]
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
         let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
         let model = ModelConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
         let settings = TrainConfig { steps: 6, target_samples: 1024, photo_weight: 1.0, carve_fraction: 0.5, ..Default::default() };

@@ -132,7 +132,6 @@ fn validation_names_the_bad_field() {
     assert!(p.validate().is_ok());
     p.pose.position.y = f64::NAN;
     assert_eq!(p.validate().unwrap_err().field, "pose.position.y");
-    let mut j = nerfpush_msgs::JointState::default();
-    j.position = vec![0.0, f64::INFINITY];
+    let j = nerfpush_msgs::JointState { position: vec![0.0, f64::INFINITY], ..Default::default() };
     assert_eq!(j.validate().unwrap_err().field, "position[1]");
 }

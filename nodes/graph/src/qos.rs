@@ -75,7 +75,7 @@ fn parse_duration(v: Option<&Value>) -> Option<Duration> {
     let sec = v.get("sec").and_then(Value::as_i64).unwrap_or(0);
     let nsec = v.get("nsec").and_then(Value::as_i64).unwrap_or(0);
     // 0/0 is "system default" in older bags; both it and the infinite marker mean no limit.
-    if (sec == 0 && nsec == 0) || sec >= INFINITE_SEC || sec < 0 {
+    if (sec == 0 && nsec == 0) || !(0..INFINITE_SEC).contains(&sec) {
         None
     } else {
         Some(Duration::new(sec as u64, nsec.clamp(0, 999_999_999) as u32))

@@ -236,7 +236,7 @@ fn load(seconds: f64) -> Result<()> {
         })
         .map_err(|e| anyhow!("{e:?}"))?;
         n_js += 1;
-        if tick % 10 == 0 {
+        if tick.is_multiple_of(10) {
             pose.publish(PoseStamped { header: Header::new(stamp, "world"), pose: Pose { orientation: Quaternion::from_yaw(t), ..Default::default() } }).map_err(|e| anyhow!("{e:?}"))?;
             n_pose += 1;
         }

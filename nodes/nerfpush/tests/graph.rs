@@ -115,7 +115,7 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
         assert!(bag.join(format!("worker_{k}/metadata.yaml")).exists(), "worker {k} wrote no bag");
     }
     // A trajectory of 4 pushes: a reset every 4 pushes, so more than one trajectory per worker.
-    let (ts, summary) = dynamics::data::load(&[bag.clone()]).unwrap();
+    let (ts, summary) = dynamics::data::load(std::slice::from_ref(&bag)).unwrap();
     assert!(summary.trajectories >= 4 && ts.len() >= 20, "{summary:?}");
     assert!(summary.r_g.is_some_and(|r| (r - (0.02f64 / 12.0).sqrt()).abs() < 0.01), "r_g from the NeRF contour: {summary:?}");
 

@@ -124,9 +124,9 @@ unsafe fn encode_level_avx2(level: &Level, t: usize, f: usize, pos: &[f32], tab:
         let (mut a0, mut a1) = (zero, zero);
         for c in 0..8 {
             let (ci, cj, ck) = (c & 1, (c >> 1) & 1, c >> 2);
-            let bx = _mm256_add_epi32(b[0], _mm256_set1_epi32(ci as i32));
-            let by = _mm256_add_epi32(b[1], _mm256_set1_epi32(cj as i32));
-            let bz = _mm256_add_epi32(b[2], _mm256_set1_epi32(ck as i32));
+            let bx = _mm256_add_epi32(b[0], _mm256_set1_epi32(ci));
+            let by = _mm256_add_epi32(b[1], _mm256_set1_epi32(cj));
+            let bz = _mm256_add_epi32(b[2], _mm256_set1_epi32(ck));
             let idx = if level.dense {
                 let ns = _mm256_set1_epi32(nside);
                 _mm256_add_epi32(bx, _mm256_mullo_epi32(ns, _mm256_add_epi32(by, _mm256_mullo_epi32(ns, bz))))

@@ -81,7 +81,7 @@ impl Default for TrainConfig {
 impl TrainConfig {
     pub fn validate(&self) -> Result<()> {
         let c = self;
-        if !(c.lr > 0.0 && c.lr.is_finite()) || !(c.max_seconds > 0.0) {
+        if !(c.lr > 0.0 && c.lr.is_finite() && c.max_seconds > 0.0) {
             bail!("config: lr and max_seconds must be positive");
         }
         for (name, w) in [("alpha_weight", c.alpha_weight), ("haze_weight", c.haze_weight), ("solid_prior_weight", c.solid_prior_weight), ("photo_weight", c.photo_weight)] {

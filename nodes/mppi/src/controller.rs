@@ -5,7 +5,7 @@
 //! the plan moved by the exponentially weighted noise (temperature lambda); warm-started by
 //! shifting the plan one push after each command. Seeded, so a replay gives the same commands.
 use planar::action::{LENGTH_RANGE, THETA_RANGE};
-use planar::{wrap_angle, Pose2, PushAction};
+use planar::{wrap_angle, Contour, Pose2, PushAction, ARM_REACH_M, MAX_PUSH_LENGTH_M};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -52,12 +52,35 @@ pub struct MppiConfig {
     /// The cost's weight of the squared angle error (the SE(2) loss's r_g).
     pub r_g: f64,
     pub seed: u64,
+    /// Added to a rollout's cost for each push the arm could not make: the finger would come
+    /// down, or the push end, outside [`planar::ARM_REACH_M`] (needs the contour, [`Mppi::set_contour`]).
+    pub reach_penalty: f64,
+    /// Added to a rollout's cost when its first push is predicted to move the object less than
+    /// 2 mm and 0.02 rad: a push the model expects to miss or glance off spends the episode's
+    /// budget for nothing (near the goal MPPI otherwise "waits" with such pushes).
+    pub idle_penalty: f64,
 }
 
 impl Default for MppiConfig {
     fn default() -> Self {
-        MppiConfig { samples: 1000, horizon_steps: 10, temperature: 0.002, noise_sigma: [1.0, 0.6, 0.3], terminal_weight: 5.0, iterations: 3, r_g: 0.04, seed: 1 }
+        MppiConfig {
+            samples: 1000,
+            horizon_steps: 10,
+            temperature: 0.002,
+            noise_sigma: [1.0, 0.6, 0.3],
+            terminal_weight: 5.0,
+            iterations: 3,
+            r_g: 0.04,
+            seed: 1,
+            reach_penalty: 1.0,
+            idle_penalty: 1.0,
+        }
     }
+}
+
+/// Whether a predicted motion (in the object's frame) is no motion to speak of.
+fn idle(motion: &Pose2) -> bool {
+    motion.x.hypot(motion.y) < 0.002 && wrap_angle(motion.theta).abs() < 0.02
 }
 
 /// The SE(2) distance of `x` to `goal` (the report's loss, with r_g on the squared angle).
@@ -65,8 +88,53 @@ pub fn cost(x: &Pose2, goal: &Pose2, r_g: f64) -> f64 {
     planar::se2_loss(x, goal, r_g)
 }
 
+/// Where the finger comes down and where the push ends for an action, from the contour: phi in
+/// 1024 bins, each with its contact point (the report's max-dot-product rule at the bin's
+/// centre) and the direction from it to the centre of mass.
+struct Reach {
+    bins: Vec<([f64; 2], f64)>,
+}
+
+const REACH_BINS: usize = 1024;
+/// How far behind the contact, along the push, the finger tip is taken to come down (m). With
+/// nothing in the way it is 0.0315 (the closed fingers' half depth and the simulator's 2 cm
+/// standoff); action_sampler's descent check moves it farther back over an overhang: in the
+/// recorded pushes its median was 0.042-0.047 m and its 90th percentile 0.067-0.107 m.
+const DESCENT_BEHIND_M: f64 = 0.055;
+
+impl Reach {
+    fn new(contour: &Contour) -> Option<Reach> {
+        let bins = (0..REACH_BINS)
+            .map(|b| {
+                let phi = -std::f64::consts::PI + (b as f64 + 0.5) * std::f64::consts::TAU / REACH_BINS as f64;
+                planar::action::contact_index(contour, phi).map(|k| {
+                    let p = contour.points()[k];
+                    (p, (-p[1]).atan2(-p[0]))
+                })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(Reach { bins })
+    }
+
+    /// Whether the arm can make `a` with the object at `x`.
+    fn reachable(&self, x: &Pose2, a: &PushAction) -> bool {
+        let b = (((a.phi + std::f64::consts::PI) / std::f64::consts::TAU * REACH_BINS as f64) as usize).min(REACH_BINS - 1);
+        let (p, to_com) = self.bins[b];
+        let c = x.transform_point(p);
+        let (sin, cos) = (x.theta + to_com + a.theta).sin_cos();
+        let l = a.length_fraction * MAX_PUSH_LENGTH_M;
+        let down = (c[0] - DESCENT_BEHIND_M * cos).hypot(c[1] - DESCENT_BEHIND_M * sin);
+        let end = (c[0] + l * cos).hypot(c[1] + l * sin);
+        let [near, far] = ARM_REACH_M;
+        (near..=far).contains(&down) && (near..=far).contains(&end)
+    }
+}
+
 pub struct Mppi {
     cfg: MppiConfig,
+    reach: Option<Reach>,
+    /// First pushes refused from the current pose: samples that start like one pay the penalty.
+    refused: Vec<PushAction>,
     rng: StdRng,
     nominal: Vec<PushAction>,
     // Preallocated: K x H noise, actions and states, K costs and weights.
@@ -96,6 +164,8 @@ impl Mppi {
     pub fn new(cfg: MppiConfig) -> Mppi {
         let (k, h) = (cfg.samples.max(1), cfg.horizon_steps.max(1));
         Mppi {
+            reach: None,
+            refused: Vec::new(),
             rng: StdRng::seed_from_u64(cfg.seed),
             nominal: vec![PushAction::new(0.0, 0.0, 0.5); h],
             noise: vec![[0.0; 3]; k * h],
@@ -112,8 +182,32 @@ impl Mppi {
         &self.cfg
     }
 
+    /// The object's contour (object frame): rollouts then pay `reach_penalty` for pushes the arm
+    /// cannot make. `None` (or a contour without points) turns that off.
+    pub fn set_contour(&mut self, contour: Option<&Contour>) {
+        self.reach = contour.and_then(Reach::new);
+    }
+
+    /// The last command's push was refused (unreachable, say) and nothing moved: from this pose,
+    /// first pushes within 0.35 rad of its phi and 0.5 rad of its theta pay `reach_penalty`, and
+    /// the plan starts over. [`Mppi::moved`] forgets them.
+    pub fn refused(&mut self, a: PushAction) {
+        self.refused.push(a);
+        self.nominal.iter_mut().for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
+    }
+
+    /// The object moved: refusals from the old pose no longer say anything.
+    pub fn moved(&mut self) {
+        self.refused.clear();
+    }
+
+    fn like_refused(&self, a: &PushAction) -> bool {
+        self.refused.iter().any(|r| wrap_angle(a.phi - r.phi).abs() < 0.35 && (a.theta - r.theta).abs() < 0.5)
+    }
+
     /// A new episode: the plan starts over (the noise stream goes on).
     pub fn reset(&mut self) {
+        self.refused.clear();
         self.nominal.iter_mut().for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
     }
 
@@ -127,13 +221,28 @@ impl Mppi {
         let (k, h) = (self.cfg.samples.max(1), self.cfg.horizon_steps.max(1));
         let r_g = self.cfg.r_g;
         self.costs.iter_mut().for_each(|c| *c = 0.0);
+        if !self.refused.is_empty() {
+            for s in 0..k {
+                if self.like_refused(&self.actions[s * h]) {
+                    self.costs[s] += self.cfg.reach_penalty;
+                }
+            }
+        }
         if model.state_free() {
             // One batch: each action's motion in the object's frame, then composed along.
             let origin = vec![Pose2::IDENTITY; k * h];
             model.step(&origin, &self.actions, &mut self.motion)?;
             for s in 0..k {
+                if idle(&self.motion[s * h]) {
+                    self.costs[s] += self.cfg.idle_penalty;
+                }
                 let mut x = *x0;
                 for t in 0..h {
+                    if let Some(reach) = &self.reach {
+                        if !reach.reachable(&x, &self.actions[s * h + t]) {
+                            self.costs[s] += self.cfg.reach_penalty;
+                        }
+                    }
                     x = x.compose(&self.motion[s * h + t]);
                     let w = if t + 1 == h { self.cfg.terminal_weight } else { 1.0 };
                     self.costs[s] += w * cost(&x, goal, r_g);
@@ -145,10 +254,18 @@ impl Mppi {
             for t in 0..h {
                 for s in 0..k {
                     step_actions[s] = self.actions[s * h + t];
+                    if let Some(reach) = &self.reach {
+                        if !reach.reachable(&self.states[s], &step_actions[s]) {
+                            self.costs[s] += self.cfg.reach_penalty;
+                        }
+                    }
                 }
                 model.step(&self.states, &step_actions, &mut self.next)?;
                 let w = if t + 1 == h { self.cfg.terminal_weight } else { 1.0 };
                 for s in 0..k {
+                    if t == 0 && idle(&self.states[s].inverse().compose(&self.next[s])) {
+                        self.costs[s] += self.cfg.idle_penalty;
+                    }
                     self.states[s] = self.next[s];
                     self.costs[s] += w * cost(&self.next[s], goal, r_g);
                 }
@@ -244,6 +361,38 @@ mod tests {
         fn state_free(&self) -> bool {
             true
         }
+    }
+
+    fn square() -> Contour {
+        let mut pts = Vec::new();
+        for side in 0..4 {
+            for k in 0..16 {
+                let t = -0.05 + 0.1 * k as f64 / 16.0;
+                pts.push(match side {
+                    0 => [t, -0.05],
+                    1 => [0.05, t],
+                    2 => [-t, 0.05],
+                    _ => [-0.05, -t],
+                });
+            }
+        }
+        Contour::new(pts).unwrap()
+    }
+
+    #[test]
+    fn with_the_contour_it_plans_pushes_the_arm_can_make() {
+        // Near the far edge, the goal towards the robot: the straight push comes down beyond reach.
+        let (x0, goal) = (Pose2::new(0.765, 0.0, 0.0), Pose2::new(0.64, 0.0, 0.0));
+        let reach = Reach::new(&square()).unwrap();
+        let mut blind = Mppi::new(MppiConfig { samples: 500, ..MppiConfig::default() });
+        let a = blind.command(&mut Law, &x0, &goal).unwrap().action;
+        assert!(!reach.reachable(&x0, &a), "{a:?}");
+        let mut seeing = Mppi::new(MppiConfig { samples: 500, ..MppiConfig::default() });
+        seeing.set_contour(Some(&square()));
+        let plan = seeing.command(&mut Law, &x0, &goal).unwrap();
+        assert!(reach.reachable(&x0, &plan.action), "{plan:?}");
+        // And it still makes progress towards the goal.
+        assert!(plan.predicted_end.distance(&goal) < x0.distance(&goal), "{plan:?}");
     }
 
     #[test]

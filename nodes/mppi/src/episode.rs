@@ -4,7 +4,7 @@
 //! (succeeded), when the push budget is spent (failed), or when it is canceled or replaced.
 use crate::controller::{Model, Mppi};
 use nerfpush_msgs::{ControllerStatus, Header, PushCommand, PushResult, PushToGoalFeedback, PushToGoalResult, Time};
-use planar::{Pose2, OBJECT_WORKSPACE, TABLE};
+use planar::{Pose2, PushAction, OBJECT_WORKSPACE, TABLE};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -183,7 +183,14 @@ impl Controller {
         if r.outcome == PushResult::OUTCOME_REFUSED {
             e.refusals += 1;
             tracing::info!("push {} refused: {}", r.push_id, r.reason);
+            // Nothing moved; the next push is planned from the newest pose heard (a request
+            // planned from an older one is refused as stale), and unlike the refused one.
+            if let Some(p) = self.pose {
+                e.pose = Some(p);
+            }
+            self.mppi.refused(PushAction::from(&r.command.action));
         } else {
+            self.mppi.moved();
             e.refusals = 0;
             e.pushes_used += 1;
             let p = Pose2::from(&r.pose_after);
@@ -308,6 +315,20 @@ mod tests {
         assert_eq!((*s, r.state, r.reason.as_str()), (a, ControllerStatus::CANCELED, "replaced by a new goal"));
         let out = c.cancel(Source::Topic, Time::default());
         assert!(matches!(out.last(), Some(Output::Finished(Source::Topic, r)) if r.state == ControllerStatus::CANCELED));
+    }
+
+    #[test]
+    fn after_a_refusal_the_next_push_is_planned_from_the_newest_pose() {
+        let mut c = controller();
+        c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
+        let out = c.start(Pose2::new(0.6, 0.05, 0.3), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        let Some(Output::Request(first)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
+        assert_eq!(Pose2::from(&first.object_pose), Pose2::new(0.5, 0.0, 0.0));
+        // The object was put elsewhere meanwhile; the sampler refuses the stale request.
+        c.on_pose(Pose2::new(0.55, -0.02, 0.1), &mut Law, Time::default());
+        let out = c.on_result(&result_of(&first, PushResult::OUTCOME_REFUSED), &mut Law, Time::default());
+        let Some(Output::Request(second)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
+        assert_eq!(Pose2::from(&second.object_pose), Pose2::new(0.55, -0.02, 0.1));
     }
 
     #[test]

@@ -4,13 +4,13 @@
 use anyhow::{anyhow, Result};
 use clap::Parser;
 use graph::action::{ActionRequest, GoalEnd, PUSH_TO_GOAL};
-use graph::topics::{GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT};
+use graph::topics::{GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT, SURFACE_CONTOUR};
 use graph::{GraphNode, NodeConfig};
 use mppi::cli::{Args, Resolved};
 use mppi::episode::check_goal;
 use mppi::remote::RemoteModel;
 use mppi::{Controller, EpisodeConfig, Model, Mppi, Output, Source};
-use nerfpush_msgs::{ControllerStatus, Pose2D, PoseStamped, PushCommand, PushResult, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
+use nerfpush_msgs::{ControllerStatus, PolygonStamped, Pose2D, PoseStamped, PushCommand, PushResult, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
 use planar::Pose2;
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
@@ -37,6 +37,7 @@ fn run(args: Args) -> Result<()> {
     let mut node = GraphNode::new("mppi", &NodeConfig::default())?;
     let goals = node.subscription::<PoseStamped>(GOAL_POSE)?;
     let poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
+    let contours = node.subscription::<PolygonStamped>(SURFACE_CONTOUR)?;
     let results = node.subscription::<PushResult>(PUSH_RESULT)?;
     let requests = node.publisher::<PushCommand>(PUSH_REQUEST)?;
     let status = node.publisher::<ControllerStatus>(MPPI_STATUS)?;
@@ -55,6 +56,20 @@ fn run(args: Args) -> Result<()> {
             (None, None) => unreachable!(),
         };
         let mut out = Vec::new();
+        // The NeRF's contour: rollouts then keep to pushes the arm can make.
+        while let Some((c, _)) = contours.try_take() {
+            match mppi::contour_of(&c) {
+                Ok(contour) => {
+                    tracing::info!("contour: {} points; pushes out of the arm's reach are penalised", contour.len());
+                    controller.mppi.set_contour(Some(&contour));
+                }
+                Err(e) => tracing::warn!("ignoring /surface/contour: {e}"),
+            }
+        }
+        // Poses first: a goal that comes with them starts from where the object is now.
+        while let Some((p, _)) = poses.try_take() {
+            out.extend(controller.on_pose(Pose2::from(&p), model.as_mut(), node.now()));
+        }
         while let Some((g, _, check)) = goals.try_take_checked() {
             let now = node.now();
             match check.map_err(|e| format!("invalid goal: {e}")).and_then(|()| goal_of(&g)) {
@@ -95,9 +110,6 @@ fn run(args: Args) -> Result<()> {
                 }
                 ActionRequest::Cancel { id } => out.extend(controller.cancel(Source::Action(*id.uuid.as_bytes()), now)),
             }
-        }
-        while let Some((p, _)) = poses.try_take() {
-            out.extend(controller.on_pose(Pose2::from(&p), model.as_mut(), node.now()));
         }
         while let Some((r, _)) = results.try_take() {
             out.extend(controller.on_result(&r, model.as_mut(), node.now()));

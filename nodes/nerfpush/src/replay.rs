@@ -16,7 +16,7 @@
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, ValueEnum};
 use graph::bag::BagReader;
-use nerfpush_msgs::{cdr, ControllerStatus, Pose2D, PredictBatchEvent, PushCommand, PushResult, RosMessage, Time};
+use nerfpush_msgs::{cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushResult, RosMessage, Time};
 use planar::{Pose2, PushAction};
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -143,14 +143,29 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
         bail!("{} has no /push/request from mppi", bag.display());
     }
     let mut planner = mppi::Mppi::new(resolved.mppi);
+    // The node takes the latched contour as it starts, before any goal.
+    if let Some((_, c)) = read::<PolygonStamped>(&r, "/surface/contour")?.first() {
+        planner.set_contour(Some(&mppi::contour_of(c).map_err(|e| anyhow!("/surface/contour: {e}"))?));
+    }
+    // How each request ended: refused (by the sampler or the simulator) or carried out.
+    let refused: HashMap<u64, bool> = read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| (p.push_id, p.outcome == PushResult::OUTCOME_REFUSED)).collect();
     let mut report = Report::new("mppi");
     let mut episode = None;
+    let mut last: Option<&PushCommand> = None;
     for req in &requests {
         let goal = *goals.get(&req.trajectory_id).ok_or_else(|| anyhow!("push {}: no /mppi/status of its episode {}", req.push_id, req.trajectory_id))?;
         if episode != Some(req.trajectory_id) {
             planner.reset();
             episode = Some(req.trajectory_id);
+        } else if let Some(prev) = last {
+            // The controller tells MPPI how the last push ended before it plans the next.
+            match refused.get(&prev.push_id) {
+                Some(true) => planner.refused(PushAction::from(&prev.action)),
+                Some(false) => planner.moved(),
+                None => bail!("push {}: the recording has no /push/result for it", prev.push_id),
+            }
         }
+        last = Some(req);
         let plan = planner.command(model.as_mut(), &Pose2::from(&req.object_pose), &goal).map_err(|e| anyhow!("push {}: planning failed: {e}", req.push_id))?;
         report.compare(&format!("push {} (episode {})", req.push_id, req.trajectory_id), &action_vec(&PushAction::from(&req.action)), &action_vec(&plan.action), 1e-9);
     }

@@ -41,6 +41,12 @@ impl std::fmt::Display for Workspace {
 pub const OBJECT_WORKSPACE: Workspace = Workspace { x: [0.3, 0.8], y: [-0.35, 0.35] };
 /// Where contact points may be: the object workspace widened by an object's half size.
 pub const CONTACT_WORKSPACE: Workspace = Workspace { x: [0.2, 0.9], y: [-0.45, 0.45] };
+/// How far from the arm's base (the world origin) the finger tip reaches pointing down, at the
+/// heights pushes travel at (m): an annulus. Measured on the simulated Panda's pushes: of 7,923
+/// recorded cube and clamp pushes that went ahead, none came down farther than 0.805 m or nearer
+/// than 0.288 m; 585 refused as unreachable came down beyond 0.50 m, most beyond 0.80 m.
+/// Planners use it to keep to pushes the arm can make (panda_sim's IK has the last word).
+pub const ARM_REACH_M: [f64; 2] = [0.3, 0.79];
 /// The table top (z = 0).
 pub const TABLE: Workspace = Workspace { x: [-0.5, 1.5], y: [-1.0, 1.0] };
 

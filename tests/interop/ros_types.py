@@ -82,3 +82,30 @@ class Thing(IdlStruct, typename='interop_msgs::msg::dds_::Thing_'):
     """A type no nerfpush table knows (a peer's own message)."""
 
     value: t.uint32 = 0
+
+
+@dataclass
+class PushAction(IdlStruct, typename='nerfpush_msgs::msg::dds_::PushAction_'):
+    phi: t.float64 = 0.0
+    theta: t.float64 = 0.0
+    length_fraction: t.float64 = 0.0
+
+
+# rmw_cyclonedds's service mapping: the request and the reply start with its
+# `cdds_request_header` (the client's 64-bit guid and the sequence number), then the message.
+@dataclass
+class PredictBatchRequestCyclone(IdlStruct, typename='nerfpush_msgs::srv::dds_::PredictBatch_Request_'):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    model: str = ''
+    states: t.sequence['Pose2D'] = field(default_factory=list)
+    actions: t.sequence[PushAction] = field(default_factory=list)
+
+
+@dataclass
+class PredictBatchResponseCyclone(IdlStruct, typename='nerfpush_msgs::srv::dds_::PredictBatch_Response_'):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    success: bool = False
+    message: str = ''
+    next_states: t.sequence['Pose2D'] = field(default_factory=list)

@@ -99,3 +99,49 @@ def test_ros_discovery_info_names_the_node(procs):
         return any(name == 'interop_talker' and ns == '/' and writers > 0 for ns, name, writers in seen)
 
     assert wait_for(found, 30), f'interop_talker not in ros_discovery_info; saw {seen}'
+
+
+def _predict_with_cyclone(procs, rmw, timeout=20):
+    """Starts the dynamics node with RMW_IMPLEMENTATION=`rmw` and sends it one PredictBatch
+    request the way rmw_cyclonedds does (rq/<service>Request, the cdds_request_header of client
+    guid and sequence number before the request); returns the reply, or None."""
+    from fixtures import small_cube_dynamics
+    from ros_types import PredictBatchRequestCyclone, PredictBatchResponseCyclone, PushAction
+    model = small_cube_dynamics(procs.domain)
+    node = procs.start_node('dynamics', '--model', str(model), env={'RMW_IMPLEMENTATION': rmw})
+    dp = DomainParticipant(procs.domain)
+    qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10), XCDR1)
+    writer = DataWriter(dp, Topic(dp, 'rq/dynamics/predictRequest', PredictBatchRequestCyclone), qos=qos)
+    reader = DataReader(dp, Topic(dp, 'rr/dynamics/predictReply', PredictBatchResponseCyclone), qos=qos)
+    if not wait_for(lambda: writer.get_matched_subscriptions() and reader.get_matched_publications(), 30):
+        assert node.poll() is None, stderr_of(node)
+        return None
+    time.sleep(0.3)
+    req = PredictBatchRequestCyclone(client_guid=0x0123456789ABCDEF, sequence_number=42, model='',
+                                     states=[Pose2D(x=0.5, y=0.0, theta=0.3)], actions=[PushAction(phi=math.pi, theta=0.0, length_fraction=1.0)])
+    got = []
+
+    def answered():
+        writer.write(req) if not got else None
+        got.extend(reader.take(N=10))
+        return got
+    wait_for(answered, timeout, step=0.5)
+    return got[0] if got else None
+
+
+def test_with_rmw_cyclonedds_the_nodes_serve_cyclones_service_mapping(procs):
+    reply = _predict_with_cyclone(procs, 'rmw_cyclonedds_cpp')
+    assert reply is not None, 'no reply to a Cyclone-mapped request'
+    assert (reply.client_guid, reply.sequence_number) == (0x0123456789ABCDEF, 42)
+    assert reply.success, reply.message
+    assert len(reply.next_states) == 1
+    # A full-length push from phi = pi (the -x side) towards the centre moves the cube along +x.
+    s = reply.next_states[0]
+    assert s.x > 0.52 and abs(s.y) < 0.03, s
+
+
+def test_with_fast_dds_the_cyclone_mapping_gets_no_server(procs):
+    # The default (Fast DDS) mapping uses the same topics but a different header; a Cyclone
+    # client must not be answered as if it were one.
+    reply = _predict_with_cyclone(procs, 'rmw_fastrtps_cpp', timeout=5)
+    assert reply is None, reply

@@ -259,3 +259,28 @@ def test_tf_is_the_urdfs_tree_from_world_and_the_description_meshes_exist(procs,
         u = urlparse(uri)
         assert u.scheme == 'file' and u.netloc == '', uri
         assert Path(unquote(u.path)).is_file(), uri
+
+
+def test_parameters_are_listed_and_set_from_rclpy(procs, ros):
+    # What `ros2 param list /panda_sim` and `ros2 param set` do, through rcl_interfaces' services.
+    from geometry_msgs.msg import Pose2D
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import ListParameters, SetParameters
+    poses = ros.collect(Pose2D, '/object/pose2d')
+    procs.start_node('panda_sim', '--object', 'cube')
+    assert wait_nodes(ros, {('panda_sim', '/')}), nodes(ros)
+    listed = ros.call(ListParameters, '/panda_sim/list_parameters', ListParameters.Request()).result.names
+    assert {'object_reset_pose', 'use_sim_time'} <= set(listed), listed
+
+    def set_pose(x, y, theta):
+        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[x, y, theta])
+        req = SetParameters.Request(parameters=[Parameter(name='object_reset_pose', value=value)])
+        return ros.call(SetParameters, '/panda_sim/set_parameters', req).results[0]
+
+    off = set_pose(5.0, 0.0, 0.0)
+    assert not off.successful and 'table' in off.reason, off
+    ok = set_pose(0.6, 0.1, 0.5)
+    assert ok.successful, ok.reason
+    assert ros.spin_until(lambda: poses and abs(poses[-1].x - 0.6) < 0.005 and abs(poses[-1].y - 0.1) < 0.005, 30), poses[-1:]
+    v = get_parameters(ros, '/panda_sim', ['object_reset_pose'])
+    assert list(v[0].double_array_value) == [0.6, 0.1, 0.5]

@@ -138,21 +138,26 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
     };
     let r = BagReader::open(bag)?;
     let goals: HashMap<u64, Pose2> = read::<ControllerStatus>(&r, "/mppi/status")?.into_iter().filter(|(_, s)| s.episode_id > 0).map(|(_, s)| (s.episode_id, Pose2::from(&s.goal))).collect();
-    let requests: Vec<PushCommand> = read::<PushCommand>(&r, "/push/request")?.into_iter().map(|(_, c)| c).filter(|c| c.source == "mppi").collect();
+    let requests: Vec<(i64, PushCommand)> = read::<PushCommand>(&r, "/push/request")?.into_iter().filter(|(_, c)| c.source == "mppi").collect();
     if requests.is_empty() {
         bail!("{} has no /push/request from mppi", bag.display());
     }
     let mut planner = mppi::Mppi::new(resolved.mppi);
-    // The node takes the latched contour as it starts, before any goal.
-    if let Some((_, c)) = read::<PolygonStamped>(&r, "/surface/contour")?.first() {
-        planner.set_contour(Some(&mppi::contour_of(c).map_err(|e| anyhow!("/surface/contour: {e}"))?));
-    }
+    // The node takes each /surface/contour as it comes (the latched one as it starts, then any
+    // republished at the same height with more points): before each request, the ones recorded
+    // before it.
+    let contours = read::<PolygonStamped>(&r, "/surface/contour")?;
+    let mut next_contour = 0;
     // How each request ended: refused (by the sampler or the simulator) or carried out.
     let refused: HashMap<u64, bool> = read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| (p.push_id, p.outcome == PushResult::OUTCOME_REFUSED)).collect();
     let mut report = Report::new("mppi");
     let mut episode = None;
     let mut last: Option<&PushCommand> = None;
-    for req in &requests {
+    for (t, req) in &requests {
+        while next_contour < contours.len() && contours[next_contour].0 <= *t {
+            planner.set_contour(Some(&mppi::contour_of(&contours[next_contour].1).map_err(|e| anyhow!("/surface/contour: {e}"))?));
+            next_contour += 1;
+        }
         let goal = *goals.get(&req.trajectory_id).ok_or_else(|| anyhow!("push {}: no /mppi/status of its episode {}", req.push_id, req.trajectory_id))?;
         if episode != Some(req.trajectory_id) {
             planner.reset();

@@ -20,7 +20,7 @@ object=${OBJECT:-cube}
 goal=${GOAL:-0.6,0.1,0.5}
 if [ -z "${NERFPUSH_IN_NETNS:-}" ]; then
   cargo build --release --bins
-  target/release/nerfpush assets
+  target/release/nerfpush assets >&2
   exec unshare -n env NERFPUSH_IN_NETNS=1 bash "$0" "$@"
 fi
 ip link set lo up

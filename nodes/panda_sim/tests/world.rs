@@ -63,8 +63,10 @@ fn pushes_are_deterministic() {
 
 // Changed on purpose: by issue 11 (was 0x433162faa4397002: the finger travels above the object's
 // top, turns to the push's yaw as it travels, the hand may push with either side), then by the
-// predictive contacts' reach, 5 mm instead of rapier's 2 cm (was 0x2336a162026f1ad2).
-const GOLDEN_PUSH_HASH: u64 = 0x192d4289888dbdb3;
+// predictive contacts' reach, 5 mm instead of rapier's 2 cm (was 0x2336a162026f1ad2), then by
+// Coulomb friction at every contact point instead of rapier's twist-friction model, under which
+// a face resting on the table could not turn (was 0x192d4289888dbdb3).
+const GOLDEN_PUSH_HASH: u64 = 0xaff9be1da24f2f71;
 
 #[test]
 fn bad_pushes_are_refused_and_nothing_moves() {

@@ -177,7 +177,7 @@ fn run(args: Args) -> Result<()> {
             (wall0, sim0) = (Instant::now(), world.time());
             continue;
         }
-        world.step();
+        world.idle_step();
         publish_due(&mut state, &world, &pubs);
         // Idle time always runs at the real-time factor (1 when pushes run flat out).
         pace(&world, wall0, sim0, if rtf > 0.0 { rtf } else { 1.0 });

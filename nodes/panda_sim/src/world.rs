@@ -570,6 +570,19 @@ impl World {
         self.time = self.steps as f64 * self.physics.integration_parameters.dt as f64;
     }
 
+    /// A step of an idle node: with the world at rest only the clock moves; a world not at rest
+    /// is stepped. Stepping a world at rest still changed what the next push did (with Coulomb
+    /// friction, a 5 cm cube push after 3 s of idle steps ended 5e-4 rad and 2e-5 m from the same
+    /// push without them), and a push must not depend on how long the node sat idle.
+    pub fn idle_step(&mut self) {
+        if self.at_rest() {
+            self.steps += 1;
+            self.time = self.steps as f64 * self.physics.integration_parameters.dt as f64;
+        } else {
+            self.step();
+        }
+    }
+
     /// A hash of every body's pose bits: equal hashes mean bit-identical states.
     pub fn state_hash(&self) -> u64 {
         let mut h: u64 = 0xcbf29ce484222325;

@@ -34,15 +34,18 @@ def small_cube_nerf() -> Path:
 
 
 def small_cube_dynamics(domain: int) -> Path:
-    """An absolute model of the cube from 48 random pushes (2 workers, trajectories of 6), 200 epochs."""
-    d = FIXTURES / 'cube-dynamics'
+    """An absolute model of the cube from 400 random pushes (2 workers, trajectories of 10), 300
+    epochs: enough for MPPI to turn the cube as well as move it (48 pushes were, while the
+    simulated cube could not turn). The directory's name changes with the recipe, so a cache of
+    another one is not reused."""
+    d = FIXTURES / 'cube-dynamics-400'
     model = d / 'absolute'
     if not (model / 'model.json').exists():
         nerf = small_cube_nerf()
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
-        _nerfpush('collect', '--object', 'cube', '--pushes', 48, '--workers', 2, '--trajectory-length', 6, '--model', nerf,
+        _nerfpush('collect', '--object', 'cube', '--pushes', 400, '--workers', 2, '--trajectory-length', 10, '--model', nerf,
                   '--out', d / 'pushes', '--domain-base', domain, domain=domain)
-        _nerfpush('dynamics', 'train', '--bag', d / 'pushes', '--model', 'absolute', '--epochs', 200, '--out', d / 'absolute.partial')
+        _nerfpush('dynamics', 'train', '--bag', d / 'pushes', '--model', 'absolute', '--epochs', 300, '--out', d / 'absolute.partial')
         (d / 'absolute.partial').rename(model)
     return model

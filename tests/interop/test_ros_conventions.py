@@ -65,11 +65,11 @@ def test_p_and_params_file_values_are_what_get_parameters_returns(procs, ros, tm
     params = tmp_path / 'params.yaml'
     params.write_text('/**:\n  ros__parameters:\n    use_sim_time: false\n/w1/sim2:\n  ros__parameters:\n    object_reset_pose: [0.6, -0.05, 0.3]\n')
     poses = ros.collect(Pose2D, '/w1/pose2d')
-    procs.start_node('panda_sim', '--object', 'cube', '--ros-args', '-r', '__node:=sim2', '-r', '__ns:=/w1',
-                     '-r', '/object/pose2d:=/w1/pose2d', '--params-file', str(params))
-    procs.start_node('panda_sim', '--object', 'cube', '--ros-args', '-r', '__node:=sim3', '-r', '__ns:=/w2',
-                     '-r', '/object/pose2d:=/w2/pose2d', '-p', 'object_reset_pose:=[0.55, 0.1, -0.2]', '-p', 'use_sim_time:=true')
-    assert wait_nodes(ros, {('sim2', '/w1'), ('sim3', '/w2')}), nodes(ros)
+    s2 = procs.start_node('panda_sim', '--object', 'cube', '--ros-args', '-r', '__node:=sim2', '-r', '__ns:=/w1',
+                          '-r', '/object/pose2d:=/w1/pose2d', '--params-file', str(params))
+    s3 = procs.start_node('panda_sim', '--object', 'cube', '--ros-args', '-r', '__node:=sim3', '-r', '__ns:=/w2',
+                          '-r', '/object/pose2d:=/w2/pose2d', '-p', 'object_reset_pose:=[0.55, 0.1, -0.2]', '-p', 'use_sim_time:=true')
+    assert wait_nodes(ros, {('sim2', '/w1'), ('sim3', '/w2')}), (nodes(ros), s2.poll(), s3.poll(), stderr_of(s2)[-2000:], stderr_of(s3)[-2000:])
     v = get_parameters(ros, '/w1/sim2', ['object_reset_pose', 'use_sim_time'])
     assert list(v[0].double_array_value) == [0.6, -0.05, 0.3] and v[1].bool_value is False
     v = get_parameters(ros, '/w2/sim3', ['object_reset_pose', 'use_sim_time'])

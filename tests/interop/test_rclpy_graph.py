@@ -136,6 +136,14 @@ def test_a_push_through_the_sampler_from_rclpy(graph):
     assert bad.returncode == 1 and out['outcome'] == 'REFUSED' and 'theta' in out['reason'], out
 
 
+def test_set_reset_pose_from_rclpy(graph):
+    bad = example('set_reset_pose.py', 5.0, 0.0, 0.0, '--json')
+    out = json.loads(bad.stdout)
+    assert bad.returncode == 1 and not out['successful'] and 'table' in out['reason'], bad.stdout + bad.stderr
+    r = example('set_reset_pose.py', 0.5, 0.0, 0.0, '--json')
+    assert r.returncode == 0 and json.loads(r.stdout)['successful'], r.stdout + r.stderr
+
+
 def test_the_run_is_recorded(graph):
     # Every node is still up, and the bag so far holds the episodes' status and pushes.
     assert graph['launch'].poll() is None, stderr_of(graph['launch'])[-3000:]

@@ -84,7 +84,7 @@ pub fn fetch_surface(mut ask: impl FnMut(GetSurfaceRequest) -> Result<GetSurface
         }
         let mut loops = vec![contour_of(&r)?];
         // The other pieces (and holes) at this height; a loop too small to be a polygon is skipped.
-        loops.extend(r.other_loops.iter().filter_map(|p| Contour::new(p.points.iter().map(|q| [q.x as f64, q.y as f64]).collect()).ok()));
+        loops.extend(r.other_loops.iter().filter_map(|p| Contour::try_from(p).ok()));
         slices.push(Slice { z_m: z, loops });
     }
     Ok((contour, Overhang { push_z_m: args.push_z, slices }))
@@ -92,6 +92,5 @@ pub fn fetch_surface(mut ask: impl FnMut(GetSurfaceRequest) -> Result<GetSurface
 
 pub fn contour_of(r: &GetSurfaceResponse) -> Result<Contour> {
     // The largest loop: what actions are grounded on.
-    let pts: Vec<[f64; 2]> = r.contour.polygon.points.iter().map(|p| [p.x as f64, p.y as f64]).collect();
-    Contour::new(pts).map_err(|e| anyhow!("surface_server's contour: {e}"))
+    Contour::try_from(&r.contour.polygon).map_err(|e| anyhow!("surface_server's contour: {e}"))
 }

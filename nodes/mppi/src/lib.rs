@@ -9,8 +9,3 @@ pub mod remote;
 
 pub use controller::{Model, Mppi, MppiConfig, Plan};
 pub use episode::{Controller, EpisodeConfig, Output, Source};
-
-/// The contour of a `/surface/contour` message (object frame).
-pub fn contour_of(msg: &nerfpush_msgs::PolygonStamped) -> Result<planar::Contour, String> {
-    planar::Contour::new(msg.polygon.points.iter().map(|p| [p.x as f64, p.y as f64]).collect()).map_err(|e| e.to_string())
-}

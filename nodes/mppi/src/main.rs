@@ -58,7 +58,7 @@ fn run(args: Args) -> Result<()> {
         let mut out = Vec::new();
         // The NeRF's contour: rollouts then keep to pushes the arm can make.
         while let Some((c, _)) = contours.try_take() {
-            match mppi::contour_of(&c) {
+            match planar::Contour::try_from(&c.polygon) {
                 Ok(contour) => {
                     tracing::info!("contour: {} points; pushes out of the arm's reach are penalised", contour.len());
                     controller.mppi.set_contour(Some(&contour));

@@ -155,7 +155,7 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
     let mut last: Option<&PushCommand> = None;
     for (t, req) in &requests {
         while next_contour < contours.len() && contours[next_contour].0 <= *t {
-            planner.set_contour(Some(&mppi::contour_of(&contours[next_contour].1).map_err(|e| anyhow!("/surface/contour: {e}"))?));
+            planner.set_contour(Some(&planar::Contour::try_from(&contours[next_contour].1.polygon).map_err(|e| anyhow!("/surface/contour: {e}"))?));
             next_contour += 1;
         }
         let goal = *goals.get(&req.trajectory_id).ok_or_else(|| anyhow!("push {}: no /mppi/status of its episode {}", req.push_id, req.trajectory_id))?;

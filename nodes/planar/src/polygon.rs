@@ -214,6 +214,20 @@ impl Contour {
     }
 }
 
+#[cfg(feature = "msgs")]
+mod msgs {
+    use super::{Contour, ContourError};
+
+    /// A `geometry_msgs/Polygon` (surface_server's contours, object frame) as a contour.
+    impl TryFrom<&nerfpush_msgs::Polygon> for Contour {
+        type Error = ContourError;
+
+        fn try_from(p: &nerfpush_msgs::Polygon) -> Result<Contour, ContourError> {
+            Contour::new(p.points.iter().map(|q| [q.x as f64, q.y as f64]).collect())
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,10 +11,8 @@ INSTALL = Path(os.environ.get('NERFPUSH_MSGS_INSTALL', PREFIX / 'nerfpush_msgs' 
 TF2_INSTALL = INSTALL.parent / 'tf2_msgs'
 
 
-def ros_env(domain: int, rmw: str = 'rmw_fastrtps_cpp', base: dict | None = None) -> dict:
-    """On top of `base` (os.environ if None): a process that ran conftest's `Ros` has its
-    LD_LIBRARY_PATH replaced, so its children pass `Procs.env()` here."""
-    env = dict(os.environ if base is None else base)
+def ros_env(domain: int, rmw: str = 'rmw_fastrtps_cpp') -> dict:
+    env = dict(os.environ)
     py = f'python{sys.version_info.major}.{sys.version_info.minor}'
     env.update({
         'AMENT_PREFIX_PATH': f'{INSTALL}:{TF2_INSTALL}:{PREFIX}',

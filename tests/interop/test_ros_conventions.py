@@ -225,7 +225,7 @@ def test_tf_is_the_urdfs_tree_from_world_and_the_description_meshes_exist(procs,
     # Up and publishing: /tf_static and /robot_description went out before this, so the peer
     # joins late and gets them only if they are transient local.
     assert ros.spin_until(lambda: len(poses) >= 3, 60), 'panda_sim did not come up'
-    r = subprocess.run([sys.executable, str(Path(__file__).with_name('tf_peer.py')), '30'], env=ros_env(procs.domain, base=procs.env()), capture_output=True, text=True, timeout=90)
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name('tf_peer.py')), '30'], env=ros_env(procs.domain), capture_output=True, text=True, timeout=90)
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout)
     assert len(got['tf_static']) == 1, 'tf_static is one latched message'

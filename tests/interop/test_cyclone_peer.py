@@ -135,9 +135,13 @@ def test_with_rmw_cyclonedds_the_nodes_serve_cyclones_service_mapping(procs):
     assert (reply.client_guid, reply.sequence_number) == (0x0123456789ABCDEF, 42)
     assert reply.success, reply.message
     assert len(reply.next_states) == 1
-    # A full-length push from phi = pi (the -x side) towards the centre moves the cube along +x.
+    # A full-length push from phi = pi (the object's -x side, the cube turned 0.3 rad) towards the
+    # centre pushes along the world direction 0.3 rad: the cube moves that way, within 0.25 rad (the
+    # model is learned, and its weights differ from machine to machine in the last bits).
     s = reply.next_states[0]
-    assert s.x > 0.52 and abs(s.y) < 0.03, s
+    dx, dy = s.x - 0.5, s.y
+    assert math.hypot(dx, dy) > 0.02, s
+    assert abs(math.atan2(dy, dx) - 0.3) < 0.25, s
 
 
 def test_with_fast_dds_the_cyclone_mapping_gets_no_server(procs):

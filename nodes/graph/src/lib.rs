@@ -5,6 +5,7 @@ pub mod action;
 pub mod bag;
 pub mod config;
 pub mod context;
+pub mod domains;
 pub mod logging;
 pub mod node;
 pub mod play;
@@ -17,4 +18,5 @@ pub mod service;
 pub mod topics;
 
 pub use context::{DdsSettings, DiscoveryRange};
+pub use domains::DomainLease;
 pub use node::{GraphNode, NodeConfig, TypedSubscription};

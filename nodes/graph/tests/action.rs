@@ -49,7 +49,8 @@ fn serve(domain: u16, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<()> {
 
 #[test]
 fn goals_are_accepted_rejected_canceled_and_their_results_fetched() {
-    let domain = 210 + (std::process::id() % 20) as u16;
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
     let stop = Arc::new(AtomicBool::new(false));
     let server = serve(domain, Arc::clone(&stop));
     let mut n = node(domain, "test_action_client");
@@ -97,7 +98,8 @@ fn goals_are_accepted_rejected_canceled_and_their_results_fetched() {
 
 #[test]
 fn a_typed_service_serves_a_typed_client() {
-    let domain = 230 + (std::process::id() % 2) as u16;
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
     let stop = Arc::new(AtomicBool::new(false));
     let stop_in = Arc::clone(&stop);
     let server = std::thread::spawn(move || {

@@ -5,13 +5,16 @@ use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
 use nerfpush_msgs::{Clock, Pose2D, Time};
 use std::time::{Duration, Instant};
 
-fn settings(offset: u16) -> DdsSettings {
-    DdsSettings { domain_id: 150 + (std::process::id() % 40) as u16 + offset, range: DiscoveryRange::Localhost }
+/// A domain of the test's own (leased until the lease is dropped), localhost only.
+fn settings() -> (graph::DomainLease, DdsSettings) {
+    let lease = graph::DomainLease::for_test();
+    let s = DdsSettings { domain_id: lease.id(), range: DiscoveryRange::Localhost };
+    (lease, s)
 }
 
 #[test]
 fn typed_pose2d_goes_between_two_contexts() {
-    let s = settings(0);
+    let (_domain, s) = settings();
     let mut a = GraphNode::with_context(s.context().unwrap(), "test_talker", &NodeConfig::default()).unwrap();
     let mut b = GraphNode::with_context(s.context().unwrap(), "test_listener", &NodeConfig::default()).unwrap();
     let publisher = a.publisher::<Pose2D>(OBJECT_POSE2D).unwrap();
@@ -27,7 +30,7 @@ fn typed_pose2d_goes_between_two_contexts() {
 
 #[test]
 fn wrong_type_for_a_table_topic_is_refused() {
-    let s = settings(1);
+    let (_domain, s) = settings();
     let mut a = GraphNode::with_context(s.context().unwrap(), "test_wrong", &NodeConfig::default()).unwrap();
     let e = a.publisher::<Clock>(OBJECT_POSE2D).err().unwrap().to_string();
     assert!(e.contains("carries geometry_msgs/msg/Pose2D"), "{e}");
@@ -35,7 +38,7 @@ fn wrong_type_for_a_table_topic_is_refused() {
 
 #[test]
 fn use_sim_time_follows_clock() {
-    let s = settings(2);
+    let (_domain, s) = settings();
     let mut sim = GraphNode::with_context(s.context().unwrap(), "test_sim", &NodeConfig::default()).unwrap();
     let node = GraphNode::with_context(s.context().unwrap(), "test_sim_user", &NodeConfig { use_sim_time: true }).unwrap();
     let clock = sim.publisher::<Clock>(CLOCK).unwrap();
@@ -68,7 +71,7 @@ fn play_reaches_a_waiting_subscriber_from_the_first_message() {
         w.write(ch, t, t, &cdr::to_cdr(&Pose2D::new(i as f64, 0.0, 0.0)).unwrap()).unwrap();
     }
     w.finish().unwrap();
-    let s = settings(3);
+    let (_domain, s) = settings();
     let mut waiting = GraphNode::with_context(s.context().unwrap(), "test_waiting", &NodeConfig::default()).unwrap();
     // Deep enough to hold the whole bag: what is missing never came.
     let mut sub = waiting.subscription_on::<Pose2D>(OBJECT_POSE2D.name, graph::qos::adapted_qos(&[default_qos()], 1000)).unwrap();

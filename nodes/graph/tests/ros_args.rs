@@ -7,8 +7,11 @@ use nerfpush_msgs::{Clock, Pose2D, Time};
 use ros2_client::{NodeOptions, ParameterValue};
 use std::time::{Duration, Instant};
 
-fn settings(offset: u16) -> DdsSettings {
-    DdsSettings { domain_id: 110 + (std::process::id() % 30) as u16 + offset, range: DiscoveryRange::Localhost }
+/// A domain of the test's own (leased until the lease is dropped), localhost only.
+fn settings() -> (graph::DomainLease, DdsSettings) {
+    let lease = graph::DomainLease::for_test();
+    let s = DdsSettings { domain_id: lease.id(), range: DiscoveryRange::Localhost };
+    (lease, s)
 }
 
 fn node(s: &DdsSettings, name: &str, options: NodeOptions, args: &[&str]) -> anyhow::Result<GraphNode> {
@@ -24,7 +27,7 @@ fn options() -> NodeOptions {
 
 #[test]
 fn name_namespace_and_remapped_topics() {
-    let s = settings(0);
+    let (_domain, s) = settings();
     let mut a = node(&s, "panda_sim", NodeOptions::new(), &["-r", "__node:=sim2", "-r", "__ns:=/w1", "-r", "/object/pose2d:=/w1/pose2d"]).unwrap();
     assert_eq!((a.namespace(), a.name()), ("/w1", "sim2"));
     assert_eq!(a.fully_qualified_name(), "/w1/sim2");
@@ -43,7 +46,7 @@ fn name_namespace_and_remapped_topics() {
 
 #[test]
 fn parameters_take_the_values_given_typed_as_declared() {
-    let s = settings(1);
+    let (_domain, s) = settings();
     let n = node(&s, "action_sampler", options(), &["-p", "push_z_m:=0.03", "-p", "seed:=7", "-p", "object_reset_pose:=[0.6, 0.1, 0]", "-p", "use_sim_time:=true"]).unwrap();
     assert_eq!(n.parameter::<f64>("push_z_m").unwrap(), 0.03);
     assert_eq!(n.parameter::<i64>("seed").unwrap(), 7);
@@ -60,7 +63,7 @@ fn parameters_take_the_values_given_typed_as_declared() {
 
 #[test]
 fn a_wrong_type_or_an_unknown_name_is_an_error_that_says_which() {
-    let s = settings(2);
+    let (_domain, s) = settings();
     let e = node(&s, "action_sampler", options(), &["-p", "seed:=0.5"]).err().unwrap().to_string();
     assert!(e.contains("parameter seed is an integer") && e.contains("-p seed:=0.5"), "{e}");
     let e = node(&s, "action_sampler", options(), &["-p", "object_reset_pose:=true"]).err().unwrap().to_string();
@@ -71,7 +74,7 @@ fn a_wrong_type_or_an_unknown_name_is_an_error_that_says_which() {
 
 #[test]
 fn a_params_file_sets_a_node_by_its_full_name_and_wildcards() {
-    let s = settings(3);
+    let (_domain, s) = settings();
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("params.yaml");
     std::fs::write(&f, "/**:\n  ros__parameters:\n    use_sim_time: true\n    not_ours: 1\n/w1/sim2:\n  ros__parameters:\n    object_reset_pose: [0.7, -0.1, 0.25]\n").unwrap();
@@ -86,7 +89,7 @@ fn a_params_file_sets_a_node_by_its_full_name_and_wildcards() {
 
 #[test]
 fn services_and_actions_are_remapped_too() {
-    let s = settings(4);
+    let (_domain, s) = settings();
     let n = node(&s, "mppi", NodeOptions::new(), &["-r", "/dynamics/predict:=/d2/predict", "-r", "rostopic:///push_to_goal:=/w1/push_to_goal"]).unwrap();
     assert_eq!(n.resolve("/dynamics/predict", NameKind::Service).unwrap(), "/d2/predict");
     assert_eq!(n.resolve("/push_to_goal", NameKind::Topic).unwrap(), "/w1/push_to_goal");
@@ -95,7 +98,7 @@ fn services_and_actions_are_remapped_too() {
 
 #[test]
 fn sim_time_from_the_command_line_follows_clock() {
-    let s = settings(5);
+    let (_domain, s) = settings();
     let mut sim = node(&s, "test_sim", NodeOptions::new(), &[]).unwrap();
     let user = node(&s, "test_user", NodeOptions::new(), &["-p", "use_sim_time:=true"]).unwrap();
     let clock = sim.publisher::<Clock>(CLOCK).unwrap();

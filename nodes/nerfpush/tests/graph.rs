@@ -9,10 +9,6 @@ use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
 use nerfpush_msgs::{Pose2D, PredictBatchRequest, PredictBatchResponse, PushAction, PushCommand, PushResult};
 use std::time::{Duration, Instant};
 
-fn domain(offset: u16) -> u16 {
-    offset + (std::process::id() % 10) as u16
-}
-
 fn node(domain: u16, name: &str) -> GraphNode {
     GraphNode::with_context(DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap(), name, &NodeConfig::default()).unwrap()
 }
@@ -20,7 +16,8 @@ fn node(domain: u16, name: &str) -> GraphNode {
 #[test]
 fn the_sampler_grounds_requests_on_the_nerf_and_refuses_bad_ones() {
     let model = small_cube_nerf();
-    let d = domain(20);
+    let lease = graph::DomainLease::for_test();
+    let d = lease.id();
     let _sim = start("panda_sim", &["--object", "cube", "--real-time-factor", "0"], d);
     let _srv = start("surface_server", &["--model", model.to_str().unwrap()], d);
     let _smp = start("action_sampler", &["--push-z", "0.05"], d);
@@ -85,7 +82,9 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
     let model = small_cube_nerf();
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("pushes");
-    let d = domain(40);
+    // The collection's own domain and its two workers' (base + k).
+    let lease = graph::DomainLease::block_for_test(2);
+    let d = lease.id();
     let out = run(
         &[
             "collect",

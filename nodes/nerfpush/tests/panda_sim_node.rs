@@ -28,19 +28,19 @@ fn panda_sim_bin() -> PathBuf {
     p
 }
 
-fn domain(offset: u16) -> u16 {
-    offset + (std::process::id() % 20) as u16
-}
-
 struct Sim {
     _process: Kill,
     node: GraphNode,
     cmds: ros2_client::Publisher<PushCommand>,
     results: TypedSubscription<PushResult>,
     params: ParameterClient,
+    /// Last, so the domain is given back after the process ended.
+    _domain: graph::DomainLease,
 }
 
-fn start(domain: u16, start: &str) -> Sim {
+fn start(start: &str) -> Sim {
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
     let process = Kill(
         Command::new(panda_sim_bin()).args(["--object", "cube", "--real-time-factor", "0", "--start", start]).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).spawn().unwrap(),
     );
@@ -52,7 +52,7 @@ fn start(domain: u16, start: &str) -> Sim {
     poses.recv_timeout(Duration::from_secs(60)).expect("no /object/pose2d from panda_sim");
     assert!(graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)));
     let params = ParameterClient::new(&mut node, "/panda_sim").unwrap();
-    Sim { _process: process, node, cmds, results, params }
+    Sim { _process: process, node, cmds, results, params, _domain: lease }
 }
 
 fn command(id: u64, x: f64, y: f64, direction: f64) -> PushCommand {
@@ -71,7 +71,7 @@ fn push(sim: &mut Sim, cmd: PushCommand) -> PushResult {
 /// sleeping multibody did not, and the push ended "the finger never touched the object".
 #[test]
 fn pushes_after_idle_gaps_of_0_3_and_10_s_move_the_cube_alike() {
-    let mut sim = start(domain(60), "0.5,0,0");
+    let mut sim = start("0.5,0,0");
     let mut moved = Vec::new();
     for (k, gap) in [0.0, 3.0, 10.0].into_iter().enumerate() {
         if k > 0 {
@@ -97,7 +97,7 @@ fn pushes_after_idle_gaps_of_0_3_and_10_s_move_the_cube_alike() {
 /// `object_reset_pose` takes only poses on the table and in the workspace, and says why not.
 #[test]
 fn resets_off_the_table_or_outside_the_workspace_are_refused() {
-    let sim = start(domain(90), "0.5,0,0");
+    let sim = start("0.5,0,0");
     let set = |v: Vec<f64>| sim.params.set(&sim.node, "object_reset_pose", &ParamValue::DoubleArray(v), Duration::from_secs(20)).unwrap();
     let off = set(vec![5.0, 0.0, 0.0]).unwrap_err();
     assert!(off.contains("off the table"), "{off}");
@@ -136,8 +136,8 @@ fn the_node_and_sim_push_agree_with_and_without_an_idle_gap() {
     let contact = [0.55 - 0.05 * th.cos(), -0.05 - 0.05 * th.sin()];
     let cli = sim_push_json(start_s, contact, th);
     assert_eq!(cli["outcome"], "ok", "{cli}");
-    for (k, gap) in [0.0, 3.0].into_iter().enumerate() {
-        let mut sim = start(domain(120 + 20 * k as u16), start_s);
+    for gap in [0.0, 3.0] {
+        let mut sim = start(start_s);
         std::thread::sleep(Duration::from_secs_f64(gap));
         let r = push(&mut sim, command(1, contact[0], contact[1], th));
         assert_eq!(r.outcome, PushResult::OUTCOME_OK, "{}", r.reason);
@@ -149,7 +149,8 @@ fn the_node_and_sim_push_agree_with_and_without_an_idle_gap() {
 /// The short soak (`nerfpush bench soak` runs the long one).
 #[test]
 fn soak_every_push_is_answered_once_and_agrees_with_the_world() {
-    let opts = nerfpush::soak::SoakOptions { pushes: 10, max_gap_s: 3.0, reset_probability: 0.3, seed: 7, panda_sim: panda_sim_bin(), data: data(), domain: Some(domain(180)) };
+    let lease = graph::DomainLease::for_test();
+    let opts = nerfpush::soak::SoakOptions { pushes: 10, max_gap_s: 3.0, reset_probability: 0.3, seed: 7, panda_sim: panda_sim_bin(), data: data(), domain: Some(lease.id()) };
     let r = nerfpush::soak::run(&opts).unwrap();
     eprintln!("{}", serde_json::to_string(&r).unwrap());
     assert!(r.problems.is_empty(), "{:#?}", r.problems);

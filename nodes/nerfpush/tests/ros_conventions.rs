@@ -25,7 +25,8 @@ fn types_by_topic(node: &GraphNode) -> BTreeMap<String, BTreeSet<String>> {
 #[test]
 fn every_topic_has_one_type_across_the_graph() {
     let model = small_cube_nerf();
-    let d = 70 + (std::process::id() % 10) as u16;
+    let lease = graph::DomainLease::for_test();
+    let d = lease.id();
     let bag = tempfile::tempdir().unwrap();
     let bag_dir = bag.path().join("all");
     // dynamics needs a trained model; mppi's --remote client of /dynamics/predict stands in for it.

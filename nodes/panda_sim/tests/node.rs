@@ -31,9 +31,13 @@ struct Sim {
     results: graph::TypedSubscription<PushResult>,
     /// The first /object/pose2d it published.
     pose: Pose2D,
+    /// Last, so the domain is given back after the process ended.
+    _domain: graph::DomainLease,
 }
 
-fn start(object: &str, domain: u16) -> Sim {
+fn start(object: &str) -> Sim {
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
     let process = Kill(
         Command::new(env!("CARGO_BIN_EXE_panda_sim")).args(["--object", object, "--real-time-factor", "0"]).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).spawn().unwrap(),
     );
@@ -45,12 +49,12 @@ fn start(object: &str, domain: u16) -> Sim {
     let (pose, _) = poses.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no /object/pose2d from panda_sim --object {object}"));
     assert!(graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)));
     std::thread::sleep(Duration::from_millis(300));
-    Sim { _process: process, _node: node, cmds, results, pose }
+    Sim { _process: process, _node: node, cmds, results, pose, _domain: lease }
 }
 
 #[test]
 fn node_carries_out_push_commands_and_refuses_bad_ones() {
-    let sim = start("cube", 100 + (std::process::id() % 50) as u16);
+    let sim = start("cube");
     let (cmds, mut results) = (sim.cmds, sim.results);
     assert!((sim.pose.x - 0.5).abs() < 0.01, "{:?}", sim.pose);
     cmds.publish(command(1, 0.45)).unwrap();
@@ -81,7 +85,7 @@ fn node_carries_out_push_commands_and_refuses_bad_ones() {
 fn node_pushes_every_object() {
     use std::f64::consts::FRAC_PI_2;
     for (k, (object, contact, direction)) in [("clamp", [0.45, 0.0], 0.0), ("link6", [0.5, 0.06], -FRAC_PI_2), ("link7", [0.45, 0.0], 0.0)].into_iter().enumerate() {
-        let mut sim = start(object, 150 + k as u16 * 10 + (std::process::id() % 10) as u16);
+        let mut sim = start(object);
         let cmd = PushCommand { push_id: 10 + k as u64, source: "test".into(), contact_point: Point { x: contact[0], y: contact[1], z: 0.0 }, direction, length_m: 0.05, ..Default::default() };
         sim.cmds.publish(cmd).unwrap();
         let (r, _) = sim.results.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|| panic!("no PushResult for {object}"));

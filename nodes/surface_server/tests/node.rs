@@ -28,7 +28,8 @@ fn node_answers_get_surface_and_latches_the_contour() {
     let model = dir.path().join("model");
     nerf.save(&model, &sidecar).unwrap();
 
-    let domain = 150 + (std::process::id() % 50) as u16;
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
     let _server =
         Kill(Command::new(env!("CARGO_BIN_EXE_surface_server")).args(["--model", model.to_str().unwrap(), "--z", "0.1", "--points", "16"]).env("ROS_DOMAIN_ID", domain.to_string()).spawn().unwrap());
     let ctx = DdsSettings { domain_id: domain, range: DiscoveryRange::Localhost }.context().unwrap();

@@ -2,12 +2,13 @@
 Jazzy's rclpy on rmw_fastrtps_cpp (the `ros` fixture), and the bag readers mcap-ros2-support and
 rosbags.
 
-Every test gets its own ROS_DOMAIN_ID, so tests never hear each other. Run them inside a network
-namespace with only loopback up (tests/run does that).
+Every test gets its own ROS_DOMAIN_ID, leased for as long as its processes may live (`lease_domain`),
+so tests never hear each other. Run them inside a network namespace with only loopback up
+(tests/run does that).
 """
+import fcntl
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -115,9 +116,72 @@ class Procs:
                 p.wait()
 
 
+# ROS 2 documents domain ids 0-101 on Linux: above 101 the discovery ports fall into the kernel's
+# ephemeral range, where another socket may hold them. The Rust tests lease 1-60 (graph::domains,
+# the same lock files), these tests 61-101; 0 is a user's default and left alone.
+PYTHON_DOMAINS = range(61, 102)
+_LOCKS = Path(tempfile.gettempdir()) / 'nerfpush-domains'
+
+
+class DomainLease:
+    """`count` consecutive domain ids, held (a flock on $TMPDIR/nerfpush-domains/ID.lock, as
+    graph::domains::DomainLease takes it) until `release()`. Among free ids the least recently
+    leased is taken, so an id comes back only after every other one was used."""
+
+    def __init__(self, count=1, ids=PYTHON_DOMAINS, wait=120.0):
+        _LOCKS.mkdir(exist_ok=True)
+        deadline = time.monotonic() + wait
+        starts = list(ids)[:len(ids) - count + 1]
+        while True:
+            def last(s):
+                try:
+                    return (os.stat(_LOCKS / f'{s}.lock').st_mtime, s)
+                except FileNotFoundError:
+                    return (0.0, s)
+            for s in sorted(starts, key=last):
+                files = self._try(s, count)
+                if files:
+                    self.id, self.ids, self._files = s, range(s, s + count), files
+                    return
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'no {count} free domain id(s) in {ids} after {wait:.0f} s (locks in {_LOCKS})')
+            time.sleep(0.1)
+
+    @staticmethod
+    def _try(start, count):
+        files = []
+        for d in range(start, start + count):
+            f = open(_LOCKS / f'{d}.lock', 'a')
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                f.close()
+                for g in files:
+                    g.close()
+                return None
+            os.utime(f.name)
+            files.append(f)
+        return files
+
+    def release(self):
+        for f in self._files:
+            f.close()
+        self._files = []
+
+
 @pytest.fixture
 def domain():
-    return random.randint(1, 200)
+    lease = DomainLease()
+    yield lease.id
+    lease.release()
+
+
+@pytest.fixture(scope='module')
+def module_domain():
+    """A domain for a module's shared graph, leased until the module's tests are done."""
+    lease = DomainLease()
+    yield lease.id
+    lease.release()
 
 
 @pytest.fixture

@@ -7,33 +7,50 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from conftest import ROOT, nerfpush_bin
+from conftest import ROOT, DomainLease, nerfpush_bin
 
 FIXTURES = ROOT / 'target' / 'test-fixtures'
 
 
-def _nerfpush(*args, domain=0, timeout=1800):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+def _nerfpush(*args, domain=None, timeout=1800):
+    env = dict(os.environ)
+    if domain is not None:
+        env['ROS_DOMAIN_ID'] = str(domain)
     env.setdefault('RUST_LOG', 'warn')
     r = subprocess.run([nerfpush_bin(), *map(str, args)], env=env, capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, f'nerfpush {" ".join(map(str, args))}: {r.stderr[-3000:]}'
     return r.stdout
 
 
+def collect(object, pushes, nerf, out):
+    """`nerfpush collect` with 2 workers (trajectories of 10), on three domains leased for it."""
+    lease = DomainLease(3)
+    try:
+        _nerfpush('collect', '--object', object, '--pushes', pushes, '--workers', 2, '--trajectory-length', 10, '--model', nerf,
+                  '--out', out, '--domain-base', lease.id + 1, domain=lease.id)
+    finally:
+        lease.release()
+
+
 def small_cube_nerf() -> Path:
     """The same fixture as nodes/nerfpush/tests/common/mod.rs's small_cube_nerf."""
-    d = FIXTURES / 'cube-nerf'
+    return small_nerf('cube')
+
+
+def small_nerf(object: str) -> Path:
+    """A NeRF of `object` of 60 views of 128 px trained 600 steps (the cube's is the Rust tests')."""
+    d = FIXTURES / f'{object}-nerf'
     model = d / 'model'
     if not (model / 'model.json').exists():
         shutil.rmtree(d, ignore_errors=True)
-        _nerfpush('nerf', 'render', '--object', 'cube', '--out', d / 'dataset', '--views', 60, '--size', 128)
+        _nerfpush('nerf', 'render', '--object', object, '--out', d / 'dataset', '--views', 60, '--size', 128)
         _nerfpush('nerf', 'train', '--data', d / 'dataset', '--out', d / 'model.partial', '--steps', 600, '--max-seconds', 900,
                   '--samples', 8192, '--log2-table-size', 14, '--max-resolution', 256)
         (d / 'model.partial').rename(model)
     return model
 
 
-def small_cube_dynamics(domain: int) -> Path:
+def small_cube_dynamics() -> Path:
     """An absolute model of the cube from 400 random pushes (2 workers, trajectories of 10), 300
     epochs: enough for MPPI to turn the cube as well as move it (48 pushes were, while the
     simulated cube could not turn). The directory's name changes with the recipe, so a cache of
@@ -44,8 +61,22 @@ def small_cube_dynamics(domain: int) -> Path:
         nerf = small_cube_nerf()
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
-        _nerfpush('collect', '--object', 'cube', '--pushes', 400, '--workers', 2, '--trajectory-length', 10, '--model', nerf,
-                  '--out', d / 'pushes', '--domain-base', domain, domain=domain)
+        collect('cube', 400, nerf, d / 'pushes')
         _nerfpush('dynamics', 'train', '--bag', d / 'pushes', '--model', 'absolute', '--epochs', 300, '--out', d / 'absolute.partial')
+        (d / 'absolute.partial').rename(model)
+    return model
+
+
+def small_dynamics(object: str, pushes: int = 120, epochs: int = 150) -> Path:
+    """An absolute model of `object` from `pushes` random pushes through the real nodes (2
+    workers on domains of their own), for tests that need a model, not a good one."""
+    d = FIXTURES / f'{object}-dynamics-{pushes}-{epochs}'
+    model = d / 'absolute'
+    if not (model / 'model.json').exists():
+        nerf = small_nerf(object)
+        shutil.rmtree(d, ignore_errors=True)
+        d.mkdir(parents=True)
+        collect(object, pushes, nerf, d / 'pushes')
+        _nerfpush('dynamics', 'train', '--bag', d / 'pushes', '--model', 'absolute', '--epochs', epochs, '--out', d / 'absolute.partial')
         (d / 'absolute.partial').rename(model)
     return model

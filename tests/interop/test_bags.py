@@ -10,7 +10,10 @@ from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -34,10 +37,30 @@ def record_some(procs, bag: Path, *, kill: bool):
     for p in pubs:
         p.wait(timeout=60)
         assert p.returncode == 0, stderr_of(p)
-    time.sleep(1.5)  # past the recorder's flush interval
+    # Every message received and on disk (the recorder flushes a chunk a second) before it stops.
+    want = {t: N for t, _, _ in PUBS}
+    assert wait_for(lambda: flushed_counts(bag) == want, 30), (flushed_counts(bag), stderr_of(rec)[-2000:])
     rec.send_signal(signal.SIGKILL if kill else signal.SIGINT)
     rec.wait(timeout=20)
     return rec
+
+
+def flushed_counts(bag: Path):
+    """Messages per topic in what a recorder has written so far (an MCAP without its end yet)."""
+    counts, topics = {}, {}
+    files = list(bag.glob('*.mcap')) if bag.exists() else []
+    if not files:
+        return counts
+    with open(files[0], 'rb') as f:
+        try:
+            for r in StreamReader(f).records:
+                if isinstance(r, Channel):
+                    topics[r.id] = r.topic
+                elif isinstance(r, Message):
+                    counts[topics[r.channel_id]] = counts.get(topics[r.channel_id], 0) + 1
+        except (McapError, EOFError):
+            pass  # the file ends mid-record: what came before it counts
+    return counts
 
 
 def counts_mcap_ros2(bag: Path):
@@ -161,7 +184,7 @@ def test_record_all_finds_topics_by_discovery(procs, tmp_path):
     pub = procs.start('topic', 'pub', '/some/unlisted_topic', 'geometry_msgs/msg/Pose2D', '{"x": 1.0}', '--times', '10', '--rate', '50', '--wait-matching', '20')
     pub.wait(timeout=60)
     assert pub.returncode == 0, stderr_of(pub)
-    time.sleep(1.0)
+    assert wait_for(lambda: flushed_counts(bag).get('/some/unlisted_topic') == 10, 30), flushed_counts(bag)
     rec.send_signal(signal.SIGINT)
     rec.wait(timeout=20)
     assert rec.returncode == 0, stderr_of(rec)
@@ -185,7 +208,7 @@ def test_a_type_nerfpush_does_not_know_is_recorded_with_an_empty_hash(procs, tmp
     for i in range(10):
         writer.write(Thing(value=i))
         time.sleep(0.02)
-    time.sleep(1.0)
+    assert wait_for(lambda: flushed_counts(bag) == {'/interop/thing': 10, '/goal_pose': 10}, 30), flushed_counts(bag)
     rec.send_signal(signal.SIGINT)
     rec.wait(timeout=20)
     assert rec.returncode == 0, stderr_of(rec)

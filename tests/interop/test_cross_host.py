@@ -8,12 +8,10 @@ The namespaces are children of the test's own (tests/run runs everything in a th
 namespace), so nothing leaves the machine. Needs root (CAP_NET_ADMIN) and iproute2."""
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pytest
@@ -23,7 +21,7 @@ from fixtures import small_cube_dynamics, small_cube_nerf
 from rclpy_env import ros_env
 
 BIN = Path(nerfpush_bin()).parent
-DOMAIN = random.randint(100, 140)
+DOMAIN = None  # the hosts fixture's leased domain
 A_ADDR, B_ADDR = '10.77.0.1', '10.77.0.2'
 
 
@@ -82,7 +80,9 @@ class Hosts:
 
 
 @pytest.fixture
-def hosts():
+def hosts(module_domain):
+    global DOMAIN
+    DOMAIN = module_domain
     if os.geteuid() != 0:
         pytest.fail('the cross-host test makes network namespaces: run it as root (tests/run does)')
     h = Hosts()
@@ -91,7 +91,7 @@ def hosts():
 
 
 def test_mppi_on_another_host_pushes_the_object_to_the_goal(hosts, tmp_path):
-    nerf, dyn = small_cube_nerf(), small_cube_dynamics(DOMAIN + 50)
+    nerf, dyn = small_cube_nerf(), small_cube_dynamics()
     r_g = json.loads((dyn / 'model.json').read_text())['r_g']
     bag = tmp_path / 'bag'
     a = [hosts.start('A', [BIN / 'panda_sim', '--object', 'cube', '--real-time-factor', 0]),
@@ -99,8 +99,9 @@ def test_mppi_on_another_host_pushes_the_object_to_the_goal(hosts, tmp_path):
          hosts.start('A', [BIN / 'action_sampler', '--push-z', 0.068]),
          hosts.start('A', [BIN / 'dynamics', '--model', dyn]),
          hosts.start('A', [BIN / 'recorder', '-o', bag, '-a'])]
-    mppi = hosts.start('B', [BIN / 'mppi', '--remote', 'absolute', '--r-g', r_g])
-    time.sleep(3)
+    mppi = hosts.start('B', [BIN / 'mppi', '--remote', 'absolute', '--r-g', r_g], env=hosts.env(RUST_LOG='info'))
+    # Ready across the hosts: mppi on B has surface_server's contour from A.
+    assert wait_for(lambda: 'contour:' in Path(mppi.stderr_path).read_text() or mppi.poll() is not None, 60), Path(mppi.stderr_path).read_text()[-3000:]
     for p in a + [mppi]:
         assert p.poll() is None, Path(p.stderr_path).read_text()[-3000:]
     goal = hosts.start('B', [sys.executable, ROOT / 'examples' / 'rclpy' / 'push_to_goal.py', 0.54, 0.02, 0.0, '--max-pushes', 10, '--json'],

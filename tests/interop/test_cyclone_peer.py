@@ -107,7 +107,7 @@ def _predict_with_cyclone(procs, rmw, timeout=20):
     guid and sequence number before the request); returns the reply, or None."""
     from fixtures import small_cube_dynamics
     from ros_types import PredictBatchRequestCyclone, PredictBatchResponseCyclone, PushAction
-    model = small_cube_dynamics(procs.domain)
+    model = small_cube_dynamics()
     node = procs.start_node('dynamics', '--model', str(model), env={'RMW_IMPLEMENTATION': rmw})
     dp = DomainParticipant(procs.domain)
     qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(10), XCDR1)

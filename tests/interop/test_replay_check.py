@@ -3,7 +3,6 @@ dynamics node publishing its service events) is replayed node by node through th
 every recorded output must come out again, and a replay with other settings must not."""
 import json
 import os
-import random
 import subprocess
 from pathlib import Path
 
@@ -13,13 +12,12 @@ import yaml
 from conftest import ROOT, nerfpush_bin
 from fixtures import small_cube_dynamics, small_cube_nerf
 
-DOMAIN = random.randint(231, 232)
 
 
 @pytest.fixture(scope='module')
-def run_bag(tmp_path_factory):
+def run_bag(tmp_path_factory, module_domain):
     nerf = small_cube_nerf()
-    dyn = small_cube_dynamics(DOMAIN)
+    dyn = small_cube_dynamics()
     tmp = tmp_path_factory.mktemp('replay')
     desc = yaml.safe_load((ROOT / 'launch_scripts' / 'graph.yaml').read_text())
     cfg = tmp / 'mppi.yaml'
@@ -33,7 +31,7 @@ def run_bag(tmp_path_factory):
     (tmp / 'graph.yaml').write_text(yaml.safe_dump(desc))
     r = subprocess.run([nerfpush_bin(), 'run', '--object', 'cube', '--goal', '0.58,0.05,0.3', '--max-pushes', '3', '--config', str(tmp / 'graph.yaml'),
                         '--nerf-model', str(nerf), '--dynamics-model', str(dyn), '--bag-dir', str(tmp / 'bags'), '--json'],
-                       env={**os.environ, 'ROS_DOMAIN_ID': str(DOMAIN), 'RUST_LOG': 'warn'}, capture_output=True, text=True, timeout=900)
+                       env={**os.environ, 'ROS_DOMAIN_ID': str(module_domain), 'RUST_LOG': 'warn'}, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-4000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out['pushes_used'] >= 1, out

@@ -156,9 +156,9 @@ def test_parameter_events_have_rclcpps_qos_and_rclpy_warns_of_nothing(procs, cap
     assert 'incompatible QoS' not in err, err
 
 
-def test_no_error_lines_and_status_0_on_sigint(procs, tmp_path):
-    start_graph(procs, tmp_path / 'all')
-    time.sleep(6)
+def test_no_error_lines_and_status_0_on_sigint(procs, ros, tmp_path):
+    names = start_graph(procs, tmp_path / 'all')
+    assert wait_nodes(ros, {(n, '/') for n in names}, 90), (nodes(ros), [stderr_of(p)[-1000:] for p in procs.procs])
     for p in procs.procs:
         assert p.poll() is None, (p.args, stderr_of(p))
         p.send_signal(signal.SIGINT)
@@ -168,12 +168,18 @@ def test_no_error_lines_and_status_0_on_sigint(procs, tmp_path):
         assert not errors, (p.args, errors)
 
 
-def test_with_use_sim_time_nodes_stamp_and_the_recorder_logs_by_clock(procs, tmp_path):
+def test_with_use_sim_time_nodes_stamp_and_the_recorder_logs_by_clock(procs, ros, tmp_path):
+    from rosgraph_msgs.msg import Clock
+    clock_seen = ros.collect(Clock, '/clock')
     bag = tmp_path / 'sim'
     procs.start_node('panda_sim', '--object', 'cube')
     procs.start_node('mppi', '--remote', 'absolute', '--ros-args', '-p', 'use_sim_time:=true')
     rec = procs.start_node('recorder', '--use-sim-time', '-o', str(bag), '/mppi/status', '/clock')
-    time.sleep(8)
+    subscribed = lambda t: any(i.node_name == 'recorder' for i in ros.node.get_subscriptions_info_by_topic(t))  # noqa: E731
+    assert ros.spin_until(lambda: subscribed('/mppi/status') and subscribed('/clock') and clock_seen, 60), stderr_of(rec)[-2000:]
+    # mppi's status comes once a (sim) second: record until the clock has gone 4 s on.
+    t0 = clock_seen[-1].clock.sec
+    assert ros.spin_until(lambda: clock_seen[-1].clock.sec >= t0 + 4, 60), 'the clock stopped'
     rec.send_signal(signal.SIGINT)
     assert rec.wait(timeout=30) == 0, stderr_of(rec)
     clock, status = [], []

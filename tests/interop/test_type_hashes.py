@@ -49,7 +49,7 @@ def test_committed_golden_table_is_current():
     assert committed['sources'] == sources
 
 
-def test_an_rclpy_publisher_announces_the_same_hash():
+def test_an_rclpy_publisher_announces_the_same_hash(domain):
     # rmw_fastrtps puts `typehash=RIHS01_...;` in the endpoint's USER_DATA; rclpy reads it back.
     lib = str(INSTALL / 'lib')
     env = dict(os.environ)
@@ -58,7 +58,7 @@ def test_an_rclpy_publisher_announces_the_same_hash():
         'LD_LIBRARY_PATH': f'{lib}:{PREFIX / "lib"}:{env.get("LD_LIBRARY_PATH", "")}',
         'PYTHONPATH': str(INSTALL / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}' / 'site-packages'),
         'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp',
-        'ROS_DOMAIN_ID': '231',
+        'ROS_DOMAIN_ID': str(domain),
     })
     script = textwrap.dedent('''
         import json, rclpy

@@ -3,17 +3,19 @@
 
     python examples/rclpy/push_to_goal.py X Y THETA [--max-pushes N] [--json]
 
-Prints each feedback (the object's pose, the errors, the pushes used) and the result. Ctrl-C
-cancels the goal. Exits 0 when the episode succeeded, 1 when it ended otherwise (failed, refused,
+Prints the goal's acceptance, each feedback (the object's pose, the errors, the pushes used) and
+the result. Ctrl-C at any moment after the goal went out cancels it, and the result says CANCELED. Exits 0 when the episode succeeded, 1 when it ended otherwise (failed, refused,
 canceled), 2 when no action server answered.
 """
 import argparse
 import json
 import sys
+import threading
+import time
 
 import rclpy
 from rclpy.action import ActionClient
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from nerfpush_msgs.action import PushToGoal
@@ -39,32 +41,50 @@ def main(argv=None):
     ap.add_argument('--json', action='store_true', help='print the feedback and the result as JSON lines')
     args = ap.parse_args(argv)
 
-    # Ctrl-C raises KeyboardInterrupt (rclpy's own handler would shut the context down first,
-    # and the goal could no longer be canceled).
+    # Ctrl-C must be seen at any moment, so the main thread never blocks inside rclpy: a Python
+    # signal handler runs only between the main thread's bytecodes, and rclpy's wait sits in C
+    # until the next DDS event arrives (the next push's feedback, seconds later). The executor
+    # spins in a thread of its own; the main thread waits on the futures in short, interruptible
+    # sleeps, where KeyboardInterrupt lands at once. (rclpy's own handler would shut the context
+    # down first, and the goal could no longer be canceled.)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('push_to_goal_client')
     client = ActionClient(node, PushToGoal, args.action)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=spin, args=(executor,), daemon=True)
+    spinner.start()
+
+    def emit(kind, value, text):
+        print(json.dumps({kind: value}) if args.json else text, flush=True)
+
+    def on_feedback(msg):
+        f = msg.feedback
+        emit('feedback', {'pose': pose_dict(f.pose), 'position_error_m': f.position_error_m, 'angle_error_rad': f.angle_error_rad,
+                          'pushes_used': f.pushes_used},
+             f'push {f.pushes_used:2d}: pose ({f.pose.x:.3f}, {f.pose.y:.3f}, {f.pose.theta:.3f}), '
+             f'{f.position_error_m * 1e3:.1f} mm and {abs(f.angle_error_rad):.3f} rad to go')
+
+    interrupted = False
     try:
-        if not client.wait_for_server(timeout_sec=args.server_timeout):
-            print(f'no action server on {args.action} after {args.server_timeout:.0f} s', file=sys.stderr)
-            return 2
-        goal = PushToGoal.Goal()
-        goal.goal.x, goal.goal.y, goal.goal.theta = args.x, args.y, args.theta
-        goal.max_pushes = args.max_pushes
-        goal.position_tolerance_m = args.position_tolerance
-        goal.angle_tolerance_rad = args.angle_tolerance
-
-        def on_feedback(msg):
-            f = msg.feedback
-            if args.json:
-                print(json.dumps({'feedback': {'pose': pose_dict(f.pose), 'position_error_m': f.position_error_m,
-                                               'angle_error_rad': f.angle_error_rad, 'pushes_used': f.pushes_used}}), flush=True)
-            else:
-                print(f'push {f.pushes_used:2d}: pose ({f.pose.x:.3f}, {f.pose.y:.3f}, {f.pose.theta:.3f}), '
-                      f'{f.position_error_m * 1e3:.1f} mm and {abs(f.angle_error_rad):.3f} rad to go', flush=True)
-
-        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
-        rclpy.spin_until_future_complete(node, sent, timeout_sec=args.server_timeout)
+        try:
+            if not wait(client.server_is_ready, args.server_timeout):
+                print(f'no action server on {args.action} after {args.server_timeout:.0f} s', file=sys.stderr)
+                return 2
+            goal = PushToGoal.Goal()
+            goal.goal.x, goal.goal.y, goal.goal.theta = args.x, args.y, args.theta
+            goal.max_pushes = args.max_pushes
+            goal.position_tolerance_m = args.position_tolerance
+            goal.angle_tolerance_rad = args.angle_tolerance
+            sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+            try:
+                wait(sent.done, args.server_timeout)
+            except KeyboardInterrupt:
+                # The goal is on its way: wait for the answer, so that an accepted one is canceled.
+                interrupted = True
+                wait(sent.done, args.server_timeout)
+        except KeyboardInterrupt:
+            return 1
         handle = sent.result()
         if handle is None:
             print(f'{args.action} did not answer the goal', file=sys.stderr)
@@ -72,35 +92,55 @@ def main(argv=None):
         if not handle.accepted:
             print('the goal was rejected', file=sys.stderr)
             return 1
+        emit('accepted', {'goal_id': bytes(handle.goal_id.uuid).hex()}, 'goal accepted')
         done = handle.get_result_async()
-        try:
-            rclpy.spin_until_future_complete(node, done)
-        except KeyboardInterrupt:
+        if not interrupted:
+            try:
+                wait(done.done)
+            except KeyboardInterrupt:
+                interrupted = True
+        if interrupted and not done.done():
             print('canceling the goal', file=sys.stderr)
-            cancel = handle.cancel_goal_async()
-            rclpy.spin_until_future_complete(node, cancel, timeout_sec=10.0)
-            rclpy.spin_until_future_complete(node, done, timeout_sec=30.0)
-            if done.result() is None:
+            try:
+                cancel = handle.cancel_goal_async()
+                wait(cancel.done, 10.0)
+                wait(done.done, 30.0)
+            except KeyboardInterrupt:
+                print('interrupted again: leaving without the result', file=sys.stderr)
                 return 1
+        if not done.done() or done.result() is None:
+            print('no result came', file=sys.stderr)
+            return 1
         r = done.result().result
         state = STATE_NAMES.get(r.state, str(r.state))
-        if args.json:
-            print(json.dumps({'result': {'state': state, 'reason': r.reason, 'final_pose': pose_dict(r.final_pose),
-                                         'position_error_m': r.position_error_m, 'angle_error_rad': r.angle_error_rad,
-                                         'pushes_used': r.pushes_used, 'goal_status': done.result().status}}), flush=True)
-        else:
-            print(f'{state} after {r.pushes_used} pushes: pose ({r.final_pose.x:.3f}, {r.final_pose.y:.3f}, '
-                  f'{r.final_pose.theta:.3f}), {r.position_error_m * 1e3:.1f} mm and {abs(r.angle_error_rad):.3f} rad '
-                  f'from the goal{": " + r.reason if r.reason else ""}', flush=True)
+        emit('result', {'state': state, 'reason': r.reason, 'final_pose': pose_dict(r.final_pose), 'position_error_m': r.position_error_m,
+                        'angle_error_rad': r.angle_error_rad, 'pushes_used': r.pushes_used, 'goal_status': done.result().status},
+             f'{state} after {r.pushes_used} pushes: pose ({r.final_pose.x:.3f}, {r.final_pose.y:.3f}, {r.final_pose.theta:.3f}), '
+             f'{r.position_error_m * 1e3:.1f} mm and {abs(r.angle_error_rad):.3f} rad from the goal{": " + r.reason if r.reason else ""}')
         return 0 if r.state == ControllerStatus.SUCCEEDED else 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 1
     finally:
+        executor.shutdown(timeout_sec=1.0)
         client.destroy()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
 
+
+def spin(executor):
+    try:
+        executor.spin()
+    except (ExternalShutdownException, ShutdownException):
+        pass
+
+
+def wait(pred, timeout=None):
+    """Sleeps in steps of 20 ms until `pred()` or `timeout` s; KeyboardInterrupt comes through at once."""
+    end = None if timeout is None else time.monotonic() + timeout
+    while not pred():
+        if end is not None and time.monotonic() >= end:
+            return False
+        time.sleep(0.02)
+    return True
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -5,7 +5,6 @@ cancel, /goal_pose with /mppi/status, /dynamics/predict, /surface/get_surface, a
 /push/request. Runs on CI-sized models (tests/interop/fixtures.py)."""
 import json
 import math
-import random
 import signal
 import subprocess
 import sys
@@ -19,7 +18,7 @@ from fixtures import small_cube_dynamics, small_cube_nerf
 from rclpy_env import ros_env
 
 EXAMPLES = ROOT / 'examples' / 'rclpy'
-DOMAIN = random.randint(201, 230)
+DOMAIN = None  # the graph fixture's leased domain
 
 
 def example(name, *args, timeout=300):
@@ -27,9 +26,11 @@ def example(name, *args, timeout=300):
 
 
 @pytest.fixture(scope='module')
-def graph(tmp_path_factory):
+def graph(tmp_path_factory, module_domain):
+    global DOMAIN
+    DOMAIN = module_domain
     nerf = small_cube_nerf()
-    dyn = small_cube_dynamics(DOMAIN + 1)
+    dyn = small_cube_dynamics()
     tmp = tmp_path_factory.mktemp('graph')
     # The shipped description, with a 4-push budget and K = 300 so that episodes are short on CI.
     desc = yaml.safe_load((ROOT / 'launch_scripts' / 'graph.yaml').read_text())
@@ -80,16 +81,28 @@ def test_a_bad_goal_is_refused_with_its_reason_in_the_result(graph, goal, says):
     assert res['goal_status'] == 6, res
 
 
-def test_ctrl_c_cancels_the_goal(graph):
+@pytest.mark.parametrize('moment', ['accepted', 'first feedback', 'mid-push'])
+def test_ctrl_c_cancels_the_goal(graph, moment):
+    """A SIGINT at any moment after the goal is accepted cancels it: right after the acceptance,
+    right after the first feedback, and half a second into the second push."""
     p = subprocess.Popen([sys.executable, str(EXAMPLES / 'push_to_goal.py'), '0.4', '-0.1', '-0.8', '--max-pushes', '30', '--json'],
                          env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first = p.stdout.readline()
-    assert 'feedback' in first, first + p.stderr.read()
+    seen = []
+    want = 'accepted' if moment == 'accepted' else 'feedback'
+    while not seen or want not in seen[-1]:
+        line = p.stdout.readline()
+        assert line, ''.join(seen) + p.stderr.read()
+        seen.append(line)
+    if moment == 'mid-push':
+        time.sleep(0.5)
+    pushes_at_signal = sum('feedback' in line for line in seen)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=120)
-    res = [line['result'] for line in json_lines(out) if 'result' in line]
-    assert res and res[0]['state'] == 'CANCELED' and res[0]['goal_status'] == 5, out + err
-    assert res[0]['pushes_used'] < 30
+    res = [line['result'] for line in json_lines(''.join(seen) + out) if 'result' in line]
+    assert res and res[0]['state'] == 'CANCELED' and res[0]['goal_status'] == 5, ''.join(seen) + out + err
+    # Canceled where it was: at most the push under way when the signal came was finished.
+    assert res[0]['pushes_used'] <= pushes_at_signal + 1, (pushes_at_signal, res[0])
+    assert p.returncode == 1, err
 
 
 def test_goal_pose_publisher_runs_an_episode_reported_on_mppi_status(graph):

@@ -130,6 +130,18 @@ impl Reach {
     }
 }
 
+/// The noise seed of an episode towards `goal` (FNV-1a over the seed's and the goal's bits).
+pub fn episode_seed(seed: u64, goal: &Pose2) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for word in [seed, goal.x.to_bits(), goal.y.to_bits(), goal.theta.to_bits()] {
+        for b in word.to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
+        }
+    }
+    h
+}
+
 pub struct Mppi {
     cfg: MppiConfig,
     reach: Option<Reach>,
@@ -205,10 +217,13 @@ impl Mppi {
         self.refused.iter().any(|r| wrap_angle(a.phi - r.phi).abs() < 0.35 && (a.theta - r.theta).abs() < 0.5)
     }
 
-    /// A new episode: the plan starts over (the noise stream goes on).
-    pub fn reset(&mut self) {
+    /// A new episode towards `goal`: the plan starts over, and the noise stream restarts from a
+    /// seed of the configured seed and the goal's bits, so an episode's pushes depend on its goal,
+    /// its start and the models, not on the episodes that came before it.
+    pub fn reset(&mut self, goal: &Pose2) {
         self.refused.clear();
         self.nominal.iter_mut().for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
+        self.rng = StdRng::seed_from_u64(episode_seed(self.cfg.seed, goal));
     }
 
     /// The current plan (H actions).

@@ -134,7 +134,10 @@ impl Controller {
             angle_tolerance_rad: if limits.angle_tolerance_rad > 0.0 { limits.angle_tolerance_rad } else { d.angle_tolerance_rad },
             max_refusals: d.max_refusals,
         };
-        let e = Episode { id: self.episodes, source, goal, cfg: cfg.clone(), pushes_used: 0, refusals: 0, waiting: None, pose: self.pose };
+        // The first push is planned from the first pose heard after the goal, not from one heard
+        // before it: a goal sent right after a reset starts from where the reset put the object,
+        // however late the pose before it was taken.
+        let e = Episode { id: self.episodes, source, goal, cfg: cfg.clone(), pushes_used: 0, refusals: 0, waiting: None, pose: None };
         let bad_limits = !(cfg.position_tolerance_m.is_finite() && cfg.angle_tolerance_rad.is_finite());
         let check = if bad_limits { Err("the tolerances are not finite".to_string()) } else { check_goal(&goal) };
         if let Err(reason) = check {
@@ -142,7 +145,7 @@ impl Controller {
             out.extend(self.finish(ControllerStatus::REFUSED, reason, stamp));
             return out;
         }
-        self.mppi.reset();
+        self.mppi.reset(&goal);
         self.episode = Some(e);
         out.push(Output::Status(self.status(stamp.clone())));
         out.extend(self.next(model, stamp));
@@ -297,6 +300,31 @@ mod tests {
         assert_eq!(c.status(Time::default()).state, ControllerStatus::SUCCEEDED);
     }
 
+    /// Lockstep: the first push is planned from the first pose after the goal (a pose heard before
+    /// it may predate a reset), and an episode's pushes do not depend on the episodes before it.
+    #[test]
+    fn an_episode_plans_from_the_first_pose_after_its_goal_and_alike_after_other_episodes() {
+        let goal = Pose2::new(0.6, 0.05, 0.3);
+        let first_request = |c: &mut Controller| {
+            c.on_pose(Pose2::new(0.45, -0.1, 1.0), &mut Law, Time::default());
+            let out = c.start(goal, EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+            assert!(!out.iter().any(|o| matches!(o, Output::Request(_))), "planned from a pose heard before the goal: {out:?}");
+            let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
+            let Some(Output::Request(req)) = out.into_iter().find(|o| matches!(o, Output::Request(_))) else { panic!("no request") };
+            assert_eq!(Pose2::from(&req.object_pose), Pose2::new(0.5, 0.0, 0.0));
+            req.action
+        };
+        let fresh = first_request(&mut controller());
+        let mut used = controller();
+        for g in [Pose2::new(0.55, -0.05, 0.0), Pose2::new(0.62, 0.1, -0.4)] {
+            used.start(g, EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+            let out = used.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
+            let Some(Output::Request(req)) = out.into_iter().find(|o| matches!(o, Output::Request(_))) else { panic!("no request") };
+            used.on_result(&result_of(&req, PushResult::OUTCOME_OK), &mut Law, Time::default());
+        }
+        assert_eq!(first_request(&mut used), fresh, "the same goal from the same pose planned otherwise after two other episodes");
+    }
+
     #[test]
     fn bad_goals_are_refused_and_a_new_goal_replaces_the_old() {
         let mut c = controller();
@@ -308,7 +336,8 @@ mod tests {
             assert!(r.reason.contains(why), "{}", r.reason);
         }
         let a = Source::Action([1; 16]);
-        let out = c.start(Pose2::new(0.6, 0.0, 0.0), EpisodeConfig::default(), a, &mut Law, Time::default());
+        c.start(Pose2::new(0.6, 0.0, 0.0), EpisodeConfig::default(), a, &mut Law, Time::default());
+        let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         assert!(out.iter().any(|o| matches!(o, Output::Request(_))));
         let out = c.start(Pose2::new(0.55, 0.1, 0.0), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
         let Some(Output::Finished(s, r)) = out.iter().find(|o| matches!(o, Output::Finished(..))) else { panic!("{out:?}") };
@@ -320,8 +349,8 @@ mod tests {
     #[test]
     fn after_a_refusal_the_next_push_is_planned_from_the_newest_pose() {
         let mut c = controller();
-        c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
-        let out = c.start(Pose2::new(0.6, 0.05, 0.3), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        c.start(Pose2::new(0.6, 0.05, 0.3), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         let Some(Output::Request(first)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
         assert_eq!(Pose2::from(&first.object_pose), Pose2::new(0.5, 0.0, 0.0));
         // The object was put elsewhere meanwhile; the sampler refuses the stale request.
@@ -334,8 +363,8 @@ mod tests {
     #[test]
     fn the_budget_and_refusals_end_an_episode() {
         let mut c = Controller::new(Mppi::new(MppiConfig { samples: 50, ..MppiConfig::default() }), EpisodeConfig { max_pushes: 2, max_refusals: 3, ..EpisodeConfig::default() });
-        c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
-        let mut out = c.start(Pose2::new(0.75, 0.3, 3.0), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        c.start(Pose2::new(0.75, 0.3, 3.0), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        let mut out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         let mut refused = 0;
         loop {
             if let Some(Output::Finished(_, r)) = out.iter().find(|o| matches!(o, Output::Finished(..))) {

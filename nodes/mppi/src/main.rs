@@ -66,7 +66,7 @@ fn run(args: Args) -> Result<()> {
                 Err(e) => tracing::warn!("ignoring /surface/contour: {e}"),
             }
         }
-        // Poses first: a goal that comes with them starts from where the object is now.
+        // Poses first: a goal plans its first push from the first pose heard after it.
         while let Some((p, _)) = poses.try_take() {
             out.extend(controller.on_pose(Pose2::from(&p), model.as_mut(), node.now()));
         }

@@ -160,7 +160,7 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
         }
         let goal = *goals.get(&req.trajectory_id).ok_or_else(|| anyhow!("push {}: no /mppi/status of its episode {}", req.push_id, req.trajectory_id))?;
         if episode != Some(req.trajectory_id) {
-            planner.reset();
+            planner.reset(&goal);
             episode = Some(req.trajectory_id);
         } else if let Some(prev) = last {
             // The controller tells MPPI how the last push ended before it plans the next.

@@ -119,18 +119,20 @@ fn random_push(rng: &mut impl Rng, pose: &Pose2D, id: u64) -> PushCommand {
 /// The world the node should be in, stepped through the same resets and pushes in process.
 struct Headless {
     world: World,
+    cfg: WorldConfig,
 }
 
 impl Headless {
     fn new(cfg: &WorldConfig, start: [f64; 3]) -> Result<Headless> {
         let mut world = World::new(cfg)?;
         world.reset_object(start[0], start[1], start[2]);
-        Ok(Headless { world })
+        Ok(Headless { world, cfg: cfg.clone() })
     }
 
-    fn reset(&mut self, p: &Pose2D) {
+    fn reset(&mut self, p: &Pose2D) -> Result<()> {
+        self.world.restart(&self.cfg, p.x, p.y, p.theta)?;
         push::settle(&mut self.world, push::MAX_SETTLE_S, &mut |_| {});
-        self.world.reset_object(p.x, p.y, p.theta);
+        Ok(())
     }
 
     fn push(&mut self, cmd: &PushCommand) -> push::PushReport {
@@ -189,7 +191,7 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
             let r = params.set(&node, "object_reset_pose", &ParamValue::DoubleArray(vec![target.x, target.y, target.theta]), Duration::from_secs(20))?;
             match r {
                 Err(reason) => report.problems.push(format!("a reset to {target:?} was refused: {reason}")),
-                Ok(()) => headless.reset(&target),
+                Ok(()) => headless.reset(&target)?,
             }
             if newest_pose(&mut poses, Duration::from_secs(20), |p| position_error(p, &target) < 0.005).is_none() {
                 report.problems.push(format!("the object never showed up at the reset pose {target:?}"));

@@ -142,14 +142,13 @@ fn run(args: Args) -> Result<()> {
         // A reset that came before the command is carried out first.
         let pending_reset = reset.lock().unwrap().take();
         if let Some(p) = pending_reset {
+            // A reset starts the world anew (the arm at its ready pose, the object at p) and lets
+            // it come to rest before anything is published, so the first pose after a reset is
+            // the one every later push starts from: what follows depends on neither how long the
+            // node sat idle nor what it did before.
             let (w0, s0) = (Instant::now(), world.time());
-            // A reset, like a push, waits for the world to come to rest: what the node does never
-            // depends on how long it sat idle before a request.
-            settle(&mut world, &mut |w| {
-                publish_due(&mut state, w, &pubs);
-                pace(w, w0, s0, rtf);
-            });
-            world.reset_object(p[0], p[1], p[2]);
+            world.restart(&cfg, p[0], p[1], p[2])?;
+            settle(&mut world, &mut |w| pace(w, w0, s0, rtf));
             tracing::info!("object reset to ({:.3}, {:.3}, {:.3})", p[0], p[1], p[2]);
             (wall0, sim0) = (Instant::now(), world.time());
         }

@@ -457,6 +457,18 @@ impl World {
         [p.x, p.y, p.z]
     }
 
+    /// A new world from `cfg` with the object at (x, y, theta) and the arm at its ready pose, as
+    /// at start-up; only the clock goes on. What happens after a restart does not depend on what
+    /// happened before it (rapier's contact caches, islands and pair order are new too), so a
+    /// trial started by a reset plays out the same wherever it runs in a sequence of trials.
+    pub fn restart(&mut self, cfg: &WorldConfig, x: f64, y: f64, theta: f64) -> Result<(), WorldError> {
+        let (time, steps) = (self.time, self.steps);
+        *self = World::new(cfg)?;
+        (self.time, self.steps) = (time, steps);
+        self.reset_object(x, y, theta);
+        Ok(())
+    }
+
     /// Puts the object at rest at (x, y, theta) on the table.
     pub fn reset_object(&mut self, x: f64, y: f64, theta: f64) {
         let body = self.physics.bodies.get_mut(self.object).unwrap();

@@ -1,15 +1,12 @@
 //! `nerfpush run` (the main job: every stage made or reused, the graph launched, one goal pushed
-//! to, the run's bag and a report) and `nerfpush eval` (seeded random starts and goals per
-//! object, the success rate beside the report's).
+//! to, the run's bag and a report), and the seeded starts and goals `nerfpush eval` draws.
 use crate::launch::{prepare, run_name, Graph, LaunchArgs};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use graph::action::{GoalClient, PUSH_TO_GOAL};
-use graph::service::{ParamValue, ParameterClient};
-use graph::topics::OBJECT_POSE2D;
-use nerfpush_msgs::{ControllerStatus, Pose2D, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
+use nerfpush_msgs::{ControllerStatus, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
 use planar::{Pose2, OBJECT_WORKSPACE};
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -50,17 +47,37 @@ pub struct RunLaunch {
     pub nerf_seconds: f64,
     #[arg(long, default_value_t = 5000)]
     pub pushes: usize,
-    /// Use this NeRF model instead of the cached stage's.
+    /// Use this NeRF model instead of the cached stage's: DIR for every object, or
+    /// OBJECT=DIR[,OBJECT=DIR...] for some.
     #[arg(long)]
-    pub nerf_model: Option<PathBuf>,
-    /// Use this dynamics model instead of the cached stage's.
+    pub nerf_model: Option<String>,
+    /// Use this dynamics model instead of the cached stage's: DIR, or OBJECT=DIR[,...].
     #[arg(long)]
-    pub dynamics_model: Option<PathBuf>,
+    pub dynamics_model: Option<String>,
+}
+
+/// The model of `object` in a `--nerf-model`/`--dynamics-model` value: DIR (every object's), or
+/// a list OBJECT=DIR,OBJECT=DIR (objects not named use the cached stage).
+pub fn model_for(spec: &Option<String>, object: &str, flag: &str) -> Result<Option<PathBuf>> {
+    let Some(spec) = spec else { return Ok(None) };
+    fn named(s: &str) -> Option<(&str, &str)> {
+        s.split_once('=').filter(|(o, _)| !o.is_empty() && !o.contains('/'))
+    }
+    if named(spec).is_none() {
+        return Ok(Some(PathBuf::from(spec)));
+    }
+    for part in spec.split(',') {
+        let (o, dir) = named(part).ok_or_else(|| anyhow!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))?;
+        if o == object {
+            return Ok(Some(PathBuf::from(dir)));
+        }
+    }
+    Ok(None)
 }
 
 impl RunLaunch {
-    fn for_object(&self, object: &str) -> LaunchArgs {
-        LaunchArgs {
+    pub fn for_object(&self, object: &str) -> Result<LaunchArgs> {
+        Ok(LaunchArgs {
             object: object.to_string(),
             config: self.config.clone(),
             bag_dir: self.bag_dir.clone(),
@@ -68,13 +85,13 @@ impl RunLaunch {
             real_time_factor: self.real_time_factor,
             nerf_seconds: self.nerf_seconds,
             pushes: self.pushes,
-            nerf_model: self.nerf_model.clone(),
-            dynamics_model: self.dynamics_model.clone(),
-        }
+            nerf_model: model_for(&self.nerf_model, object, "--nerf-model")?,
+            dynamics_model: model_for(&self.dynamics_model, object, "--dynamics-model")?,
+        })
     }
 }
 
-type Client = GoalClient<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>;
+pub type Client = GoalClient<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>;
 
 /// Sends `goal` to `/push_to_goal` and waits for the result, printing the feedback.
 fn push_to(g: &Graph, client: &Client, goal: &Pose2, max_pushes: u32, stop: &AtomicBool) -> Result<PushToGoalResult> {
@@ -106,7 +123,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let t0 = Instant::now();
     let stop = graph::process::stop_flag()?;
     let name = run_name(&format!("run_{}", a.object));
-    let (desc, vars, bag) = prepare(&a.launch.for_object(&a.object), &name)?;
+    let (desc, vars, bag) = prepare(&a.launch.for_object(&a.object)?, &name)?;
     let prepared_s = t0.elapsed().as_secs_f64();
     let mut g = Graph::start(&desc, &vars, bag.clone(), &stop)?;
     let client: Client = g.node.action_client(PUSH_TO_GOAL)?;
@@ -159,23 +176,6 @@ pub fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-#[derive(Args, Debug)]
-pub struct EvalArgs {
-    #[arg(long, value_delimiter = ',', default_value = "cube,clamp,link6,link7")]
-    pub objects: Vec<String>,
-    #[arg(long, default_value_t = 10)]
-    pub trials: usize,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    #[arg(long, default_value_t = 30)]
-    pub max_pushes: u32,
-    /// Write the JSON report here (and print it).
-    #[arg(long)]
-    pub json: Option<PathBuf>,
-    #[command(flatten)]
-    pub launch: RunLaunch,
-}
-
 /// A seeded start and goal: the start in the workspace away from its edges, the goal 5 to 20 cm
 /// from it and up to 1 rad turned, in the workspace too.
 pub fn trial_poses(rng: &mut impl Rng) -> (Pose2, Pose2) {
@@ -188,99 +188,4 @@ pub fn trial_poses(rng: &mut impl Rng) -> (Pose2, Pose2) {
             return (start, goal);
         }
     }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-pub fn eval(a: EvalArgs) -> Result<()> {
-    let stop = graph::process::stop_flag()?;
-    let mut objects = serde_json::Map::new();
-    for object in &a.objects {
-        let name = run_name(&format!("eval_{object}"));
-        let (desc, vars, bag) = prepare(&a.launch.for_object(object), &name)?;
-        let mut g = Graph::start(&desc, &vars, bag.clone(), &stop)?;
-        let client: Client = g.node.action_client(PUSH_TO_GOAL)?;
-        let params = ParameterClient::new(&mut g.node, "/panda_sim")?;
-        let mut poses = g.node.subscription::<Pose2D>(OBJECT_POSE2D)?;
-        let mut rng = rand::rngs::StdRng::seed_from_u64(a.seed);
-        let mut trials = Vec::new();
-        for k in 0..a.trials {
-            let (start, goal) = trial_poses(&mut rng);
-            match params.set(&g.node, "object_reset_pose", &ParamValue::DoubleArray(vec![start.x, start.y, start.theta]), Duration::from_secs(30))? {
-                Ok(()) => {}
-                Err(reason) => bail!("panda_sim refused the start {start:?}: {reason}"),
-            }
-            // Wait until the object is there.
-            let deadline = Instant::now() + Duration::from_secs(30);
-            while Instant::now() < deadline {
-                if poses.recv_timeout(Duration::from_millis(100)).is_some_and(|(p, _)| Pose2::from(&p).distance(&start) < 0.005) {
-                    break;
-                }
-            }
-            let t0 = Instant::now();
-            let r = push_to(&g, &client, &goal, a.max_pushes, &stop)?;
-            let success = r.state == ControllerStatus::SUCCEEDED;
-            eprintln!(
-                "{object} trial {k}: {} in {} pushes, {:.1} mm, {:.3} rad ({})",
-                ControllerStatus::state_name(r.state),
-                r.pushes_used,
-                r.position_error_m * 1e3,
-                r.angle_error_rad.abs(),
-                r.reason
-            );
-            trials.push(serde_json::json!({
-                "start": {"x": start.x, "y": start.y, "theta": start.theta},
-                "goal": {"x": goal.x, "y": goal.y, "theta": goal.theta},
-                "state": ControllerStatus::state_name(r.state),
-                "success": success,
-                "pushes": r.pushes_used,
-                "final_pos_err_m": r.position_error_m,
-                "final_ang_err_rad": r.angle_error_rad.abs(),
-                "wall_s": t0.elapsed().as_secs_f64(),
-            }));
-        }
-        std::thread::sleep(Duration::from_millis(500));
-        g.stop()?;
-        let successes = trials.iter().filter(|t| t["success"] == true).count();
-        let get = |k: &str| trials.iter().filter_map(|t| t[k].as_f64()).collect::<Vec<_>>();
-        let succeeded_pushes: Vec<f64> = trials.iter().filter(|t| t["success"] == true).filter_map(|t| t["pushes"].as_f64()).collect();
-        let mut entry = serde_json::json!({
-            "trials": a.trials,
-            "successes": successes,
-            "success_rate": successes as f64 / a.trials.max(1) as f64,
-            "median_pushes": median(get("pushes")),
-            "median_pushes_succeeded": median(succeeded_pushes),
-            "final_pos_err_m": median(get("final_pos_err_m")),
-            "final_ang_err_rad": median(get("final_ang_err_rad")),
-            "bag": bag,
-            "runs": trials,
-        });
-        if object == "link6" {
-            entry["report_successes"] = 5.into();
-            entry["report_trials"] = 10.into();
-        }
-        objects.insert(object.clone(), entry);
-    }
-    let out = serde_json::json!({ "seed": a.seed, "max_pushes": a.max_pushes, "objects": objects });
-    if let Some(path) = &a.json {
-        std::fs::write(path, serde_json::to_string_pretty(&out)? + "\n").with_context(|| format!("writing {}", path.display()))?;
-    }
-    for (o, e) in out["objects"].as_object().unwrap() {
-        println!(
-            "{o:6}: {}/{} succeeded, median {} pushes, final error {:.1} mm, {:.3} rad (medians){}",
-            e["successes"],
-            e["trials"],
-            e["median_pushes"],
-            e["final_pos_err_m"].as_f64().unwrap_or(f64::NAN) * 1e3,
-            e["final_ang_err_rad"].as_f64().unwrap_or(f64::NAN),
-            if o == "link6" { "; the report: 5/10" } else { "" }
-        );
-    }
-    Ok(())
 }

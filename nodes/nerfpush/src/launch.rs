@@ -7,7 +7,7 @@ use crate::procs::Procs;
 use crate::stages::{self, StageOptions};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
-use graph::{GraphNode, NodeConfig};
+use graph::{DdsSettings, GraphNode, NodeConfig};
 use nerfpush_msgs::{PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -173,14 +173,22 @@ fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str
 impl Graph {
     /// Starts every node of `desc` in order, each once the last is ready.
     pub fn start(desc: &LaunchDescription, vars: &BTreeMap<String, String>, bag: PathBuf, stop: &AtomicBool) -> Result<Graph> {
+        Graph::start_on(desc, vars, bag, stop, None)
+    }
+
+    /// As [`Graph::start`], on ROS domain `domain` (the nodes' `ROS_DOMAIN_ID`) when given.
+    pub fn start_on(desc: &LaunchDescription, vars: &BTreeMap<String, String>, bag: PathBuf, stop: &AtomicBool, domain: Option<u16>) -> Result<Graph> {
         let mut procs = Procs::new();
-        let mut node = GraphNode::new("launch", &NodeConfig::default())?;
+        let settings = DdsSettings::from_env()?;
+        let settings = DdsSettings { domain_id: domain.unwrap_or(settings.domain_id), ..settings };
+        let mut node = GraphNode::with_context(settings.context()?, "launch", &NodeConfig::default())?;
+        let env = [("ROS_DOMAIN_ID".to_string(), settings.domain_id.to_string())];
         let mut launched = Vec::new();
         for entry in &desc.nodes {
             let args = LaunchDescription::arguments(entry, vars)?;
             launched.push(serde_json::json!({"name": entry.name, "executable": entry.executable, "arguments": args}));
             let t0 = Instant::now();
-            procs.spawn(&entry.name, &entry.executable, &args, &[])?;
+            procs.spawn(&entry.name, &entry.executable, &args, &env)?;
             wait_ready(&mut node, &entry.ready.condition(&entry.name)?, &mut procs, &entry.name, stop, Duration::from_secs(300))?;
             eprintln!("launch: {} ready in {:.1} s", entry.name, t0.elapsed().as_secs_f64());
         }

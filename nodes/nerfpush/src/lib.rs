@@ -5,6 +5,7 @@ pub mod cli_bag;
 pub mod collect;
 pub mod dynamics;
 pub mod episode;
+pub mod eval;
 pub mod launch;
 pub mod msgs;
 pub mod nerf;

@@ -68,7 +68,7 @@ enum Command {
     /// write the run's bag and report.
     Run(episode::RunArgs),
     /// Seeded random starts and goals per object: success rate, pushes, final errors.
-    Eval(episode::EvalArgs),
+    Eval(nerfpush::eval::EvalArgs),
     /// Feed a node's recorded inputs through its library and check its outputs against the
     /// recording (mppi, action_sampler, dynamics).
     ReplayCheck(replay::ReplayArgs),
@@ -111,7 +111,7 @@ fn main() -> ExitCode {
         Command::Dynamics { command } => dynamics::run(command),
         Command::Launch(a) => launch::launch(a),
         Command::Run(a) => episode::run(a),
-        Command::Eval(a) => episode::eval(a),
+        Command::Eval(a) => nerfpush::eval::eval(a),
         Command::ReplayCheck(a) => replay::run(a),
     };
     match result {

@@ -1,0 +1,77 @@
+"""`nerfpush eval` as a measuring instrument: run as a user runs it, on CI-sized models of two
+objects, the same seed gives byte-identical trials (starts, goals, every push, final poses and
+states; wall times aside), and so do two graphs side by side (`--jobs 2`). Bad arguments are
+refused with the reason."""
+import json
+import os
+import subprocess
+
+import pytest
+
+from conftest import DomainLease, nerfpush_bin
+from fixtures import small_cube_dynamics, small_dynamics, small_nerf
+
+OBJECTS = ['cube', 'link7']
+
+
+@pytest.fixture(scope='module')
+def models():
+    nerf = {o: small_nerf(o) for o in OBJECTS}
+    dyn = {'cube': small_cube_dynamics(), 'link7': small_dynamics('link7')}
+    spec = lambda m: ','.join(f'{o}={p}' for o, p in m.items())  # noqa: E731
+    return spec(nerf), spec(dyn)
+
+
+def env():
+    e = dict(os.environ)
+    e.setdefault('RUST_LOG', 'warn')
+    return e
+
+
+def trials(report):
+    """Every object's trials without their wall times."""
+    return {o: [{k: v for k, v in t.items() if k != 'wall_s'} for t in r['runs']] for o, r in report['objects'].items()}
+
+
+def test_the_same_seed_gives_the_same_trials_with_one_graph_or_two(models, tmp_path):
+    lease = DomainLease(2)
+    try:
+        first, text = evaluate_with(models, tmp_path, 'first', lease.id)
+        again, _ = evaluate_with(models, tmp_path, 'again', lease.id)
+        two, _ = evaluate_with(models, tmp_path, 'two_jobs', lease.id, '--jobs', '2')
+    finally:
+        lease.release()
+    for o in OBJECTS:
+        r = first['objects'][o]
+        assert r['finished'] == r['trials'] == 3 and r['error'] is None, r
+        assert len(r['success_interval_95']) == 2 and 0 <= r['success_interval_95'][0] <= r['success_rate'] <= r['success_interval_95'][1] <= 1
+        assert sum(r['failures'].values()) == 3 - r['successes'], r['failures']
+        assert o in text and 'succeeded' in text
+    # The trials did something: pushes were made and logged.
+    assert sum(len(t['push_log']) for ts in trials(first).values() for t in ts) >= 4, trials(first)
+    assert json.dumps(trials(again), sort_keys=True) == json.dumps(trials(first), sort_keys=True)
+    assert json.dumps(trials(two), sort_keys=True) == json.dumps(trials(first), sort_keys=True)
+    assert len(two['objects']['cube']['bags']) == 2
+
+
+def evaluate_with(m, tmp, name, domain, *extra):
+    nerf, dyn = m
+    out = tmp / f'{name}.json'
+    r = subprocess.run([nerfpush_bin(), 'eval', '--objects', ','.join(OBJECTS), '--trials', '3', '--seed', '11', '--max-pushes', '3',
+                        '--nerf-model', nerf, '--dynamics-model', dyn, '--bag-dir', str(tmp / name), '--json', str(out),
+                        '--domain-base', str(domain), *extra], capture_output=True, text=True, timeout=1200, env=env())
+    assert r.returncode == 0, r.stderr[-4000:]
+    return json.loads(out.read_text()), r.stdout
+
+
+@pytest.mark.parametrize('args, says', [
+    (['--trials', '0'], '--trials 0'),
+    (['--jobs', '0'], '--jobs 0'),
+    (['--jobs', '300'], '--jobs 300'),
+    (['--seed', '-1'], "unexpected argument '-1'"),
+    (['--seed', 'abc'], "invalid value 'abc'"),
+    (['--objects', 'cube,'], 'without empty names'),
+])
+def test_bad_arguments_are_refused_with_the_reason(args, says):
+    r = subprocess.run([nerfpush_bin(), 'eval', *args], capture_output=True, text=True, timeout=60, env=env())
+    assert r.returncode != 0 and says in r.stderr, r.stderr

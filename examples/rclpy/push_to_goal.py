@@ -9,6 +9,7 @@ canceled), 2 when no action server answered.
 """
 import argparse
 import json
+import signal
 import sys
 import threading
 import time
@@ -41,12 +42,14 @@ def main(argv=None):
     ap.add_argument('--json', action='store_true', help='print the feedback and the result as JSON lines')
     args = ap.parse_args(argv)
 
-    # Ctrl-C must be seen at any moment, so the main thread never blocks inside rclpy: a Python
-    # signal handler runs only between the main thread's bytecodes, and rclpy's wait sits in C
-    # until the next DDS event arrives (the next push's feedback, seconds later). The executor
-    # spins in a thread of its own; the main thread waits on the futures in short, interruptible
-    # sleeps, where KeyboardInterrupt lands at once. (rclpy's own handler would shut the context
-    # down first, and the goal could no longer be canceled.)
+    # Ctrl-C cancels the goal at any moment after it went out. The signal only sets a flag: a
+    # KeyboardInterrupt raised wherever the main thread happens to be (inside rclpy's executor and
+    # its tasks, in an object's finaliser, where Python ignores it) can be lost or leave the
+    # executor half-way through a callback. The executor spins in a thread of its own and the main
+    # thread waits on the futures and the flag in short sleeps. (rclpy's own handler would shut
+    # the context down first, and the goal could no longer be canceled.)
+    signals = []
+    signal.signal(signal.SIGINT, lambda signum, frame: signals.append(signum))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('push_to_goal_client')
     client = ActionClient(node, PushToGoal, args.action)
@@ -65,26 +68,19 @@ def main(argv=None):
              f'push {f.pushes_used:2d}: pose ({f.pose.x:.3f}, {f.pose.y:.3f}, {f.pose.theta:.3f}), '
              f'{f.position_error_m * 1e3:.1f} mm and {abs(f.angle_error_rad):.3f} rad to go')
 
-    interrupted = False
     try:
-        try:
-            if not wait(client.server_is_ready, args.server_timeout):
+        if not wait(lambda: client.server_is_ready() or signals, args.server_timeout) or signals:
+            if not signals:
                 print(f'no action server on {args.action} after {args.server_timeout:.0f} s', file=sys.stderr)
-                return 2
-            goal = PushToGoal.Goal()
-            goal.goal.x, goal.goal.y, goal.goal.theta = args.x, args.y, args.theta
-            goal.max_pushes = args.max_pushes
-            goal.position_tolerance_m = args.position_tolerance
-            goal.angle_tolerance_rad = args.angle_tolerance
-            sent = client.send_goal_async(goal, feedback_callback=on_feedback)
-            try:
-                wait(sent.done, args.server_timeout)
-            except KeyboardInterrupt:
-                # The goal is on its way: wait for the answer, so that an accepted one is canceled.
-                interrupted = True
-                wait(sent.done, args.server_timeout)
-        except KeyboardInterrupt:
-            return 1
+            return 1 if signals else 2
+        goal = PushToGoal.Goal()
+        goal.goal.x, goal.goal.y, goal.goal.theta = args.x, args.y, args.theta
+        goal.max_pushes = args.max_pushes
+        goal.position_tolerance_m = args.position_tolerance
+        goal.angle_tolerance_rad = args.angle_tolerance
+        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+        # Interrupted or not, the answer is waited for, so that an accepted goal can be canceled.
+        wait(sent.done, args.server_timeout)
         handle = sent.result()
         if handle is None:
             print(f'{args.action} did not answer the goal', file=sys.stderr)
@@ -94,19 +90,13 @@ def main(argv=None):
             return 1
         emit('accepted', {'goal_id': bytes(handle.goal_id.uuid).hex()}, 'goal accepted')
         done = handle.get_result_async()
-        if not interrupted:
-            try:
-                wait(done.done)
-            except KeyboardInterrupt:
-                interrupted = True
-        if interrupted and not done.done():
-            print('canceling the goal', file=sys.stderr)
-            try:
-                cancel = handle.cancel_goal_async()
-                wait(cancel.done, 10.0)
-                wait(done.done, 30.0)
-            except KeyboardInterrupt:
-                print('interrupted again: leaving without the result', file=sys.stderr)
+        wait(lambda: done.done() or signals)
+        if signals and not done.done():
+            print('canceling the goal (Ctrl-C again leaves without waiting)', file=sys.stderr)
+            cancel = handle.cancel_goal_async()
+            wait(lambda: cancel.done() or len(signals) > 1, 10.0)
+            wait(lambda: done.done() or len(signals) > 1, 30.0)
+            if len(signals) > 1:
                 return 1
         if not done.done() or done.result() is None:
             print('no result came', file=sys.stderr)
@@ -119,11 +109,13 @@ def main(argv=None):
              f'{r.position_error_m * 1e3:.1f} mm and {abs(r.angle_error_rad):.3f} rad from the goal{": " + r.reason if r.reason else ""}')
         return 0 if r.state == ControllerStatus.SUCCEEDED else 1
     finally:
-        executor.shutdown(timeout_sec=1.0)
+        # The spinning thread leaves rcl_wait and ends before the node goes: destroying entities
+        # under a running wait aborts the process.
+        executor.shutdown()
+        spinner.join()
         client.destroy()
         node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
 
 
 def spin(executor):
@@ -134,7 +126,7 @@ def spin(executor):
 
 
 def wait(pred, timeout=None):
-    """Sleeps in steps of 20 ms until `pred()` or `timeout` s; KeyboardInterrupt comes through at once."""
+    """Sleeps in steps of 20 ms until `pred()` or `timeout` s; whether `pred()` came true."""
     end = None if timeout is None else time.monotonic() + timeout
     while not pred():
         if end is not None and time.monotonic() >= end:

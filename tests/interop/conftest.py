@@ -110,7 +110,8 @@ class Procs:
                 p.send_signal(signal.SIGINT)
         for p in self.procs:
             try:
-                p.wait(timeout=10)
+                # `nerfpush launch` stops its nodes one by one (up to 10 s each) before it exits.
+                p.wait(timeout=60)
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()

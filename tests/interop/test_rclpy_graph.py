@@ -8,6 +8,7 @@ import math
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -84,24 +85,31 @@ def test_a_bad_goal_is_refused_with_its_reason_in_the_result(graph, goal, says):
 @pytest.mark.parametrize('moment', ['accepted', 'first feedback', 'mid-push'])
 def test_ctrl_c_cancels_the_goal(graph, moment):
     """A SIGINT at any moment after the goal is accepted cancels it: right after the acceptance,
-    right after the first feedback, and half a second into the second push."""
+    right after the first feedback, and 50 ms after it (the next push under way)."""
     p = subprocess.Popen([sys.executable, str(EXAMPLES / 'push_to_goal.py'), '0.4', '-0.1', '-0.8', '--max-pushes', '30', '--json'],
                          env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    seen = []
+    # The lines as they come, read by a thread, so the count at the signal is what had come.
+    lines = []
+
+    def read():
+        for line in iter(p.stdout.readline, ''):
+            lines.append(line)
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
     want = 'accepted' if moment == 'accepted' else 'feedback'
-    while not seen or want not in seen[-1]:
-        line = p.stdout.readline()
-        assert line, ''.join(seen) + p.stderr.read()
-        seen.append(line)
+    assert wait_for(lambda: any(want in line for line in lines) or p.poll() is not None, 120), ''.join(lines)
+    assert p.poll() is None, ''.join(lines) + p.stderr.read()
     if moment == 'mid-push':
-        time.sleep(0.5)
-    pushes_at_signal = sum('feedback' in line for line in seen)
+        time.sleep(0.05)
+    pushes_at_signal = max([json.loads(line)['feedback']['pushes_used'] for line in list(lines) if 'feedback' in line] or [0])
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=120)
-    res = [line['result'] for line in json_lines(''.join(seen) + out) if 'result' in line]
-    assert res and res[0]['state'] == 'CANCELED' and res[0]['goal_status'] == 5, ''.join(seen) + out + err
-    # Canceled where it was: at most the push under way when the signal came was finished.
-    assert res[0]['pushes_used'] <= pushes_at_signal + 1, (pushes_at_signal, res[0])
+    _, err = p.communicate(timeout=120)
+    reader.join(10)
+    res = [line['result'] for line in json_lines(''.join(lines)) if 'result' in line]
+    assert res and res[0]['state'] == 'CANCELED' and res[0]['goal_status'] == 5, ''.join(lines) + err
+    # Canceled where it was: at most the push under way when the signal came, and one whose
+    # feedback was on its way, were finished.
+    assert res[0]['pushes_used'] <= pushes_at_signal + 2, (pushes_at_signal, res[0])
     assert p.returncode == 1, err
 
 

@@ -15,6 +15,7 @@ from urllib.parse import unquote, urlparse
 from conftest import ROOT, Ros, stderr_of, wait_for
 from rclpy_env import ros_env
 from mcap_ros2.reader import read_ros2_messages
+from test_bags import flushed_counts
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -175,8 +176,9 @@ def test_with_use_sim_time_nodes_stamp_and_the_recorder_logs_by_clock(procs, ros
     procs.start_node('panda_sim', '--object', 'cube')
     procs.start_node('mppi', '--remote', 'absolute', '--ros-args', '-p', 'use_sim_time:=true')
     rec = procs.start_node('recorder', '--use-sim-time', '-o', str(bag), '/mppi/status', '/clock')
-    subscribed = lambda t: any(i.node_name == 'recorder' for i in ros.node.get_subscriptions_info_by_topic(t))  # noqa: E731
-    assert ros.spin_until(lambda: subscribed('/mppi/status') and subscribed('/clock') and clock_seen, 60), stderr_of(rec)[-2000:]
+    # Recording both (its readers are plain DDS ones, without a node's name): both are in its bag.
+    recording = lambda: {'/mppi/status', '/clock'} <= set(flushed_counts(bag)) and clock_seen  # noqa: E731
+    assert ros.spin_until(recording, 60), (flushed_counts(bag), stderr_of(rec)[-2000:])
     # mppi's status comes once a (sim) second: record until the clock has gone 4 s on.
     t0 = clock_seen[-1].clock.sec
     assert ros.spin_until(lambda: clock_seen[-1].clock.sec >= t0 + 4, 60), 'the clock stopped'

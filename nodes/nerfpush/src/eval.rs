@@ -203,7 +203,11 @@ pub fn wilson_95(successes: usize, trials: usize) -> [f64; 2] {
     let denom = 1.0 + z * z / n;
     let centre = (p + z * z / (2.0 * n)) / denom;
     let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
-    [(centre - half).max(0.0), (centre + half).min(1.0)]
+    // The interval holds the observed rate; at 0 and n successes its ends are 0 and 1 exactly
+    // (centre - half is 0 only up to rounding there).
+    let lo = if successes == 0 { 0.0 } else { (centre - half).clamp(0.0, p) };
+    let hi = if successes == trials { 1.0 } else { (centre + half).clamp(p, 1.0) };
+    [lo, hi]
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
@@ -590,6 +594,13 @@ mod tests {
         assert!(close(wilson_95(5, 10), [0.2366, 0.7634]), "{:?}", wilson_95(5, 10));
         assert!(close(wilson_95(10, 10), [0.7225, 1.0]), "{:?}", wilson_95(10, 10));
         assert!(close(wilson_95(45, 50), [0.7864, 0.9565]), "{:?}", wilson_95(45, 50));
+        // Exactly 0 and 1 at the ends, and the rate always inside.
+        assert_eq!(wilson_95(0, 3)[0], 0.0);
+        assert_eq!(wilson_95(3, 3)[1], 1.0);
+        for (s, n) in [(0, 3), (1, 3), (3, 3), (0, 50), (50, 50), (17, 50)] {
+            let ([lo, hi], p) = (wilson_95(s, n), s as f64 / n as f64);
+            assert!(lo <= p && p <= hi, "{s}/{n}: {lo} {p} {hi}");
+        }
     }
 
     #[test]

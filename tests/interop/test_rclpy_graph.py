@@ -103,8 +103,10 @@ def test_ctrl_c_cancels_the_goal(graph, moment):
         time.sleep(0.05)
     pushes_at_signal = max([json.loads(line)['feedback']['pushes_used'] for line in list(lines) if 'feedback' in line] or [0])
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
+    # Not communicate(): it would read stdout too, racing the reader thread for the result line.
+    p.wait(timeout=120)
     reader.join(10)
+    err = p.stderr.read()
     res = [line['result'] for line in json_lines(''.join(lines)) if 'result' in line]
     assert res and res[0]['state'] == 'CANCELED' and res[0]['goal_status'] == 5, ''.join(lines) + err
     # Canceled where it was: at most the push under way when the signal came, and one whose

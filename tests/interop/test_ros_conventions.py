@@ -159,7 +159,11 @@ def test_parameter_events_have_rclcpps_qos_and_rclpy_warns_of_nothing(procs, cap
 
 def test_no_error_lines_and_status_0_on_sigint(procs, ros, tmp_path):
     names = start_graph(procs, tmp_path / 'all')
-    assert wait_nodes(ros, {(n, '/') for n in names}, 90), (nodes(ros), [stderr_of(p)[-1000:] for p in procs.procs])
+    # Up: each node's endpoints are in the graph (what every node publishes, and the recorder's
+    # subscription to what it found).
+    topics = {'/object/pose2d', '/push/command', '/mppi/status'} | ({'/surface/contour'} if 'surface_server' in names else set())
+    up = lambda: topics <= set(dict(ros.node.get_topic_names_and_types())) and ros.node.count_subscribers('/mppi/status') >= 1  # noqa: E731
+    assert ros.spin_until(up, 90), (sorted(dict(ros.node.get_topic_names_and_types())), [stderr_of(p)[-1000:] for p in procs.procs])
     for p in procs.procs:
         assert p.poll() is None, (p.args, stderr_of(p))
         p.send_signal(signal.SIGINT)

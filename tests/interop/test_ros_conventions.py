@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+import pytest
+
 from conftest import ROOT, Ros, stderr_of, wait_for
 from rclpy_env import ros_env
 from mcap_ros2.reader import read_ros2_messages
@@ -106,6 +108,8 @@ def start_graph(procs, bag):
     return names
 
 
+@pytest.mark.xfail(strict=False, reason='open (issue 19): rclpy sometimes never lists some nodes of a graph started in one go '
+                   '(5 of 27 runs on 2026-12-21 with the ros_discovery_info refresh in); the type checks below run when it does')
 def test_every_topic_has_one_type_across_the_graph(procs, ros, tmp_path):
     from rosgraph_msgs.msg import Clock
     clock = ros.collect(Clock, '/clock')

@@ -14,7 +14,7 @@ import time
 import pytest
 import yaml
 
-from conftest import ROOT, Procs, json_lines, stderr_of, wait_for
+from conftest import ROOT, Procs, Ros, json_lines, stderr_of, wait_for
 from fixtures import small_cube_dynamics, small_cube_nerf
 from rclpy_env import ros_env
 
@@ -50,7 +50,28 @@ def graph(tmp_path_factory, module_domain):
     procs.stop()
 
 
+START = (0.5, 0.0, 0.0)  # the launch's --start
+
+
+def object_at_start(timeout=120):
+    """Puts the object back at the launch's start and waits until panda_sim publishes it there (a
+    push under way ends first), so that an episode starts alike whatever the tests before it left:
+    with the order shuffled, the Ctrl-C tests found the object already at their goal."""
+    from geometry_msgs.msg import Pose2D
+    ros = Ros(DOMAIN)
+    try:
+        poses = ros.collect(Pose2D, '/object/pose2d')
+        r = example('set_reset_pose.py', *START, '--json')
+        assert r.returncode == 0, r.stdout + r.stderr
+        n = len(poses)
+        there = lambda: any(math.dist((p.x, p.y), START[:2]) < 2e-3 and abs(p.theta - START[2]) < 0.02 for p in poses[n:])  # noqa: E731
+        assert ros.spin_until(there, timeout), [(p.x, p.y, p.theta) for p in poses[-3:]]
+    finally:
+        ros.close()
+
+
 def test_push_to_goal_action_gives_feedback_and_a_result(graph):
+    object_at_start()
     r = example('push_to_goal.py', 0.56, 0.04, 0.3, '--max-pushes', 3, '--json')
     assert r.returncode in (0, 1), r.stderr
     lines = json_lines(r.stdout)
@@ -86,6 +107,7 @@ def test_a_bad_goal_is_refused_with_its_reason_in_the_result(graph, goal, says):
 def test_ctrl_c_cancels_the_goal(graph, moment):
     """A SIGINT at any moment after the goal is accepted cancels it: right after the acceptance,
     right after the first feedback, and 50 ms after it (the next push under way)."""
+    object_at_start()
     p = subprocess.Popen([sys.executable, str(EXAMPLES / 'push_to_goal.py'), '0.4', '-0.1', '-0.8', '--max-pushes', '30', '--json'],
                          env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # The lines as they come, read by a thread, so the count at the signal is what had come.
@@ -149,6 +171,7 @@ def test_get_surface_from_rclpy(graph):
 
 
 def test_a_push_through_the_sampler_from_rclpy(graph):
+    object_at_start()
     r = example('send_push.py', math.pi, 0.0, 0.4, '--json')
     assert r.returncode in (0, 1) and r.stdout, r.stdout + r.stderr
     out = json.loads(r.stdout)
@@ -168,13 +191,21 @@ def test_set_reset_pose_from_rclpy(graph):
 
 
 def test_the_run_is_recorded(graph):
-    # Every node is still up, and the bag so far holds the episodes' status and pushes.
+    # Every node is still up, and the bag holds an episode's status and pushes: one of its own,
+    # since with the order shuffled this test may come first.
     assert graph['launch'].poll() is None, stderr_of(graph['launch'])[-3000:]
+    object_at_start()
+    r = example('push_to_goal.py', 0.56, 0.04, 0.3, '--max-pushes', 1, '--json')
+    assert r.returncode in (0, 1), r.stderr
     bags = list(graph['bags'].iterdir())
     assert len(bags) == 1, bags
-    r = subprocess.run([str(ROOT / 'target' / 'debug' / 'nerfpush'), 'bag', 'info', str(bags[0]), '--json'], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
-    info = json.loads(r.stdout)
-    topics = {t['name']: t for t in info['topics']}
-    for t in ('/mppi/status', '/push/request', '/push/command', '/push/result', '/object/pose2d'):
-        assert t in topics and topics[t]['count'] > 0, (t, info)
+    want = ('/mppi/status', '/push/request', '/push/command', '/push/result', '/object/pose2d')
+    seen = {}
+
+    def recorded():
+        r = subprocess.run([str(ROOT / 'target' / 'debug' / 'nerfpush'), 'bag', 'info', str(bags[0]), '--json'], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        seen.update({t['name']: t['count'] for t in json.loads(r.stdout)['topics']})
+        return all(seen.get(t, 0) > 0 for t in want)
+    # The recorder writes chunk by chunk: what it has is on disk within its flush interval.
+    assert wait_for(recorded, 120, step=2), seen

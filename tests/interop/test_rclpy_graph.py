@@ -14,7 +14,7 @@ import time
 import pytest
 import yaml
 
-from conftest import ROOT, Procs, Ros, json_lines, stderr_of, wait_for
+from conftest import ROOT, Procs, Ros, json_lines, nerfpush_bin, stderr_of, wait_for
 from fixtures import small_cube_dynamics, small_cube_nerf
 from rclpy_env import ros_env
 
@@ -203,7 +203,7 @@ def test_the_run_is_recorded(graph):
     seen = {}
 
     def recorded():
-        r = subprocess.run([str(ROOT / 'target' / 'debug' / 'nerfpush'), 'bag', 'info', str(bags[0]), '--json'], capture_output=True, text=True, timeout=60)
+        r = subprocess.run([nerfpush_bin(), 'bag', 'info', str(bags[0]), '--json'], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         seen.update({t['name']: t['count'] for t in json.loads(r.stdout)['topics']})
         return all(seen.get(t, 0) > 0 for t in want)

@@ -90,6 +90,7 @@ pub const FINGER_JOINTS: [&str; 2] = ["panda_finger_joint1", "panda_finger_joint
 pub const DEFAULT_STIFFNESS: f32 = 1.0e5;
 pub const DEFAULT_DAMPING: f32 = 2.0e3;
 
+#[derive(Clone)]
 struct ArmJoint {
     /// Index of the joint's link in the multibody.
     link: usize,
@@ -122,6 +123,53 @@ pub struct World {
     ik: IkOptions,
     time: f64,
     steps: u64,
+}
+
+/// A copy of the world as it is, for trying a push without touching the original: stepped alike,
+/// the copy and the original stay bit-identical (rapier's pipelines hold scratch buffers only, so
+/// the copy starts fresh ones; the contact manifolds, with their warm-start impulses, are copied).
+impl Clone for World {
+    fn clone(&self) -> World {
+        let p = &self.physics;
+        let physics = PhysicsWorld {
+            gravity: p.gravity,
+            integration_parameters: p.integration_parameters,
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: p.islands.clone(),
+            broad_phase: p.broad_phase.clone(),
+            narrow_phase: p.narrow_phase.clone(),
+            bodies: p.bodies.clone(),
+            colliders: p.colliders.clone(),
+            impulse_joints: p.impulse_joints.clone(),
+            multibody_joints: p.multibody_joints.clone(),
+            soft_bodies: p.soft_bodies.clone(),
+            ccd_solver: p.ccd_solver.clone(),
+        };
+        World {
+            physics,
+            chain: self.chain.clone(),
+            tree: self.tree.clone(),
+            arm: self.arm,
+            joints: self.joints.clone(),
+            hand_colliders: self.hand_colliders.clone(),
+            arm_bodies: self.arm_bodies.clone(),
+            object: self.object,
+            object_colliders: self.object_colliders.clone(),
+            object_com_height: self.object_com_height,
+            object_push_z: self.object_push_z,
+            object_height: self.object_height,
+            q_target: self.q_target,
+            tip_yaw: self.tip_yaw,
+            pusher_reach: self.pusher_reach,
+            pusher_parts: self.pusher_parts.clone(),
+            stiffness: self.stiffness,
+            damping: self.damping,
+            ik: self.ik.clone(),
+            time: self.time,
+            steps: self.steps,
+        }
+    }
 }
 
 fn load_err(path: &Path, e: impl std::fmt::Display) -> WorldError {

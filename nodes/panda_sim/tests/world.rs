@@ -212,6 +212,37 @@ fn idle_time_before_a_settled_push_changes_nothing() {
     assert_eq!(run(3000), h);
 }
 
+/// A copy taken between pushes (or in the middle of one) goes on exactly as the original: the
+/// oracle planner tries its candidate pushes in copies.
+#[test]
+fn a_copy_of_the_world_goes_on_as_the_original() {
+    let mut w = world("cube");
+    push::execute(&mut w, &PushSpec { direction: 0.3, ..cube_push() }, &PushParams::default(), &mut |_| {});
+    let second = PushSpec { contact: [0.52, -0.06], direction: 1.5, length: 0.03, push_z: 0.05, descent_offset: 0.0 };
+    let mut copy = w.clone();
+    assert_eq!(copy.state_hash(), w.state_hash());
+    let (a, b) = (push::execute(&mut w, &second, &PushParams::default(), &mut |_| {}), push::execute(&mut copy, &second, &PushParams::default(), &mut |_| {}));
+    assert_eq!(a, b);
+    assert_eq!(copy.state_hash(), w.state_hash());
+    assert_eq!(w.state_hash(), GOLDEN_PUSH_HASH, "the original, copied from, ended elsewhere");
+    // Mid-push: a copy taken while the arm and the cube move.
+    let mut w = world("cube");
+    for _ in 0..5 {
+        w.step();
+    }
+    w.command_tip([0.4, 0.0, 0.2]);
+    for _ in 0..50 {
+        w.step();
+    }
+    let mut copy = w.clone();
+    for _ in 0..200 {
+        w.step();
+        copy.step();
+    }
+    assert_eq!(copy.state_hash(), w.state_hash());
+    assert_eq!(copy.tip_position(), w.tip_position());
+}
+
 /// The hand pushes alike with either side: its reach ahead and behind agree.
 #[test]
 fn the_hand_reaches_as_far_with_either_side() {

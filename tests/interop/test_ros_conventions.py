@@ -108,8 +108,9 @@ def start_graph(procs, bag):
     return names
 
 
-@pytest.mark.xfail(strict=False, reason='open (issue 19): rclpy sometimes never lists some nodes of a graph started in one go '
-                   '(5 of 27 runs on 2026-12-21 with the ros_discovery_info refresh in); the type checks below run when it does')
+# rclpy started with the graph's six processes used to miss a node for good now and then (5 of 18 runs
+# with the machine loaded): Fast DDS acknowledged the node's ros_discovery_info publication but never
+# matched it. rustdds patch 4 announces a writer again when a reliable reader never answers it.
 def test_every_topic_has_one_type_across_the_graph(procs, ros, tmp_path):
     from rosgraph_msgs.msg import Clock
     clock = ros.collect(Clock, '/clock')

@@ -136,7 +136,14 @@ pub fn run(a: RunArgs) -> Result<()> {
     let result = result?;
     let report_png = bag.join("report.png");
     let episode = crate::report::Episode::from_bag(&bag)?;
-    crate::report::draw(&episode, &goal).save(&report_png).with_context(|| format!("writing {}", report_png.display()))?;
+    let caption = crate::report::Caption {
+        object: a.object.clone(),
+        outcome: ControllerStatus::state_name(result.state).to_string(),
+        pushes: result.pushes_used,
+        position_error_m: result.position_error_m,
+        angle_error_rad: result.angle_error_rad,
+    };
+    crate::report::draw(&episode, &goal, &caption).save(&report_png).with_context(|| format!("writing {}", report_png.display()))?;
     let out = serde_json::json!({
         "object": a.object,
         "goal": {"x": goal.x, "y": goal.y, "theta": goal.theta},

@@ -6,6 +6,7 @@ pub mod collect;
 pub mod dynamics;
 pub mod episode;
 pub mod eval;
+pub mod figure;
 pub mod launch;
 pub mod msgs;
 pub mod nerf;

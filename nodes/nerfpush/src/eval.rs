@@ -10,7 +10,7 @@
 //! medians, and each failure's class; the JSON is rewritten after every trial, so a graph that
 //! dies mid-evaluation leaves the trials finished so far.
 use crate::episode::{trial_poses, Client, RunLaunch};
-use crate::launch::{prepare, run_name, Graph};
+use crate::launch::{prepare, run_name, Graph, LaunchDescription};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use graph::action::PUSH_TO_GOAL;
@@ -18,6 +18,7 @@ use graph::service::{ParamValue, ParameterClient};
 use graph::topics::{OBJECT_POSE2D, PUSH_RESULT};
 use graph::TypedSubscription;
 use nerfpush_msgs::{ControllerStatus, Pose2D, PushResult, PushToGoalGoal};
+use panda_sim::world::{World, WorldConfig};
 use planar::Pose2;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -54,8 +55,39 @@ pub struct EvalArgs {
     /// Write the JSON report here, after every trial.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Who chooses the pushes: mppi with the learned model over the real graph, or the oracle
+    /// (a diagnostic: candidate pushes tried in copies of the simulator's world, in process).
+    #[arg(long, value_enum, default_value_t = Planner::Learned)]
+    pub planner: Planner,
+    /// Draw the figure here: per object the success rate with its interval (beside the
+    /// evaluations given with --beside), and the failed trials' final poses against their goals.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// Another evaluation's JSON (e.g. the learned planner's, when this one is the oracle's) to
+    /// draw beside this one in --png.
+    #[arg(long)]
+    pub beside: Vec<PathBuf>,
+    /// The oracle's candidate actions per push.
+    #[arg(long, default_value_t = crate::oracle::DEFAULT_CANDIDATES)]
+    pub candidates: usize,
     #[command(flatten)]
     pub launch: RunLaunch,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Planner {
+    Learned,
+    Oracle,
+}
+
+impl Planner {
+    pub fn name(self) -> &'static str {
+        match self {
+            Planner::Learned => "learned",
+            Planner::Oracle => "oracle",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -256,7 +288,7 @@ pub struct ObjectReport {
 }
 
 impl ObjectReport {
-    fn new(object: &str, trials: usize) -> ObjectReport {
+    pub fn new(object: &str, trials: usize) -> ObjectReport {
         let reference = REPORT_SUCCESS.iter().find(|(o, ..)| *o == object).map(|&(_, successes, trials)| Reference { successes, trials });
         ObjectReport {
             trials,
@@ -279,7 +311,7 @@ impl ObjectReport {
     }
 
     /// Adds a finished trial (kept in trial order) and updates the figures.
-    fn add(&mut self, t: Trial) {
+    pub fn add(&mut self, t: Trial) {
         let at = self.runs.partition_point(|r| r.trial < t.trial);
         self.runs.insert(at, t);
         let runs = &self.runs;
@@ -330,15 +362,49 @@ pub struct EvalReport {
     pub wall_s: f64,
 }
 
-/// The start and goal of trial `k` of `object`: from a generator of its own, so a trial is the
-/// same whichever job runs it and however many trials there are.
-pub fn trial_spec(seed: u64, object: &str, k: usize) -> (Pose2, Pose2) {
+/// A seed from bytes (FNV-1a over the parts in order): the same parts give the same seed on
+/// every machine and run.
+pub fn seed_of(parts: &[&[u8]]) -> u64 {
     let mut h: u64 = 0xcbf29ce484222325;
-    for b in seed.to_le_bytes().iter().chain(object.as_bytes()).chain((k as u64).to_le_bytes().iter()) {
+    for b in parts.iter().flat_map(|p| p.iter()) {
         h ^= *b as u64;
         h = h.wrapping_mul(0x100000001b3);
     }
+    h
+}
+
+/// The start and goal of trial `k` of `object`: from a generator of its own, so a trial is the
+/// same whichever job runs it and however many trials there are.
+pub fn trial_spec(seed: u64, object: &str, k: usize) -> (Pose2, Pose2) {
+    let h = seed_of(&[&seed.to_le_bytes(), object.as_bytes(), &(k as u64).to_le_bytes()]);
     trial_poses(&mut rand::rngs::StdRng::seed_from_u64(h))
+}
+
+/// What a job runs its trials on.
+enum Runner {
+    /// The real graph, mppi planning with the learned model.
+    Graph(Box<Job>),
+    /// A world of the object's, for the oracle.
+    Oracle(Box<World>),
+}
+
+/// What the oracle needs of an object, made once: its world's configuration and the surface
+/// action_sampler grounds on, with the launch's action_sampler arguments.
+struct OracleSetup {
+    world: WorldConfig,
+    surface: crate::oracle::Surface,
+}
+
+impl OracleSetup {
+    fn new(desc: &LaunchDescription, vars: &BTreeMap<String, String>, object: &str) -> Result<OracleSetup> {
+        let entry = desc.nodes.iter().find(|n| n.executable == "action_sampler").ok_or_else(|| anyhow!("the launch description has no action_sampler to ground the oracle's pushes as it does"))?;
+        let args = LaunchDescription::arguments(entry, vars)?;
+        let (plain, _) = graph::ros_args::split(std::iter::once("action_sampler".into()).chain(args.iter().map(Into::into))).map_err(|e| anyhow!("action_sampler's arguments: {e}"))?;
+        let argv: Vec<String> = plain.into_iter().map(|s| s.to_string_lossy().into_owned()).collect();
+        let nerf = vars.get("nerf_model").ok_or_else(|| anyhow!("no NeRF model for {object}"))?;
+        let surface = crate::oracle::Surface::from_nerf(std::path::Path::new(nerf), &argv)?;
+        Ok(OracleSetup { world: WorldConfig::from_assets(&assets::data_dir(), object)?, surface })
+    }
 }
 
 /// One graph of the evaluation, and what the trials need of it.
@@ -472,6 +538,9 @@ fn check(a: &EvalArgs) -> Result<()> {
     if a.max_pushes == 0 {
         bail!("--max-pushes 0: an episode needs a push budget");
     }
+    if a.planner == Planner::Oracle && !(1..=4096).contains(&a.candidates) {
+        bail!("--candidates {}: the oracle tries 1 to 4096 candidate pushes before each push", a.candidates);
+    }
     if a.objects.is_empty() || a.objects.iter().any(|o| o.trim().is_empty()) {
         bail!("--objects {:?}: name at least one object, without empty names", a.objects.join(","));
     }
@@ -497,31 +566,47 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     if base as usize + a.jobs - 1 > 232 {
         bail!("--jobs {} from domain {base}: domains past 232 are not ROS domains", a.jobs);
     }
+    // The evaluations to draw beside this one, read before the trials so a bad file fails at once.
+    let beside: Vec<EvalReport> = a
+        .beside
+        .iter()
+        .map(|p| std::fs::read_to_string(p).map_err(anyhow::Error::from).and_then(|t| Ok(serde_json::from_str(&t)?)).with_context(|| format!("--beside {}: not an evaluation's JSON", p.display())))
+        .collect::<Result<_>>()?;
     let stop = graph::process::stop_flag()?;
-    let report = Mutex::new(EvalReport { seed: a.seed, max_pushes: a.max_pushes, planner: "learned".into(), jobs: a.jobs, objects: BTreeMap::new(), wall_s: 0.0 });
+    let report = Mutex::new(EvalReport { seed: a.seed, max_pushes: a.max_pushes, planner: a.planner.name().into(), jobs: a.jobs, objects: BTreeMap::new(), wall_s: 0.0 });
     for object in &a.objects {
         let t_obj = Instant::now();
         report.lock().unwrap().objects.insert(object.clone(), ObjectReport::new(object, a.trials));
         // The stages first, once, so the jobs do not make them side by side (an object without
         // one gets it as `run` makes it).
-        prepare(&a.launch.for_object(object)?, &run_name(&format!("eval_{object}")))?;
+        let (desc, vars, _) = prepare(&a.launch.for_object(object)?, &run_name(&format!("eval_{object}")))?;
+        let oracle = match a.planner {
+            Planner::Learned => None,
+            Planner::Oracle => Some(OracleSetup::new(&desc, &vars, object)?),
+        };
         let next = AtomicUsize::new(0);
         let failed: Mutex<Option<String>> = Mutex::new(None);
         let name = run_name(&format!("eval_{object}"));
         std::thread::scope(|s| {
             for j in 0..a.jobs {
-                let (next, failed, report, stop, name) = (&next, &failed, &report, &stop, &name);
+                let (next, failed, report, stop, name, oracle) = (&next, &failed, &report, &stop, &name, &oracle);
                 let a = &a;
                 s.spawn(move || {
                     let job_name = if a.jobs == 1 { name.clone() } else { format!("{name}_job{j}") };
-                    let mut job = match Job::start(&a.launch, object, &job_name, Some(base + j as u16), stop) {
+                    let started = match oracle {
+                        None => Job::start(&a.launch, object, &job_name, Some(base + j as u16), stop).map(|g| Runner::Graph(Box::new(g))),
+                        Some(o) => World::new(&o.world).map(|w| Runner::Oracle(Box::new(w))).map_err(anyhow::Error::from),
+                    };
+                    let mut job = match started {
                         Ok(job) => job,
                         Err(e) => {
-                            failed.lock().unwrap().get_or_insert(format!("job {j}'s graph did not start: {e:#}"));
+                            failed.lock().unwrap().get_or_insert(format!("job {j} did not start: {e:#}"));
                             return;
                         }
                     };
-                    report.lock().unwrap().objects.get_mut(object).unwrap().bags.push(job.g.bag.clone());
+                    if let Runner::Graph(g) = &job {
+                        report.lock().unwrap().objects.get_mut(object).unwrap().bags.push(g.g.bag.clone());
+                    }
                     loop {
                         if failed.lock().unwrap().is_some() || stop.load(Ordering::Relaxed) {
                             break;
@@ -531,7 +616,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
                             break;
                         }
                         let (start, goal) = trial_spec(a.seed, object, k);
-                        match job.trial(k, start, goal, a.max_pushes, stop) {
+                        let done = match (&mut job, oracle) {
+                            (Runner::Graph(g), _) => g.trial(k, start, goal, a.max_pushes, stop),
+                            (Runner::Oracle(w), Some(o)) => crate::oracle::trial(w, &o.world, &o.surface, a.candidates, a.seed, object, k, start, goal, a.max_pushes),
+                            (Runner::Oracle(_), None) => unreachable!("an oracle job without the oracle's setup"),
+                        };
+                        match done {
                             Ok(t) => {
                                 eprintln!(
                                     "{object} trial {k}: {} in {} pushes, {:.1} mm, {:.3} rad{} ({:.1} s)",
@@ -550,13 +640,16 @@ pub fn eval(a: EvalArgs) -> Result<()> {
                                 }
                             }
                             Err(e) => {
-                                failed.lock().unwrap().get_or_insert(format!("trial {k} (job {j}, domain {}): {e:#}", base + j as u16));
+                                let on = if oracle.is_some() { format!("job {j}") } else { format!("job {j}, domain {}", base + j as u16) };
+                                failed.lock().unwrap().get_or_insert(format!("trial {k} ({on}): {e:#}"));
                             }
                         }
                     }
-                    std::thread::sleep(Duration::from_millis(500));
-                    if let Err(e) = job.g.stop() {
-                        eprintln!("eval: stopping job {j}'s graph: {e:#}");
+                    if let Runner::Graph(mut g) = job {
+                        std::thread::sleep(Duration::from_millis(500));
+                        if let Err(e) = g.g.stop() {
+                            eprintln!("eval: stopping job {j}'s graph: {e:#}");
+                        }
                     }
                 });
             }
@@ -577,6 +670,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let r = report.into_inner().unwrap();
     for object in &a.objects {
         println!("{}", r.objects[object].summary(object));
+    }
+    if let Some(png) = &a.png {
+        let mut all = beside;
+        all.push(r.clone());
+        crate::eval_figure::draw(&all.iter().collect::<Vec<_>>()).save(png).with_context(|| format!("writing {}", png.display()))?;
+        println!("figure: {}", png.display());
     }
     println!("{} trial(s) in {:.0} s", r.objects.values().map(|o| o.finished).sum::<usize>(), r.wall_s);
     Ok(())
@@ -605,6 +704,9 @@ mod tests {
 
     #[test]
     fn a_trial_is_the_same_whatever_runs_around_it() {
+        // FNV-1a's published test vectors: the seeds do not depend on the machine.
+        assert_eq!(seed_of(&[b"a"]), 0xaf63dc4c8601ec8c);
+        assert_eq!(seed_of(&[b"fo", b"obar"]), 0x85944171f73967e8);
         assert_eq!(trial_spec(3, "cube", 7), trial_spec(3, "cube", 7));
         assert_ne!(trial_spec(3, "cube", 7), trial_spec(3, "cube", 8));
         assert_ne!(trial_spec(3, "cube", 7), trial_spec(3, "clamp", 7));

@@ -66,7 +66,31 @@ def evaluate_with(m, tmp, name, domain, *extra):
     return json.loads(out.read_text()), r.stdout
 
 
+def test_the_oracle_repeats_itself_in_any_job_and_draws_beside_another(models, tmp_path):
+    """--planner oracle runs in process (no graph): the same trials with one job or two, and --png
+    draws it beside another evaluation's JSON."""
+    nerf, dyn = models
+    def oracle(name, *extra):
+        out = tmp_path / f'{name}.json'
+        r = subprocess.run([nerfpush_bin(), 'eval', '--planner', 'oracle', '--candidates', '8', '--objects', ','.join(OBJECTS), '--trials', '2',
+                            '--seed', '11', '--max-pushes', '3', '--nerf-model', nerf, '--dynamics-model', dyn, '--json', str(out), *extra],
+                           capture_output=True, text=True, timeout=1200, env=env())
+        assert r.returncode == 0, r.stderr[-4000:]
+        return json.loads(out.read_text()), r.stdout
+    first, _ = oracle('first')
+    png = tmp_path / 'eval.png'
+    two, text = oracle('two_jobs', '--jobs', '2', '--png', str(png), '--beside', str(tmp_path / 'first.json'))
+    assert first['planner'] == 'oracle' and all(r['finished'] == 2 and r['error'] is None for r in first['objects'].values()), first
+    assert sum(len(t['push_log']) for ts in trials(first).values() for t in ts) >= 2, trials(first)
+    assert json.dumps(trials(two), sort_keys=True) == json.dumps(trials(first), sort_keys=True)
+    assert f'figure: {png}' in text
+    head = png.read_bytes()[:24]
+    assert head[:8] == b'\x89PNG\r\n\x1a\n' and int.from_bytes(head[16:20], 'big') == 1400, head
+
+
 @pytest.mark.parametrize('args, says', [
+    (['--planner', 'oracle', '--candidates', '0'], '--candidates 0'),
+    (['--beside', '/nonexistent/eval.json'], '--beside /nonexistent/eval.json'),
     (['--trials', '0'], '--trials 0'),
     (['--jobs', '0'], '--jobs 0'),
     (['--jobs', '300'], '--jobs 300'),

@@ -11,7 +11,8 @@
 //! every push). The candidate whose copy ends nearest the goal by the SE(2) cost (the report's
 //! loss, r_g from the NeRF contour) is kept: its copy becomes the world. The only privileged
 //! thing is that copy of the simulator's state; the candidates are drawn from a generator seeded
-//! by (seed, object, trial), so a trial gives the same pushes on every run and in every job.
+//! by (seed, object, trial) and tried side by side (rayon), the first of the lowest cost kept, so a
+//! trial gives the same pushes on every run, in every job and on any number of cores.
 use crate::eval::{seed_of, Failure, PoseJson, PushRecord, Trial};
 use action_sampler::{plan, Overhang, PlanParams};
 use anyhow::{anyhow, Result};
@@ -21,6 +22,7 @@ use panda_sim::push::{self, Outcome, PushParams, PushReport};
 use panda_sim::world::{World, WorldConfig};
 use planar::{Contour, Pose2};
 use rand::SeedableRng;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Candidate actions tried before each push, unless told otherwise.
@@ -111,15 +113,19 @@ pub fn trial(world: &mut World, cfg: &WorldConfig, surface: &Surface, candidates
         // panda_sim settles the world before every push; a settled world stays as it is.
         push::settle(world, push::MAX_SETTLE_S, &mut |_| {});
         let actions: Vec<planar::PushAction> = (0..candidates).map(|_| action_sampler::explore::random_action(&mut rng)).collect();
-        let mut best: Option<Tried> = None;
-        let mut last_refusal = (actions.first().copied().unwrap_or_default(), String::new());
-        for a in &actions {
-            match try_push(world, surface, a, &pose, &goal) {
-                Ok(t) if best.as_ref().is_none_or(|b| t.cost < b.cost) => best = Some(t),
-                Ok(_) => {}
-                Err(why) => last_refusal = (*a, why),
-            }
-        }
+        // The candidates side by side (each in a copy of its own); the best is the first of the
+        // lowest cost in candidate order, whatever thread tried it, and is tried again here for
+        // its world (the same bits: a push from the same state ends in the same state).
+        let costs: Vec<Result<f64, String>> = actions.par_iter().map(|a| try_push(world, surface, a, &pose, &goal).map(|t| t.cost)).collect();
+        let lowest = costs.iter().enumerate().filter_map(|(i, c)| c.as_ref().ok().map(|c| (i, *c))).min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+        let best = match lowest {
+            Some((i, _)) => Some(try_push(world, surface, &actions[i], &pose, &goal).map_err(|e| anyhow!("candidate {i} was refused when tried again: {e}"))?),
+            None => None,
+        };
+        let last_refusal = match costs.iter().enumerate().rev().find_map(|(i, c)| c.as_ref().err().map(|e| (i, e.clone()))) {
+            Some((i, why)) => (actions[i], why),
+            None => (actions.first().copied().unwrap_or_default(), String::new()),
+        };
         match best {
             None => {
                 refusals += 1;

@@ -567,11 +567,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         bail!("--jobs {} from domain {base}: domains past 232 are not ROS domains", a.jobs);
     }
     // The evaluations to draw beside this one, read before the trials so a bad file fails at once.
-    let beside: Vec<EvalReport> = a
-        .beside
-        .iter()
-        .map(|p| std::fs::read_to_string(p).map_err(anyhow::Error::from).and_then(|t| Ok(serde_json::from_str(&t)?)).with_context(|| format!("--beside {}: not an evaluation's JSON", p.display())))
-        .collect::<Result<_>>()?;
+    let beside = crate::eval_figure::read(&a.beside).map_err(|e| anyhow!("--beside {e:#}"))?;
     let stop = graph::process::stop_flag()?;
     let report = Mutex::new(EvalReport { seed: a.seed, max_pushes: a.max_pushes, planner: a.planner.name().into(), jobs: a.jobs, objects: BTreeMap::new(), wall_s: 0.0 });
     for object in &a.objects {
@@ -674,6 +670,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     if let Some(png) = &a.png {
         let mut all = beside;
         all.push(r.clone());
+        let all = crate::eval_figure::merged(&all);
         crate::eval_figure::draw(&all.iter().collect::<Vec<_>>()).save(png).with_context(|| format!("writing {}", png.display()))?;
         println!("figure: {}", png.display());
     }

@@ -31,6 +31,49 @@ fn objects(reports: &[&EvalReport]) -> Vec<String> {
     out
 }
 
+#[derive(clap::Args, Debug)]
+pub struct FigureArgs {
+    /// The PNG to write.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
+    /// Evaluations' JSON files (`nerfpush eval --json`).
+    #[arg(required = true)]
+    pub reports: Vec<std::path::PathBuf>,
+}
+
+/// Reads evaluations' JSON files.
+pub fn read(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<EvalReport>> {
+    use anyhow::Context;
+    paths
+        .iter()
+        .map(|p| std::fs::read_to_string(p).map_err(anyhow::Error::from).and_then(|t| Ok(serde_json::from_str(&t)?)).with_context(|| format!("{}: not an evaluation's JSON", p.display())))
+        .collect()
+}
+
+/// One report per planner, in the order they first come: an evaluation split into runs (objects
+/// evaluated apart, the same seed) draws as one.
+pub fn merged(reports: &[EvalReport]) -> Vec<EvalReport> {
+    let mut out: Vec<EvalReport> = Vec::new();
+    for r in reports {
+        match out.iter_mut().find(|m| m.planner == r.planner) {
+            Some(m) => {
+                m.objects.extend(r.objects.clone());
+                m.wall_s += r.wall_s;
+            }
+            None => out.push(r.clone()),
+        }
+    }
+    out
+}
+
+pub fn run(a: FigureArgs) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let all = merged(&read(&a.reports)?);
+    draw(&all.iter().collect::<Vec<_>>()).save(&a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    println!("figure: {}", a.out.display());
+    Ok(())
+}
+
 pub fn draw(reports: &[&EvalReport]) -> RgbImage {
     let objs = objects(reports);
     let mut c = Canvas::new(W, (TOP_H + POSE_H) as u32 + 20);
@@ -187,5 +230,19 @@ mod tests {
         // The failed trials' final poses are drawn in the pose panel in their planner's colour.
         let count = |c: Rgb<u8>| img.pixels().skip((W * (TOP_H as u32 + 60)) as usize).filter(|p| **p == c).count();
         assert!(count(BLUE) > 10 && count(ORANGE) > 5 && count(GREEN) > 10, "{} {} {}", count(BLUE), count(ORANGE), count(GREEN));
+    }
+
+    #[test]
+    fn runs_of_one_planner_merge_into_one() {
+        let mut a = report("learned", 5);
+        let mut b = report("learned", 7);
+        let o = b.objects.remove("link6").unwrap();
+        b.objects.insert("clamp".into(), o);
+        a.wall_s = 1.0;
+        b.wall_s = 2.0;
+        let m = merged(&[a, report("oracle", 9), b]);
+        assert_eq!(m.iter().map(|r| r.planner.as_str()).collect::<Vec<_>>(), ["learned", "oracle"]);
+        assert_eq!(m[0].objects.keys().collect::<Vec<_>>(), ["clamp", "link6"]);
+        assert_eq!((m[0].objects["link6"].successes, m[0].objects["clamp"].successes, m[0].wall_s), (5, 7, 3.0));
     }
 }

@@ -69,6 +69,9 @@ enum Command {
     Run(episode::RunArgs),
     /// Seeded random starts and goals per object: success rate, pushes, final errors.
     Eval(nerfpush::eval::EvalArgs),
+    /// Draw `nerfpush eval --png`'s figure from evaluations' JSON files (those of one planner
+    /// merged, the later file's object winning).
+    EvalFigure(nerfpush::eval_figure::FigureArgs),
     /// Feed a node's recorded inputs through its library and check its outputs against the
     /// recording (mppi, action_sampler, dynamics).
     ReplayCheck(replay::ReplayArgs),
@@ -112,6 +115,7 @@ fn main() -> ExitCode {
         Command::Launch(a) => launch::launch(a),
         Command::Run(a) => episode::run(a),
         Command::Eval(a) => nerfpush::eval::eval(a),
+        Command::EvalFigure(a) => nerfpush::eval_figure::run(a),
         Command::ReplayCheck(a) => replay::run(a),
     };
     match result {

@@ -142,7 +142,9 @@ impl Sampler {
         if let Some(now) = self.pose {
             if now.distance(&pose) > self.cfg.stale_position_m || now.angle_distance(&pose) > self.cfg.stale_angle_rad {
                 let reason = format!("the request was planned from ({:.3}, {:.3}, {:.3}) but the object is at ({:.3}, {:.3}, {:.3}): stale", pose.x, pose.y, pose.theta, now.x, now.y, now.theta);
-                return self.refuse(req.clone(), &pose, reason, stamp);
+                // The refusal reports where the object is: the requester plans its next push
+                // from there.
+                return self.refuse(req.clone(), &now, reason, stamp);
             }
         }
         let source = if req.source.is_empty() { SOURCE } else { req.source.as_str() };
@@ -271,6 +273,7 @@ mod tests {
         assert!(r.reason.contains("theta"), "{}", r.reason);
         let Output::Refusal(r) = s.on_request(&request(9, PushAction::new(0.0, 0.0, 0.5), Pose2::new(0.6, 0.0, 0.0)), Time::default()) else { panic!() };
         assert!(r.reason.contains("stale"), "{}", r.reason);
+        assert_eq!(Pose2::from(&r.pose_after), Pose2::new(0.5, 0.0, 0.0), "a stale request's refusal reports where the object is");
         // The echo of a refusal is no result.
         assert!(s.on_result(&r, Time::default()).is_empty());
         let mut empty = Sampler::new(SamplerConfig::default());

@@ -186,11 +186,15 @@ impl Controller {
         if r.outcome == PushResult::OUTCOME_REFUSED {
             e.refusals += 1;
             tracing::info!("push {} refused: {}", r.push_id, r.reason);
-            // Nothing moved; the next push is planned from the newest pose heard (a request
-            // planned from an older one is refused as stale), and unlike the refused one.
-            if let Some(p) = self.pose {
-                e.pose = Some(p);
-            }
+            // Nothing moved; the next push is planned from the pose the refusal reports (where
+            // panda_sim's settled world has the object, or where action_sampler last knew it),
+            // unlike the refused one. Not from the newest pose heard: whether a periodic
+            // /object/pose2d came between the last result and this one is timing, and its pose
+            // may differ from the result's in the last bits, which sent the plans apart (seed
+            // 2026, clamp trials 34, 38 and 39 differed between two runs, each first after a
+            // refusal).
+            let p = Pose2::from(&r.pose_after);
+            e.pose = if p.is_finite() { Some(p) } else { self.pose };
             self.mppi.refused(PushAction::from(&r.command.action));
         } else {
             self.mppi.moved();
@@ -347,15 +351,17 @@ mod tests {
     }
 
     #[test]
-    fn after_a_refusal_the_next_push_is_planned_from_the_newest_pose() {
+    fn after_a_refusal_the_next_push_is_planned_from_the_pose_the_refusal_reports() {
         let mut c = controller();
         c.start(Pose2::new(0.6, 0.05, 0.3), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
         let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         let Some(Output::Request(first)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
         assert_eq!(Pose2::from(&first.object_pose), Pose2::new(0.5, 0.0, 0.0));
-        // The object was put elsewhere meanwhile; the sampler refuses the stale request.
-        c.on_pose(Pose2::new(0.55, -0.02, 0.1), &mut Law, Time::default());
-        let out = c.on_result(&result_of(&first, PushResult::OUTCOME_REFUSED), &mut Law, Time::default());
+        // The object was put elsewhere meanwhile; the sampler refuses the stale request and
+        // reports where it knows the object to be. A pose heard in between changes nothing.
+        c.on_pose(Pose2::new(0.5, 0.0, 1e-12), &mut Law, Time::default());
+        let refusal = PushResult { pose_after: Pose2::new(0.55, -0.02, 0.1).into(), ..result_of(&first, PushResult::OUTCOME_REFUSED) };
+        let out = c.on_result(&refusal, &mut Law, Time::default());
         let Some(Output::Request(second)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
         assert_eq!(Pose2::from(&second.object_pose), Pose2::new(0.55, -0.02, 0.1));
     }

@@ -33,8 +33,8 @@ def trials(report):
     return {o: [{k: v for k, v in t.items() if k != 'wall_s'} for t in r['runs']] for o, r in report['objects'].items()}
 
 
-@pytest.mark.xfail(strict=False, reason='open (issue 20): in one fresh clone a trial differed between two runs '
-                   '(cube trial 2: the same first action, 0.2 mm apart after it); 4 other runs were identical')
+# Once open: a trial now and then differed between runs, first right after a refused push (mppi
+# planned from the newest pose heard, timing); it now plans from the refusal's pose.
 def test_the_same_seed_gives_the_same_trials_with_one_graph_or_two(models, tmp_path):
     lease = DomainLease(2)
     try:

@@ -26,7 +26,11 @@ impl Default for StageOptions {
 /// `nerfpush ARGS` as a child; its stdout goes to our stderr with its progress, so a stage never
 /// writes into the `--json` output of the command that needed it.
 fn nerfpush(args: &[&str]) -> Result<()> {
-    let exe = std::env::current_exe()?;
+    // This very executable. On Linux by /proc/self/exe, which still runs it when its file was
+    // replaced meanwhile: `cargo build` during an hour of stages left `current_exe()` naming
+    // "nerfpush (deleted)", and the next stage failed to start.
+    let proc_exe = Path::new("/proc/self/exe");
+    let exe = if proc_exe.exists() { proc_exe.to_path_buf() } else { std::env::current_exe()? };
     let status = Command::new(&exe).args(args).stdout(std::io::stderr()).status().with_context(|| format!("running {} {}", exe.display(), args.join(" ")))?;
     if !status.success() {
         bail!("nerfpush {} failed ({status})", args.join(" "));

@@ -139,7 +139,11 @@ pub fn draw(reports: &[&EvalReport]) -> RgbImage {
         let failed: Vec<String> = reports.iter().filter_map(|r| r.objects.get(o).map(|x| format!("{} {}", x.finished - x.successes, r.planner))).collect();
         c.text(left + 10.0, y0 + 30.0, 16.0, &format!("{o}: {} failed", failed.join(", ")), BLACK);
         c.text(left + 10.0, y0 + 50.0, 12.0, "from above: x (m) up, y (m) to the left", GREY);
-        let at = |p: &PoseJson| ax.to_px(-p.y, p.x);
+        // A pose off the panel (an object pushed out of the workspace) is drawn at its edge.
+        let at = |p: &PoseJson| {
+            let (u, v) = ax.to_px(-p.y, p.x);
+            (u.clamp(ax.px[0], ax.px[2]), v.clamp(ax.px[1], ax.px[3]))
+        };
         let heading = |c: &mut Canvas, p: &PoseJson, colour: Rgb<u8>| {
             let a = at(p);
             let len = 0.03;

@@ -58,8 +58,16 @@ def main(argv=None):
     spinner = threading.Thread(target=spin, args=(executor,), daemon=True)
     spinner.start()
 
+    # Feedback comes from the executor's thread, the result from this one: one lock and one write
+    # per line, or two lines printed at once ran together (print writes the text and the newline
+    # apart) and a reader of --json got two objects on one line.
+    out_lock = threading.Lock()
+
     def emit(kind, value, text):
-        print(json.dumps({kind: value}) if args.json else text, flush=True)
+        line = (json.dumps({kind: value}) if args.json else text) + '\n'
+        with out_lock:
+            sys.stdout.write(line)
+            sys.stdout.flush()
 
     def on_feedback(msg):
         f = msg.feedback

@@ -8,7 +8,9 @@
 //! gives the same trials, and `--jobs N` (N graphs, each on its own ROS domain) gives what
 //! `--jobs 1` gives. Each object's report has the success rate with its 95 % Wilson interval, the
 //! medians, and each failure's class; the JSON is rewritten after every trial, so a graph that
-//! dies mid-evaluation leaves the trials finished so far.
+//! dies mid-evaluation leaves the trials finished so far. `--planner oracle` runs the same trials
+//! with the oracle of [`crate::oracle`] in process instead of the graph, and `--png` draws the
+//! figure of [`crate::eval_figure`].
 use crate::episode::{trial_poses, Client, RunLaunch};
 use crate::launch::{prepare, run_name, Graph, LaunchDescription};
 use anyhow::{anyhow, bail, Context, Result};

@@ -73,17 +73,8 @@ fn try_push(world: &World, surface: &Surface, action: &planar::PushAction, pose:
     }
     // Off the table ends the episode: never the best.
     let cost = if report.outcome == Outcome::OffTable { f64::INFINITY } else { mppi::controller::cost(&report.after, goal, surface.r_g) };
-    let record = PushRecord {
-        action: [action.phi, action.theta, action.length_fraction],
-        outcome: report.outcome.name().to_string(),
-        contact: report.contact,
-        contact_point: [cmd.contact_point.x, cmd.contact_point.y, cmd.contact_point.z],
-        direction: cmd.direction,
-        length_m: cmd.length_m,
-        pose_before: report.before.into(),
-        pose_after: report.after.into(),
-        reason: report.reason.clone(),
-    };
+    // Recorded as the eval records the graph's pushes: from the PushResult panda_sim would send.
+    let record = PushRecord::from(&panda_sim::node::result_of(&copy, cmd, &report, 0.0));
     Ok(Tried { record, report, world: copy, cost })
 }
 

@@ -21,7 +21,8 @@ pub enum CdrError {
 
 /// Serializes with the little-endian encapsulation header.
 pub fn to_cdr<T: Serialize>(value: &T) -> Result<Vec<u8>, CdrError> {
-    let body = cdr_encoding::to_vec::<T, byteorder::LittleEndian>(value).map_err(|e| CdrError::Encode(e.to_string()))?;
+    let body = cdr_encoding::to_vec::<T, byteorder::LittleEndian>(value)
+        .map_err(|e| CdrError::Encode(e.to_string()))?;
     let mut out = Vec::with_capacity(body.len() + 4);
     out.extend_from_slice(&ENCAPSULATION_CDR_LE);
     out.extend_from_slice(&body);

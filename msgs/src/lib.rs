@@ -134,12 +134,25 @@ impl TypeInfo {
 
 impl Debug for TypeInfo {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TypeInfo").field("name", &self.name).finish()
+        f.debug_struct("TypeInfo")
+            .field("name", &self.name)
+            .finish()
     }
 }
 
 /// A ROS 2 message type.
-pub trait RosMessage: Serialize + DeserializeOwned + Clone + Debug + PartialEq + Default + Validate + Send + Sync + 'static {
+pub trait RosMessage:
+    Serialize
+    + DeserializeOwned
+    + Clone
+    + Debug
+    + PartialEq
+    + Default
+    + Validate
+    + Send
+    + Sync
+    + 'static
+{
     /// `pkg/msg/T`.
     const TYPE_NAME: &'static str;
 
@@ -152,13 +165,19 @@ pub trait RosMessage: Serialize + DeserializeOwned + Clone + Debug + PartialEq +
 
     /// The REP 2011 type hash, `RIHS01_…`, as rosidl computes it from the `.msg` text.
     fn type_hash() -> String {
-        Self::type_info().type_hash().unwrap_or_else(|e| panic!("{}: {e}", Self::TYPE_NAME))
+        Self::type_info()
+            .type_hash()
+            .unwrap_or_else(|e| panic!("{}: {e}", Self::TYPE_NAME))
     }
 
     /// `(package, name)` as ros2-client's `MessageTypeName::new` takes them (`msg` types only).
     fn package_and_name() -> (&'static str, &'static str) {
-        let (pkg, rest) = Self::TYPE_NAME.split_once('/').expect("type name has a package");
-        let (_, name) = rest.split_once('/').expect("type name has an interface kind");
+        let (pkg, rest) = Self::TYPE_NAME
+            .split_once('/')
+            .expect("type name has a package");
+        let (_, name) = rest
+            .split_once('/')
+            .expect("type name has an interface kind");
         (pkg, name)
     }
 }
@@ -171,7 +190,10 @@ pub fn all_types() -> Vec<TypeInfo> {
 /// Looks a type up by its ROS name (`pkg/msg/T`; `pkg/T` is accepted too).
 pub fn lookup(type_name: &str) -> Option<TypeInfo> {
     let full = schema::normalize_type_name(type_name, "");
-    all_types().into_iter().chain(types::event_types()).find(|t| t.name == full)
+    all_types()
+        .into_iter()
+        .chain(types::event_types())
+        .find(|t| t.name == full)
 }
 
 /// Splits `include_str!` text of a `.srv`/`.action` file into its `---` sections.
@@ -190,7 +212,10 @@ pub fn section(text: &'static str, index: usize) -> &'static str {
         }
         offset += line.len();
     }
-    assert_eq!(found, index, "interface file has fewer sections than asked for");
+    assert_eq!(
+        found, index,
+        "interface file has fewer sections than asked for"
+    );
     &text[start..]
 }
 

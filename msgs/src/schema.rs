@@ -3,7 +3,10 @@
 //! 80 `=` and `MSG: pkg/msg/T`.
 use crate::TypeInfo;
 
-const PRIMITIVES: &[&str] = &["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"];
+const PRIMITIVES: &[&str] = &[
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
+    "uint32", "int64", "uint64", "string", "wstring",
+];
 
 /// Array-ness of a field.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -62,8 +65,12 @@ pub fn normalize_type_name(t: &str, package: &str) -> String {
 }
 
 fn split_array(t: &str) -> Result<(&str, ArrayKind), String> {
-    let Some(open) = t.find('[') else { return Ok((t, ArrayKind::Scalar)) };
-    let inner = t[open + 1..].strip_suffix(']').ok_or_else(|| format!("bad array type `{t}`"))?;
+    let Some(open) = t.find('[') else {
+        return Ok((t, ArrayKind::Scalar));
+    };
+    let inner = t[open + 1..]
+        .strip_suffix(']')
+        .ok_or_else(|| format!("bad array type `{t}`"))?;
     let kind = if inner.is_empty() {
         ArrayKind::Unbounded
     } else if let Some(n) = inner.strip_prefix("<=") {
@@ -78,7 +85,10 @@ fn split_array(t: &str) -> Result<(&str, ArrayKind), String> {
 pub fn parse_msg(text: &str, package: &str) -> Result<MsgSpec, ParseError> {
     let mut spec = MsgSpec::default();
     for (i, raw) in text.lines().enumerate() {
-        let err = |message: String| ParseError { line: i + 1, message };
+        let err = |message: String| ParseError {
+            line: i + 1,
+            message,
+        };
         let line = raw.split('#').next().unwrap_or("").trim();
         if line.is_empty() {
             continue;
@@ -86,12 +96,18 @@ pub fn parse_msg(text: &str, package: &str) -> Result<MsgSpec, ParseError> {
         if line == "---" {
             return Err(err("unexpected section separator `---`".into()));
         }
-        let (ty, rest) = line.split_once(char::is_whitespace).ok_or_else(|| err(format!("expected `type name`: `{line}`")))?;
+        let (ty, rest) = line
+            .split_once(char::is_whitespace)
+            .ok_or_else(|| err(format!("expected `type name`: `{line}`")))?;
         let rest = rest.trim();
         let (base, array) = split_array(ty).map_err(err)?;
         let base_type = normalize_type_name(base, package);
         if let Some((name, value)) = rest.split_once('=') {
-            spec.constants.push(Constant { base_type, name: name.trim().to_string(), value: value.trim().to_string() });
+            spec.constants.push(Constant {
+                base_type,
+                name: name.trim().to_string(),
+                value: value.trim().to_string(),
+            });
             continue;
         }
         let mut words = rest.splitn(2, char::is_whitespace);
@@ -99,8 +115,16 @@ pub fn parse_msg(text: &str, package: &str) -> Result<MsgSpec, ParseError> {
         if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
             return Err(err(format!("bad field name `{name}`")));
         }
-        let default = words.next().map(|d| d.trim().to_string()).filter(|d| !d.is_empty());
-        spec.fields.push(Field { base_type, array, name, default });
+        let default = words
+            .next()
+            .map(|d| d.trim().to_string())
+            .filter(|d| !d.is_empty());
+        spec.fields.push(Field {
+            base_type,
+            array,
+            name,
+            default,
+        });
     }
     Ok(spec)
 }

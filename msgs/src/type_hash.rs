@@ -94,7 +94,10 @@ pub struct TypeHashError {
 }
 
 fn error(type_name: &str, message: impl Into<String>) -> TypeHashError {
-    TypeHashError { type_name: type_name.to_string(), message: message.into() }
+    TypeHashError {
+        type_name: type_name.to_string(),
+        message: message.into(),
+    }
 }
 
 /// `(FieldType id, string capacity)` of a primitive `.msg` type; `None` for a message type.
@@ -143,7 +146,12 @@ fn field_type(type_name: &str, base: &str, array: &ArrayKind) -> Result<FieldTyp
         ArrayKind::Bounded(n) => (BOUNDED_SEQUENCE_OFFSET, *n as u64),
         ArrayKind::Unbounded => (UNBOUNDED_SEQUENCE_OFFSET, 0),
     };
-    Ok(FieldType { type_id: value_id + offset, capacity, string_capacity, nested_type_name })
+    Ok(FieldType {
+        type_id: value_id + offset,
+        capacity,
+        string_capacity,
+        nested_type_name,
+    })
 }
 
 /// Python's `repr` of a float, which is what rosidl's `str(default)` gives.
@@ -155,7 +163,11 @@ fn python_float_repr(v: f64) -> String {
         return if v > 0.0 { "inf".into() } else { "-inf".into() };
     }
     if v == 0.0 {
-        return if v.is_sign_negative() { "-0.0".into() } else { "0.0".into() };
+        return if v.is_sign_negative() {
+            "-0.0".into()
+        } else {
+            "0.0".into()
+        };
     }
     // Shortest round-trip digits, as Python's repr uses too.
     let sci = format!("{:e}", v.abs());
@@ -174,7 +186,11 @@ fn python_float_repr(v: f64) -> String {
             format!("0.{}{digits}", "0".repeat((-exp - 1) as usize))
         }
     } else {
-        let m = if digits.len() > 1 { format!("{}.{}", &digits[..1], &digits[1..]) } else { digits };
+        let m = if digits.len() > 1 {
+            format!("{}.{}", &digits[..1], &digits[1..])
+        } else {
+            digits
+        };
         format!("{m}e{}{:02}", if exp < 0 { '-' } else { '+' }, exp.abs())
     };
     if v < 0.0 {
@@ -188,21 +204,31 @@ fn python_float_repr(v: f64) -> String {
 fn scalar_default(base: &str, raw: &str, in_tuple: bool) -> String {
     let raw = raw.trim();
     match base {
-        "float32" | "float64" => raw.parse::<f64>().map(python_float_repr).unwrap_or_else(|_| raw.to_string()),
+        "float32" | "float64" => raw
+            .parse::<f64>()
+            .map(python_float_repr)
+            .unwrap_or_else(|_| raw.to_string()),
         "bool" => match raw.to_ascii_lowercase().as_str() {
             "true" | "1" => "True".into(),
             "false" | "0" => "False".into(),
             _ => raw.to_string(),
         },
         b if b.starts_with("string") || b.starts_with("wstring") => {
-            let unquoted = ['"', '\''].iter().find_map(|q| raw.strip_prefix(*q).and_then(|r| r.strip_suffix(*q))).unwrap_or(raw).to_string();
+            let unquoted = ['"', '\'']
+                .iter()
+                .find_map(|q| raw.strip_prefix(*q).and_then(|r| r.strip_suffix(*q)))
+                .unwrap_or(raw)
+                .to_string();
             if in_tuple {
                 format!("'{}'", unquoted.replace('\\', "\\\\").replace('\'', "\\'"))
             } else {
                 unquoted
             }
         }
-        _ => raw.parse::<i128>().map(|v| v.to_string()).unwrap_or_else(|_| raw.to_string()),
+        _ => raw
+            .parse::<i128>()
+            .map(|v| v.to_string())
+            .unwrap_or_else(|_| raw.to_string()),
     }
 }
 
@@ -213,7 +239,12 @@ fn default_value(base: &str, array: &ArrayKind, raw: Option<&str>) -> String {
         return scalar_default(base, raw, false);
     }
     let inner = raw.trim().trim_start_matches('[').trim_end_matches(']');
-    let items: Vec<String> = inner.split(',').map(str::trim).filter(|s| !s.is_empty()).map(|s| scalar_default(base, s, true)).collect();
+    let items: Vec<String> = inner
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| scalar_default(base, s, true))
+        .collect();
     match items.len() {
         1 => format!("({},)", items[0]),
         _ => format!("({})", items.join(", ")),
@@ -226,51 +257,135 @@ pub fn individual(info: &TypeInfo) -> Result<IndividualTypeDescription, TypeHash
     let spec = parse_msg(info.definition, package).map_err(|e| error(info.name, e.to_string()))?;
     let mut fields = Vec::with_capacity(spec.fields.len().max(1));
     for f in &spec.fields {
-        fields.push(Field { name: f.name.clone(), field_type: field_type(info.name, &f.base_type, &f.array)?, default_value: default_value(&f.base_type, &f.array, f.default.as_deref()) });
+        fields.push(Field {
+            name: f.name.clone(),
+            field_type: field_type(info.name, &f.base_type, &f.array)?,
+            default_value: default_value(&f.base_type, &f.array, f.default.as_deref()),
+        });
     }
     if fields.is_empty() {
         // rosidl_adapter gives an empty message this member, and it is hashed like any other.
-        fields.push(plain("structure_needs_at_least_one_member", field_type::UINT8));
+        fields.push(plain(
+            "structure_needs_at_least_one_member",
+            field_type::UINT8,
+        ));
     }
-    Ok(IndividualTypeDescription { type_name: info.name.to_string(), fields })
+    Ok(IndividualTypeDescription {
+        type_name: info.name.to_string(),
+        fields,
+    })
 }
 
 fn plain(name: &str, type_id: u8) -> Field {
-    Field { name: name.into(), field_type: FieldType { type_id, capacity: 0, string_capacity: 0, nested_type_name: String::new() }, default_value: String::new() }
+    Field {
+        name: name.into(),
+        field_type: FieldType {
+            type_id,
+            capacity: 0,
+            string_capacity: 0,
+            nested_type_name: String::new(),
+        },
+        default_value: String::new(),
+    }
 }
 
 fn nested(name: &str, type_name: &str) -> Field {
-    Field { name: name.into(), field_type: FieldType { type_id: field_type::NESTED_TYPE, capacity: 0, string_capacity: 0, nested_type_name: type_name.into() }, default_value: String::new() }
+    Field {
+        name: name.into(),
+        field_type: FieldType {
+            type_id: field_type::NESTED_TYPE,
+            capacity: 0,
+            string_capacity: 0,
+            nested_type_name: type_name.into(),
+        },
+        default_value: String::new(),
+    }
 }
 
-fn insert(map: &mut BTreeMap<String, IndividualTypeDescription>, type_name: String, fields: Vec<Field>) {
-    map.insert(type_name.clone(), IndividualTypeDescription { type_name, fields });
+fn insert(
+    map: &mut BTreeMap<String, IndividualTypeDescription>,
+    type_name: String,
+    fields: Vec<Field>,
+) {
+    map.insert(
+        type_name.clone(),
+        IndividualTypeDescription { type_name, fields },
+    );
 }
 
 /// The service type `service` and its `_Event`; its `_Request` and `_Response` are given.
 fn add_service(map: &mut BTreeMap<String, IndividualTypeDescription>, service: &str) {
-    let (request, response, event) = (format!("{service}_Request"), format!("{service}_Response"), format!("{service}_Event"));
+    let (request, response, event) = (
+        format!("{service}_Request"),
+        format!("{service}_Response"),
+        format!("{service}_Event"),
+    );
     let bounded_one = |name: &str, t: &str| {
         let mut f = nested(name, t);
         f.field_type.type_id += field_type::BOUNDED_SEQUENCE_OFFSET;
         f.field_type.capacity = 1;
         f
     };
-    insert(map, event.clone(), vec![nested("info", "service_msgs/msg/ServiceEventInfo"), bounded_one("request", &request), bounded_one("response", &response)]);
-    insert(map, service.to_string(), vec![nested("request_message", &request), nested("response_message", &response), nested("event_message", &event)]);
+    insert(
+        map,
+        event.clone(),
+        vec![
+            nested("info", "service_msgs/msg/ServiceEventInfo"),
+            bounded_one("request", &request),
+            bounded_one("response", &response),
+        ],
+    );
+    insert(
+        map,
+        service.to_string(),
+        vec![
+            nested("request_message", &request),
+            nested("response_message", &response),
+            nested("event_message", &event),
+        ],
+    );
 }
 
 /// The action type `action` and everything rosidl derives from its `_Goal`, `_Result`, `_Feedback`.
 fn add_action(map: &mut BTreeMap<String, IndividualTypeDescription>, action: &str) {
     const UUID: &str = "unique_identifier_msgs/msg/UUID";
     let part = |suffix: &str| format!("{action}{suffix}");
-    insert(map, part("_SendGoal_Request"), vec![nested("goal_id", UUID), nested("goal", &part("_Goal"))]);
-    insert(map, part("_SendGoal_Response"), vec![plain("accepted", field_type::BOOLEAN), nested("stamp", "builtin_interfaces/msg/Time")]);
+    insert(
+        map,
+        part("_SendGoal_Request"),
+        vec![nested("goal_id", UUID), nested("goal", &part("_Goal"))],
+    );
+    insert(
+        map,
+        part("_SendGoal_Response"),
+        vec![
+            plain("accepted", field_type::BOOLEAN),
+            nested("stamp", "builtin_interfaces/msg/Time"),
+        ],
+    );
     add_service(map, &part("_SendGoal"));
-    insert(map, part("_GetResult_Request"), vec![nested("goal_id", UUID)]);
-    insert(map, part("_GetResult_Response"), vec![plain("status", field_type::INT8), nested("result", &part("_Result"))]);
+    insert(
+        map,
+        part("_GetResult_Request"),
+        vec![nested("goal_id", UUID)],
+    );
+    insert(
+        map,
+        part("_GetResult_Response"),
+        vec![
+            plain("status", field_type::INT8),
+            nested("result", &part("_Result")),
+        ],
+    );
     add_service(map, &part("_GetResult"));
-    insert(map, part("_FeedbackMessage"), vec![nested("goal_id", UUID), nested("feedback", &part("_Feedback"))]);
+    insert(
+        map,
+        part("_FeedbackMessage"),
+        vec![
+            nested("goal_id", UUID),
+            nested("feedback", &part("_Feedback")),
+        ],
+    );
     insert(
         map,
         action.to_string(),
@@ -287,21 +402,47 @@ fn add_action(map: &mut BTreeMap<String, IndividualTypeDescription>, action: &st
 
 /// The full description of `type_name` from individual descriptions (rosidl's
 /// `extract_full_type_description`).
-pub fn full_description(type_name: &str, known: &BTreeMap<String, IndividualTypeDescription>) -> Result<TypeDescription, TypeHashError> {
-    let top = known.get(type_name).ok_or_else(|| error(type_name, "no description of this type"))?;
+pub fn full_description(
+    type_name: &str,
+    known: &BTreeMap<String, IndividualTypeDescription>,
+) -> Result<TypeDescription, TypeHashError> {
+    let top = known
+        .get(type_name)
+        .ok_or_else(|| error(type_name, "no description of this type"))?;
     let mut referenced = BTreeSet::new();
-    let mut queue: Vec<&str> = top.fields.iter().map(|f| f.field_type.nested_type_name.as_str()).filter(|n| !n.is_empty()).collect();
+    let mut queue: Vec<&str> = top
+        .fields
+        .iter()
+        .map(|f| f.field_type.nested_type_name.as_str())
+        .filter(|n| !n.is_empty())
+        .collect();
     while let Some(name) = queue.pop() {
         if !referenced.insert(name) {
             continue;
         }
-        let t = known.get(name).ok_or_else(|| error(type_name, format!("references {name}, which has no description here")))?;
-        queue.extend(t.fields.iter().map(|f| f.field_type.nested_type_name.as_str()).filter(|n| !n.is_empty()));
+        let t = known.get(name).ok_or_else(|| {
+            error(
+                type_name,
+                format!("references {name}, which has no description here"),
+            )
+        })?;
+        queue.extend(
+            t.fields
+                .iter()
+                .map(|f| f.field_type.nested_type_name.as_str())
+                .filter(|n| !n.is_empty()),
+        );
     }
-    Ok(TypeDescription { type_description: top.clone(), referenced_type_descriptions: referenced.into_iter().map(|n| known[n].clone()).collect() })
+    Ok(TypeDescription {
+        type_description: top.clone(),
+        referenced_type_descriptions: referenced.into_iter().map(|n| known[n].clone()).collect(),
+    })
 }
 
-fn collect(info: &TypeInfo, map: &mut BTreeMap<String, IndividualTypeDescription>) -> Result<(), TypeHashError> {
+fn collect(
+    info: &TypeInfo,
+    map: &mut BTreeMap<String, IndividualTypeDescription>,
+) -> Result<(), TypeHashError> {
     if map.contains_key(info.name) {
         return Ok(());
     }
@@ -327,17 +468,28 @@ pub fn known_descriptions() -> &'static BTreeMap<String, IndividualTypeDescripti
     KNOWN.get_or_init(|| {
         let mut map = BTreeMap::new();
         for info in crate::all_types() {
-            map.insert(info.name.to_string(), individual(&info).unwrap_or_else(|e| panic!("{e}")));
+            map.insert(
+                info.name.to_string(),
+                individual(&info).unwrap_or_else(|e| panic!("{e}")),
+            );
         }
         let names: Vec<String> = map.keys().cloned().collect();
         for name in &names {
-            if let Some(service) = name.strip_suffix("_Request").filter(|s| s.contains("/srv/")) {
+            if let Some(service) = name
+                .strip_suffix("_Request")
+                .filter(|s| s.contains("/srv/"))
+            {
                 if map.contains_key(&format!("{service}_Response")) {
                     add_service(&mut map, service);
                 }
             }
-            if let Some(action) = name.strip_suffix("_Goal").filter(|s| s.contains("/action/")) {
-                if map.contains_key(&format!("{action}_Result")) && map.contains_key(&format!("{action}_Feedback")) {
+            if let Some(action) = name
+                .strip_suffix("_Goal")
+                .filter(|s| s.contains("/action/"))
+            {
+                if map.contains_key(&format!("{action}_Result"))
+                    && map.contains_key(&format!("{action}_Feedback"))
+                {
                     add_action(&mut map, action);
                 }
             }
@@ -357,7 +509,10 @@ pub fn all_type_hashes() -> &'static BTreeMap<String, String> {
     static HASHES: OnceLock<BTreeMap<String, String>> = OnceLock::new();
     HASHES.get_or_init(|| {
         let known = known_descriptions();
-        known.keys().filter_map(|name| Some((name.clone(), full_description(name, known).ok()?.hash()))).collect()
+        known
+            .keys()
+            .filter_map(|name| Some((name.clone(), full_description(name, known).ok()?.hash())))
+            .collect()
     })
 }
 
@@ -438,15 +593,24 @@ impl TypeDescription {
     /// (with default values) as `type_description_msg`, and `type_hashes` for it and each
     /// referenced type, in that order.
     pub fn rosidl_json(&self) -> String {
-        let known: BTreeMap<String, IndividualTypeDescription> = std::iter::once(&self.type_description).chain(&self.referenced_type_descriptions).map(|t| (t.type_name.clone(), t.clone())).collect();
+        let known: BTreeMap<String, IndividualTypeDescription> =
+            std::iter::once(&self.type_description)
+                .chain(&self.referenced_type_descriptions)
+                .map(|t| (t.type_name.clone(), t.clone()))
+                .collect();
         let mut out = String::from("{\"type_description_msg\": ");
         out.push_str(&self.to_json(true));
         out.push_str(", \"type_hashes\": [");
-        for (i, t) in std::iter::once(&self.type_description).chain(&self.referenced_type_descriptions).enumerate() {
+        for (i, t) in std::iter::once(&self.type_description)
+            .chain(&self.referenced_type_descriptions)
+            .enumerate()
+        {
             if i > 0 {
                 out.push_str(", ");
             }
-            let hash = full_description(&t.type_name, &known).expect("a description holds what its types reference").hash();
+            let hash = full_description(&t.type_name, &known)
+                .expect("a description holds what its types reference")
+                .hash();
             out.push_str("{\"type_name\": ");
             json_string(&mut out, &t.type_name);
             out.push_str(", \"hash_string\": ");
@@ -501,9 +665,28 @@ mod tests {
     fn field_types_follow_field_type_msg() {
         let t = |base: &str, a: ArrayKind| field_type("x/msg/X", base, &a).unwrap();
         assert_eq!(t("float64", ArrayKind::Scalar).type_id, 11);
-        assert_eq!(t("char", ArrayKind::Fixed(16)), FieldType { type_id: 51, capacity: 16, string_capacity: 0, nested_type_name: String::new() });
-        assert_eq!(t("string<=10", ArrayKind::Bounded(3)), FieldType { type_id: 117, capacity: 3, string_capacity: 10, nested_type_name: String::new() });
-        assert_eq!(t("geometry_msgs/msg/Pose2D", ArrayKind::Unbounded).type_id, 145);
+        assert_eq!(
+            t("char", ArrayKind::Fixed(16)),
+            FieldType {
+                type_id: 51,
+                capacity: 16,
+                string_capacity: 0,
+                nested_type_name: String::new()
+            }
+        );
+        assert_eq!(
+            t("string<=10", ArrayKind::Bounded(3)),
+            FieldType {
+                type_id: 117,
+                capacity: 3,
+                string_capacity: 10,
+                nested_type_name: String::new()
+            }
+        );
+        assert_eq!(
+            t("geometry_msgs/msg/Pose2D", ArrayKind::Unbounded).type_id,
+            145
+        );
         assert_eq!(t("byte", ArrayKind::Scalar).type_id, 16);
         assert!(field_type("x/msg/X", "Pose2D", &ArrayKind::Scalar).is_err());
     }

@@ -22,7 +22,10 @@ ros_message! {
 
 impl Time {
     pub fn from_nanos(ns: i64) -> Time {
-        Time { sec: ns.div_euclid(1_000_000_000) as i32, nanosec: ns.rem_euclid(1_000_000_000) as u32 }
+        Time {
+            sec: ns.div_euclid(1_000_000_000) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
     }
 
     pub fn to_nanos(&self) -> i64 {
@@ -46,7 +49,10 @@ ros_message! {
 
 impl Header {
     pub fn new(stamp: Time, frame_id: impl Into<String>) -> Header {
-        Header { stamp, frame_id: frame_id.into() }
+        Header {
+            stamp,
+            frame_id: frame_id.into(),
+        }
     }
 }
 
@@ -100,12 +106,18 @@ impl Quaternion {
     /// Rotation by `yaw` about z.
     pub fn from_yaw(yaw: f64) -> Quaternion {
         let (s, c) = (yaw / 2.0).sin_cos();
-        Quaternion { x: 0.0, y: 0.0, z: s, w: c }
+        Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: s,
+            w: c,
+        }
     }
 
     /// Yaw (rotation about z) of this rotation, in [-pi, pi].
     pub fn yaw(&self) -> f64 {
-        (2.0 * (self.w * self.z + self.x * self.y)).atan2(1.0 - 2.0 * (self.y * self.y + self.z * self.z))
+        (2.0 * (self.w * self.z + self.x * self.y))
+            .atan2(1.0 - 2.0 * (self.y * self.y + self.z * self.z))
     }
 }
 

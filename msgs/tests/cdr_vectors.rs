@@ -18,7 +18,12 @@ fn check<M: RosMessage>() {
     let value: M = serde_json::from_value(case["value"].clone()).unwrap();
     let expected = case["cdr_hex"].as_str().unwrap();
     let bytes = cdr::to_cdr(&value).unwrap();
-    assert_eq!(hex(&bytes), expected, "{} encodes differently from rosbags", M::TYPE_NAME);
+    assert_eq!(
+        hex(&bytes),
+        expected,
+        "{} encodes differently from rosbags",
+        M::TYPE_NAME
+    );
     let back: M = cdr::from_cdr(&bytes).unwrap();
     assert_eq!(back, value, "{} does not round-trip", M::TYPE_NAME);
 }
@@ -47,7 +52,11 @@ fn push_command_matches_rosbags() {
 fn truncated_payload_is_an_error_not_a_panic() {
     let bytes = cdr::to_cdr(&PoseStamped::default()).unwrap();
     for cut in 0..bytes.len() {
-        assert!(cdr::from_cdr::<PoseStamped>(&bytes[..cut]).is_err(), "accepted {cut} of {} bytes", bytes.len());
+        assert!(
+            cdr::from_cdr::<PoseStamped>(&bytes[..cut]).is_err(),
+            "accepted {cut} of {} bytes",
+            bytes.len()
+        );
     }
 }
 
@@ -55,10 +64,16 @@ fn truncated_payload_is_an_error_not_a_panic() {
 fn trailing_garbage_and_bad_encapsulation_are_rejected() {
     let mut bytes = cdr::to_cdr(&Pose2D::new(1.0, 2.0, 3.0)).unwrap();
     bytes.extend_from_slice(&[0xde, 0xad, 0xbe, 0xef, 0x01]);
-    assert!(matches!(cdr::from_cdr::<Pose2D>(&bytes), Err(cdr::CdrError::TrailingBytes(5))));
+    assert!(matches!(
+        cdr::from_cdr::<Pose2D>(&bytes),
+        Err(cdr::CdrError::TrailingBytes(5))
+    ));
     let mut bytes = cdr::to_cdr(&Pose2D::new(1.0, 2.0, 3.0)).unwrap();
     bytes[1] = 0x07;
-    assert!(matches!(cdr::from_cdr::<Pose2D>(&bytes), Err(cdr::CdrError::Encapsulation(0, 7))));
+    assert!(matches!(
+        cdr::from_cdr::<Pose2D>(&bytes),
+        Err(cdr::CdrError::Encapsulation(0, 7))
+    ));
 }
 
 #[test]
@@ -68,5 +83,8 @@ fn big_endian_payload_decodes() {
     for v in [1.0f64, 2.0, 3.0] {
         be.extend_from_slice(&v.to_be_bytes());
     }
-    assert_eq!(cdr::from_cdr::<Pose2D>(&be).unwrap(), Pose2D::new(1.0, 2.0, 3.0));
+    assert_eq!(
+        cdr::from_cdr::<Pose2D>(&be).unwrap(),
+        Pose2D::new(1.0, 2.0, 3.0)
+    );
 }

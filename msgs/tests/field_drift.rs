@@ -20,7 +20,9 @@ fn rust_type_of(field: &Field) -> String {
         "float64" => "f64".into(),
         "string" => "String".into(),
         msg => {
-            let info = lookup(msg).unwrap_or_else(|| panic!("field `{}` uses {msg}, which has no Rust type", field.name));
+            let info = lookup(msg).unwrap_or_else(|| {
+                panic!("field `{}` uses {msg}, which has no Rust type", field.name)
+            });
             rust_name_of(&info)
         }
     };
@@ -46,7 +48,13 @@ fn interface_files() -> Vec<(PathBuf, String)> {
     for kind in ["msg", "srv", "action"] {
         for e in std::fs::read_dir(root.join(kind)).unwrap() {
             let p = e.unwrap().path();
-            out.push((p.clone(), format!("nerfpush_msgs/{kind}/{}", p.file_stem().unwrap().to_str().unwrap())));
+            out.push((
+                p.clone(),
+                format!(
+                    "nerfpush_msgs/{kind}/{}",
+                    p.file_stem().unwrap().to_str().unwrap()
+                ),
+            ));
         }
     }
     for pkg in std::fs::read_dir(root.join("std")).unwrap() {
@@ -56,7 +64,11 @@ fn interface_files() -> Vec<(PathBuf, String)> {
         }
         for e in std::fs::read_dir(pkg.join("msg")).unwrap() {
             let p = e.unwrap().path();
-            let name = format!("{}/msg/{}", pkg.file_name().unwrap().to_str().unwrap(), p.file_stem().unwrap().to_str().unwrap());
+            let name = format!(
+                "{}/msg/{}",
+                pkg.file_name().unwrap().to_str().unwrap(),
+                p.file_stem().unwrap().to_str().unwrap()
+            );
             out.push((p, name));
         }
     }
@@ -66,19 +78,39 @@ fn interface_files() -> Vec<(PathBuf, String)> {
 fn compare(type_name: &str, text: &str, info: &TypeInfo) {
     let package = type_name.split('/').next().unwrap();
     let spec = parse_msg(text, package).unwrap_or_else(|e| panic!("{type_name}: {e}"));
-    let from_file: Vec<(String, String)> = spec.fields.iter().map(|f| (f.name.clone(), rust_type_of(f))).collect();
-    let from_rust: Vec<(String, String)> = info.fields.iter().map(|(n, t)| (n.to_string(), t.replace(' ', ""))).collect();
-    assert_eq!(from_rust, from_file, "{type_name}: Rust struct fields differ from the interface file");
-    assert_eq!(info.definition.trim(), text.trim(), "{type_name}: embedded definition differs from the file");
+    let from_file: Vec<(String, String)> = spec
+        .fields
+        .iter()
+        .map(|f| (f.name.clone(), rust_type_of(f)))
+        .collect();
+    let from_rust: Vec<(String, String)> = info
+        .fields
+        .iter()
+        .map(|(n, t)| (n.to_string(), t.replace(' ', "")))
+        .collect();
+    assert_eq!(
+        from_rust, from_file,
+        "{type_name}: Rust struct fields differ from the interface file"
+    );
+    assert_eq!(
+        info.definition.trim(),
+        text.trim(),
+        "{type_name}: embedded definition differs from the file"
+    );
 }
 
 #[test]
 fn every_interface_file_matches_its_rust_struct() {
     let files = interface_files();
-    assert!(files.len() >= 20, "found only {} interface files", files.len());
+    assert!(
+        files.len() >= 20,
+        "found only {} interface files",
+        files.len()
+    );
     let mut checked = 0;
     for (path, name) in files {
-        let text: &'static str = Box::leak(std::fs::read_to_string(&path).unwrap().into_boxed_str());
+        let text: &'static str =
+            Box::leak(std::fs::read_to_string(&path).unwrap().into_boxed_str());
         let parts: Vec<(&str, usize)> = if name.contains("/srv/") {
             vec![("_Request", 0), ("_Response", 1)]
         } else if name.contains("/action/") {
@@ -88,20 +120,37 @@ fn every_interface_file_matches_its_rust_struct() {
         };
         for (suffix, idx) in parts {
             let full = format!("{name}{suffix}");
-            let info = all_types().into_iter().find(|t| t.name == full).unwrap_or_else(|| panic!("{full} ({}) has no Rust type", path.display()));
-            let part = if suffix.is_empty() { text } else { section(text, idx) };
+            let info = all_types()
+                .into_iter()
+                .find(|t| t.name == full)
+                .unwrap_or_else(|| panic!("{full} ({}) has no Rust type", path.display()));
+            let part = if suffix.is_empty() {
+                text
+            } else {
+                section(text, idx)
+            };
             compare(&full, part, &info);
             checked += 1;
         }
     }
-    assert_eq!(checked, all_types().len(), "a Rust type has no interface file");
+    assert_eq!(
+        checked,
+        all_types().len(),
+        "a Rust type has no interface file"
+    );
 }
 
 #[test]
 fn drift_is_detected() {
     // The check above must be able to fail: a reordered copy of Pose2D's fields does not match.
     let info = nerfpush_msgs::Pose2D::type_info();
-    let result = std::panic::catch_unwind(|| compare("geometry_msgs/msg/Pose2D", "float64 y\nfloat64 x\nfloat64 theta\n", &info));
+    let result = std::panic::catch_unwind(|| {
+        compare(
+            "geometry_msgs/msg/Pose2D",
+            "float64 y\nfloat64 x\nfloat64 theta\n",
+            &info,
+        )
+    });
     assert!(result.is_err());
 }
 
@@ -109,19 +158,43 @@ fn drift_is_detected() {
 fn schema_text_has_every_dependency_once() {
     let s = nerfpush_msgs::PushResult::schema_text();
     let sep = "=".repeat(80);
-    for dep in ["std_msgs/msg/Header", "builtin_interfaces/msg/Time", "nerfpush_msgs/msg/PushCommand", "nerfpush_msgs/msg/PushAction", "geometry_msgs/msg/Point", "geometry_msgs/msg/Pose2D"] {
+    for dep in [
+        "std_msgs/msg/Header",
+        "builtin_interfaces/msg/Time",
+        "nerfpush_msgs/msg/PushCommand",
+        "nerfpush_msgs/msg/PushAction",
+        "geometry_msgs/msg/Point",
+        "geometry_msgs/msg/Pose2D",
+    ] {
         let marker = format!("{sep}\nMSG: {dep}\n");
-        assert_eq!(s.matches(&marker).count(), 1, "{dep} appears {} times in\n{s}", s.matches(&marker).count());
+        assert_eq!(
+            s.matches(&marker).count(),
+            1,
+            "{dep} appears {} times in\n{s}",
+            s.matches(&marker).count()
+        );
     }
-    assert!(s.starts_with(section(include_str!("../msg/PushResult.msg"), 0).lines().next().unwrap()));
-    assert_eq!(nerfpush_msgs::Pose2D::schema_text(), "float64 x\nfloat64 y\nfloat64 theta\n");
+    assert!(s.starts_with(
+        section(include_str!("../msg/PushResult.msg"), 0)
+            .lines()
+            .next()
+            .unwrap()
+    ));
+    assert_eq!(
+        nerfpush_msgs::Pose2D::schema_text(),
+        "float64 x\nfloat64 y\nfloat64 theta\n"
+    );
 }
 
 #[test]
 fn quaternion_default_is_identity_as_in_msg_file() {
     let q = nerfpush_msgs::Quaternion::default();
     assert_eq!((q.x, q.y, q.z, q.w), (0.0, 0.0, 0.0, 1.0));
-    let spec = parse_msg(nerfpush_msgs::Quaternion::type_info().definition, "geometry_msgs").unwrap();
+    let spec = parse_msg(
+        nerfpush_msgs::Quaternion::type_info().definition,
+        "geometry_msgs",
+    )
+    .unwrap();
     assert_eq!(spec.fields[3].default.as_deref(), Some("1"));
 }
 
@@ -132,6 +205,9 @@ fn validation_names_the_bad_field() {
     assert!(p.validate().is_ok());
     p.pose.position.y = f64::NAN;
     assert_eq!(p.validate().unwrap_err().field, "pose.position.y");
-    let j = nerfpush_msgs::JointState { position: vec![0.0, f64::INFINITY], ..Default::default() };
+    let j = nerfpush_msgs::JointState {
+        position: vec![0.0, f64::INFINITY],
+        ..Default::default()
+    };
     assert_eq!(j.validate().unwrap_err().field, "position[1]");
 }

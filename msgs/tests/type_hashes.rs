@@ -7,7 +7,12 @@ use std::collections::BTreeMap;
 
 fn golden() -> BTreeMap<String, String> {
     let v: Value = serde_json::from_str(include_str!("data/type_hashes.json")).unwrap();
-    v["hashes"].as_object().unwrap().iter().map(|(k, h)| (k.clone(), h.as_str().unwrap().to_string())).collect()
+    v["hashes"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, h)| (k.clone(), h.as_str().unwrap().to_string()))
+        .collect()
 }
 
 #[test]
@@ -23,9 +28,17 @@ fn every_type_hash_equals_rosidls() {
         }
     }
     for name in ours.keys().filter(|n| !golden.contains_key(*n)) {
-        wrong.push(format!("{name}: no golden value (rerun data/make_type_hashes.py)"));
+        wrong.push(format!(
+            "{name}: no golden value (rerun data/make_type_hashes.py)"
+        ));
     }
-    assert!(wrong.is_empty(), "{} of {} type hashes differ from rosidl's:\n{}", wrong.len(), golden.len(), wrong.join("\n"));
+    assert!(
+        wrong.is_empty(),
+        "{} of {} type hashes differ from rosidl's:\n{}",
+        wrong.len(),
+        golden.len(),
+        wrong.join("\n")
+    );
     // The message types, the two services and the action with everything derived from them.
     assert_eq!(golden.len(), 45);
 }
@@ -70,7 +83,10 @@ fn the_graphs_types_are_all_covered() {
         assert!(golden().contains_key(name), "{name} has no golden hash");
         assert!(type_hash(name).is_some(), "{name} has no hash");
     }
-    assert_eq!(type_hash("geometry_msgs/Pose2D"), type_hash("geometry_msgs/msg/Pose2D"));
+    assert_eq!(
+        type_hash("geometry_msgs/Pose2D"),
+        type_hash("geometry_msgs/msg/Pose2D")
+    );
     assert_eq!(type_hash("some_pkg/msg/Unknown"), None);
 }
 
@@ -79,7 +95,12 @@ fn a_types_own_description_agrees_with_the_table() {
     // TypeInfo::type_hash describes a type from its own text and its dependencies'; the table
     // from every type of the crate. Both must give the same.
     for info in all_types() {
-        assert_eq!(info.type_hash().unwrap(), type_hash(info.name).unwrap(), "{}", info.name);
+        assert_eq!(
+            info.type_hash().unwrap(),
+            type_hash(info.name).unwrap(),
+            "{}",
+            info.name
+        );
     }
     assert_eq!(Pose2D::type_hash(), golden()["geometry_msgs/msg/Pose2D"]);
 }
@@ -87,11 +108,32 @@ fn a_types_own_description_agrees_with_the_table() {
 #[test]
 fn descriptions_list_referenced_types_sorted_by_name() {
     let d = type_description("nerfpush_msgs/msg/PushResult").unwrap();
-    let names: Vec<&str> = d.referenced_type_descriptions.iter().map(|t| t.type_name.as_str()).collect();
-    assert_eq!(names, ["builtin_interfaces/msg/Time", "geometry_msgs/msg/Point", "geometry_msgs/msg/Pose2D", "nerfpush_msgs/msg/PushAction", "nerfpush_msgs/msg/PushCommand", "std_msgs/msg/Header",]);
+    let names: Vec<&str> = d
+        .referenced_type_descriptions
+        .iter()
+        .map(|t| t.type_name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "builtin_interfaces/msg/Time",
+            "geometry_msgs/msg/Point",
+            "geometry_msgs/msg/Pose2D",
+            "nerfpush_msgs/msg/PushAction",
+            "nerfpush_msgs/msg/PushCommand",
+            "std_msgs/msg/Header",
+        ]
+    );
     let event = type_description("nerfpush_msgs/srv/GetSurface_Event").unwrap();
     let request = &event.type_description.fields[1];
-    assert_eq!((request.name.as_str(), request.field_type.type_id, request.field_type.capacity), ("request", 97, 1));
+    assert_eq!(
+        (
+            request.name.as_str(),
+            request.field_type.type_id,
+            request.field_type.capacity
+        ),
+        ("request", 97, 1)
+    );
 }
 
 fn with_definition(info: TypeInfo, definition: &'static str) -> TypeInfo {
@@ -104,17 +146,33 @@ fn a_changed_field_changes_the_hash() {
     // different hash, and each differs from rosidl's value for the real type.
     let real = golden()["geometry_msgs/msg/Pose2D"].clone();
     let info = Pose2D::type_info();
-    assert_eq!(with_definition(info, "float64 x\nfloat64 y\nfloat64 theta\n").type_hash().unwrap(), real);
-    for changed in
-        ["float64 x\nfloat64 y\nfloat32 theta\n", "float64 x\nfloat64 y\nfloat64 yaw\n", "float64 y\nfloat64 x\nfloat64 theta\n", "float64 x\nfloat64 y\nfloat64[1] theta\n", "float64 x\nfloat64 y\n"]
-    {
-        assert_ne!(with_definition(info, changed).type_hash().unwrap(), real, "{changed:?}");
+    assert_eq!(
+        with_definition(info, "float64 x\nfloat64 y\nfloat64 theta\n")
+            .type_hash()
+            .unwrap(),
+        real
+    );
+    for changed in [
+        "float64 x\nfloat64 y\nfloat32 theta\n",
+        "float64 x\nfloat64 y\nfloat64 yaw\n",
+        "float64 y\nfloat64 x\nfloat64 theta\n",
+        "float64 x\nfloat64 y\nfloat64[1] theta\n",
+        "float64 x\nfloat64 y\n",
+    ] {
+        assert_ne!(
+            with_definition(info, changed).type_hash().unwrap(),
+            real,
+            "{changed:?}"
+        );
     }
     // A change deep down reaches the top: PushResult embeds PushCommand, which embeds PushAction.
     let real_cmd = nerfpush_msgs::PushCommand::type_hash();
     let mut text = String::from(nerfpush_msgs::PushCommand::type_info().definition);
     text = text.replace("float64 length_m", "float32 length_m");
-    let changed = with_definition(nerfpush_msgs::PushCommand::type_info(), Box::leak(text.into_boxed_str()));
+    let changed = with_definition(
+        nerfpush_msgs::PushCommand::type_info(),
+        Box::leak(text.into_boxed_str()),
+    );
     assert_ne!(changed.type_hash().unwrap(), real_cmd);
 }
 
@@ -122,11 +180,26 @@ fn a_changed_field_changes_the_hash() {
 fn comments_constants_and_defaults_are_not_hashed() {
     // As in rosidl: the description has only the fields, and default values are dropped before hashing.
     let status = ControllerStatus::type_info();
-    let fields_only: String = status.definition.lines().filter(|l| !l.starts_with('#') && !l.contains('=')).map(|l| format!("{l}\n")).collect();
+    let fields_only: String = status
+        .definition
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.contains('='))
+        .map(|l| format!("{l}\n"))
+        .collect();
     assert_ne!(fields_only, status.definition);
-    assert_eq!(with_definition(status, Box::leak(fields_only.into_boxed_str())).type_hash().unwrap(), ControllerStatus::type_hash());
+    assert_eq!(
+        with_definition(status, Box::leak(fields_only.into_boxed_str()))
+            .type_hash()
+            .unwrap(),
+        ControllerStatus::type_hash()
+    );
     let q = nerfpush_msgs::Quaternion::type_info();
-    assert_eq!(with_definition(q, "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n").type_hash().unwrap(), golden()["geometry_msgs/msg/Quaternion"]);
+    assert_eq!(
+        with_definition(q, "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n")
+            .type_hash()
+            .unwrap(),
+        golden()["geometry_msgs/msg/Quaternion"]
+    );
     let d = q.type_description().unwrap();
     assert_eq!(d.type_description.fields[3].default_value, "1.0");
     assert!(!PushResult::type_hash().is_empty());
@@ -137,5 +210,8 @@ fn an_empty_message_gets_rosidls_placeholder_member() {
     let empty = with_definition(Pose2D::type_info(), "# nothing\n");
     let d = empty.type_description().unwrap();
     assert_eq!(d.type_description.fields.len(), 1);
-    assert_eq!(d.type_description.fields[0].name, "structure_needs_at_least_one_member");
+    assert_eq!(
+        d.type_description.fields[0].name,
+        "structure_needs_at_least_one_member"
+    );
 }

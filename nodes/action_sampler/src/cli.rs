@@ -8,7 +8,10 @@ use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse};
 use planar::Contour;
 
 #[derive(Parser, Debug)]
-#[command(name = "action_sampler", about = "The report's push actions on the object's NeRF contour")]
+#[command(
+    name = "action_sampler",
+    about = "The report's push actions on the object's NeRF contour"
+)]
 pub struct Args {
     /// World height of the finger tip while pushing (the object's push_z_m).
     #[arg(long)]
@@ -48,9 +51,16 @@ pub struct Args {
 impl Args {
     /// The sampler's settings for these arguments.
     pub fn sampler_config(&self) -> SamplerConfig {
-        let check = self.squeeze_check.then(|| DescentCheck { max_approach_m: self.max_approach, ..DescentCheck::default() });
+        let check = self.squeeze_check.then(|| DescentCheck {
+            max_approach_m: self.max_approach,
+            ..DescentCheck::default()
+        });
         SamplerConfig {
-            plan: PlanParams { push_z_m: self.push_z, check, ..PlanParams::default() },
+            plan: PlanParams {
+                push_z_m: self.push_z,
+                check,
+                ..PlanParams::default()
+            },
             explore: self.explore,
             seed: self.seed,
             trajectory_length: self.trajectory_length,
@@ -64,17 +74,36 @@ impl Args {
 ///
 /// `ask` answers a GetSurface request: the node calls surface_server, `nerfpush replay-check`
 /// answers from the NeRF in process, so both ground actions on the same slices.
-pub fn fetch_surface(mut ask: impl FnMut(GetSurfaceRequest) -> Result<GetSurfaceResponse>, args: &Args) -> Result<(Contour, Overhang)> {
-    let mut call = |z: f64| ask(GetSurfaceRequest { z, tau: 1.0, resolution: args.resolution, points: args.contour_points });
+pub fn fetch_surface(
+    mut ask: impl FnMut(GetSurfaceRequest) -> Result<GetSurfaceResponse>,
+    args: &Args,
+) -> Result<(Contour, Overhang)> {
+    let mut call = |z: f64| {
+        ask(GetSurfaceRequest {
+            z,
+            tau: 1.0,
+            resolution: args.resolution,
+            points: args.contour_points,
+        })
+    };
     let at_push = call(args.push_z)?;
     if !at_push.success {
-        return Err(anyhow!("surface_server has no contour at push height z = {} m: {}", args.push_z, at_push.message));
+        return Err(anyhow!(
+            "surface_server has no contour at push height z = {} m: {}",
+            args.push_z,
+            at_push.message
+        ));
     }
     let contour = contour_of(&at_push)?;
     let mut slices = Vec::new();
     // From the finger's bottom up to the top of the NeRF's box: a height where nothing is
     // (a gap under an overhang) does not end the search, only the box does.
-    for z in slice_heights(args.push_z, &planar::PANDA_HAND, args.slice_step, args.push_z + 0.5) {
+    for z in slice_heights(
+        args.push_z,
+        &planar::PANDA_HAND,
+        args.slice_step,
+        args.push_z + 0.5,
+    ) {
         let r = call(z)?;
         if !r.success {
             if r.message.contains("outside") {
@@ -84,10 +113,20 @@ pub fn fetch_surface(mut ask: impl FnMut(GetSurfaceRequest) -> Result<GetSurface
         }
         let mut loops = vec![contour_of(&r)?];
         // The other pieces (and holes) at this height; a loop too small to be a polygon is skipped.
-        loops.extend(r.other_loops.iter().filter_map(|p| Contour::try_from(p).ok()));
+        loops.extend(
+            r.other_loops
+                .iter()
+                .filter_map(|p| Contour::try_from(p).ok()),
+        );
         slices.push(Slice { z_m: z, loops });
     }
-    Ok((contour, Overhang { push_z_m: args.push_z, slices }))
+    Ok((
+        contour,
+        Overhang {
+            push_z_m: args.push_z,
+            slices,
+        },
+    ))
 }
 
 pub fn contour_of(r: &GetSurfaceResponse) -> Result<Contour> {

@@ -26,7 +26,11 @@ pub struct Overhang {
 impl Overhang {
     /// The object's top as far as the slices tell (the highest slice with something in it).
     pub fn top_m(&self) -> f64 {
-        self.slices.iter().filter(|s| !s.loops.is_empty()).map(|s| s.z_m).fold(self.push_z_m, f64::max)
+        self.slices
+            .iter()
+            .filter(|s| !s.loops.is_empty())
+            .map(|s| s.z_m)
+            .fold(self.push_z_m, f64::max)
     }
 
     /// How far the pusher's front reaches ahead of the tip on this object.
@@ -38,7 +42,12 @@ impl Overhang {
 /// The heights to slice at for a push at `push_z_m` with `pusher`: from the lowest box bottom to
 /// `top_m`, every `step_m`.
 pub fn slice_heights(push_z_m: f64, pusher: &Pusher, step_m: f64, top_m: f64) -> Vec<f64> {
-    let lowest = pusher.boxes.iter().map(|b| b.bottom_m).fold(f64::INFINITY, f64::min).min(0.0);
+    let lowest = pusher
+        .boxes
+        .iter()
+        .map(|b| b.bottom_m)
+        .fold(f64::INFINITY, f64::min)
+        .min(0.0);
     let start = (push_z_m + lowest).max(0.001);
     let n = ((top_m - start) / step_m).floor().max(0.0) as usize;
     (0..=n).map(|k| start + k as f64 * step_m).collect()
@@ -56,7 +65,12 @@ pub struct DescentCheck {
 
 impl Default for DescentCheck {
     fn default() -> Self {
-        DescentCheck { pusher: PANDA_HAND, margin_m: 0.005, step_m: 0.005, max_approach_m: 0.1 }
+        DescentCheck {
+            pusher: PANDA_HAND,
+            margin_m: 0.005,
+            step_m: 0.005,
+            max_approach_m: 0.1,
+        }
     }
 }
 
@@ -68,7 +82,10 @@ impl DescentCheck {
             let bottom = overhang.push_z_m + b.bottom_m;
             let footprint = self.pusher.footprint(b, tip, direction, self.margin_m);
             for s in overhang.slices.iter().filter(|s| s.z_m >= bottom - 1e-9) {
-                if s.loops.iter().any(|c| polygons_overlap(&footprint, c.points())) {
+                if s.loops
+                    .iter()
+                    .any(|c| polygons_overlap(&footprint, c.points()))
+                {
                     return Some(s.z_m);
                 }
             }
@@ -78,12 +95,22 @@ impl DescentCheck {
 
     /// The smallest approach (m) at which the finger comes down clear of the object, for a push
     /// at `contact` along `direction` (object frame); or why there is none.
-    pub fn clear_approach(&self, overhang: &Overhang, contact: [f64; 2], direction: f64) -> Result<f64, String> {
+    pub fn clear_approach(
+        &self,
+        overhang: &Overhang,
+        contact: [f64; 2],
+        direction: f64,
+    ) -> Result<f64, String> {
         let steps = (self.max_approach_m / self.step_m).floor() as usize;
         let mut blocked = None;
         for k in 0..=steps {
             let approach = k as f64 * self.step_m;
-            let tip = self.pusher.descent_point(contact, direction, overhang.reach(&self.pusher), approach);
+            let tip = self.pusher.descent_point(
+                contact,
+                direction,
+                overhang.reach(&self.pusher),
+                approach,
+            );
             match self.lands_on(overhang, tip, direction) {
                 None => return Ok(approach),
                 Some(z) if blocked.is_none() => blocked = Some(z),
@@ -99,18 +126,36 @@ mod tests {
     use super::*;
 
     fn square(cx: f64, cy: f64, h: f64) -> Contour {
-        Contour::new(vec![[cx - h, cy - h], [cx + h, cy - h], [cx + h, cy + h], [cx - h, cy + h]]).unwrap()
+        Contour::new(vec![
+            [cx - h, cy - h],
+            [cx + h, cy - h],
+            [cx + h, cy + h],
+            [cx - h, cy + h],
+        ])
+        .unwrap()
     }
 
     /// A 10 cm cube pushed at half height: its slices up to its top.
     fn cube() -> Overhang {
-        Overhang { push_z_m: 0.05, slices: slice_heights(0.05, &PANDA_HAND, 0.005, 0.1).into_iter().map(|z| Slice { z_m: z, loops: vec![square(0.0, 0.0, 0.05)] }).collect() }
+        Overhang {
+            push_z_m: 0.05,
+            slices: slice_heights(0.05, &PANDA_HAND, 0.005, 0.1)
+                .into_iter()
+                .map(|z| Slice {
+                    z_m: z,
+                    loops: vec![square(0.0, 0.0, 0.05)],
+                })
+                .collect(),
+        }
     }
 
     #[test]
     fn slices_reach_from_the_fingers_bottom_to_the_top() {
         let z = slice_heights(0.05, &PANDA_HAND, 0.005, 0.1);
-        assert!((z[0] - 0.04).abs() < 1e-12 && (z.last().unwrap() - 0.1).abs() < 1e-9, "{z:?}");
+        assert!(
+            (z[0] - 0.04).abs() < 1e-12 && (z.last().unwrap() - 0.1).abs() < 1e-9,
+            "{z:?}"
+        );
     }
 
     #[test]
@@ -126,7 +171,10 @@ mod tests {
         let c = DescentCheck::default();
         let a = c.clear_approach(&cube(), [0.0, -0.05], 0.0).unwrap();
         let tip_x = -(PANDA_HAND.reach_m + PANDA_HAND.standoff_m + a);
-        assert!(tip_x + 0.0317 + 0.005 <= -0.05 + 1e-9, "approach {a}: tip at {tip_x}");
+        assert!(
+            tip_x + 0.0317 + 0.005 <= -0.05 + 1e-9,
+            "approach {a}: tip at {tip_x}"
+        );
         assert!(a > 0.0 && a < 0.05, "{a}");
     }
 
@@ -135,12 +183,24 @@ mod tests {
         // A slab 15 cm wide over the push height, reaching 20 cm out behind the contact: no
         // approach within 10 cm clears it.
         let mut o = cube();
-        o.slices.push(Slice { z_m: 0.095, loops: vec![Contour::new(vec![[-0.3, -0.15], [0.05, -0.15], [0.05, 0.15], [-0.3, 0.15]]).unwrap()] });
+        o.slices.push(Slice {
+            z_m: 0.095,
+            loops: vec![Contour::new(vec![
+                [-0.3, -0.15],
+                [0.05, -0.15],
+                [0.05, 0.15],
+                [-0.3, 0.15],
+            ])
+            .unwrap()],
+        });
         let c = DescentCheck::default();
         let e = c.clear_approach(&o, [-0.05, 0.0], 0.0).unwrap_err();
         assert!(e.contains("would land on the object"), "{e}");
         // With a longer reach back the finger clears it.
-        let far = DescentCheck { max_approach_m: 0.3, ..DescentCheck::default() };
+        let far = DescentCheck {
+            max_approach_m: 0.3,
+            ..DescentCheck::default()
+        };
         assert!(far.clear_approach(&o, [-0.05, 0.0], 0.0).unwrap() > 0.15);
     }
 
@@ -149,10 +209,25 @@ mod tests {
         // At one height the object is two pieces: a small one behind the contact, where the
         // finger comes down.
         let mut o = cube();
-        let piece = Contour::new(vec![[-0.12, -0.02], [-0.09, -0.02], [-0.09, 0.02], [-0.12, 0.02]]).unwrap();
-        o.slices.push(Slice { z_m: 0.06, loops: vec![square(0.0, 0.0, 0.05), piece] });
+        let piece = Contour::new(vec![
+            [-0.12, -0.02],
+            [-0.09, -0.02],
+            [-0.09, 0.02],
+            [-0.12, 0.02],
+        ])
+        .unwrap();
+        o.slices.push(Slice {
+            z_m: 0.06,
+            loops: vec![square(0.0, 0.0, 0.05), piece],
+        });
         let c = DescentCheck::default();
-        assert!(c.lands_on(&o, PANDA_HAND.descent_point([-0.05, 0.0], 0.0, o.reach(&PANDA_HAND), 0.0), 0.0).is_some());
+        assert!(c
+            .lands_on(
+                &o,
+                PANDA_HAND.descent_point([-0.05, 0.0], 0.0, o.reach(&PANDA_HAND), 0.0),
+                0.0
+            )
+            .is_some());
         assert!(c.clear_approach(&o, [-0.05, 0.0], 0.0).unwrap() > 0.03);
     }
 }

@@ -7,7 +7,11 @@ use rand::{Rng, SeedableRng};
 
 /// A uniformly drawn action of the report's ranges.
 pub fn random_action(rng: &mut impl Rng) -> PushAction {
-    PushAction::from_unit([rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>()])
+    PushAction::from_unit([
+        rng.random::<f64>(),
+        rng.random::<f64>(),
+        rng.random::<f64>(),
+    ])
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -15,7 +19,11 @@ pub enum Step {
     /// Put the object here and start trajectory `trajectory_id`.
     Reset { pose: Pose2, trajectory_id: u64 },
     /// Push with `action`.
-    Push { push_id: u64, trajectory_id: u64, action: PushAction },
+    Push {
+        push_id: u64,
+        trajectory_id: u64,
+        action: PushAction,
+    },
 }
 
 pub struct Explorer {
@@ -51,16 +59,31 @@ impl Explorer {
     /// What to do with the object at `pose`: start a new trajectory (the first one, a full one,
     /// or one whose object left the workspace), or push.
     pub fn next(&mut self, pose: &Pose2) -> Step {
-        if self.trajectory_id == 0 || self.pushes >= self.trajectory_length || !self.keep_in.contains(pose.x, pose.y) {
+        if self.trajectory_id == 0
+            || self.pushes >= self.trajectory_length
+            || !self.keep_in.contains(pose.x, pose.y)
+        {
             self.trajectory_id += 1;
             self.pushes = 0;
             let s = self.start_in;
-            let pose = Pose2::new(self.rng.random_range(s.x[0]..s.x[1]), self.rng.random_range(s.y[0]..s.y[1]), self.rng.random_range(-std::f64::consts::PI..std::f64::consts::PI));
-            return Step::Reset { pose, trajectory_id: self.trajectory_id };
+            let pose = Pose2::new(
+                self.rng.random_range(s.x[0]..s.x[1]),
+                self.rng.random_range(s.y[0]..s.y[1]),
+                self.rng
+                    .random_range(-std::f64::consts::PI..std::f64::consts::PI),
+            );
+            return Step::Reset {
+                pose,
+                trajectory_id: self.trajectory_id,
+            };
         }
         let push_id = self.next_push_id;
         self.next_push_id += 1;
-        Step::Push { push_id, trajectory_id: self.trajectory_id, action: random_action(&mut self.rng) }
+        Step::Push {
+            push_id,
+            trajectory_id: self.trajectory_id,
+            action: random_action(&mut self.rng),
+        }
     }
 
     /// A push of the trajectory was carried out (refused ones do not count).
@@ -76,17 +99,58 @@ mod tests {
     #[test]
     fn trajectories_start_anew_when_full_or_out_of_the_workspace() {
         let mut e = Explorer::new(3, 2, 100);
-        let Step::Reset { pose, trajectory_id: 1 } = e.next(&Pose2::IDENTITY) else { panic!("the first step is a reset") };
-        assert!(OBJECT_WORKSPACE.shrunk(0.12).contains(pose.x, pose.y), "{pose:?}");
+        let Step::Reset {
+            pose,
+            trajectory_id: 1,
+        } = e.next(&Pose2::IDENTITY)
+        else {
+            panic!("the first step is a reset")
+        };
+        assert!(
+            OBJECT_WORKSPACE.shrunk(0.12).contains(pose.x, pose.y),
+            "{pose:?}"
+        );
         for id in [100, 101] {
-            let Step::Push { push_id, trajectory_id: 1, action } = e.next(&pose) else { panic!() };
+            let Step::Push {
+                push_id,
+                trajectory_id: 1,
+                action,
+            } = e.next(&pose)
+            else {
+                panic!()
+            };
             assert_eq!(push_id, id);
             assert!(action.check().is_ok());
             e.pushed();
         }
-        assert!(matches!(e.next(&pose), Step::Reset { trajectory_id: 2, .. }), "two pushes make a full trajectory");
-        assert!(matches!(e.next(&pose), Step::Push { push_id: 102, trajectory_id: 2, .. }));
-        assert!(matches!(e.next(&Pose2::new(0.9, 0.0, 0.0)), Step::Reset { trajectory_id: 3, .. }), "off the workspace");
+        assert!(
+            matches!(
+                e.next(&pose),
+                Step::Reset {
+                    trajectory_id: 2,
+                    ..
+                }
+            ),
+            "two pushes make a full trajectory"
+        );
+        assert!(matches!(
+            e.next(&pose),
+            Step::Push {
+                push_id: 102,
+                trajectory_id: 2,
+                ..
+            }
+        ));
+        assert!(
+            matches!(
+                e.next(&Pose2::new(0.9, 0.0, 0.0)),
+                Step::Reset {
+                    trajectory_id: 3,
+                    ..
+                }
+            ),
+            "off the workspace"
+        );
         // The same seed replays.
         let (mut a, mut b) = (Explorer::new(9, 5, 0), Explorer::new(9, 5, 0));
         for _ in 0..20 {

@@ -8,7 +8,9 @@ use clap::Parser;
 use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
 use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushResult, Validate};
+use nerfpush_msgs::{
+    GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushResult, Validate,
+};
 use planar::Pose2;
 use ros2_client::ParameterValue;
 use std::sync::atomic::Ordering;
@@ -22,7 +24,10 @@ fn main() -> std::process::ExitCode {
 
 fn run(args: Args) -> Result<()> {
     if !args.push_z.is_finite() || !(0.001..=0.5).contains(&args.push_z) {
-        return Err(anyhow!("--push-z {} m is not a push height in [0.001, 0.5]", args.push_z));
+        return Err(anyhow!(
+            "--push-z {} m is not a push height in [0.001, 0.5]",
+            args.push_z
+        ));
     }
     let stop = graph::process::stop_flag()?;
     let explore_set: Arc<Mutex<Option<bool>>> = Arc::new(Mutex::new(None));
@@ -39,15 +44,24 @@ fn run(args: Args) -> Result<()> {
             .declare_parameter("push_z_m", ParameterValue::Double(args.push_z))
             .declare_parameter("squeeze_check", ParameterValue::Boolean(args.squeeze_check))
             .declare_parameter("seed", ParameterValue::Integer(args.seed as i64))
-            .declare_parameter("trajectory_length", ParameterValue::Integer(args.trajectory_length as i64))
+            .declare_parameter(
+                "trajectory_length",
+                ParameterValue::Integer(args.trajectory_length as i64),
+            )
             .parameter_set_action(Box::new(move |name, value| match (name, value) {
                 ("explore", ParameterValue::Boolean(b)) => {
                     *explore_in.lock().unwrap() = Some(*b);
                     Ok(())
                 }
                 ("explore", _) => Err("explore takes a boolean".into()),
-                ("push_z_m", ParameterValue::Double(z)) if !(0.001..=0.5).contains(z) => Err(format!("push_z_m {z} m is not a push height in [0.001, 0.5]")),
-                ("push_z_m" | "squeeze_check" | "seed" | "trajectory_length", _) if created_in.load(Ordering::Relaxed) => Err(format!("{name} is read-only: set it on the command line")),
+                ("push_z_m", ParameterValue::Double(z)) if !(0.001..=0.5).contains(z) => Err(
+                    format!("push_z_m {z} m is not a push height in [0.001, 0.5]"),
+                ),
+                ("push_z_m" | "squeeze_check" | "seed" | "trajectory_length", _)
+                    if created_in.load(Ordering::Relaxed) =>
+                {
+                    Err(format!("{name} is read-only: set it on the command line"))
+                }
                 _ => Ok(()),
             })),
     )?;
@@ -55,13 +69,17 @@ fn run(args: Args) -> Result<()> {
     explore_set.lock().unwrap().take();
     created.store(true, Ordering::Relaxed);
     // The node runs with its parameters: a --ros-args -p or params file wins over the flags.
-    let (seed, length) = (node.parameter::<i64>("seed")?, node.parameter::<i64>("trajectory_length")?);
+    let (seed, length) = (
+        node.parameter::<i64>("seed")?,
+        node.parameter::<i64>("trajectory_length")?,
+    );
     let args = Args {
         explore: node.parameter("explore")?,
         push_z: node.parameter("push_z_m")?,
         squeeze_check: node.parameter("squeeze_check")?,
         seed: u64::try_from(seed).map_err(|_| anyhow!("seed {seed} is negative"))?,
-        trajectory_length: u32::try_from(length).map_err(|_| anyhow!("trajectory_length {length} is not a count"))?,
+        trajectory_length: u32::try_from(length)
+            .map_err(|_| anyhow!("trajectory_length {length} is not a count"))?,
         ..args
     };
     let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
@@ -74,15 +92,29 @@ fn run(args: Args) -> Result<()> {
 
     let mut sampler = Sampler::new(args.sampler_config());
     let mut next_fetch = Instant::now();
-    tracing::info!("action_sampler ready: push height {} m, squeeze check {}, explore {}", args.push_z, args.squeeze_check, args.explore);
+    tracing::info!(
+        "action_sampler ready: push height {} m, squeeze check {}, explore {}",
+        args.push_z,
+        args.squeeze_check,
+        args.explore
+    );
 
     while !stop.load(Ordering::Relaxed) {
         let mut outputs = std::collections::VecDeque::new();
         if !sampler.has_surface() && Instant::now() >= next_fetch {
-            match fetch_surface(|req| surface.call(&node, req, Duration::from_secs(10)), &args) {
+            match fetch_surface(
+                |req| surface.call(&node, req, Duration::from_secs(10)),
+                &args,
+            ) {
                 Ok((contour, overhang)) => {
                     let e = contour.extents();
-                    tracing::info!("contour: {} points, {:.3} x {:.3} m; {} slices above push height", contour.len(), e[0], e[1], overhang.slices.len());
+                    tracing::info!(
+                        "contour: {} points, {:.3} x {:.3} m; {} slices above push height",
+                        contour.len(),
+                        e[0],
+                        e[1],
+                        overhang.slices.len()
+                    );
                     sampler.set_surface(contour, Some(overhang));
                 }
                 Err(e) => {
@@ -106,7 +138,12 @@ fn run(args: Args) -> Result<()> {
                     let mut clean = req.clone();
                     clean.zero_non_finite();
                     let pose = Pose2::from(&clean.object_pose);
-                    Output::Refusal(action_sampler::node::refusal(clean, &pose, format!("invalid request: {e}"), node.now()))
+                    Output::Refusal(action_sampler::node::refusal(
+                        clean,
+                        &pose,
+                        format!("invalid request: {e}"),
+                        node.now(),
+                    ))
                 }
             };
             outputs.push_back(out);
@@ -127,17 +164,32 @@ fn run(args: Args) -> Result<()> {
                         c.length_m,
                         c.descent_offset_m
                     );
-                    commands.publish(c).map_err(|e| anyhow!("publishing a command: {e:?}"))?;
+                    commands
+                        .publish(c)
+                        .map_err(|e| anyhow!("publishing a command: {e:?}"))?;
                 }
                 Output::Refusal(r) => {
                     tracing::info!("push {} refused: {}", r.push_id, r.reason);
-                    results_out.publish(r).map_err(|e| anyhow!("publishing a refusal: {e:?}"))?;
+                    results_out
+                        .publish(r)
+                        .map_err(|e| anyhow!("publishing a refusal: {e:?}"))?;
                 }
-                Output::Reset { pose, trajectory_id } => {
+                Output::Reset {
+                    pose,
+                    trajectory_id,
+                } => {
                     let v = ParamValue::DoubleArray(vec![pose.x, pose.y, pose.theta]);
                     match params.set(&node, "object_reset_pose", &v, Duration::from_secs(20)) {
-                        Ok(Ok(())) => tracing::info!("trajectory {trajectory_id} starts at ({:.3}, {:.3}, {:.3})", pose.x, pose.y, pose.theta),
-                        Ok(Err(reason)) => tracing::warn!("{} refused the reset to {pose:?}: {reason}", args.sim_node),
+                        Ok(Ok(())) => tracing::info!(
+                            "trajectory {trajectory_id} starts at ({:.3}, {:.3}, {:.3})",
+                            pose.x,
+                            pose.y,
+                            pose.theta
+                        ),
+                        Ok(Err(reason)) => tracing::warn!(
+                            "{} refused the reset to {pose:?}: {reason}",
+                            args.sim_node
+                        ),
                         Err(e) => tracing::warn!("resetting the object: {e:#}"),
                     }
                     outputs.extend(sampler.reset_done(pose, node.now()));

@@ -25,7 +25,15 @@ pub struct SamplerConfig {
 
 impl Default for SamplerConfig {
     fn default() -> Self {
-        SamplerConfig { plan: PlanParams::default(), explore: false, seed: 1, trajectory_length: 10, first_push_id: 1, stale_position_m: 0.02, stale_angle_rad: 0.1 }
+        SamplerConfig {
+            plan: PlanParams::default(),
+            explore: false,
+            seed: 1,
+            trajectory_length: 10,
+            first_push_id: 1,
+            stale_position_m: 0.02,
+            stale_angle_rad: 0.1,
+        }
     }
 }
 
@@ -75,8 +83,18 @@ pub fn refusal(cmd: PushCommand, pose: &Pose2, reason: String, stamp: Time) -> P
 
 impl Sampler {
     pub fn new(cfg: SamplerConfig) -> Sampler {
-        let explorer = cfg.explore.then(|| Explorer::new(cfg.seed, cfg.trajectory_length, cfg.first_push_id));
-        Sampler { cfg, contour: None, overhang: None, pose: None, explorer, waiting: Waiting::Nothing, refused: VecDeque::new() }
+        let explorer = cfg
+            .explore
+            .then(|| Explorer::new(cfg.seed, cfg.trajectory_length, cfg.first_push_id));
+        Sampler {
+            cfg,
+            contour: None,
+            overhang: None,
+            pose: None,
+            explorer,
+            waiting: Waiting::Nothing,
+            refused: VecDeque::new(),
+        }
     }
 
     pub fn config(&self) -> &SamplerConfig {
@@ -106,7 +124,11 @@ impl Sampler {
     /// Switches explore mode on or off (on: a new explorer from the seed).
     pub fn set_explore(&mut self, on: bool) {
         if on && self.explorer.is_none() {
-            self.explorer = Some(Explorer::new(self.cfg.seed, self.cfg.trajectory_length, self.cfg.first_push_id));
+            self.explorer = Some(Explorer::new(
+                self.cfg.seed,
+                self.cfg.trajectory_length,
+                self.cfg.first_push_id,
+            ));
         } else if !on {
             self.explorer = None;
         }
@@ -121,13 +143,48 @@ impl Sampler {
         Output::Refusal(refusal(cmd, pose, reason, stamp))
     }
 
-    fn plan_command(&mut self, push_id: u64, source: &str, trajectory_id: u64, action: &PushAction, pose: &Pose2, stamp: Time) -> Output {
-        let unplanned = PushCommand { push_id, source: source.to_string(), action: (*action).into(), object_pose: (*pose).into(), trajectory_id, ..Default::default() };
-        let Some(contour) = &self.contour else {
-            return self.refuse(unplanned, pose, "no contour from surface_server yet".into(), stamp);
+    fn plan_command(
+        &mut self,
+        push_id: u64,
+        source: &str,
+        trajectory_id: u64,
+        action: &PushAction,
+        pose: &Pose2,
+        stamp: Time,
+    ) -> Output {
+        let unplanned = PushCommand {
+            push_id,
+            source: source.to_string(),
+            action: (*action).into(),
+            object_pose: (*pose).into(),
+            trajectory_id,
+            ..Default::default()
         };
-        match plan(action, pose, contour, self.overhang.as_ref(), &self.cfg.plan) {
-            Ok(planned) => Output::Command(command(push_id, source, trajectory_id, action, pose, &planned, self.cfg.plan.push_z_m, stamp)),
+        let Some(contour) = &self.contour else {
+            return self.refuse(
+                unplanned,
+                pose,
+                "no contour from surface_server yet".into(),
+                stamp,
+            );
+        };
+        match plan(
+            action,
+            pose,
+            contour,
+            self.overhang.as_ref(),
+            &self.cfg.plan,
+        ) {
+            Ok(planned) => Output::Command(command(
+                push_id,
+                source,
+                trajectory_id,
+                action,
+                pose,
+                &planned,
+                self.cfg.plan.push_z_m,
+                stamp,
+            )),
             Err(reason) => self.refuse(unplanned, pose, reason, stamp),
         }
     }
@@ -140,16 +197,29 @@ impl Sampler {
             return self.refuse(req.clone(), &pose, "action_sampler is exploring (parameter explore is true); requests wait until it is off".into(), stamp);
         }
         if let Some(now) = self.pose {
-            if now.distance(&pose) > self.cfg.stale_position_m || now.angle_distance(&pose) > self.cfg.stale_angle_rad {
+            if now.distance(&pose) > self.cfg.stale_position_m
+                || now.angle_distance(&pose) > self.cfg.stale_angle_rad
+            {
                 let reason = format!("the request was planned from ({:.3}, {:.3}, {:.3}) but the object is at ({:.3}, {:.3}, {:.3}): stale", pose.x, pose.y, pose.theta, now.x, now.y, now.theta);
                 // The refusal reports where the object is: the requester plans its next push
                 // from there.
                 return self.refuse(req.clone(), &now, reason, stamp);
             }
         }
-        let source = if req.source.is_empty() { SOURCE } else { req.source.as_str() };
+        let source = if req.source.is_empty() {
+            SOURCE
+        } else {
+            req.source.as_str()
+        };
         let source = source.to_string();
-        self.plan_command(req.push_id, &source, req.trajectory_id, &action, &pose, stamp)
+        self.plan_command(
+            req.push_id,
+            &source,
+            req.trajectory_id,
+            &action,
+            &pose,
+            stamp,
+        )
     }
 
     /// A `/push/result`. In explore mode the result of the push waited for moves on to the next
@@ -195,16 +265,37 @@ impl Sampler {
     pub fn tick(&mut self, stamp: Time) -> Vec<Output> {
         let mut out = Vec::new();
         for _ in 0..100 {
-            let (Some(pose), true, Waiting::Nothing) = (self.pose, self.contour.is_some(), self.waiting) else { break };
+            let (Some(pose), true, Waiting::Nothing) =
+                (self.pose, self.contour.is_some(), self.waiting)
+            else {
+                break;
+            };
             let Some(e) = &mut self.explorer else { break };
             match e.next(&pose) {
-                Step::Reset { pose, trajectory_id } => {
+                Step::Reset {
+                    pose,
+                    trajectory_id,
+                } => {
                     self.waiting = Waiting::Reset;
-                    out.push(Output::Reset { pose, trajectory_id });
+                    out.push(Output::Reset {
+                        pose,
+                        trajectory_id,
+                    });
                     break;
                 }
-                Step::Push { push_id, trajectory_id, action } => {
-                    let o = self.plan_command(push_id, SOURCE, trajectory_id, &action, &pose, stamp.clone());
+                Step::Push {
+                    push_id,
+                    trajectory_id,
+                    action,
+                } => {
+                    let o = self.plan_command(
+                        push_id,
+                        SOURCE,
+                        trajectory_id,
+                        &action,
+                        &pose,
+                        stamp.clone(),
+                    );
                     let sent = matches!(o, Output::Command(_));
                     out.push(o);
                     if sent {
@@ -242,59 +333,144 @@ mod tests {
 
     fn cube_sampler(cfg: SamplerConfig) -> Sampler {
         let mut s = Sampler::new(cfg);
-        let slices = slice_heights(0.05, &planar::PANDA_HAND, 0.005, 0.1).into_iter().map(|z| Slice { z_m: z, loops: vec![square(0.05)] }).collect();
-        s.set_surface(square(0.05), Some(Overhang { push_z_m: 0.05, slices }));
+        let slices = slice_heights(0.05, &planar::PANDA_HAND, 0.005, 0.1)
+            .into_iter()
+            .map(|z| Slice {
+                z_m: z,
+                loops: vec![square(0.05)],
+            })
+            .collect();
+        s.set_surface(
+            square(0.05),
+            Some(Overhang {
+                push_z_m: 0.05,
+                slices,
+            }),
+        );
         s.set_pose(Pose2::new(0.5, 0.0, 0.0));
         s
     }
 
     fn request(id: u64, action: PushAction, pose: Pose2) -> PushCommand {
-        PushCommand { push_id: id, source: "mppi".into(), action: action.into(), object_pose: pose.into(), ..Default::default() }
+        PushCommand {
+            push_id: id,
+            source: "mppi".into(),
+            action: action.into(),
+            object_pose: pose.into(),
+            ..Default::default()
+        }
     }
 
     #[test]
     fn a_request_is_grounded_on_the_contour_at_its_pose() {
         let mut s = cube_sampler(SamplerConfig::default());
-        let Output::Command(c) = s.on_request(&request(7, PushAction::new(std::f64::consts::PI, 0.0, 0.5), Pose2::new(0.5, 0.0, 0.0)), Time::default()) else { panic!() };
+        let Output::Command(c) = s.on_request(
+            &request(
+                7,
+                PushAction::new(std::f64::consts::PI, 0.0, 0.5),
+                Pose2::new(0.5, 0.0, 0.0),
+            ),
+            Time::default(),
+        ) else {
+            panic!()
+        };
         assert_eq!((c.push_id, c.source.as_str()), (7, "mppi"));
-        assert!((c.contact_point.x - 0.45).abs() < 1e-9 && c.contact_point.y.abs() < 1e-9, "{c:?}");
+        assert!(
+            (c.contact_point.x - 0.45).abs() < 1e-9 && c.contact_point.y.abs() < 1e-9,
+            "{c:?}"
+        );
         assert!(c.direction.abs() < 1e-9 && (c.length_m - 0.05).abs() < 1e-12);
         // At half height the palm reaches the cube: it comes down the palm's reach and the
         // standoff behind the contact.
-        assert!((c.descent_offset_m - (planar::PANDA_HAND.reach_m + planar::PANDA_HAND.standoff_m)).abs() < 1e-12, "{}", c.descent_offset_m);
+        assert!(
+            (c.descent_offset_m - (planar::PANDA_HAND.reach_m + planar::PANDA_HAND.standoff_m))
+                .abs()
+                < 1e-12,
+            "{}",
+            c.descent_offset_m
+        );
         assert_eq!(c.contact_point.z, 0.05);
     }
 
     #[test]
     fn bad_and_stale_requests_are_refused_with_the_reason() {
         let mut s = cube_sampler(SamplerConfig::default());
-        let Output::Refusal(r) = s.on_request(&request(8, PushAction::new(0.0, 3.0, 0.5), Pose2::new(0.5, 0.0, 0.0)), Time::default()) else { panic!() };
+        let Output::Refusal(r) = s.on_request(
+            &request(8, PushAction::new(0.0, 3.0, 0.5), Pose2::new(0.5, 0.0, 0.0)),
+            Time::default(),
+        ) else {
+            panic!()
+        };
         assert_eq!((r.push_id, r.outcome), (8, PushResult::OUTCOME_REFUSED));
         assert!(r.reason.contains("theta"), "{}", r.reason);
-        let Output::Refusal(r) = s.on_request(&request(9, PushAction::new(0.0, 0.0, 0.5), Pose2::new(0.6, 0.0, 0.0)), Time::default()) else { panic!() };
+        let Output::Refusal(r) = s.on_request(
+            &request(9, PushAction::new(0.0, 0.0, 0.5), Pose2::new(0.6, 0.0, 0.0)),
+            Time::default(),
+        ) else {
+            panic!()
+        };
         assert!(r.reason.contains("stale"), "{}", r.reason);
-        assert_eq!(Pose2::from(&r.pose_after), Pose2::new(0.5, 0.0, 0.0), "a stale request's refusal reports where the object is");
+        assert_eq!(
+            Pose2::from(&r.pose_after),
+            Pose2::new(0.5, 0.0, 0.0),
+            "a stale request's refusal reports where the object is"
+        );
         // The echo of a refusal is no result.
         assert!(s.on_result(&r, Time::default()).is_empty());
         let mut empty = Sampler::new(SamplerConfig::default());
-        let Output::Refusal(r) = empty.on_request(&request(10, PushAction::new(0.0, 0.0, 0.5), Pose2::new(0.5, 0.0, 0.0)), Time::default()) else { panic!() };
+        let Output::Refusal(r) = empty.on_request(
+            &request(
+                10,
+                PushAction::new(0.0, 0.0, 0.5),
+                Pose2::new(0.5, 0.0, 0.0),
+            ),
+            Time::default(),
+        ) else {
+            panic!()
+        };
         assert!(r.reason.contains("no contour"), "{}", r.reason);
     }
 
     #[test]
     fn explore_mode_resets_then_pushes_once_per_result() {
-        let mut s = cube_sampler(SamplerConfig { explore: true, trajectory_length: 3, ..SamplerConfig::default() });
+        let mut s = cube_sampler(SamplerConfig {
+            explore: true,
+            trajectory_length: 3,
+            ..SamplerConfig::default()
+        });
         let out = s.tick(Time::default());
-        let [Output::Reset { pose, trajectory_id: 1 }] = out.as_slice() else { panic!("{out:?}") };
+        let [Output::Reset {
+            pose,
+            trajectory_id: 1,
+        }] = out.as_slice()
+        else {
+            panic!("{out:?}")
+        };
         let out = s.reset_done(*pose, Time::default());
-        let Some(Output::Command(c)) = out.last() else { panic!("{out:?}") };
+        let Some(Output::Command(c)) = out.last() else {
+            panic!("{out:?}")
+        };
         assert_eq!(c.trajectory_id, 1);
         assert!(s.tick(Time::default()).is_empty(), "one push at a time");
-        let result = PushResult { push_id: c.push_id, command: c.clone(), pose_before: c.object_pose.clone(), pose_after: c.object_pose.clone(), ..Default::default() };
+        let result = PushResult {
+            push_id: c.push_id,
+            command: c.clone(),
+            pose_before: c.object_pose.clone(),
+            pose_after: c.object_pose.clone(),
+            ..Default::default()
+        };
         let out = s.on_result(&result, Time::default());
-        assert!(matches!(out.last(), Some(Output::Command(n)) if n.push_id == c.push_id + 1 || n.push_id > c.push_id), "{out:?}");
+        assert!(
+            matches!(out.last(), Some(Output::Command(n)) if n.push_id == c.push_id + 1 || n.push_id > c.push_id),
+            "{out:?}"
+        );
         // Requests wait while it explores.
-        let Output::Refusal(r) = s.on_request(&request(99, PushAction::new(0.0, 0.0, 0.5), *pose), Time::default()) else { panic!() };
+        let Output::Refusal(r) = s.on_request(
+            &request(99, PushAction::new(0.0, 0.0, 0.5), *pose),
+            Time::default(),
+        ) else {
+            panic!()
+        };
         assert!(r.reason.contains("exploring"), "{}", r.reason);
     }
 }

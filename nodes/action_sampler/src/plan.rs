@@ -17,7 +17,11 @@ pub struct PlanParams {
 
 impl Default for PlanParams {
     fn default() -> Self {
-        PlanParams { max_push_length_m: planar::MAX_PUSH_LENGTH_M, push_z_m: 0.05, check: Some(DescentCheck::default()) }
+        PlanParams {
+            max_push_length_m: planar::MAX_PUSH_LENGTH_M,
+            push_z_m: 0.05,
+            check: Some(DescentCheck::default()),
+        }
     }
 }
 
@@ -30,23 +34,53 @@ pub struct PlannedPush {
 }
 
 /// Grounds `action` with the object at `pose`, and checks the descent if asked to.
-pub fn plan(action: &PushAction, pose: &Pose2, contour: &Contour, overhang: Option<&Overhang>, params: &PlanParams) -> Result<PlannedPush, String> {
+pub fn plan(
+    action: &PushAction,
+    pose: &Pose2,
+    contour: &Contour,
+    overhang: Option<&Overhang>,
+    params: &PlanParams,
+) -> Result<PlannedPush, String> {
     if !pose.is_finite() {
-        return Err(format!("the planned-from pose ({}, {}, {}) is not finite", pose.x, pose.y, pose.theta));
+        return Err(format!(
+            "the planned-from pose ({}, {}, {}) is not finite",
+            pose.x, pose.y, pose.theta
+        ));
     }
-    let grounded = ground(action, pose, contour, params.max_push_length_m).map_err(|e| format!("cannot ground the action: {e}"))?;
+    let grounded = ground(action, pose, contour, params.max_push_length_m)
+        .map_err(|e| format!("cannot ground the action: {e}"))?;
     let descent_offset_m = match (&params.check, overhang) {
         (None, _) => 0.0,
-        (Some(_), None) => return Err("the descent check has no slices of the object above push height yet".into()),
+        (Some(_), None) => {
+            return Err(
+                "the descent check has no slices of the object above push height yet".into(),
+            )
+        }
         // The finger comes down exactly where the check found it clear.
-        (Some(check), Some(o)) => o.reach(&check.pusher) + check.pusher.standoff_m + check.clear_approach(o, grounded.contact_object, grounded.direction_object)?,
+        (Some(check), Some(o)) => {
+            o.reach(&check.pusher)
+                + check.pusher.standoff_m
+                + check.clear_approach(o, grounded.contact_object, grounded.direction_object)?
+        }
     };
-    Ok(PlannedPush { grounded, descent_offset_m })
+    Ok(PlannedPush {
+        grounded,
+        descent_offset_m,
+    })
 }
 
 /// The `/push/command` for a planned push.
 #[allow(clippy::too_many_arguments)]
-pub fn command(push_id: u64, source: &str, trajectory_id: u64, action: &PushAction, pose: &Pose2, planned: &PlannedPush, push_z_m: f64, stamp: Time) -> PushCommand {
+pub fn command(
+    push_id: u64,
+    source: &str,
+    trajectory_id: u64,
+    action: &PushAction,
+    pose: &Pose2,
+    planned: &PlannedPush,
+    push_z_m: f64,
+    stamp: Time,
+) -> PushCommand {
     let g = &planned.grounded;
     let object_z = 0.0;
     PushCommand {
@@ -54,8 +88,16 @@ pub fn command(push_id: u64, source: &str, trajectory_id: u64, action: &PushActi
         push_id,
         source: source.to_string(),
         action: (*action).into(),
-        contact_point: Point { x: g.contact_world[0], y: g.contact_world[1], z: push_z_m },
-        contact_point_object: Point { x: g.contact_object[0], y: g.contact_object[1], z: object_z },
+        contact_point: Point {
+            x: g.contact_world[0],
+            y: g.contact_world[1],
+            z: push_z_m,
+        },
+        contact_point_object: Point {
+            x: g.contact_object[0],
+            y: g.contact_object[1],
+            z: object_z,
+        },
         direction: g.direction,
         length_m: g.length_m,
         object_pose: Pose2D::from(*pose),

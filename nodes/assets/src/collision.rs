@@ -22,7 +22,11 @@ pub const MAX_HULL_VERTICES: usize = 128;
 /// resting plane, 1 mm thick: the object rests on the points the mesh rests on.
 pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f32) {
     use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
-    let params = VHACDParameters { max_convex_hulls: MAX_HULLS, resolution: 64, ..Default::default() };
+    let params = VHACDParameters {
+        max_convex_hulls: MAX_HULLS,
+        resolution: 64,
+        ..Default::default()
+    };
     let vhacd = VHACD::decompose(&params, &mesh.vertices, &mesh.indices, true);
     let mut worst = 0.0f32;
     let mut parts: Vec<TriMesh> = Vec::new();
@@ -34,8 +38,17 @@ pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f3
     }
     // The resting plane in mesh coordinates: height along `up` of the lowest vertex.
     let up = frame.rotation().inverse() * Vector::Z;
-    let floor = mesh.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
-    let foot: Vec<Vector> = mesh.vertices.iter().filter(|v| v.dot(up) < floor + FOOT_M).flat_map(|&v| [v, v + up * 1e-3]).collect();
+    let floor = mesh
+        .vertices
+        .iter()
+        .map(|v| v.dot(up))
+        .fold(f32::INFINITY, f32::min);
+    let foot: Vec<Vector> = mesh
+        .vertices
+        .iter()
+        .filter(|v| v.dot(up) < floor + FOOT_M)
+        .flat_map(|&v| [v, v + up * 1e-3])
+        .collect();
     if let Some((h, err)) = thin_hull(&foot, MAX_HULL_VERTICES) {
         worst = worst.max(err);
         parts.push(h);
@@ -69,10 +82,23 @@ pub fn thin_hull(points: &[Vector], max: usize) -> Option<(TriMesh, f32)> {
         return None;
     }
     if v.len() <= max {
-        return Some((TriMesh { vertices: v, indices: i }, 0.0));
+        return Some((
+            TriMesh {
+                vertices: v,
+                indices: i,
+            },
+            0.0,
+        ));
     }
     let mut keep: Vec<Vector> = Vec::new();
-    for d in [Vector::X, -Vector::X, Vector::Y, -Vector::Y, Vector::Z, -Vector::Z] {
+    for d in [
+        Vector::X,
+        -Vector::X,
+        Vector::Y,
+        -Vector::Y,
+        Vector::Z,
+        -Vector::Z,
+    ] {
         let p = *v.iter().max_by(|a, b| a.dot(d).total_cmp(&b.dot(d)))?;
         if !keep.contains(&p) {
             keep.push(p);
@@ -80,9 +106,18 @@ pub fn thin_hull(points: &[Vector], max: usize) -> Option<(TriMesh, f32)> {
     }
     loop {
         let (hv, hi) = parry3d::transformation::try_convex_hull(&keep).ok()?;
-        let (far, dist) = v.iter().map(|p| (*p, outside(&hv, &hi, *p))).max_by(|a, b| a.1.total_cmp(&b.1))?;
+        let (far, dist) = v
+            .iter()
+            .map(|p| (*p, outside(&hv, &hi, *p)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
         if dist <= HULL_TOLERANCE_M || keep.len() >= max || hi.len() >= 4 && keep.contains(&far) {
-            return (hi.len() >= 4).then_some((TriMesh { vertices: hv, indices: hi }, dist.max(0.0)));
+            return (hi.len() >= 4).then_some((
+                TriMesh {
+                    vertices: hv,
+                    indices: hi,
+                },
+                dist.max(0.0),
+            ));
         }
         keep.push(far);
     }
@@ -99,8 +134,13 @@ mod tests {
         let a = TriMesh::cuboid([0.04, 0.04, 0.04]);
         let mut m = a.clone();
         let base = m.vertices.len() as u32;
-        m.vertices.extend(a.vertices.iter().map(|v| *v + Vector::new(0.08, 0.0, 0.0)));
-        m.indices.extend(a.indices.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        m.vertices
+            .extend(a.vertices.iter().map(|v| *v + Vector::new(0.08, 0.0, 0.0)));
+        m.indices.extend(
+            a.indices
+                .iter()
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
         let frame = object_frame(&m, 1.0).unwrap();
         let (parts, _) = collision_hulls(&m, &frame);
         assert!(parts.len() >= 3, "{} parts", parts.len());
@@ -112,14 +152,29 @@ mod tests {
         // The last part is the footprint (1 mm thick on the resting plane); none of the others
         // reaches into the gap, and together they hold both boxes' volume.
         let (foot, bodies) = parts.split_last().unwrap();
-        assert!(bodies.iter().all(|h| !inside(h, gap)), "a part fills the gap");
+        assert!(
+            bodies.iter().all(|h| !inside(h, gap)),
+            "a part fills the gap"
+        );
         let volume: f32 = bodies.iter().map(|h| h.volume()).sum();
-        assert!((volume - 2.0 * 0.04f32.powi(3)).abs() < 0.1 * 2.0 * 0.04f32.powi(3), "volume {volume}");
+        assert!(
+            (volume - 2.0 * 0.04f32.powi(3)).abs() < 0.1 * 2.0 * 0.04f32.powi(3),
+            "volume {volume}"
+        );
         assert!(bodies.iter().all(|h| h.vertices.len() <= MAX_HULL_VERTICES));
         let up = frame.rotation().inverse() * Vector::Z;
         let heights: Vec<f32> = foot.vertices.iter().map(|v| v.dot(up)).collect();
-        let floor = m.vertices.iter().map(|v| v.dot(up)).fold(f32::INFINITY, f32::min);
-        assert!(heights.iter().all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)), "{heights:?}");
+        let floor = m
+            .vertices
+            .iter()
+            .map(|v| v.dot(up))
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            heights
+                .iter()
+                .all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)),
+            "{heights:?}"
+        );
     }
 
     #[test]
@@ -130,15 +185,30 @@ mod tests {
             .map(|k| {
                 let z = 1.0 - 2.0 * (k as f32 + 0.5) / 2000.0;
                 let r = (1.0 - z * z).sqrt();
-                Vector::new(r * (golden * k as f32).cos(), r * (golden * k as f32).sin(), z) * 0.05
+                Vector::new(
+                    r * (golden * k as f32).cos(),
+                    r * (golden * k as f32).sin(),
+                    z,
+                ) * 0.05
             })
             .collect();
         let (h, err) = thin_hull(&pts, 1000).unwrap();
-        assert!(err <= HULL_TOLERANCE_M && h.vertices.len() < 1000, "{} vertices, {err} m", h.vertices.len());
-        let worst = pts.iter().map(|p| outside(&h.vertices, &h.indices, *p)).fold(0.0f32, f32::max);
+        assert!(
+            err <= HULL_TOLERANCE_M && h.vertices.len() < 1000,
+            "{} vertices, {err} m",
+            h.vertices.len()
+        );
+        let worst = pts
+            .iter()
+            .map(|p| outside(&h.vertices, &h.indices, *p))
+            .fold(0.0f32, f32::max);
         assert!(worst <= HULL_TOLERANCE_M, "{worst}");
         // Capped at 32 vertices it reports how far out it had to stop.
         let (h, err) = thin_hull(&pts, 32).unwrap();
-        assert!(h.vertices.len() <= 32 && err > HULL_TOLERANCE_M, "{} vertices, {err}", h.vertices.len());
+        assert!(
+            h.vertices.len() <= 32 && err > HULL_TOLERANCE_M,
+            "{} vertices, {err}",
+            h.vertices.len()
+        );
     }
 }

@@ -39,11 +39,16 @@ pub fn object_frame(mesh: &TriMesh, mass: f64) -> Result<ObjectFrame> {
         bail!("mesh volume is {volume}: not a closed, outward-facing mesh");
     }
     let com = unit.local_com;
-    let (hull_v, hull_i) = parry3d::transformation::try_convex_hull(&mesh.vertices).map_err(|e| anyhow!("convex hull: {e:?}"))?;
+    let (hull_v, hull_i) = parry3d::transformation::try_convex_hull(&mesh.vertices)
+        .map_err(|e| anyhow!("convex hull: {e:?}"))?;
     // Candidate resting normals: hull triangle normals, coplanar ones merged.
     let mut best: Option<(f32, Vector)> = None;
     for t in &hull_i {
-        let (a, b, c) = (hull_v[t[0] as usize], hull_v[t[1] as usize], hull_v[t[2] as usize]);
+        let (a, b, c) = (
+            hull_v[t[0] as usize],
+            hull_v[t[1] as usize],
+            hull_v[t[2] as usize],
+        );
         let n = (b - a).cross(c - a);
         if n.length() < 1e-12 {
             continue;
@@ -51,7 +56,11 @@ pub fn object_frame(mesh: &TriMesh, mass: f64) -> Result<ObjectFrame> {
         let n = n.normalize();
         let height = (a - com).dot(n); // distance from the COM to the face plane along n (> 0)
                                        // Support polygon: every hull vertex on this plane; the COM must project inside it.
-        let on_plane: Vec<Vector> = hull_v.iter().copied().filter(|p| ((*p - a).dot(n)).abs() < 1e-5).collect();
+        let on_plane: Vec<Vector> = hull_v
+            .iter()
+            .copied()
+            .filter(|p| ((*p - a).dot(n)).abs() < 1e-5)
+            .collect();
         if !projects_inside(com, n, &on_plane) {
             continue;
         }
@@ -80,7 +89,11 @@ pub fn object_frame(mesh: &TriMesh, mass: f64) -> Result<ObjectFrame> {
         com,
         rpy: [roll, pitch, yaw],
         com_height: com_height as f64,
-        extents: [(hi.x - lo.x) as f64, (hi.y - lo.y) as f64, (hi.z - lo.z) as f64],
+        extents: [
+            (hi.x - lo.x) as f64,
+            (hi.y - lo.y) as f64,
+            (hi.z - lo.z) as f64,
+        ],
         mass,
         inertia: [i(0, 0), i(0, 1), i(0, 2), i(1, 1), i(1, 2), i(2, 2)],
     })
@@ -106,7 +119,16 @@ fn projects_inside(p: Vector, n: Vector, pts: &[Vector]) -> bool {
     let flat: Vec<(f32, f32)> = pts.iter().map(|q| (q.dot(u), q.dot(v))).collect();
     let (px, py) = (p.dot(u), p.dot(v));
     // 2-D hull of the support points (gift wrapping is fine for a handful of points).
-    let hull: Vec<(f32, f32)> = planar::convex_hull(&flat.iter().map(|&(x, y)| nalgebra::Point2::new(x, y)).collect::<Vec<_>>(), 1e-7).into_iter().map(|p| (p.x, p.y)).collect();
+    let hull: Vec<(f32, f32)> = planar::convex_hull(
+        &flat
+            .iter()
+            .map(|&(x, y)| nalgebra::Point2::new(x, y))
+            .collect::<Vec<_>>(),
+        1e-7,
+    )
+    .into_iter()
+    .map(|p| (p.x, p.y))
+    .collect();
     let margin = 1e-4; // a COM on an edge is not a stable rest
     let m = hull.len();
     if m < 3 {
@@ -133,11 +155,18 @@ mod tests {
         // It rests on its largest face (0.2 x 0.3): the COM is 0.05 m up, 0.1 m tall.
         assert!((f.com_height - 0.05).abs() < 1e-5, "{f:?}");
         assert!((f.extents[2] - 0.1).abs() < 1e-5, "{f:?}");
-        assert!((f.rpy[1].abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-5, "{f:?}");
+        assert!(
+            (f.rpy[1].abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-5,
+            "{f:?}"
+        );
         // Inertia of a box about its centre, along the object frame's axes.
         let [ixx, ixy, ixz, iyy, iyz, izz] = f.inertia;
         let [a, b, c] = f.extents;
-        for (got, want) in [(ixx, 6.0 * (b * b + c * c) / 12.0), (iyy, 6.0 * (a * a + c * c) / 12.0), (izz, 6.0 * (a * a + b * b) / 12.0)] {
+        for (got, want) in [
+            (ixx, 6.0 * (b * b + c * c) / 12.0),
+            (iyy, 6.0 * (a * a + c * c) / 12.0),
+            (izz, 6.0 * (a * a + b * b) / 12.0),
+        ] {
             assert!((got - want).abs() < 1e-4 * want, "{got} vs {want}");
         }
         assert!(ixy.abs() < 1e-6 && ixz.abs() < 1e-6 && iyz.abs() < 1e-6);

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 
 /// The data directory (assets, datasets, models): `$NERFPUSH_DATA`, else `./data`.
 pub fn data_dir() -> PathBuf {
-    std::env::var_os("NERFPUSH_DATA").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("data"))
+    std::env::var_os("NERFPUSH_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("data"))
 }
 
 pub fn object_dir(data: &Path, name: &str) -> PathBuf {
@@ -37,7 +39,8 @@ impl ObjectInfo {
         if !path.exists() {
             bail!("{} does not exist: unknown object {name:?} or assets not installed (run `nerfpush assets`)", path.display());
         }
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
         serde_json::from_str(&text).with_context(|| format!("in {}", path.display()))
     }
 
@@ -61,7 +64,11 @@ mod tests {
         let e = ObjectInfo::load(dir.path(), "cube").unwrap_err();
         assert!(format!("{e:#}").contains("run `nerfpush assets`"), "{e:#}");
         std::fs::create_dir_all(object_dir(dir.path(), "cube")).unwrap();
-        std::fs::write(object_dir(dir.path(), "cube").join("object.json"), r#"{"name": "cube", "urdff": "x"}"#).unwrap();
+        std::fs::write(
+            object_dir(dir.path(), "cube").join("object.json"),
+            r#"{"name": "cube", "urdff": "x"}"#,
+        )
+        .unwrap();
         let e = ObjectInfo::load(dir.path(), "cube").unwrap_err();
         assert!(format!("{e:#}").contains("urdff"), "{e:#}");
     }

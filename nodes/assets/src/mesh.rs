@@ -13,12 +13,23 @@ pub struct TriMesh {
 
 impl TriMesh {
     pub fn load(path: &Path) -> Result<TriMesh> {
-        let scene = mesh_loader::Loader::default().merge_meshes(true).load(path).with_context(|| format!("loading mesh {}", path.display()))?;
-        let mut m = TriMesh { vertices: Vec::new(), indices: Vec::new() };
+        let scene = mesh_loader::Loader::default()
+            .merge_meshes(true)
+            .load(path)
+            .with_context(|| format!("loading mesh {}", path.display()))?;
+        let mut m = TriMesh {
+            vertices: Vec::new(),
+            indices: Vec::new(),
+        };
         for mesh in scene.meshes {
             let base = m.vertices.len() as u32;
-            m.vertices.extend(mesh.vertices.iter().map(|v| Vector::new(v[0], v[1], v[2])));
-            m.indices.extend(mesh.faces.iter().map(|f| [f[0] + base, f[1] + base, f[2] + base]));
+            m.vertices
+                .extend(mesh.vertices.iter().map(|v| Vector::new(v[0], v[1], v[2])));
+            m.indices.extend(
+                mesh.faces
+                    .iter()
+                    .map(|f| [f[0] + base, f[1] + base, f[2] + base]),
+            );
         }
         if m.indices.is_empty() {
             bail!("mesh {} has no triangles", path.display());
@@ -28,7 +39,9 @@ impl TriMesh {
 
     /// An axis-aligned box centred at the origin.
     pub fn cuboid(size: [f32; 3]) -> TriMesh {
-        let (vertices, indices) = parry3d::shape::Cuboid::new(Vector::new(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0)).to_trimesh();
+        let (vertices, indices) =
+            parry3d::shape::Cuboid::new(Vector::new(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0))
+                .to_trimesh();
         TriMesh { vertices, indices }
     }
 
@@ -42,7 +55,11 @@ pub fn write_stl(m: &TriMesh, path: &Path) -> Result<()> {
     let mut bytes = vec![0u8; 80];
     bytes.extend_from_slice(&(m.indices.len() as u32).to_le_bytes());
     for t in &m.indices {
-        let (a, b, c) = (m.vertices[t[0] as usize], m.vertices[t[1] as usize], m.vertices[t[2] as usize]);
+        let (a, b, c) = (
+            m.vertices[t[0] as usize],
+            m.vertices[t[1] as usize],
+            m.vertices[t[2] as usize],
+        );
         let n = (b - a).cross(c - a).normalize_or_zero();
         for v in [n, a, b, c] {
             for x in [v.x, v.y, v.z] {

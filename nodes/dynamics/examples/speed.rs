@@ -7,13 +7,30 @@ use std::time::Instant;
 
 fn main() {
     for hidden in [vec![100usize, 100], vec![100, 100, 100]] {
-        let arch = Architecture { kind: ModelKind::Absolute, hidden: hidden.clone() };
-        let layers = arch.layers().iter().map(|(i, o)| ((0..i * o).map(|k| ((k % 7) as f32 - 3.0) * 0.01).collect(), vec![0.01; *o])).collect();
+        let arch = Architecture {
+            kind: ModelKind::Absolute,
+            hidden: hidden.clone(),
+        };
+        let layers = arch
+            .layers()
+            .iter()
+            .map(|(i, o)| {
+                (
+                    (0..i * o).map(|k| ((k % 7) as f32 - 3.0) * 0.01).collect(),
+                    vec![0.01; *o],
+                )
+            })
+            .collect();
         let w = Weights { layers };
         let s = Sidecar {
             format: FORMAT.into(),
             architecture: arch,
-            normalisation: Normalisation { input_mean: vec![0.0; 4], input_std: vec![1.0; 4], output_mean: [0.0; 3], output_std: [1.0; 3] },
+            normalisation: Normalisation {
+                input_mean: vec![0.0; 4],
+                input_std: vec![1.0; 4],
+                output_mean: [0.0; 3],
+                output_std: [1.0; 3],
+            },
             r_g: 0.04,
             train: Default::default(),
             data: Default::default(),
@@ -36,7 +53,10 @@ fn main() {
                 })
                 .collect();
             times.sort_by(f64::total_cmp);
-            println!("hidden {hidden:?}, {used:?}: 10,000 rows median {:.3} ms, p10 {:.3} ms", times[150], times[30]);
+            println!(
+                "hidden {hidden:?}, {used:?}: 10,000 rows median {:.3} ms, p10 {:.3} ms",
+                times[150], times[30]
+            );
         }
     }
 }

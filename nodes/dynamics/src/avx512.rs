@@ -69,14 +69,35 @@ unsafe fn layer_tile(l: &Layer, src: &[f32], dst: &mut [f32], relu: bool) {
 ///
 /// # Safety
 /// The CPU must have AVX-512F ([`supported`]).
-pub unsafe fn forward(layers: &[Layer], rows: &[f32], out: &mut [f32], cur: &mut Vec<f32>, nxt: &mut Vec<f32>) {
+pub unsafe fn forward(
+    layers: &[Layer],
+    rows: &[f32],
+    out: &mut [f32],
+    cur: &mut Vec<f32>,
+    nxt: &mut Vec<f32>,
+) {
     let din = layers[0].din;
     let dlast = layers.last().map_or(0, |l| l.dout);
     let n = rows.len() / din;
-    assert!(out.len() >= n * dlast, "forward: {n} rows need {} outputs", n * dlast);
+    assert!(
+        out.len() >= n * dlast,
+        "forward: {n} rows need {} outputs",
+        n * dlast
+    );
     for (k, l) in layers.iter().enumerate() {
-        assert!(l.w.len() >= l.din * l.dout && l.b.len() >= l.dout, "layer {k}'s weights are shorter than {}x{}", l.dout, l.din);
-        assert!(k == 0 || layers[k - 1].dout == l.din, "layer {k} takes {} inputs, layer {} gives {}", l.din, k - 1, layers[k - 1].dout);
+        assert!(
+            l.w.len() >= l.din * l.dout && l.b.len() >= l.dout,
+            "layer {k}'s weights are shorter than {}x{}",
+            l.dout,
+            l.din
+        );
+        assert!(
+            k == 0 || layers[k - 1].dout == l.din,
+            "layer {k} takes {} inputs, layer {} gives {}",
+            l.din,
+            k - 1,
+            layers[k - 1].dout
+        );
     }
     let widest = layers.iter().map(|l| l.din.max(l.dout)).max().unwrap_or(0);
     cur.resize(widest * TILE, 0.0);
@@ -88,7 +109,11 @@ pub unsafe fn forward(layers: &[Layer], rows: &[f32], out: &mut [f32], cur: &mut
         // Feature-major input tile; rows past the end are zeros.
         for i in 0..din {
             for r in 0..TILE {
-                cur[i * TILE + r] = if r < m { rows[(start + r) * din + i] } else { 0.0 };
+                cur[i * TILE + r] = if r < m {
+                    rows[(start + r) * din + i]
+                } else {
+                    0.0
+                };
             }
         }
         for (k, l) in layers.iter().enumerate() {

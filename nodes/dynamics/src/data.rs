@@ -52,7 +52,10 @@ pub fn find_bags(paths: &[PathBuf]) -> Result<Vec<PathBuf>, DataError> {
             return;
         }
         if let Ok(rd) = std::fs::read_dir(p) {
-            let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+            let mut entries: Vec<PathBuf> = rd
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.is_dir())
+                .collect();
             entries.sort();
             for e in entries {
                 walk(&e, out);
@@ -61,12 +64,18 @@ pub fn find_bags(paths: &[PathBuf]) -> Result<Vec<PathBuf>, DataError> {
     }
     for p in paths {
         if !p.exists() {
-            return Err(DataError::Bag { path: p.clone(), message: "does not exist".into() });
+            return Err(DataError::Bag {
+                path: p.clone(),
+                message: "does not exist".into(),
+            });
         }
         let before = out.len();
         walk(p, &mut out);
         if out.len() == before {
-            return Err(DataError::Bag { path: p.clone(), message: "holds no bag (no metadata.yaml and no .mcap)".into() });
+            return Err(DataError::Bag {
+                path: p.clone(),
+                message: "holds no bag (no metadata.yaml and no .mcap)".into(),
+            });
         }
     }
     Ok(out)
@@ -76,9 +85,15 @@ pub fn find_bags(paths: &[PathBuf]) -> Result<Vec<PathBuf>, DataError> {
 pub fn load(paths: &[PathBuf]) -> Result<(Vec<Transition>, DataSummary), DataError> {
     let bags = find_bags(paths)?;
     let mut out = Vec::new();
-    let mut summary = DataSummary { bags: bags.iter().map(|b| b.display().to_string()).collect(), ..Default::default() };
+    let mut summary = DataSummary {
+        bags: bags.iter().map(|b| b.display().to_string()).collect(),
+        ..Default::default()
+    };
     for (i, path) in bags.iter().enumerate() {
-        let err = |message: String| DataError::Bag { path: path.clone(), message };
+        let err = |message: String| DataError::Bag {
+            path: path.clone(),
+            message,
+        };
         let reader = BagReader::open(path).map_err(|e| err(e.to_string()))?;
         let channel = |topic: &str, ty: &str| -> Result<Option<u16>, DataError> {
             match reader.channels().find(|c| c.topic == topic) {
@@ -87,12 +102,23 @@ pub fn load(paths: &[PathBuf]) -> Result<(Vec<Transition>, DataSummary), DataErr
                 Some(c) => Err(err(format!("{topic} carries {}, not {ty}", c.type_name))),
             }
         };
-        let results = channel("/push/result", PushResult::TYPE_NAME)?.ok_or_else(|| err(format!("has no /push/result ({}): not a bag of pushes", PushResult::TYPE_NAME)))?;
+        let results = channel("/push/result", PushResult::TYPE_NAME)?.ok_or_else(|| {
+            err(format!(
+                "has no /push/result ({}): not a bag of pushes",
+                PushResult::TYPE_NAME
+            ))
+        })?;
         let contour = channel("/surface/contour", PolygonStamped::TYPE_NAME)?;
         for m in reader.messages() {
             if Some(m.channel_id) == contour && summary.extents_m.is_none() {
-                let c: PolygonStamped = cdr::from_cdr(m.data).map_err(|e| err(format!("a /surface/contour message does not decode: {e}")))?;
-                let pts: Vec<[f64; 2]> = c.polygon.points.iter().map(|p| [p.x as f64, p.y as f64]).collect();
+                let c: PolygonStamped = cdr::from_cdr(m.data)
+                    .map_err(|e| err(format!("a /surface/contour message does not decode: {e}")))?;
+                let pts: Vec<[f64; 2]> = c
+                    .polygon
+                    .points
+                    .iter()
+                    .map(|p| [p.x as f64, p.y as f64])
+                    .collect();
                 if pts.len() >= 3 {
                     let e = planar::polygon::extents(&pts);
                     summary.extents_m = Some(e);
@@ -102,10 +128,16 @@ pub fn load(paths: &[PathBuf]) -> Result<(Vec<Transition>, DataSummary), DataErr
             if m.channel_id != results {
                 continue;
             }
-            let r: PushResult = cdr::from_cdr(m.data).map_err(|e| err(format!("a /push/result message does not decode: {e}")))?;
+            let r: PushResult = cdr::from_cdr(m.data)
+                .map_err(|e| err(format!("a /push/result message does not decode: {e}")))?;
             summary.results += 1;
             // A push that tipped the object and let it come to rest moved it as a push does.
-            let usable = matches!(r.outcome, PushResult::OUTCOME_OK | PushResult::OUTCOME_NO_CONTACT | PushResult::OUTCOME_TILTED);
+            let usable = matches!(
+                r.outcome,
+                PushResult::OUTCOME_OK
+                    | PushResult::OUTCOME_NO_CONTACT
+                    | PushResult::OUTCOME_TILTED
+            );
             let t = Transition {
                 trajectory: (i, r.command.trajectory_id),
                 push_id: r.push_id,
@@ -115,7 +147,11 @@ pub fn load(paths: &[PathBuf]) -> Result<(Vec<Transition>, DataSummary), DataErr
             };
             let finite = t.before.is_finite() && t.after.is_finite() && t.action.check().is_ok();
             if !usable || !finite {
-                let why = if finite { PushResult::outcome_name(r.outcome) } else { "invalid numbers" };
+                let why = if finite {
+                    PushResult::outcome_name(r.outcome)
+                } else {
+                    "invalid numbers"
+                };
                 *summary.left_out.entry(why.to_string()).or_default() += 1;
                 continue;
             }
@@ -123,22 +159,44 @@ pub fn load(paths: &[PathBuf]) -> Result<(Vec<Transition>, DataSummary), DataErr
         }
     }
     if out.is_empty() {
-        return Err(DataError::Invalid(format!("the bags hold no usable push (results {}, left out {:?})", summary.results, summary.left_out)));
+        return Err(DataError::Invalid(format!(
+            "the bags hold no usable push (results {}, left out {:?})",
+            summary.results, summary.left_out
+        )));
     }
     summary.transitions = out.len();
-    summary.trajectories = out.iter().map(|t| t.trajectory).collect::<std::collections::BTreeSet<_>>().len();
+    summary.trajectories = out
+        .iter()
+        .map(|t| t.trajectory)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
     Ok((out, summary))
 }
 
 /// Splits the transitions by trajectory, a seeded `val_fraction` of the trajectories for
 /// validation (at least one when there are two or more).
-pub fn split(transitions: &[Transition], val_fraction: f64, seed: u64) -> (Vec<Transition>, Vec<Transition>) {
-    let mut ids: Vec<(usize, u64)> = transitions.iter().map(|t| t.trajectory).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+pub fn split(
+    transitions: &[Transition],
+    val_fraction: f64,
+    seed: u64,
+) -> (Vec<Transition>, Vec<Transition>) {
+    let mut ids: Vec<(usize, u64)> = transitions
+        .iter()
+        .map(|t| t.trajectory)
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     ids.shuffle(&mut rng);
-    let n_val = if ids.len() >= 2 { ((ids.len() as f64 * val_fraction).round() as usize).clamp(1, ids.len() - 1) } else { 0 };
+    let n_val = if ids.len() >= 2 {
+        ((ids.len() as f64 * val_fraction).round() as usize).clamp(1, ids.len() - 1)
+    } else {
+        0
+    };
     let val: std::collections::BTreeSet<(usize, u64)> = ids[..n_val].iter().copied().collect();
-    transitions.iter().partition(|t| !val.contains(&t.trajectory))
+    transitions
+        .iter()
+        .partition(|t| !val.contains(&t.trajectory))
 }
 
 /// Runs of `n` consecutive pushes of one trajectory (in push order).
@@ -152,7 +210,10 @@ pub fn windows(transitions: &[Transition], n: usize) -> Vec<Vec<Transition>> {
         ts.sort_by_key(|t| t.push_id);
         // A window must be unbroken: each push starting where the last ended.
         for w in ts.windows(n) {
-            if w.windows(2).all(|p| p[0].after.distance(&p[1].before) < 2e-3 && p[0].after.angle_distance(&p[1].before) < 0.02) {
+            if w.windows(2).all(|p| {
+                p[0].after.distance(&p[1].before) < 2e-3
+                    && p[0].after.angle_distance(&p[1].before) < 0.02
+            }) {
                 out.push(w.to_vec());
             }
         }
@@ -165,12 +226,20 @@ mod tests {
     use super::*;
 
     fn t(traj: u64, id: u64, x: f64) -> Transition {
-        Transition { trajectory: (0, traj), push_id: id, before: Pose2::new(x, 0.0, 0.0), action: PushAction::new(0.0, 0.0, 0.5), after: Pose2::new(x + 0.01, 0.0, 0.0) }
+        Transition {
+            trajectory: (0, traj),
+            push_id: id,
+            before: Pose2::new(x, 0.0, 0.0),
+            action: PushAction::new(0.0, 0.0, 0.5),
+            after: Pose2::new(x + 0.01, 0.0, 0.0),
+        }
     }
 
     #[test]
     fn trajectories_go_whole_to_one_side_of_the_split() {
-        let ts: Vec<Transition> = (0..10).flat_map(|k| (0..5).map(move |i| t(k, k * 10 + i, 0.5 + 0.01 * i as f64))).collect();
+        let ts: Vec<Transition> = (0..10)
+            .flat_map(|k| (0..5).map(move |i| t(k, k * 10 + i, 0.5 + 0.01 * i as f64)))
+            .collect();
         let (train, val) = split(&ts, 0.2, 4);
         assert_eq!((train.len(), val.len()), (40, 10));
         for v in &val {

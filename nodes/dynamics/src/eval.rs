@@ -14,7 +14,11 @@ pub fn mean_loss(p: &mut Predictor, ts: &[Transition]) -> f64 {
     let actions: Vec<_> = ts.iter().map(|t| t.action).collect();
     let next = p.predict(&states, &actions);
     let r_g = p.r_g();
-    next.iter().zip(ts).map(|(n, t)| se2_loss(n, &t.after, r_g)).sum::<f64>() / ts.len() as f64
+    next.iter()
+        .zip(ts)
+        .map(|(n, t)| se2_loss(n, &t.after, r_g))
+        .sum::<f64>()
+        / ts.len() as f64
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -49,6 +53,19 @@ pub fn open_loop(p: &mut Predictor, ts: &[Transition], n: usize) -> OpenLoop {
         pos.push(x.distance(&end) * 1e3);
         ang.push(x.angle_distance(&end).to_degrees());
     }
-    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
-    OpenLoop { pushes: n, windows: ws.len(), pos_mm_mean: mean(&pos), pos_mm_median: median(pos.clone()), ang_deg_mean: mean(&ang), ang_deg_median: median(ang) }
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
+    OpenLoop {
+        pushes: n,
+        windows: ws.len(),
+        pos_mm_mean: mean(&pos),
+        pos_mm_median: median(pos.clone()),
+        ang_deg_mean: mean(&ang),
+        ang_deg_median: median(ang),
+    }
 }

@@ -14,13 +14,33 @@ pub const VAL: Rgb<u8> = Rgb([220, 80, 20]);
 /// to right; light grey lines at each power of ten.
 pub fn draw(curve: &[Epoch]) -> RgbImage {
     let mut img = RgbImage::from_pixel(W, H, Rgb([255, 255, 255]));
-    let finite: Vec<f64> = curve.iter().flat_map(|e| [e.train_loss, e.val_loss]).filter(|v| v.is_finite() && *v > 0.0).collect();
+    let finite: Vec<f64> = curve
+        .iter()
+        .flat_map(|e| [e.train_loss, e.val_loss])
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .collect();
     if curve.is_empty() || finite.is_empty() {
         return img;
     }
-    let lo = finite.iter().cloned().fold(f64::INFINITY, f64::min).log10().floor();
-    let hi = finite.iter().cloned().fold(f64::NEG_INFINITY, f64::max).log10().ceil().max(lo + 1.0);
-    let (x0, x1, y0, y1) = (MARGIN, W as f32 - MARGIN / 2.0, H as f32 - MARGIN, MARGIN / 2.0);
+    let lo = finite
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min)
+        .log10()
+        .floor();
+    let hi = finite
+        .iter()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max)
+        .log10()
+        .ceil()
+        .max(lo + 1.0);
+    let (x0, x1, y0, y1) = (
+        MARGIN,
+        W as f32 - MARGIN / 2.0,
+        H as f32 - MARGIN,
+        MARGIN / 2.0,
+    );
     let n = curve.len().max(2) as f32 - 1.0;
     let px = |i: usize| x0 + (x1 - x0) * i as f32 / n;
     let py = |v: f64| y0 + (y1 - y0) * ((v.log10() - lo) / (hi - lo)) as f32;
@@ -30,7 +50,11 @@ pub fn draw(curve: &[Epoch]) -> RgbImage {
         draw_line_segment_mut(&mut img, (x0, y), (x1, y), Rgb([225, 225, 225]));
         decade += 1.0;
     }
-    draw_hollow_rect_mut(&mut img, Rect::at(x0 as i32, y1 as i32).of_size((x1 - x0) as u32, (y0 - y1) as u32), Rgb([0, 0, 0]));
+    draw_hollow_rect_mut(
+        &mut img,
+        Rect::at(x0 as i32, y1 as i32).of_size((x1 - x0) as u32, (y0 - y1) as u32),
+        Rgb([0, 0, 0]),
+    );
     for (pick, color) in [(0, TRAIN), (1, VAL)] {
         let value = |e: &Epoch| if pick == 0 { e.train_loss } else { e.val_loss };
         for (i, w) in curve.windows(2).enumerate() {

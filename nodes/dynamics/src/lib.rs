@@ -39,15 +39,27 @@ pub struct FitReport {
 
 /// Reads the bags, trains `kind` and writes the model directory `out` (weights, sidecar with the
 /// loss curves, and their PNG). r_g comes from the bags' contour unless given.
-pub fn fit(bags: &[PathBuf], kind: ModelKind, cfg: &TrainConfig, r_g: Option<f64>, out: &Path, progress: impl FnMut(&model::Epoch)) -> Result<FitReport> {
+pub fn fit(
+    bags: &[PathBuf],
+    kind: ModelKind,
+    cfg: &TrainConfig,
+    r_g: Option<f64>,
+    out: &Path,
+    progress: impl FnMut(&model::Epoch),
+) -> Result<FitReport> {
     let (transitions, summary) = data::load(bags)?;
-    let r_g = r_g.or(summary.r_g).ok_or_else(|| anyhow!("the bags hold no /surface/contour to take r_g from; give it (--r-g)"))?;
+    let r_g = r_g.or(summary.r_g).ok_or_else(|| {
+        anyhow!("the bags hold no /surface/contour to take r_g from; give it (--r-g)")
+    })?;
     let (train_set, val_set) = data::split(&transitions, cfg.val_fraction, cfg.seed);
     let trained = train::train(kind, &train_set, &val_set, r_g, cfg, progress)?;
     let last = *trained.curve.last().ok_or_else(|| anyhow!("no epochs"))?;
     let sidecar = model::Sidecar {
         format: model::FORMAT.into(),
-        architecture: Architecture { kind, hidden: cfg.hidden.clone() },
+        architecture: Architecture {
+            kind,
+            hidden: cfg.hidden.clone(),
+        },
         normalisation: trained.normalisation.clone(),
         r_g,
         train: cfg.clone(),
@@ -58,7 +70,9 @@ pub fn fit(bags: &[PathBuf], kind: ModelKind, cfg: &TrainConfig, r_g: Option<f64
         curve: trained.curve.clone(),
     };
     trained.weights.save(out, &sidecar)?;
-    figure::draw(&trained.curve).save(out.join(model::CURVE_FILE)).with_context(|| format!("writing {}", out.join(model::CURVE_FILE).display()))?;
+    figure::draw(&trained.curve)
+        .save(out.join(model::CURVE_FILE))
+        .with_context(|| format!("writing {}", out.join(model::CURVE_FILE).display()))?;
     let mut p = Predictor::new(&trained.weights, &sidecar);
     let open_loop = eval::open_loop(&mut p, &val_set, 5);
     Ok(FitReport {

@@ -7,7 +7,9 @@ use dynamics::node::{Args, Models};
 use graph::qos::default_qos;
 use graph::service::PREDICT_BATCH;
 use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::{PredictBatchEvent, PredictBatchRequest, PredictBatchResponse, ServiceEventInfo};
+use nerfpush_msgs::{
+    PredictBatchEvent, PredictBatchRequest, PredictBatchResponse, ServiceEventInfo,
+};
 use ros2_client::ParameterValue;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -28,22 +30,31 @@ fn run(args: Args) -> Result<()> {
     let stop = graph::process::stop_flag()?;
     let pending: Arc<Mutex<Option<Models>>> = Arc::new(Mutex::new(None));
     let pending_in = Arc::clone(&pending);
-    let dirs: Vec<String> = args.models.iter().map(|p| p.display().to_string()).collect();
+    let dirs: Vec<String> = args
+        .models
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     let mut node = GraphNode::with_options(
         "dynamics",
         &NodeConfig::default(),
-        ros2_client::NodeOptions::new().declare_parameter("models", ParameterValue::StringArray(dirs)).parameter_set_action(Box::new(move |name, value| {
-            if name != "models" {
-                return Ok(());
-            }
-            let ParameterValue::StringArray(v) = value else { return Err("models takes a list of model directories".into()) };
-            if v.is_empty() {
-                return Err("models needs at least one model directory".into());
-            }
-            let loaded = load(&v.iter().map(PathBuf::from).collect::<Vec<_>>()).map_err(|e| format!("{e:#}"))?;
-            *pending_in.lock().unwrap() = Some(loaded);
-            Ok(())
-        })),
+        ros2_client::NodeOptions::new()
+            .declare_parameter("models", ParameterValue::StringArray(dirs))
+            .parameter_set_action(Box::new(move |name, value| {
+                if name != "models" {
+                    return Ok(());
+                }
+                let ParameterValue::StringArray(v) = value else {
+                    return Err("models takes a list of model directories".into());
+                };
+                if v.is_empty() {
+                    return Err("models needs at least one model directory".into());
+                }
+                let loaded = load(&v.iter().map(PathBuf::from).collect::<Vec<_>>())
+                    .map_err(|e| format!("{e:#}"))?;
+                *pending_in.lock().unwrap() = Some(loaded);
+                Ok(())
+            })),
     )?;
     // The declared value ran the set action once: those models are loaded already (a value from
     // --ros-args is loaded and waits to replace them).
@@ -52,7 +63,10 @@ fn run(args: Args) -> Result<()> {
     }
     let server = node.server::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH)?;
     let events = match args.service_events {
-        true => Some(node.publisher_on::<PredictBatchEvent>(&format!("{}/_service_event", PREDICT_BATCH.name), default_qos())?),
+        true => Some(node.publisher_on::<PredictBatchEvent>(
+            &format!("{}/_service_event", PREDICT_BATCH.name),
+            default_qos(),
+        )?),
         false => None,
     };
     tracing::info!("dynamics ready: {} model(s)", models.models.len());
@@ -73,9 +87,22 @@ fn run(args: Args) -> Result<()> {
                     tracing::warn!("sending the response: {e:?}");
                 }
                 if let (Some(publisher), Some((req, resp))) = (&events, event) {
-                    let info = |event_type| ServiceEventInfo { event_type, stamp: node.now(), client_gid: *id.writer_gid.as_bytes(), sequence_number: id.sequence_number };
-                    let received = PredictBatchEvent { info: info(ServiceEventInfo::REQUEST_RECEIVED), request: vec![req], response: Vec::new() };
-                    let sent = PredictBatchEvent { info: info(ServiceEventInfo::RESPONSE_SENT), request: Vec::new(), response: vec![resp] };
+                    let info = |event_type| ServiceEventInfo {
+                        event_type,
+                        stamp: node.now(),
+                        client_gid: *id.writer_gid.as_bytes(),
+                        sequence_number: id.sequence_number,
+                    };
+                    let received = PredictBatchEvent {
+                        info: info(ServiceEventInfo::REQUEST_RECEIVED),
+                        request: vec![req],
+                        response: Vec::new(),
+                    };
+                    let sent = PredictBatchEvent {
+                        info: info(ServiceEventInfo::RESPONSE_SENT),
+                        request: Vec::new(),
+                        response: vec![resp],
+                    };
                     for e in [received, sent] {
                         if let Err(e) = publisher.publish(e) {
                             tracing::warn!("publishing a service event: {e:?}");

@@ -68,7 +68,11 @@ impl ModelKind {
     pub fn target(self, before: &Pose2, after: &Pose2) -> [f64; 3] {
         match self {
             ModelKind::Absolute => before.relative(after).to_array(),
-            ModelKind::Residual => [after.x - before.x, after.y - before.y, wrap_angle(after.theta - before.theta)],
+            ModelKind::Residual => [
+                after.x - before.x,
+                after.y - before.y,
+                wrap_angle(after.theta - before.theta),
+            ],
         }
     }
 
@@ -76,7 +80,11 @@ impl ModelKind {
     pub fn apply(self, before: &Pose2, out: [f64; 3]) -> Pose2 {
         match self {
             ModelKind::Absolute => before.compose(&Pose2::from_array(out)),
-            ModelKind::Residual => Pose2::new(before.x + out[0], before.y + out[1], wrap_angle(before.theta + out[2])),
+            ModelKind::Residual => Pose2::new(
+                before.x + out[0],
+                before.y + out[1],
+                wrap_angle(before.theta + out[2]),
+            ),
         }
     }
 }
@@ -92,7 +100,10 @@ pub struct Architecture {
 impl Architecture {
     /// The report's size: three hidden layers of 100.
     pub fn report(kind: ModelKind) -> Architecture {
-        Architecture { kind, hidden: vec![100, 100, 100] }
+        Architecture {
+            kind,
+            hidden: vec![100, 100, 100],
+        }
     }
 
     /// (inputs, outputs) of each linear layer.
@@ -146,7 +157,10 @@ pub const CURVE_FILE: &str = "loss.png";
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     #[error("{path}: {message}")]
-    File { path: std::path::PathBuf, message: String },
+    File {
+        path: std::path::PathBuf,
+        message: String,
+    },
 }
 
 /// The weights of each linear layer, row-major `[out][in]`, and its bias.
@@ -161,12 +175,23 @@ pub fn layer_names(i: usize) -> (String, String) {
 
 impl Weights {
     pub fn save(&self, dir: &Path, sidecar: &Sidecar) -> Result<(), ModelError> {
-        let file_err = |path: &Path, e: &dyn std::fmt::Display| ModelError::File { path: path.to_path_buf(), message: e.to_string() };
+        let file_err = |path: &Path, e: &dyn std::fmt::Display| ModelError::File {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
         std::fs::create_dir_all(dir).map_err(|e| file_err(dir, &e))?;
         let dims = sidecar.architecture.layers();
-        let fits = self.layers.len() == dims.len() && self.layers.iter().zip(&dims).all(|((w, b), (din, dout))| w.len() == din * dout && b.len() == *dout);
+        let fits = self.layers.len() == dims.len()
+            && self
+                .layers
+                .iter()
+                .zip(&dims)
+                .all(|((w, b), (din, dout))| w.len() == din * dout && b.len() == *dout);
         if !fits {
-            return Err(file_err(dir, &"the weights do not have the sidecar's architecture"));
+            return Err(file_err(
+                dir,
+                &"the weights do not have the sidecar's architecture",
+            ));
         }
         let mut tensors = Vec::new();
         for (i, ((w, b), (din, dout))) in self.layers.iter().zip(&dims).enumerate() {
@@ -174,43 +199,82 @@ impl Weights {
             tensors.push((wn, (vec![*dout, *din], bytes(w))));
             tensors.push((bn, (vec![*dout], bytes(b))));
         }
-        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> =
-            tensors.iter().map(|(n, (shape, data))| (n.clone(), safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), data).expect("shape matches data"))).collect();
+        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = tensors
+            .iter()
+            .map(|(n, (shape, data))| {
+                (
+                    n.clone(),
+                    safetensors::tensor::TensorView::new(
+                        safetensors::Dtype::F32,
+                        shape.clone(),
+                        data,
+                    )
+                    .expect("shape matches data"),
+                )
+            })
+            .collect();
         let path = dir.join(WEIGHTS_FILE);
         safetensors::serialize_to_file(views, None, &path).map_err(|e| file_err(&path, &e))?;
         let path = dir.join(SIDECAR_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(sidecar).expect("serialisable") + "\n").map_err(|e| file_err(&path, &e))
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(sidecar).expect("serialisable") + "\n",
+        )
+        .map_err(|e| file_err(&path, &e))
     }
 
     /// Loads a model directory; a missing file, another format, or weights of another shape than
     /// the sidecar says are errors that name the file.
     pub fn load(dir: &Path) -> Result<(Weights, Sidecar), ModelError> {
-        let err = |path: &Path, message: String| ModelError::File { path: path.to_path_buf(), message };
+        let err = |path: &Path, message: String| ModelError::File {
+            path: path.to_path_buf(),
+            message,
+        };
         let sp = dir.join(SIDECAR_FILE);
-        let text = std::fs::read_to_string(&sp).map_err(|e| err(&sp, format!("{e} (not a dynamics model directory?)")))?;
-        let sidecar: Sidecar = serde_json::from_str(&text).map_err(|e| err(&sp, format!("not a dynamics model sidecar: {e}")))?;
+        let text = std::fs::read_to_string(&sp)
+            .map_err(|e| err(&sp, format!("{e} (not a dynamics model directory?)")))?;
+        let sidecar: Sidecar = serde_json::from_str(&text)
+            .map_err(|e| err(&sp, format!("not a dynamics model sidecar: {e}")))?;
         if sidecar.format != FORMAT {
-            return Err(err(&sp, format!("format {:?}, expected {FORMAT:?}", sidecar.format)));
+            return Err(err(
+                &sp,
+                format!("format {:?}, expected {FORMAT:?}", sidecar.format),
+            ));
         }
         let wp = dir.join(WEIGHTS_FILE);
         let raw = std::fs::read(&wp).map_err(|e| err(&wp, e.to_string()))?;
-        let st = safetensors::SafeTensors::deserialize(&raw).map_err(|e| err(&wp, format!("not a safetensors file: {e}")))?;
+        let st = safetensors::SafeTensors::deserialize(&raw)
+            .map_err(|e| err(&wp, format!("not a safetensors file: {e}")))?;
         let mut layers = Vec::new();
         for (i, (din, dout)) in sidecar.architecture.layers().into_iter().enumerate() {
             let (wn, bn) = layer_names(i);
             let get = |name: &str, shape: Vec<usize>| -> Result<Vec<f32>, ModelError> {
-                let t = st.tensor(name).map_err(|e| err(&wp, format!("tensor {name}: {e}")))?;
+                let t = st
+                    .tensor(name)
+                    .map_err(|e| err(&wp, format!("tensor {name}: {e}")))?;
                 if t.shape() != shape.as_slice() || t.dtype() != safetensors::Dtype::F32 {
                     return Err(err(&wp, format!("tensor {name} is {:?} {:?}, the sidecar's architecture needs F32 {shape:?}", t.dtype(), t.shape())));
                 }
-                Ok(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+                Ok(t.data()
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .collect())
             };
             layers.push((get(&wn, vec![dout, din])?, get(&bn, vec![dout])?));
         }
         let n = &sidecar.normalisation;
         let din = sidecar.architecture.kind.input_dim();
-        if n.input_mean.len() != din || n.input_std.len() != din || n.input_std.iter().chain(&n.output_std).any(|s| !(*s > 0.0) || !s.is_finite()) {
-            return Err(err(&sp, "the normalisation does not fit the architecture or has a zero scale".into()));
+        if n.input_mean.len() != din
+            || n.input_std.len() != din
+            || n.input_std
+                .iter()
+                .chain(&n.output_std)
+                .any(|s| !(*s > 0.0) || !s.is_finite())
+        {
+            return Err(err(
+                &sp,
+                "the normalisation does not fit the architecture or has a zero scale".into(),
+            ));
         }
         Ok((Weights { layers }, sidecar))
     }
@@ -230,23 +294,39 @@ mod tests {
         for kind in [ModelKind::Absolute, ModelKind::Residual] {
             let t = kind.target(&before, &after);
             let back = kind.apply(&before, t);
-            assert!(back.distance(&after) < 1e-12 && back.angle_distance(&after) < 1e-12, "{kind}: {back:?}");
+            assert!(
+                back.distance(&after) < 1e-12 && back.angle_distance(&after) < 1e-12,
+                "{kind}: {back:?}"
+            );
         }
         // The absolute target is the same wherever the pair is moved and turned to.
         let shift = Pose2::new(-0.2, 0.3, 1.1);
         let t0 = ModelKind::Absolute.target(&before, &after);
         let t1 = ModelKind::Absolute.target(&shift.compose(&before), &shift.compose(&after));
-        assert!(t0.iter().zip(t1).all(|(a, b)| (a - b).abs() < 1e-12), "{t0:?} {t1:?}");
+        assert!(
+            t0.iter().zip(t1).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{t0:?} {t1:?}"
+        );
         // The residual one only moved: the same; turned, not.
         let moved = |p: &Pose2| Pose2::new(p.x + 0.1, p.y - 0.2, p.theta);
         let t2 = ModelKind::Residual.target(&moved(&before), &moved(&after));
-        assert!(ModelKind::Residual.target(&before, &after).iter().zip(t2).all(|(a, b)| (a - b).abs() < 1e-12));
+        assert!(ModelKind::Residual
+            .target(&before, &after)
+            .iter()
+            .zip(t2)
+            .all(|(a, b)| (a - b).abs() < 1e-12));
     }
 
     #[test]
     fn the_report_architecture_has_three_hidden_layers_of_100() {
-        assert_eq!(Architecture::report(ModelKind::Absolute).layers(), vec![(4, 100), (100, 100), (100, 100), (100, 3)]);
-        assert_eq!(Architecture::report(ModelKind::Residual).layers()[0], (6, 100));
+        assert_eq!(
+            Architecture::report(ModelKind::Absolute).layers(),
+            vec![(4, 100), (100, 100), (100, 100), (100, 3)]
+        );
+        assert_eq!(
+            Architecture::report(ModelKind::Residual).layers()[0],
+            (6, 100)
+        );
         assert_eq!("residual".parse::<ModelKind>(), Ok(ModelKind::Residual));
         assert!("relative".parse::<ModelKind>().is_err());
     }

@@ -7,7 +7,10 @@ use planar::{Pose2, PushAction};
 /// The loaded models: at least one; the first loaded is the default.
 /// The node's command line (shared with `nerfpush replay-check`).
 #[derive(clap::Parser, Debug)]
-#[command(name = "dynamics", about = "Learned SE(2) push dynamics: /dynamics/predict")]
+#[command(
+    name = "dynamics",
+    about = "Learned SE(2) push dynamics: /dynamics/predict"
+)]
 pub struct Args {
     /// Model directories from `nerfpush dynamics train` (the first is the default).
     #[arg(long = "model", required = true)]
@@ -54,15 +57,26 @@ impl Models {
     /// default); lengths that differ, NaN, actions out of range and unknown models get
     /// `success = false` and the reason.
     pub fn answer(&mut self, req: &PredictBatchRequest) -> PredictBatchResponse {
-        let refuse = |message: String| PredictBatchResponse { success: false, message, next_states: Vec::new() };
+        let refuse = |message: String| PredictBatchResponse {
+            success: false,
+            message,
+            next_states: Vec::new(),
+        };
         if let Err(e) = req.validate() {
             return refuse(format!("invalid request: {e}"));
         }
         if req.states.len() != req.actions.len() {
-            return refuse(format!("{} states but {} actions", req.states.len(), req.actions.len()));
+            return refuse(format!(
+                "{} states but {} actions",
+                req.states.len(),
+                req.actions.len()
+            ));
         }
         if req.states.len() > MAX_BATCH {
-            return refuse(format!("{} pairs, more than {MAX_BATCH} in one request", req.states.len()));
+            return refuse(format!(
+                "{} pairs, more than {MAX_BATCH} in one request",
+                req.states.len()
+            ));
         }
         let kind = match req.model.as_str() {
             "" => None,
@@ -76,14 +90,26 @@ impl Models {
             Some(k) => self.models.iter_mut().find(|(m, _)| *m == k),
         }) else {
             let have: Vec<String> = self.models.iter().map(|(k, _)| k.to_string()).collect();
-            return refuse(format!("no {} model is loaded (loaded: {})", req.model, have.join(", ")));
+            return refuse(format!(
+                "no {} model is loaded (loaded: {})",
+                req.model,
+                have.join(", ")
+            ));
         };
         let actions: Vec<PushAction> = req.actions.iter().map(PushAction::from).collect();
-        if let Some((i, e)) = actions.iter().enumerate().find_map(|(i, a)| a.check().err().map(|e| (i, e))) {
+        if let Some((i, e)) = actions
+            .iter()
+            .enumerate()
+            .find_map(|(i, a)| a.check().err().map(|e| (i, e)))
+        {
             return refuse(format!("action {i}: {e}"));
         }
         let states: Vec<Pose2> = req.states.iter().map(Pose2::from).collect();
         let next = p.predict(&states, &actions);
-        PredictBatchResponse { success: true, message: format!("{} predictions", next.len()), next_states: next.into_iter().map(Into::into).collect() }
+        PredictBatchResponse {
+            success: true,
+            message: format!("{} predictions", next.len()),
+            next_states: next.into_iter().map(Into::into).collect(),
+        }
     }
 }

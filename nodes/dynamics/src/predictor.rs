@@ -47,10 +47,35 @@ pub struct Predictor {
 
 /// `dst[m, n] = dst + lhs[m, k] w^T` with `w` `[n][k]` row-major, one thread.
 fn gemm_onto(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], w: &[f32]) {
-    assert!(dst.len() >= m * n && lhs.len() >= m * k && w.len() >= n * k, "gemm operands too short for {m}x{k} by {k}x{n}");
+    assert!(
+        dst.len() >= m * n && lhs.len() >= m * k && w.len() >= n * k,
+        "gemm operands too short for {m}x{k} by {k}x{n}"
+    );
     // SAFETY: the asserts above bound every address the strides reach: dst m x n (row stride n),
     // lhs m x k (row stride k), w^T k x n read as w[j * k + i]; dst is a distinct &mut.
-    unsafe { gemm::gemm(m, n, k, dst.as_mut_ptr(), 1, n as isize, true, lhs.as_ptr(), 1, k as isize, w.as_ptr(), k as isize, 1, 1.0, 1.0, false, false, false, gemm::Parallelism::None) }
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            true,
+            lhs.as_ptr(),
+            1,
+            k as isize,
+            w.as_ptr(),
+            k as isize,
+            1,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        )
+    }
 }
 
 impl Predictor {
@@ -58,7 +83,17 @@ impl Predictor {
     pub fn new(weights: &Weights, sidecar: &Sidecar) -> Predictor {
         let dims = sidecar.architecture.layers();
         let n = &sidecar.normalisation;
-        let mut layers: Vec<Layer> = weights.layers.iter().zip(&dims).map(|((w, b), (din, dout))| Layer { w: w.clone(), b: b.clone(), din: *din, dout: *dout }).collect();
+        let mut layers: Vec<Layer> = weights
+            .layers
+            .iter()
+            .zip(&dims)
+            .map(|((w, b), (din, dout))| Layer {
+                w: w.clone(),
+                b: b.clone(),
+                din: *din,
+                dout: *dout,
+            })
+            .collect();
         // (x - m) / s into the first layer: w' = w / s, b' = b - w' m.
         let first = &mut layers[0];
         for o in 0..first.dout {
@@ -77,7 +112,15 @@ impl Predictor {
             last.b[o] = last.b[o] * n.output_std[o] + n.output_mean[o];
         }
         let widest = dims.iter().map(|d| d.1.max(d.0)).max().unwrap_or(3);
-        Predictor { kind: sidecar.architecture.kind, layers, widest, r_g: sidecar.r_g, kernel: Self::best_kernel(), features: Vec::new(), outputs: Vec::new() }
+        Predictor {
+            kind: sidecar.architecture.kind,
+            layers,
+            widest,
+            r_g: sidecar.r_g,
+            kernel: Self::best_kernel(),
+            features: Vec::new(),
+            outputs: Vec::new(),
+        }
     }
 
     /// AVX-512 where the CPU has it, else gemm.
@@ -95,7 +138,11 @@ impl Predictor {
 
     /// Runs on `kernel` from now on; AVX-512 only where the CPU has it (returns the kernel used).
     pub fn set_kernel(&mut self, kernel: Kernel) -> Kernel {
-        self.kernel = if kernel == Kernel::Avx512 && Self::best_kernel() != Kernel::Avx512 { Kernel::Gemm } else { kernel };
+        self.kernel = if kernel == Kernel::Avx512 && Self::best_kernel() != Kernel::Avx512 {
+            Kernel::Gemm
+        } else {
+            kernel
+        };
         self.kernel
     }
 
@@ -120,17 +167,33 @@ impl Predictor {
     /// Network outputs for `n` rows of features (`inputs` n x input_dim) into `out` (n x 3).
     pub fn forward(&self, inputs: &[f32], n: usize, out: &mut [f32]) {
         let din = self.input_dim();
-        assert!(inputs.len() >= n * din && out.len() >= n * 3, "forward: {n} rows need {} inputs and {} outputs", n * din, n * 3);
+        assert!(
+            inputs.len() >= n * din && out.len() >= n * 3,
+            "forward: {n} rows need {} inputs and {} outputs",
+            n * din,
+            n * 3
+        );
         let kernel = self.kernel;
         let run = |(rows_in, rows_out): (&[f32], &mut [f32])| {
             let m = rows_in.len() / din;
             #[cfg(target_arch = "x86_64")]
             if kernel == Kernel::Avx512 {
-                let layers: Vec<crate::avx512::Layer> = self.layers.iter().map(|l| crate::avx512::Layer { w: &l.w, b: &l.b, din: l.din, dout: l.dout }).collect();
+                let layers: Vec<crate::avx512::Layer> = self
+                    .layers
+                    .iter()
+                    .map(|l| crate::avx512::Layer {
+                        w: &l.w,
+                        b: &l.b,
+                        din: l.din,
+                        dout: l.dout,
+                    })
+                    .collect();
                 SCRATCH.with(|scratch| {
                     let (cur, nxt) = &mut *scratch.borrow_mut();
                     // SAFETY: the kernel is AVX-512 only where `avx512::supported` said so.
-                    unsafe { crate::avx512::forward(&layers, rows_in, &mut rows_out[..m * 3], cur, nxt) };
+                    unsafe {
+                        crate::avx512::forward(&layers, rows_in, &mut rows_out[..m * 3], cur, nxt)
+                    };
                 });
                 return;
             }
@@ -141,7 +204,11 @@ impl Predictor {
                 let last = self.layers.len() - 1;
                 for (li, l) in self.layers.iter().enumerate() {
                     let src: &[f32] = if li == 0 { rows_in } else { &cur[..m * l.din] };
-                    let dst: &mut [f32] = if li == last { &mut rows_out[..m * 3] } else { &mut nxt[..m * l.dout] };
+                    let dst: &mut [f32] = if li == last {
+                        &mut rows_out[..m * 3]
+                    } else {
+                        &mut nxt[..m * l.dout]
+                    };
                     for row in dst.chunks_exact_mut(l.dout) {
                         row.copy_from_slice(&l.b);
                     }
@@ -155,7 +222,9 @@ impl Predictor {
                 }
             });
         };
-        let pairs = inputs[..n * din].par_chunks(CHUNK * din).zip(out[..n * 3].par_chunks_mut(CHUNK * 3));
+        let pairs = inputs[..n * din]
+            .par_chunks(CHUNK * din)
+            .zip(out[..n * 3].par_chunks_mut(CHUNK * 3));
         if n > CHUNK {
             pairs.for_each(run);
         } else {
@@ -172,14 +241,21 @@ impl Predictor {
 
     /// [`Self::predict`] into a buffer of the same length.
     pub fn predict_into(&mut self, states: &[Pose2], actions: &[PushAction], next: &mut [Pose2]) {
-        assert!(states.len() == actions.len() && next.len() == states.len(), "states, actions and outputs differ in length");
+        assert!(
+            states.len() == actions.len() && next.len() == states.len(),
+            "states, actions and outputs differ in length"
+        );
         let (n, din) = (states.len(), self.input_dim());
         self.features.resize(n * din, 0.0);
         self.outputs.resize(n * 3, 0.0);
         for (k, (s, a)) in states.iter().zip(actions).enumerate() {
-            self.kind.features(s, a, &mut self.features[k * din..(k + 1) * din]);
+            self.kind
+                .features(s, a, &mut self.features[k * din..(k + 1) * din]);
         }
-        let (features, mut outputs) = (std::mem::take(&mut self.features), std::mem::take(&mut self.outputs));
+        let (features, mut outputs) = (
+            std::mem::take(&mut self.features),
+            std::mem::take(&mut self.outputs),
+        );
         self.forward(&features, n, &mut outputs);
         for (k, s) in states.iter().enumerate() {
             let o = &outputs[k * 3..k * 3 + 3];

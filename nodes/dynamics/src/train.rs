@@ -25,7 +25,14 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { epochs: 1000, learning_rate: 1e-3, batch_size: 128, val_fraction: 0.2, seed: 1, hidden: vec![100, 100, 100] }
+        TrainConfig {
+            epochs: 1000,
+            learning_rate: 1e-3,
+            batch_size: 128,
+            val_fraction: 0.2,
+            seed: 1,
+            hidden: vec![100, 100, 100],
+        }
     }
 }
 
@@ -50,7 +57,12 @@ fn mean_std(rows: &[f32], n: usize, d: usize) -> (Vec<f32>, Vec<f32>) {
         }
     }
     // A constant input (the cube's l, say) keeps scale 1.
-    (mean.iter().map(|m| *m as f32).collect(), var.iter().map(|v| if *v > 1e-12 { v.sqrt() as f32 } else { 1.0 }).collect())
+    (
+        mean.iter().map(|m| *m as f32).collect(),
+        var.iter()
+            .map(|v| if *v > 1e-12 { v.sqrt() as f32 } else { 1.0 })
+            .collect(),
+    )
 }
 
 /// The raw features and targets of `ts` for `kind`.
@@ -70,7 +82,12 @@ pub fn normalisation(kind: ModelKind, train: &[Transition]) -> Normalisation {
     let (x, y) = raw(kind, train);
     let (input_mean, input_std) = mean_std(&x, train.len(), kind.input_dim());
     let (om, os) = mean_std(&y, train.len(), 3);
-    Normalisation { input_mean, input_std, output_mean: [om[0], om[1], om[2]], output_std: [os[0], os[1], os[2]] }
+    Normalisation {
+        input_mean,
+        input_std,
+        output_mean: [om[0], om[1], om[2]],
+        output_std: [os[0], os[1], os[2]],
+    }
 }
 
 pub fn normalised(kind: ModelKind, ts: &[Transition], n: &Normalisation) -> Set {
@@ -100,9 +117,14 @@ impl Net {
         let mut layers = Vec::new();
         for (din, dout) in arch.layers() {
             let bound = 1.0 / (din as f32).sqrt();
-            let w: Vec<f32> = (0..din * dout).map(|_| rng.random_range(-bound..bound)).collect();
+            let w: Vec<f32> = (0..din * dout)
+                .map(|_| rng.random_range(-bound..bound))
+                .collect();
             let b: Vec<f32> = (0..dout).map(|_| rng.random_range(-bound..bound)).collect();
-            layers.push((Var::from_tensor(&Tensor::from_vec(w, (dout, din), &Device::Cpu)?)?, Var::from_tensor(&Tensor::from_vec(b, dout, &Device::Cpu)?)?));
+            layers.push((
+                Var::from_tensor(&Tensor::from_vec(w, (dout, din), &Device::Cpu)?)?,
+                Var::from_tensor(&Tensor::from_vec(b, dout, &Device::Cpu)?)?,
+            ));
         }
         Ok(Net { layers })
     }
@@ -111,7 +133,9 @@ impl Net {
         let mut h = x.clone();
         let last = self.layers.len() - 1;
         for (i, (w, b)) in self.layers.iter().enumerate() {
-            h = h.matmul(&w.as_tensor().t()?)?.broadcast_add(b.as_tensor())?;
+            h = h
+                .matmul(&w.as_tensor().t()?)?
+                .broadcast_add(b.as_tensor())?;
             if i < last {
                 h = h.relu()?;
             }
@@ -120,11 +144,23 @@ impl Net {
     }
 
     fn vars(&self) -> Vec<Var> {
-        self.layers.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect()
+        self.layers
+            .iter()
+            .flat_map(|(w, b)| [w.clone(), b.clone()])
+            .collect()
     }
 
     fn weights(&self) -> Result<Weights> {
-        let layers = self.layers.iter().map(|(w, b)| Ok((w.as_tensor().flatten_all()?.to_vec1::<f32>()?, b.as_tensor().to_vec1::<f32>()?))).collect::<Result<Vec<_>>>()?;
+        let layers = self
+            .layers
+            .iter()
+            .map(|(w, b)| {
+                Ok((
+                    w.as_tensor().flatten_all()?.to_vec1::<f32>()?,
+                    b.as_tensor().to_vec1::<f32>()?,
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok(Weights { layers })
     }
 }
@@ -144,27 +180,52 @@ pub struct Trained {
 }
 
 /// Trains `kind` on `train`, validating on `val`; `progress(epoch, train, val)` after each epoch.
-pub fn train(kind: ModelKind, train: &[Transition], val: &[Transition], r_g: f64, cfg: &TrainConfig, mut progress: impl FnMut(&Epoch)) -> Result<Trained> {
+pub fn train(
+    kind: ModelKind,
+    train: &[Transition],
+    val: &[Transition],
+    r_g: f64,
+    cfg: &TrainConfig,
+    mut progress: impl FnMut(&Epoch),
+) -> Result<Trained> {
     if train.is_empty() {
         return Err(anyhow!("no training transitions"));
     }
     if !(r_g.is_finite() && r_g > 0.0) {
         return Err(anyhow!("r_g = {r_g} is not a radius"));
     }
-    let arch = Architecture { kind, hidden: cfg.hidden.clone() };
+    let arch = Architecture {
+        kind,
+        hidden: cfg.hidden.clone(),
+    };
     let norm = normalisation(kind, train);
     let (tr, va) = (normalised(kind, train, &norm), normalised(kind, val, &norm));
     let dev = Device::Cpu;
     let d = kind.input_dim();
     let s = norm.output_std;
-    let col = Tensor::from_vec(vec![s[0] * s[0], s[1] * s[1], r_g as f32 * s[2] * s[2]], (1, 3), &dev)?;
+    let col = Tensor::from_vec(
+        vec![s[0] * s[0], s[1] * s[1], r_g as f32 * s[2] * s[2]],
+        (1, 3),
+        &dev,
+    )?;
     let xt = Tensor::from_vec(tr.x.clone(), (tr.n, d), &dev)?;
     let yt = Tensor::from_vec(tr.y.clone(), (tr.n, 3), &dev)?;
-    let xv = (va.n > 0).then(|| Tensor::from_vec(va.x.clone(), (va.n, d), &dev)).transpose()?;
-    let yv = (va.n > 0).then(|| Tensor::from_vec(va.y.clone(), (va.n, 3), &dev)).transpose()?;
+    let xv = (va.n > 0)
+        .then(|| Tensor::from_vec(va.x.clone(), (va.n, d), &dev))
+        .transpose()?;
+    let yv = (va.n > 0)
+        .then(|| Tensor::from_vec(va.y.clone(), (va.n, 3), &dev))
+        .transpose()?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(cfg.seed);
     let net = Net::new(&arch, &mut rng)?;
-    let mut opt = candle_nn::AdamW::new(net.vars(), ParamsAdamW { lr: cfg.learning_rate, weight_decay: 0.0, ..Default::default() })?;
+    let mut opt = candle_nn::AdamW::new(
+        net.vars(),
+        ParamsAdamW {
+            lr: cfg.learning_rate,
+            weight_decay: 0.0,
+            ..Default::default()
+        },
+    )?;
     let mut order: Vec<u32> = (0..tr.n as u32).collect();
     let mut curve = Vec::with_capacity(cfg.epochs);
     let t0 = Instant::now();
@@ -181,27 +242,48 @@ pub fn train(kind: ModelKind, train: &[Transition], val: &[Transition], r_g: f64
             (Some(x), Some(y)) => loss(&net.forward(x)?, y, &col)?.to_scalar::<f32>()? as f64,
             _ => f64::NAN,
         };
-        let e = Epoch { epoch, train_loss, val_loss };
+        let e = Epoch {
+            epoch,
+            train_loss,
+            val_loss,
+        };
         progress(&e);
         curve.push(e);
     }
-    Ok(Trained { weights: net.weights()?, normalisation: norm, curve, seconds: t0.elapsed().as_secs_f64() })
+    Ok(Trained {
+        weights: net.weights()?,
+        normalisation: norm,
+        curve,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// The candle network's outputs (de-normalised) for raw features, to check the predictor by.
-pub fn candle_outputs(weights: &Weights, arch: &Architecture, norm: &Normalisation, raw_x: &[f32], n: usize) -> Result<Vec<f32>> {
+pub fn candle_outputs(
+    weights: &Weights,
+    arch: &Architecture,
+    norm: &Normalisation,
+    raw_x: &[f32],
+    n: usize,
+) -> Result<Vec<f32>> {
     let dev = Device::Cpu;
     let d = arch.kind.input_dim();
     let mut h = Tensor::from_vec(raw_x.to_vec(), (n, d), &dev)?;
-    h = h.broadcast_sub(&Tensor::from_vec(norm.input_mean.clone(), (1, d), &dev)?)?.broadcast_div(&Tensor::from_vec(norm.input_std.clone(), (1, d), &dev)?)?;
+    h = h
+        .broadcast_sub(&Tensor::from_vec(norm.input_mean.clone(), (1, d), &dev)?)?
+        .broadcast_div(&Tensor::from_vec(norm.input_std.clone(), (1, d), &dev)?)?;
     let dims = arch.layers();
     for (i, ((w, b), (din, dout))) in weights.layers.iter().zip(&dims).enumerate() {
         let w = Tensor::from_vec(w.clone(), (*dout, *din), &dev)?;
-        h = h.matmul(&w.t()?)?.broadcast_add(&Tensor::from_vec(b.clone(), *dout, &dev)?)?;
+        h = h
+            .matmul(&w.t()?)?
+            .broadcast_add(&Tensor::from_vec(b.clone(), *dout, &dev)?)?;
         if i + 1 < dims.len() {
             h = h.relu()?;
         }
     }
-    let h = h.broadcast_mul(&Tensor::from_vec(norm.output_std.to_vec(), (1, 3), &dev)?)?.broadcast_add(&Tensor::from_vec(norm.output_mean.to_vec(), (1, 3), &dev)?)?;
+    let h = h
+        .broadcast_mul(&Tensor::from_vec(norm.output_std.to_vec(), (1, 3), &dev)?)?
+        .broadcast_add(&Tensor::from_vec(norm.output_mean.to_vec(), (1, 3), &dev)?)?;
     Ok(h.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
 }

@@ -13,22 +13,40 @@ use rand::{Rng, SeedableRng};
 fn law(before: &Pose2, a: &PushAction) -> Pose2 {
     let dir = a.phi + std::f64::consts::PI + a.theta;
     let d = 0.08 * a.length_fraction;
-    before.compose(&Pose2::new(d * dir.cos(), d * dir.sin(), 0.4 * a.theta * a.length_fraction))
+    before.compose(&Pose2::new(
+        d * dir.cos(),
+        d * dir.sin(),
+        0.4 * a.theta * a.length_fraction,
+    ))
 }
 
 fn transitions(n: usize, seed: u64) -> Vec<Transition> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     (0..n)
         .map(|k| {
-            let before = Pose2::new(rng.random_range(0.3..0.8), rng.random_range(-0.35..0.35), rng.random_range(-3.1..3.1));
+            let before = Pose2::new(
+                rng.random_range(0.3..0.8),
+                rng.random_range(-0.35..0.35),
+                rng.random_range(-3.1..3.1),
+            );
             let action = PushAction::from_unit([rng.random(), rng.random(), rng.random()]);
-            Transition { trajectory: (0, (k / 10) as u64), push_id: k as u64, before, action, after: law(&before, &action) }
+            Transition {
+                trajectory: (0, (k / 10) as u64),
+                push_id: k as u64,
+                before,
+                action,
+                after: law(&before, &action),
+            }
         })
         .collect()
 }
 
 fn short() -> TrainConfig {
-    TrainConfig { epochs: 150, batch_size: 64, ..TrainConfig::default() }
+    TrainConfig {
+        epochs: 150,
+        batch_size: 64,
+        ..TrainConfig::default()
+    }
 }
 
 #[test]
@@ -36,29 +54,55 @@ fn the_absolute_model_learns_a_push_law_and_the_predictor_agrees_with_candle() {
     let ts = transitions(3000, 1);
     let (tr, va) = dynamics::data::split(&ts, 0.2, 1);
     let mut last = None;
-    let t = train::train(ModelKind::Absolute, &tr, &va, 0.04, &short(), |e| last = Some(*e)).unwrap();
+    let t = train::train(ModelKind::Absolute, &tr, &va, 0.04, &short(), |e| {
+        last = Some(*e)
+    })
+    .unwrap();
     let (first, end) = (t.curve[0], t.curve.last().unwrap());
-    eprintln!("absolute: epoch 1 {first:?}, last {end:?}, {:.1} s", t.seconds);
+    eprintln!(
+        "absolute: epoch 1 {first:?}, last {end:?}, {:.1} s",
+        t.seconds
+    );
     assert_eq!(last.unwrap(), *end);
-    assert!(end.val_loss < first.val_loss / 20.0, "the validation loss fell from {} to {}", first.val_loss, end.val_loss);
+    assert!(
+        end.val_loss < first.val_loss / 20.0,
+        "the validation loss fell from {} to {}",
+        first.val_loss,
+        end.val_loss
+    );
     // Pushes of up to 8 cm: within about a millimetre.
     assert!(end.val_loss < 2e-6, "val loss {}", end.val_loss);
 
-    let arch = dynamics::Architecture { kind: ModelKind::Absolute, hidden: short().hidden };
+    let arch = dynamics::Architecture {
+        kind: ModelKind::Absolute,
+        hidden: short().hidden,
+    };
     let sidecar = sidecar(&arch, &t, 0.04);
     let mut p = Predictor::new(&t.weights, &sidecar);
     let (x, _) = train::raw(ModelKind::Absolute, &va);
     let want = train::candle_outputs(&t.weights, &arch, &t.normalisation, &x, va.len()).unwrap();
     let mut got = vec![0.0f32; va.len() * 3];
     p.forward(&x, va.len(), &mut got);
-    let worst = want.iter().zip(&got).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    let worst = want
+        .iter()
+        .zip(&got)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
     assert!(worst < 1e-5, "the predictor is {worst} off candle");
     // One-step loss through the predictor, in metres and radians, agrees with the curve's.
     let l = dynamics::eval::mean_loss(&mut p, &va);
-    assert!((l - end.val_loss).abs() < 0.05 * end.val_loss + 1e-9, "{l} vs {}", end.val_loss);
+    assert!(
+        (l - end.val_loss).abs() < 0.05 * end.val_loss + 1e-9,
+        "{l} vs {}",
+        end.val_loss
+    );
 }
 
-fn sidecar(arch: &dynamics::Architecture, t: &train::Trained, r_g: f64) -> dynamics::model::Sidecar {
+fn sidecar(
+    arch: &dynamics::Architecture,
+    t: &train::Trained,
+    r_g: f64,
+) -> dynamics::model::Sidecar {
     dynamics::model::Sidecar {
         format: dynamics::model::FORMAT.into(),
         architecture: arch.clone(),
@@ -83,8 +127,13 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
     assert!(end.val_loss < 2e-5, "val loss {}", end.val_loss);
 
     let dir = tempfile::tempdir().unwrap();
-    let arch = dynamics::Architecture { kind: ModelKind::Residual, hidden: short().hidden };
-    t.weights.save(dir.path(), &sidecar(&arch, &t, 0.04)).unwrap();
+    let arch = dynamics::Architecture {
+        kind: ModelKind::Residual,
+        hidden: short().hidden,
+    };
+    t.weights
+        .save(dir.path(), &sidecar(&arch, &t, 0.04))
+        .unwrap();
     let (mut p, side) = Predictor::load(dir.path()).unwrap();
     assert_eq!(side.curve.len(), 150);
     let mut q = Predictor::new(&t.weights, &sidecar(&arch, &t, 0.04));
@@ -96,14 +145,31 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
     let (w, mut s) = Weights::load(dir.path()).unwrap();
     w.save(&dir.path().join("other"), &s).unwrap();
     s.architecture.hidden = vec![100, 100];
-    assert!(w.save(&dir.path().join("refused"), &s).is_err(), "weights of another shape are not saved");
-    std::fs::write(dir.path().join("other/model.json"), serde_json::to_string(&s).unwrap()).unwrap();
-    let wrong_shape = Weights::load(&dir.path().join("other")).unwrap_err().to_string();
-    assert!(wrong_shape.contains("model.safetensors") && wrong_shape.contains("architecture"), "{wrong_shape}");
+    assert!(
+        w.save(&dir.path().join("refused"), &s).is_err(),
+        "weights of another shape are not saved"
+    );
+    std::fs::write(
+        dir.path().join("other/model.json"),
+        serde_json::to_string(&s).unwrap(),
+    )
+    .unwrap();
+    let wrong_shape = Weights::load(&dir.path().join("other"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        wrong_shape.contains("model.safetensors") && wrong_shape.contains("architecture"),
+        "{wrong_shape}"
+    );
     std::fs::write(dir.path().join("model.safetensors"), b"not tensors").unwrap();
     let torn = Weights::load(dir.path()).unwrap_err().to_string();
-    assert!(torn.contains("model.safetensors") && torn.contains("safetensors"), "{torn}");
-    let missing = Weights::load(&dir.path().join("nowhere")).unwrap_err().to_string();
+    assert!(
+        torn.contains("model.safetensors") && torn.contains("safetensors"),
+        "{torn}"
+    );
+    let missing = Weights::load(&dir.path().join("nowhere"))
+        .unwrap_err()
+        .to_string();
     assert!(missing.contains("model.json"), "{missing}");
 }
 
@@ -111,25 +177,54 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
 fn write_bag(dir: &std::path::Path, with_results: bool) {
     let mut bag = BagWriter::create(dir).unwrap();
     let qos = vec![graph::qos::default_qos()];
-    let contour = bag.add_channel("/surface/contour", PolygonStamped::TYPE_NAME, None, &qos).unwrap();
+    let contour = bag
+        .add_channel("/surface/contour", PolygonStamped::TYPE_NAME, None, &qos)
+        .unwrap();
     let square = PolygonStamped {
-        polygon: Polygon { points: [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]].iter().map(|p| Point32 { x: p[0], y: p[1], z: 0.0 }).collect() },
+        polygon: Polygon {
+            points: [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]
+                .iter()
+                .map(|p| Point32 {
+                    x: p[0],
+                    y: p[1],
+                    z: 0.0,
+                })
+                .collect(),
+        },
         ..Default::default()
     };
-    bag.write(contour, 1, 1, &cdr::to_cdr(&square).unwrap()).unwrap();
+    bag.write(contour, 1, 1, &cdr::to_cdr(&square).unwrap())
+        .unwrap();
     if with_results {
-        let results = bag.add_channel("/push/result", PushResult::TYPE_NAME, None, &qos).unwrap();
+        let results = bag
+            .add_channel("/push/result", PushResult::TYPE_NAME, None, &qos)
+            .unwrap();
         for (k, t) in transitions(200, 3).iter().enumerate() {
-            let outcome = if k % 50 == 7 { PushResult::OUTCOME_SQUEEZED } else { PushResult::OUTCOME_OK };
+            let outcome = if k % 50 == 7 {
+                PushResult::OUTCOME_SQUEEZED
+            } else {
+                PushResult::OUTCOME_OK
+            };
             let r = PushResult {
                 push_id: k as u64,
-                command: PushCommand { push_id: k as u64, action: t.action.into(), trajectory_id: (k / 10) as u64, ..Default::default() },
+                command: PushCommand {
+                    push_id: k as u64,
+                    action: t.action.into(),
+                    trajectory_id: (k / 10) as u64,
+                    ..Default::default()
+                },
                 pose_before: t.before.into(),
                 pose_after: t.after.into(),
                 outcome,
                 ..Default::default()
             };
-            bag.write(results, 10 + k as i64, 10 + k as i64, &cdr::to_cdr(&r).unwrap()).unwrap();
+            bag.write(
+                results,
+                10 + k as i64,
+                10 + k as i64,
+                &cdr::to_cdr(&r).unwrap(),
+            )
+            .unwrap();
         }
     }
     bag.finish().unwrap();
@@ -140,21 +235,42 @@ fn training_reads_bags_and_refuses_ones_without_pushes() {
     let dir = tempfile::tempdir().unwrap();
     write_bag(&dir.path().join("worker_0"), true);
     let (ts, summary) = dynamics::data::load(&[dir.path().to_path_buf()]).unwrap();
-    assert_eq!((summary.results, ts.len(), summary.trajectories), (200, 196, 20));
+    assert_eq!(
+        (summary.results, ts.len(), summary.trajectories),
+        (200, 196, 20)
+    );
     assert_eq!(summary.left_out.get("squeezed"), Some(&4));
-    assert!((summary.r_g.unwrap() - (0.02f64 / 12.0).sqrt()).abs() < 1e-6, "{summary:?}");
+    assert!(
+        (summary.r_g.unwrap() - (0.02f64 / 12.0).sqrt()).abs() < 1e-6,
+        "{summary:?}"
+    );
 
     let out = dir.path().join("model");
-    let cfg = TrainConfig { epochs: 5, ..short() };
-    let r = dynamics::fit(&[dir.path().to_path_buf()], ModelKind::Absolute, &cfg, None, &out, |_| {}).unwrap();
+    let cfg = TrainConfig {
+        epochs: 5,
+        ..short()
+    };
+    let r = dynamics::fit(
+        &[dir.path().to_path_buf()],
+        ModelKind::Absolute,
+        &cfg,
+        None,
+        &out,
+        |_| {},
+    )
+    .unwrap();
     assert_eq!(r.train_transitions + r.val_transitions, 196);
     assert!(out.join("model.json").exists() && out.join("loss.png").exists());
     assert!(r.open_loop.windows == 0 || r.open_loop.pos_mm_mean.is_finite());
 
     write_bag(&dir.path().join("contour_only"), false);
-    let e = dynamics::data::load(&[dir.path().join("contour_only")]).unwrap_err().to_string();
+    let e = dynamics::data::load(&[dir.path().join("contour_only")])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("has no /push/result"), "{e}");
-    let e = dynamics::data::load(&[dir.path().join("absent")]).unwrap_err().to_string();
+    let e = dynamics::data::load(&[dir.path().join("absent")])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("does not exist"), "{e}");
     let _ = wrap_angle(0.0);
 }
@@ -165,8 +281,22 @@ fn training_reads_bags_and_refuses_ones_without_pushes() {
 fn the_avx512_and_gemm_kernels_agree() {
     use dynamics::predictor::Kernel;
     let ts = transitions(1000, 5);
-    let t = train::train(ModelKind::Absolute, &ts, &[], 0.04, &TrainConfig { epochs: 3, ..short() }, |_| {}).unwrap();
-    let arch = dynamics::Architecture { kind: ModelKind::Absolute, hidden: short().hidden };
+    let t = train::train(
+        ModelKind::Absolute,
+        &ts,
+        &[],
+        0.04,
+        &TrainConfig {
+            epochs: 3,
+            ..short()
+        },
+        |_| {},
+    )
+    .unwrap();
+    let arch = dynamics::Architecture {
+        kind: ModelKind::Absolute,
+        hidden: short().hidden,
+    };
     let mut p = Predictor::new(&t.weights, &sidecar(&arch, &t, 0.04));
     for n in [1usize, 31, 32, 33, 257, 1000] {
         let (x, _) = train::raw(ModelKind::Absolute, &ts[..n]);
@@ -176,7 +306,11 @@ fn the_avx512_and_gemm_kernels_agree() {
         p.forward(&x, n, &mut a);
         let used = p.set_kernel(Kernel::Avx512);
         p.forward(&x, n, &mut b);
-        let worst = a.iter().zip(&b).map(|(u, v)| (u - v).abs()).fold(0.0f32, f32::max);
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0f32, f32::max);
         assert!(worst < 1e-5, "{n} rows on {used:?}: {worst} apart");
     }
 }

@@ -9,8 +9,13 @@ use crate::ros_args::NameKind;
 use crate::service::{mapping_from_env, split_name, wait_for_service};
 use anyhow::{anyhow, bail, Result};
 use nerfpush_msgs::RosMessage;
-use ros2_client::action::{ActionClient, ActionClientQosPolicies, ActionServer, ActionServerQosPolicies, GetResultResponse, GoalId, GoalInfo, GoalStatusEnum, SendGoalResponse};
-use ros2_client::action_msgs::{CancelGoalResponse, CancelGoalResponseEnum, GoalStatus, GoalStatusArray};
+use ros2_client::action::{
+    ActionClient, ActionClientQosPolicies, ActionServer, ActionServerQosPolicies,
+    GetResultResponse, GoalId, GoalInfo, GoalStatusEnum, SendGoalResponse,
+};
+use ros2_client::action_msgs::{
+    CancelGoalResponse, CancelGoalResponseEnum, GoalStatus, GoalStatusArray,
+};
 use ros2_client::builtin_interfaces::Time as RosTime;
 use ros2_client::service::request_id::RmwRequestId;
 use ros2_client::{ActionTypeName, Message};
@@ -24,7 +29,10 @@ pub struct ActionSpec {
     pub type_name: &'static str,
 }
 
-pub const PUSH_TO_GOAL: ActionSpec = ActionSpec { name: "/push_to_goal", type_name: "nerfpush_msgs/action/PushToGoal" };
+pub const PUSH_TO_GOAL: ActionSpec = ActionSpec {
+    name: "/push_to_goal",
+    type_name: "nerfpush_msgs/action/PushToGoal",
+};
 
 /// Every action of the graph.
 pub const ACTIONS: &[ActionSpec] = &[PUSH_TO_GOAL];
@@ -39,8 +47,18 @@ fn action_type(spec: ActionSpec) -> Result<ActionTypeName> {
 /// Checks that `G`, `R`, `F` are the goal, result and feedback of `spec`'s type.
 fn check_types<G: RosMessage, R: RosMessage, F: RosMessage>(spec: ActionSpec) -> Result<()> {
     let want = |part: &str| format!("{}_{part}", spec.type_name);
-    if G::TYPE_NAME != want("Goal") || R::TYPE_NAME != want("Result") || F::TYPE_NAME != want("Feedback") {
-        bail!("action {} is {}, not ({}, {}, {})", spec.name, spec.type_name, G::TYPE_NAME, R::TYPE_NAME, F::TYPE_NAME);
+    if G::TYPE_NAME != want("Goal")
+        || R::TYPE_NAME != want("Result")
+        || F::TYPE_NAME != want("Feedback")
+    {
+        bail!(
+            "action {} is {}, not ({}, {}, {})",
+            spec.name,
+            spec.type_name,
+            G::TYPE_NAME,
+            R::TYPE_NAME,
+            F::TYPE_NAME
+        );
     }
     Ok(())
 }
@@ -68,7 +86,10 @@ impl GoalEnd {
 }
 
 fn terminal(s: GoalStatusEnum) -> bool {
-    matches!(s, GoalStatusEnum::Succeeded | GoalStatusEnum::Aborted | GoalStatusEnum::Canceled)
+    matches!(
+        s,
+        GoalStatusEnum::Succeeded | GoalStatusEnum::Aborted | GoalStatusEnum::Canceled
+    )
 }
 
 /// What a client asked of the server since the last poll.
@@ -121,8 +142,22 @@ impl GraphNode {
             status_publisher: latched_qos(),
         };
         let name = split_name(&self.resolve(spec.name, NameKind::Topic)?)?;
-        let inner = self.node.create_action_server::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies).map_err(|e| anyhow!("creating the action server {}: {e:?}", spec.name))?;
-        Ok(GoalServer { inner, name: spec.name.to_string(), goals: BTreeMap::new(), order: Vec::new(), unanswered: BTreeMap::new() })
+        let inner = self
+            .node
+            .create_action_server::<G, R, F>(
+                mapping_from_env(),
+                &name,
+                &action_type(spec)?,
+                policies,
+            )
+            .map_err(|e| anyhow!("creating the action server {}: {e:?}", spec.name))?;
+        Ok(GoalServer {
+            inner,
+            name: spec.name.to_string(),
+            goals: BTreeMap::new(),
+            order: Vec::new(),
+            unanswered: BTreeMap::new(),
+        })
     }
 
     /// A client of an action of the table, its types checked against it.
@@ -134,14 +169,36 @@ impl GraphNode {
     {
         check_types::<G, R, F>(spec)?;
         let qos = default_qos();
-        let policies = ActionClientQosPolicies { goal_service: qos.clone(), result_service: qos.clone(), cancel_service: qos.clone(), feedback_subscription: qos, status_subscription: latched_qos() };
+        let policies = ActionClientQosPolicies {
+            goal_service: qos.clone(),
+            result_service: qos.clone(),
+            cancel_service: qos.clone(),
+            feedback_subscription: qos,
+            status_subscription: latched_qos(),
+        };
         let name = split_name(&self.resolve(spec.name, NameKind::Topic)?)?;
-        let inner = self.node.create_action_client::<G, R, F>(mapping_from_env(), &name, &action_type(spec)?, policies).map_err(|e| anyhow!("creating the action client {}: {e:?}", spec.name))?;
-        Ok(GoalClient { inner, name: spec.name.to_string() })
+        let inner = self
+            .node
+            .create_action_client::<G, R, F>(
+                mapping_from_env(),
+                &name,
+                &action_type(spec)?,
+                policies,
+            )
+            .map_err(|e| anyhow!("creating the action client {}: {e:?}", spec.name))?;
+        Ok(GoalClient {
+            inner,
+            name: spec.name.to_string(),
+        })
     }
 }
 
-impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Message + 'static> GoalServer<G, R, F> {
+impl<
+        G: Message + Clone + 'static,
+        R: Message + Clone + Default + 'static,
+        F: Message + 'static,
+    > GoalServer<G, R, F>
+{
     pub fn name(&self) -> &str {
         &self.name
     }
@@ -159,7 +216,10 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
             match self.inner.receive_goal() {
                 Ok(Some((req, r))) => {
                     self.unanswered.insert(r.goal_id, req);
-                    out.push(ActionRequest::Goal { id: r.goal_id, goal: r.goal });
+                    out.push(ActionRequest::Goal {
+                        id: r.goal_id,
+                        goal: r.goal,
+                    });
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -171,7 +231,9 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
             match self.inner.receive_cancel_request() {
                 Ok(Some((req, cancel))) => {
                     // ros2-client keeps the request's goal_info crate-private; it is plain serde data.
-                    let info = serde_json::to_value(&cancel).ok().and_then(|mut v| serde_json::from_value::<GoalInfo>(v["goal_info"].take()).ok());
+                    let info = serde_json::to_value(&cancel).ok().and_then(|mut v| {
+                        serde_json::from_value::<GoalInfo>(v["goal_info"].take()).ok()
+                    });
                     let Some(info) = info else {
                         tracing::warn!(action = %self.name, "a cancel request that does not decode");
                         continue;
@@ -183,14 +245,19 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
                     }
                 }
                 Ok(None) => break,
-                Err(e) => tracing::warn!(action = %self.name, "dropped a malformed cancel request: {e:?}"),
+                Err(e) => {
+                    tracing::warn!(action = %self.name, "dropped a malformed cancel request: {e:?}")
+                }
             }
         }
         loop {
             match self.inner.receive_result_request() {
                 Ok(Some((req, r))) => match self.goals.get_mut(&r.goal_id) {
                     Some(g) if terminal(g.status) => {
-                        let resp = GetResultResponse { status: g.status, result: g.result.clone().unwrap_or_default() };
+                        let resp = GetResultResponse {
+                            status: g.status,
+                            result: g.result.clone().unwrap_or_default(),
+                        };
                         if let Err(e) = self.inner.send_result(req, resp) {
                             tracing::warn!(action = %self.name, "sending a result: {e:?}");
                         }
@@ -198,11 +265,19 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
                     Some(g) => g.waiting.push(req),
                     // As rcl_action answers for a goal it does not know: status UNKNOWN.
                     None => {
-                        let _ = self.inner.send_result(req, GetResultResponse { status: GoalStatusEnum::Unknown, result: R::default() });
+                        let _ = self.inner.send_result(
+                            req,
+                            GetResultResponse {
+                                status: GoalStatusEnum::Unknown,
+                                result: R::default(),
+                            },
+                        );
                     }
                 },
                 Ok(None) => break,
-                Err(e) => tracing::warn!(action = %self.name, "dropped a malformed result request: {e:?}"),
+                Err(e) => {
+                    tracing::warn!(action = %self.name, "dropped a malformed result request: {e:?}")
+                }
             }
         }
         if !out.is_empty() {
@@ -230,7 +305,10 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
                 continue;
             }
             named += 1;
-            if matches!(g.status, GoalStatusEnum::Accepted | GoalStatusEnum::Executing) {
+            if matches!(
+                g.status,
+                GoalStatusEnum::Accepted | GoalStatusEnum::Executing
+            ) {
                 g.status = GoalStatusEnum::Canceling;
                 canceling.push((*id, g.stamp));
             }
@@ -244,20 +322,47 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
         } else {
             CancelGoalResponseEnum::Rejected
         };
-        let goals_canceling = canceling.iter().map(|(id, stamp)| GoalInfo { goal_id: *id, stamp: *stamp }).collect();
-        (CancelGoalResponse { return_code, goals_canceling }, canceling.into_iter().map(|(id, _)| id).collect())
+        let goals_canceling = canceling
+            .iter()
+            .map(|(id, stamp)| GoalInfo {
+                goal_id: *id,
+                stamp: *stamp,
+            })
+            .collect();
+        (
+            CancelGoalResponse {
+                return_code,
+                goals_canceling,
+            },
+            canceling.into_iter().map(|(id, _)| id).collect(),
+        )
     }
 
     fn answer_goal(&mut self, id: &GoalId, accepted: bool, stamp: RosTime) -> Result<()> {
-        let req = self.unanswered.remove(id).ok_or_else(|| anyhow!("{}: no goal request {id:?} is waiting for an answer", self.name))?;
-        self.inner.send_goal_response(req, SendGoalResponse { accepted, stamp }).map_err(|e| anyhow!("{}: sending the goal response: {e:?}", self.name))
+        let req = self.unanswered.remove(id).ok_or_else(|| {
+            anyhow!(
+                "{}: no goal request {id:?} is waiting for an answer",
+                self.name
+            )
+        })?;
+        self.inner
+            .send_goal_response(req, SendGoalResponse { accepted, stamp })
+            .map_err(|e| anyhow!("{}: sending the goal response: {e:?}", self.name))
     }
 
     /// Accepts a goal that [`Self::poll`] returned; it is EXECUTING from now on.
     pub fn accept(&mut self, id: &GoalId, now: nerfpush_msgs::Time) -> Result<()> {
         let stamp = ros_time(now);
         self.answer_goal(id, true, stamp)?;
-        self.goals.insert(*id, GoalRecord { stamp, status: GoalStatusEnum::Executing, result: None, waiting: Vec::new() });
+        self.goals.insert(
+            *id,
+            GoalRecord {
+                stamp,
+                status: GoalStatusEnum::Executing,
+                result: None,
+                waiting: Vec::new(),
+            },
+        );
         self.order.push(*id);
         self.forget_old();
         self.publish_status();
@@ -270,19 +375,34 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
     }
 
     pub fn feedback(&self, id: &GoalId, feedback: F) -> Result<()> {
-        self.inner.send_feedback(*id, feedback).map_err(|e| anyhow!("{}: publishing feedback: {e}", self.name))
+        self.inner
+            .send_feedback(*id, feedback)
+            .map_err(|e| anyhow!("{}: publishing feedback: {e}", self.name))
     }
 
     /// Ends a goal with its result; waiting and later get_result requests receive it.
     pub fn finish(&mut self, id: &GoalId, end: GoalEnd, result: R) -> Result<()> {
-        let g = self.goals.get_mut(id).ok_or_else(|| anyhow!("{}: no goal {id:?}", self.name))?;
+        let g = self
+            .goals
+            .get_mut(id)
+            .ok_or_else(|| anyhow!("{}: no goal {id:?}", self.name))?;
         if terminal(g.status) {
-            bail!("{}: goal {id:?} has ended already ({:?})", self.name, g.status);
+            bail!(
+                "{}: goal {id:?} has ended already ({:?})",
+                self.name,
+                g.status
+            );
         }
         g.status = end.status();
         g.result = Some(result.clone());
         for req in std::mem::take(&mut g.waiting) {
-            if let Err(e) = self.inner.send_result(req, GetResultResponse { status: end.status(), result: result.clone() }) {
+            if let Err(e) = self.inner.send_result(
+                req,
+                GetResultResponse {
+                    status: end.status(),
+                    result: result.clone(),
+                },
+            ) {
                 tracing::warn!(action = %self.name, "sending a result: {e:?}");
             }
         }
@@ -291,16 +411,43 @@ impl<G: Message + Clone + 'static, R: Message + Clone + Default + 'static, F: Me
     }
 
     fn forget_old(&mut self) {
-        while self.order.iter().filter(|id| self.goals.get(*id).is_some_and(|g| terminal(g.status))).count() > KEEP_ENDED {
-            let Some(pos) = self.order.iter().position(|id| self.goals.get(id).is_some_and(|g| terminal(g.status))) else { break };
+        while self
+            .order
+            .iter()
+            .filter(|id| self.goals.get(*id).is_some_and(|g| terminal(g.status)))
+            .count()
+            > KEEP_ENDED
+        {
+            let Some(pos) = self
+                .order
+                .iter()
+                .position(|id| self.goals.get(id).is_some_and(|g| terminal(g.status)))
+            else {
+                break;
+            };
             let id = self.order.remove(pos);
             self.goals.remove(&id);
         }
     }
 
     fn publish_status(&self) {
-        let status_list = self.order.iter().filter_map(|id| self.goals.get(id).map(|g| GoalStatus { goal_info: GoalInfo { goal_id: *id, stamp: g.stamp }, status: g.status })).collect();
-        if let Err(e) = self.inner.send_goal_statuses(GoalStatusArray { status_list }) {
+        let status_list = self
+            .order
+            .iter()
+            .filter_map(|id| {
+                self.goals.get(id).map(|g| GoalStatus {
+                    goal_info: GoalInfo {
+                        goal_id: *id,
+                        stamp: g.stamp,
+                    },
+                    status: g.status,
+                })
+            })
+            .collect();
+        if let Err(e) = self
+            .inner
+            .send_goal_statuses(GoalStatusArray { status_list })
+        {
             tracing::warn!(action = %self.name, "publishing the goal statuses: {e:?}");
         }
     }
@@ -324,22 +471,42 @@ fn wait<T>(deadline: Instant, what: &str, mut f: impl FnMut() -> Result<Option<T
     }
 }
 
-impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 'static> GoalClient<G, R, F> {
+impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 'static>
+    GoalClient<G, R, F>
+{
     /// Waits until the action's send_goal, cancel_goal and get_result services are up.
     pub fn wait_for_server(&self, node: &GraphNode, timeout: Duration) -> bool {
         let deadline = Instant::now() + timeout;
         let left = || deadline.saturating_duration_since(Instant::now());
-        wait_for_service(self.inner.goal_client(), node, left()) && wait_for_service(self.inner.cancel_client(), node, left()) && wait_for_service(self.inner.result_client(), node, left())
+        wait_for_service(self.inner.goal_client(), node, left())
+            && wait_for_service(self.inner.cancel_client(), node, left())
+            && wait_for_service(self.inner.result_client(), node, left())
     }
 
     /// Sends a goal; `Ok((id, accepted))` once the server answered.
-    pub fn send_goal(&self, node: &GraphNode, goal: G, timeout: Duration) -> Result<(GoalId, bool)> {
+    pub fn send_goal(
+        &self,
+        node: &GraphNode,
+        goal: G,
+        timeout: Duration,
+    ) -> Result<(GoalId, bool)> {
         let deadline = Instant::now() + timeout;
         if !self.wait_for_server(node, timeout) {
-            bail!("no action server {} within {:.1} s", self.name, timeout.as_secs_f64());
+            bail!(
+                "no action server {} within {:.1} s",
+                self.name,
+                timeout.as_secs_f64()
+            );
         }
-        let (req, id) = self.inner.send_goal(goal).map_err(|e| anyhow!("{}: sending a goal: {e:?}", self.name))?;
-        let resp = wait(deadline, &format!("{} send_goal", self.name), || self.inner.receive_goal_response(req).map_err(|e| anyhow!("{e:?}")))?;
+        let (req, id) = self
+            .inner
+            .send_goal(goal)
+            .map_err(|e| anyhow!("{}: sending a goal: {e:?}", self.name))?;
+        let resp = wait(deadline, &format!("{} send_goal", self.name), || {
+            self.inner
+                .receive_goal_response(req)
+                .map_err(|e| anyhow!("{e:?}"))
+        })?;
         Ok((id, resp.accepted))
     }
 
@@ -351,15 +518,27 @@ impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 's
     /// Asks for a goal's result and waits for it (the server answers when the goal ends).
     pub fn result(&self, id: GoalId, timeout: Duration) -> Result<(GoalStatusEnum, R)> {
         let deadline = Instant::now() + timeout;
-        let req = self.inner.request_result(id).map_err(|e| anyhow!("{}: asking for a result: {e:?}", self.name))?;
-        wait(deadline, &format!("{} get_result", self.name), || self.inner.receive_result(req).map_err(|e| anyhow!("{e:?}")))
+        let req = self
+            .inner
+            .request_result(id)
+            .map_err(|e| anyhow!("{}: asking for a result: {e:?}", self.name))?;
+        wait(deadline, &format!("{} get_result", self.name), || {
+            self.inner.receive_result(req).map_err(|e| anyhow!("{e:?}"))
+        })
     }
 
     /// Asks to cancel a goal and waits for the answer.
     pub fn cancel(&self, id: GoalId, timeout: Duration) -> Result<CancelGoalResponse> {
         let deadline = Instant::now() + timeout;
-        let req = self.inner.cancel_goal(id).map_err(|e| anyhow!("{}: sending a cancel request: {e:?}", self.name))?;
-        wait(deadline, &format!("{} cancel_goal", self.name), || self.inner.receive_cancel_response(req).map_err(|e| anyhow!("{e:?}")))
+        let req = self
+            .inner
+            .cancel_goal(id)
+            .map_err(|e| anyhow!("{}: sending a cancel request: {e:?}", self.name))?;
+        wait(deadline, &format!("{} cancel_goal", self.name), || {
+            self.inner
+                .receive_cancel_response(req)
+                .map_err(|e| anyhow!("{e:?}"))
+        })
     }
 }
 
@@ -370,8 +549,14 @@ mod tests {
 
     #[test]
     fn action_types_are_checked_against_the_table() {
-        assert!(check_types::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(PUSH_TO_GOAL).is_ok());
-        assert!(check_types::<PushToGoalGoal, PushToGoalFeedback, PushToGoalResult>(PUSH_TO_GOAL).is_err());
+        assert!(
+            check_types::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(PUSH_TO_GOAL)
+                .is_ok()
+        );
+        assert!(
+            check_types::<PushToGoalGoal, PushToGoalFeedback, PushToGoalResult>(PUSH_TO_GOAL)
+                .is_err()
+        );
         assert_eq!(action_type(PUSH_TO_GOAL).unwrap().type_name(), "PushToGoal");
     }
 }

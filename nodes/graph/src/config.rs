@@ -5,7 +5,8 @@ use serde::de::DeserializeOwned;
 use std::path::Path;
 
 pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading config {}", path.display()))?;
     parse(&text).with_context(|| format!("in config {}", path.display()))
 }
 
@@ -34,7 +35,17 @@ mod tests {
     fn unknown_keys_are_rejected_by_name() {
         let err = parse::<Example>("horizon_steps: 5\nhorizon_step: 6\n").unwrap_err();
         assert!(format!("{err:#}").contains("horizon_step"), "{err:#}");
-        assert_eq!(parse::<Example>("{\"horizon_steps\": 5}").unwrap(), Example { horizon_steps: 5, max_push_length_m: 0.1 });
-        assert!(format!("{:#}", parse::<Example>("max_push_length_m: 1").unwrap_err()).contains("horizon_steps"));
+        assert_eq!(
+            parse::<Example>("{\"horizon_steps\": 5}").unwrap(),
+            Example {
+                horizon_steps: 5,
+                max_push_length_m: 0.1
+            }
+        );
+        assert!(format!(
+            "{:#}",
+            parse::<Example>("max_push_length_m: 1").unwrap_err()
+        )
+        .contains("horizon_steps"));
     }
 }

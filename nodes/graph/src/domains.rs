@@ -26,9 +26,18 @@ pub enum LeaseError {
     #[error("cannot lease {count} domain id(s) from {first}..={last}: the range holds fewer")]
     TooMany { count: u16, first: u16, last: u16 },
     #[error("no {count} free consecutive domain id(s) in {first}..={last} within {waited_s} s: every one is leased (see {dir})")]
-    Busy { count: u16, first: u16, last: u16, waited_s: u64, dir: String },
+    Busy {
+        count: u16,
+        first: u16,
+        last: u16,
+        waited_s: u64,
+        dir: String,
+    },
     #[error("domain lease file {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 /// `count` consecutive domain ids, `ids()`, held until dropped.
@@ -48,30 +57,50 @@ impl DomainLease {
 
     /// `count` consecutive ids from the Rust tests' range, as [`DomainLease::for_test`].
     pub fn block_for_test(count: u16) -> DomainLease {
-        DomainLease::acquire(RUST_TESTS, count, Duration::from_secs(120)).unwrap_or_else(|e| panic!("{e}"))
+        DomainLease::acquire(RUST_TESTS, count, Duration::from_secs(120))
+            .unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// `count` consecutive free ids in `range`, the least recently leased first; waits up to
     /// `wait` for them.
-    pub fn acquire(range: RangeInclusive<u16>, count: u16, wait: Duration) -> Result<DomainLease, LeaseError> {
+    pub fn acquire(
+        range: RangeInclusive<u16>,
+        count: u16,
+        wait: Duration,
+    ) -> Result<DomainLease, LeaseError> {
         let (first, last) = (*range.start(), *range.end());
         if count == 0 || last < first || last - first + 1 < count {
             return Err(LeaseError::TooMany { count, first, last });
         }
         let dir = lock_dir();
-        std::fs::create_dir_all(&dir).map_err(|source| LeaseError::Io { path: dir.display().to_string(), source })?;
+        std::fs::create_dir_all(&dir).map_err(|source| LeaseError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
         let deadline = Instant::now() + wait;
         loop {
             // Candidates by the time their first id was last leased, oldest (or never) first.
-            let mut starts: Vec<(SystemTime, u16)> = (first..=last - count + 1).map(|s| (last_leased(&dir, s), s)).collect();
+            let mut starts: Vec<(SystemTime, u16)> = (first..=last - count + 1)
+                .map(|s| (last_leased(&dir, s), s))
+                .collect();
             starts.sort();
             for (_, s) in starts {
                 if let Some(locks) = try_lock_all(&dir, s, count)? {
-                    return Ok(DomainLease { first: s, count, _locks: locks });
+                    return Ok(DomainLease {
+                        first: s,
+                        count,
+                        _locks: locks,
+                    });
                 }
             }
             if Instant::now() >= deadline {
-                return Err(LeaseError::Busy { count, first, last, waited_s: wait.as_secs(), dir: dir.display().to_string() });
+                return Err(LeaseError::Busy {
+                    count,
+                    first,
+                    last,
+                    waited_s: wait.as_secs(),
+                    dir: dir.display().to_string(),
+                });
             }
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -97,16 +126,30 @@ fn lock_path(dir: &std::path::Path, id: u16) -> PathBuf {
 }
 
 fn last_leased(dir: &std::path::Path, id: u16) -> SystemTime {
-    std::fs::metadata(lock_path(dir, id)).and_then(|m| m.modified()).unwrap_or(SystemTime::UNIX_EPOCH)
+    std::fs::metadata(lock_path(dir, id))
+        .and_then(|m| m.modified())
+        .unwrap_or(SystemTime::UNIX_EPOCH)
 }
 
 /// Locks ids `start..start + count`, all or none; touches each file it locks.
-fn try_lock_all(dir: &std::path::Path, start: u16, count: u16) -> Result<Option<Vec<File>>, LeaseError> {
+fn try_lock_all(
+    dir: &std::path::Path,
+    start: u16,
+    count: u16,
+) -> Result<Option<Vec<File>>, LeaseError> {
     let mut locks = Vec::with_capacity(count as usize);
     for id in start..start + count {
         let path = lock_path(dir, id);
-        let io = |source| LeaseError::Io { path: path.display().to_string(), source };
-        let file = OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(io)?;
+        let io = |source| LeaseError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(io)?;
         match file.try_lock() {
             Ok(()) => {
                 file.set_modified(SystemTime::now()).map_err(io)?;
@@ -130,12 +173,18 @@ mod tests {
         let a = DomainLease::acquire(range.clone(), 2, Duration::ZERO).unwrap();
         let b = DomainLease::acquire(range.clone(), 1, Duration::ZERO).unwrap();
         assert!(a.ids().all(|id| id != b.id()), "{a:?} and {b:?} overlap");
-        assert!(matches!(DomainLease::acquire(range.clone(), 1, Duration::ZERO), Err(LeaseError::Busy { .. })));
+        assert!(matches!(
+            DomainLease::acquire(range.clone(), 1, Duration::ZERO),
+            Err(LeaseError::Busy { .. })
+        ));
         let freed = b.id();
         drop(b);
         let c = DomainLease::acquire(range.clone(), 1, Duration::ZERO).unwrap();
         assert_eq!(c.id(), freed);
-        assert!(matches!(DomainLease::acquire(range, 4, Duration::ZERO), Err(LeaseError::TooMany { .. })));
+        assert!(matches!(
+            DomainLease::acquire(range, 4, Duration::ZERO),
+            Err(LeaseError::TooMany { .. })
+        ));
     }
 
     #[test]
@@ -143,9 +192,17 @@ mod tests {
         let range = 58..=60;
         let mut seen = Vec::new();
         for _ in 0..3 {
-            seen.push(DomainLease::acquire(range.clone(), 1, Duration::ZERO).unwrap().id());
+            seen.push(
+                DomainLease::acquire(range.clone(), 1, Duration::ZERO)
+                    .unwrap()
+                    .id(),
+            );
         }
         seen.sort();
-        assert_eq!(seen, vec![58, 59, 60], "three leases in a row reuse no id while another was never taken");
+        assert_eq!(
+            seen,
+            vec![58, 59, 60],
+            "three leases in a row reuse no id while another was never taken"
+        );
     }
 }

@@ -20,15 +20,28 @@ const DEFAULT_FILTER: &str = "info,rustdds=warn,rustdds::rtps::writer=error,rust
 /// Logs go to stderr, so `--json` output on stdout stays clean.
 pub fn init() {
     let ros = crate::ros_args::global();
-    let base = std::env::var("RUST_LOG").ok().filter(|s| !s.trim().is_empty() && EnvFilter::try_new(s).is_ok()).unwrap_or_else(|| DEFAULT_FILTER.to_string());
-    let filter = EnvFilter::try_new(ros.log_filter(&base)).unwrap_or_else(|_| EnvFilter::new(&base));
+    let base = std::env::var("RUST_LOG")
+        .ok()
+        .filter(|s| !s.trim().is_empty() && EnvFilter::try_new(s).is_ok())
+        .unwrap_or_else(|| DEFAULT_FILTER.to_string());
+    let filter =
+        EnvFilter::try_new(ros.log_filter(&base)).unwrap_or_else(|_| EnvFilter::new(&base));
     // Colours only on a terminal, as rcutils does by default.
-    let stderr = ros.stdout_logs().then(|| tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal()));
-    let subscriber = tracing_subscriber::registry().with(filter).with(stderr).with(RosoutLayer);
+    let stderr = ros.stdout_logs().then(|| {
+        tracing_subscriber::fmt::layer()
+            .with_writer(std::io::stderr)
+            .with_ansi(std::io::stderr().is_terminal())
+    });
+    let subscriber = tracing_subscriber::registry()
+        .with(filter)
+        .with(stderr)
+        .with(RosoutLayer);
     if tracing::subscriber::set_global_default(subscriber).is_ok() {
         // The DDS crates log through `log`; their records become tracing events here.
         let _ = log::set_boxed_logger(Box::new(QuietLog(tracing_log::LogTracer::new())));
-        log::set_max_level(tracing_log::AsLog::as_log(&tracing::level_filters::LevelFilter::current()));
+        log::set_max_level(tracing_log::AsLog::as_log(
+            &tracing::level_filters::LevelFilter::current(),
+        ));
     }
 }
 
@@ -67,7 +80,14 @@ impl log::Log for QuietLog {
 
     fn log(&self, record: &log::Record<'_>) {
         if harmless(record) {
-            let debug = log::Record::builder().args(*record.args()).level(log::Level::Debug).target(record.target()).module_path(record.module_path()).file(record.file()).line(record.line()).build();
+            let debug = log::Record::builder()
+                .args(*record.args())
+                .level(log::Level::Debug)
+                .target(record.target())
+                .module_path(record.module_path())
+                .file(record.file())
+                .line(record.line())
+                .build();
             self.0.log(&debug);
         } else {
             self.0.log(record);
@@ -86,9 +106,18 @@ struct Message(String);
 impl Visit for Message {
     fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
         if field.name() == "message" {
-            let _ = write!(self.0, "{}{value:?}", if self.0.is_empty() { "" } else { " " });
+            let _ = write!(
+                self.0,
+                "{}{value:?}",
+                if self.0.is_empty() { "" } else { " " }
+            );
         } else if !field.name().starts_with("log.") {
-            let _ = write!(self.0, "{}{}={value:?}", if self.0.is_empty() { "" } else { " " }, field.name());
+            let _ = write!(
+                self.0,
+                "{}{}={value:?}",
+                if self.0.is_empty() { "" } else { " " },
+                field.name()
+            );
         }
     }
 
@@ -96,7 +125,12 @@ impl Visit for Message {
         if field.name() == "message" {
             self.record_debug(field, &format_args!("{value}"));
         } else if !field.name().starts_with("log.") {
-            let _ = write!(self.0, "{}{}={value}", if self.0.is_empty() { "" } else { " " }, field.name());
+            let _ = write!(
+                self.0,
+                "{}{}={value}",
+                if self.0.is_empty() { "" } else { " " },
+                field.name()
+            );
         }
     }
 }
@@ -125,14 +159,19 @@ impl Drop for RosoutSink {
 /// form: the node's namespace and name with dots, `w1.sim2`).
 pub(crate) fn rosout_sink(handle: NodeLoggingHandle, logger: String) -> RosoutSink {
     let id = NEXT_SINK.fetch_add(1, Ordering::Relaxed);
-    SINKS.lock().unwrap_or_else(|e| e.into_inner()).push(Sink { id, handle, logger });
+    SINKS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(Sink { id, handle, logger });
     RosoutSink(id)
 }
 
 /// The middleware's own logs stay off `/rosout`, as rmw's do in ROS 2 (and publishing them could
 /// log again from inside the writer).
 fn middleware(target: &str) -> bool {
-    ["rustdds", "ros2_client", "mio", "cdr_encoding"].iter().any(|m| target == *m || target.starts_with(&format!("{m}::")))
+    ["rustdds", "ros2_client", "mio", "cdr_encoding"]
+        .iter()
+        .any(|m| target == *m || target.starts_with(&format!("{m}::")))
 }
 
 thread_local! {
@@ -182,7 +221,11 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
 
 /// ROS's logger name for node `name` in namespace `ns`: `/w1` and `sim2` give `w1.sim2`.
 pub fn logger_name(ns: &str, name: &str) -> String {
-    ns.split('/').filter(|t| !t.is_empty()).chain([name]).collect::<Vec<_>>().join(".")
+    ns.split('/')
+        .filter(|t| !t.is_empty())
+        .chain([name])
+        .collect::<Vec<_>>()
+        .join(".")
 }
 
 #[cfg(test)]
@@ -196,14 +239,42 @@ mod tests {
     #[test]
     fn only_the_known_harmless_dds_errors_are_quieted() {
         use log::Level::{Error, Warn};
-        let harmless = |target: &str, level, msg: &str| super::harmless(&log::Record::builder().args(format_args!("{msg}")).level(level).target(target).build());
+        let harmless = |target: &str, level, msg: &str| {
+            super::harmless(
+                &log::Record::builder()
+                    .args(format_args!("{msg}"))
+                    .level(level)
+                    .target(target)
+                    .build(),
+            )
+        };
         assert!(harmless("rustdds::network::udp_listener", Error, "leave_multicast_group: Os { code: 19, kind: Uncategorized, message: \"No such device\" }"));
-        assert!(harmless("rustdds::dds::pubsub", Error, "Cannot remove Writer GUID {0112a5a2 EntityId {[0, 0, 19]}} : TrySendError::Full(..)"));
+        assert!(harmless(
+            "rustdds::dds::pubsub",
+            Error,
+            "Cannot remove Writer GUID {0112a5a2 EntityId {[0, 0, 19]}} : TrySendError::Full(..)"
+        ));
         // Fixed where they came from, so still errors: a reader dropped after its participant,
         // and a topic with two types.
-        assert!(!harmless("rustdds::dds::pubsub", Error, "Cannot remove Reader GUID {0112d236} : TrySendError::Disconnected(..)"));
-        assert!(!harmless("rustdds::discovery::discovery_db", Error, "Inconsistent topic update from GUID {..}: type was: \"a\" new type: \"b\""));
-        assert!(!harmless("rustdds::network::udp_listener", Error, "something else"));
-        assert!(!harmless("rustdds::network::udp_listener", Warn, "leave_multicast_group: x"));
+        assert!(!harmless(
+            "rustdds::dds::pubsub",
+            Error,
+            "Cannot remove Reader GUID {0112d236} : TrySendError::Disconnected(..)"
+        ));
+        assert!(!harmless(
+            "rustdds::discovery::discovery_db",
+            Error,
+            "Inconsistent topic update from GUID {..}: type was: \"a\" new type: \"b\""
+        ));
+        assert!(!harmless(
+            "rustdds::network::udp_listener",
+            Error,
+            "something else"
+        ));
+        assert!(!harmless(
+            "rustdds::network::udp_listener",
+            Warn,
+            "leave_multicast_group: x"
+        ));
     }
 }

@@ -7,7 +7,10 @@ use crate::ros_args::{NameKind, RosArgs};
 use crate::topics::TopicSpec;
 use anyhow::{anyhow, bail, Context as _, Result};
 use nerfpush_msgs::{RosMessage, Time};
-use ros2_client::{Context, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
+use ros2_client::{
+    Context, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue,
+    Publisher, QosProfile, Subscription,
+};
 use rustdds::mio1::{Events, Interest, Poll, Token};
 use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -57,12 +60,21 @@ impl GraphNode {
     }
 
     /// Like [`Self::new`], with the node's own parameters declared in `options`.
-    pub fn with_options(name: &str, config: &NodeConfig, options: NodeOptions) -> Result<GraphNode> {
+    pub fn with_options(
+        name: &str,
+        config: &NodeConfig,
+        options: NodeOptions,
+    ) -> Result<GraphNode> {
         let context = DdsSettings::from_env()?.context()?;
         Self::with_context_and_options(context, name, config, options)
     }
 
-    pub fn with_context_and_options(context: Context, name: &str, config: &NodeConfig, options: NodeOptions) -> Result<GraphNode> {
+    pub fn with_context_and_options(
+        context: Context,
+        name: &str,
+        config: &NodeConfig,
+        options: NodeOptions,
+    ) -> Result<GraphNode> {
         Self::with_ros_args(context, name, config, options, crate::ros_args::global())
     }
 
@@ -71,11 +83,22 @@ impl GraphNode {
     /// service and action helpers are given, and parameter values replace the declared ones
     /// (typed as declared; a name the node does not declare is an error, but for a wildcard
     /// section of a params file).
-    pub fn with_ros_args(context: Context, name: &str, config: &NodeConfig, options: NodeOptions, ros_args: &RosArgs) -> Result<GraphNode> {
+    pub fn with_ros_args(
+        context: Context,
+        name: &str,
+        config: &NodeConfig,
+        options: NodeOptions,
+        ros_args: &RosArgs,
+    ) -> Result<GraphNode> {
         let (namespace, name) = ros_args.node_identity("/", name);
-        let options = options.enable_rosout(ros_args.rosout_logs()).declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
-        let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow!("bad node name {namespace:?} {name:?}: {e:?}"))?;
-        let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
+        let options = options
+            .enable_rosout(ros_args.rosout_logs())
+            .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
+        let node_name = NodeName::new(&namespace, &name)
+            .map_err(|e| anyhow!("bad node name {namespace:?} {name:?}: {e:?}"))?;
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
         let overridden = apply_overrides(&node, ros_args)?;
         let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
         let keep = context.clone();
@@ -89,8 +112,22 @@ impl GraphNode {
                 drop(keep);
             })
             .context("spawning the spinner thread")?;
-        let rosout = ros_args.rosout_logs().then(|| crate::logging::rosout_sink(node.logging_handle(), crate::logging::logger_name(&namespace, &name)));
-        Ok(GraphNode { _rosout: rosout, node, context, _spinner: SpinnerThread(Some(thread)), name, namespace, ros_args: ros_args.clone(), overridden })
+        let rosout = ros_args.rosout_logs().then(|| {
+            crate::logging::rosout_sink(
+                node.logging_handle(),
+                crate::logging::logger_name(&namespace, &name),
+            )
+        });
+        Ok(GraphNode {
+            _rosout: rosout,
+            node,
+            context,
+            _spinner: SpinnerThread(Some(thread)),
+            name,
+            namespace,
+            ros_args: ros_args.clone(),
+            overridden,
+        })
     }
 
     /// The node's name (after a `__node` remap).
@@ -109,7 +146,9 @@ impl GraphNode {
 
     /// `name` as this node uses it: fully qualified in the node's namespace, then remapped.
     pub fn resolve(&self, name: &str, kind: NameKind) -> Result<String> {
-        self.ros_args.resolve(name, kind, &self.namespace, &self.name).map_err(|e| anyhow!("{e}"))
+        self.ros_args
+            .resolve(name, kind, &self.namespace, &self.name)
+            .map_err(|e| anyhow!("{e}"))
     }
 
     /// Whether the node was started with a value for parameter `name` (`-p`, `--params-file`).
@@ -119,8 +158,18 @@ impl GraphNode {
 
     /// The value of parameter `name`, as a `T`.
     pub fn parameter<T: FromParameter>(&self, name: &str) -> Result<T> {
-        let v = self.node.get_parameter(name).ok_or_else(|| anyhow!("node {} has no parameter {name}", self.fully_qualified_name()))?;
-        T::from_parameter(&v).ok_or_else(|| anyhow!("parameter {name} is {v:?}, not a {}", std::any::type_name::<T>()))
+        let v = self.node.get_parameter(name).ok_or_else(|| {
+            anyhow!(
+                "node {} has no parameter {name}",
+                self.fully_qualified_name()
+            )
+        })?;
+        T::from_parameter(&v).ok_or_else(|| {
+            anyhow!(
+                "parameter {name} is {v:?}, not a {}",
+                std::any::type_name::<T>()
+            )
+        })
     }
 
     /// ROS time: sim time from `/clock` when `use_sim_time` is on, else the system clock.
@@ -130,14 +179,25 @@ impl GraphNode {
 
     /// Whether [`Self::now`] follows `/clock`.
     pub fn use_sim_time(&self) -> bool {
-        matches!(self.node.get_parameter("use_sim_time"), Some(ParameterValue::Boolean(true)))
+        matches!(
+            self.node.get_parameter("use_sim_time"),
+            Some(ParameterValue::Boolean(true))
+        )
     }
 
-    fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<(rustdds::Topic, String)> {
+    fn topic<M: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<(rustdds::Topic, String)> {
         let (pkg, ty) = M::package_and_name();
         let resolved = self.resolve(name, NameKind::Topic)?;
-        let topic_name = Name::parse(&resolved).map_err(|e| anyhow!("bad topic name {resolved:?}: {e:?}"))?;
-        let topic = self.node.create_topic(&topic_name, message_type_name::<M>(pkg, ty), qos).map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
+        let topic_name =
+            Name::parse(&resolved).map_err(|e| anyhow!("bad topic name {resolved:?}: {e:?}"))?;
+        let topic = self
+            .node
+            .create_topic(&topic_name, message_type_name::<M>(pkg, ty), qos)
+            .map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
         Ok((topic, resolved))
     }
 
@@ -147,9 +207,15 @@ impl GraphNode {
         self.publisher_on(spec.name, spec.qos())
     }
 
-    pub fn publisher_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+    pub fn publisher_on<M: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<M>> {
         let (topic, resolved) = self.topic::<M>(name, &qos)?;
-        self.node.create_publisher(&topic, Some(qos)).map_err(|e| anyhow!("publisher on {resolved}: {e:?}"))
+        self.node
+            .create_publisher(&topic, Some(qos))
+            .map_err(|e| anyhow!("publisher on {resolved}: {e:?}"))
     }
 
     /// A subscription on a topic of the table, with the table's QoS.
@@ -158,9 +224,16 @@ impl GraphNode {
         self.subscription_on(spec.name, spec.qos())
     }
 
-    pub fn subscription_on<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<TypedSubscription<M>> {
+    pub fn subscription_on<M: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<TypedSubscription<M>> {
         let (topic, resolved) = self.topic::<M>(name, &qos)?;
-        let inner: Subscription<M> = self.node.create_subscription(&topic, Some(qos)).map_err(|e| anyhow!("subscription on {resolved}: {e:?}"))?;
+        let inner: Subscription<M> = self
+            .node
+            .create_subscription(&topic, Some(qos))
+            .map_err(|e| anyhow!("subscription on {resolved}: {e:?}"))?;
         TypedSubscription::new(inner, &resolved)
     }
 }
@@ -177,15 +250,26 @@ fn apply_overrides(node: &Node, ros_args: &RosArgs) -> Result<BTreeSet<String>> 
             None if o.strict => {
                 let mut names = node.list_parameters();
                 names.sort();
-                bail!("node {fqn} has no parameter {:?} ({} sets it); its parameters are {}", o.name, o.origin, names.join(", "));
+                bail!(
+                    "node {fqn} has no parameter {:?} ({} sets it); its parameters are {}",
+                    o.name,
+                    o.origin,
+                    names.join(", ")
+                );
             }
             None => {
-                tracing::debug!("{}: {fqn} has no parameter {:?}; left for other nodes", o.origin, o.name);
+                tracing::debug!(
+                    "{}: {fqn} has no parameter {:?}; left for other nodes",
+                    o.origin,
+                    o.name
+                );
                 continue;
             }
         };
-        let value = crate::ros_args::typed_value(&o, &declared).map_err(|e| anyhow!("node {fqn}: {e}"))?;
-        node.set_parameter(&o.name, value).map_err(|e| anyhow!("node {fqn}: {} refused {}: {e}", o.name, o.origin))?;
+        let value =
+            crate::ros_args::typed_value(&o, &declared).map_err(|e| anyhow!("node {fqn}: {e}"))?;
+        node.set_parameter(&o.name, value)
+            .map_err(|e| anyhow!("node {fqn}: {} refused {}: {e}", o.name, o.origin))?;
         set.insert(o.name);
     }
     Ok(set)
@@ -222,7 +306,12 @@ fn message_type_name<M: RosMessage>(pkg: &str, ty: &str) -> MessageTypeName {
 
 fn check_type<M: RosMessage>(spec: TopicSpec) -> Result<()> {
     if spec.type_name != M::TYPE_NAME {
-        return Err(anyhow!("topic {} carries {}, not {}", spec.name, spec.type_name, M::TYPE_NAME));
+        return Err(anyhow!(
+            "topic {} carries {}, not {}",
+            spec.name,
+            spec.type_name,
+            M::TYPE_NAME
+        ));
     }
     Ok(())
 }
@@ -240,8 +329,16 @@ pub struct TypedSubscription<M: RosMessage> {
 impl<M: RosMessage> TypedSubscription<M> {
     fn new(mut inner: Subscription<M>, topic: &str) -> Result<Self> {
         let poll = Poll::new().context("creating a poll")?;
-        poll.registry().register(&mut inner, Token(0), Interest::READABLE).context("registering a subscription")?;
-        Ok(TypedSubscription { inner, topic: topic.to_string(), poll, events: Events::with_capacity(4), dropped: AtomicU64::new(0) })
+        poll.registry()
+            .register(&mut inner, Token(0), Interest::READABLE)
+            .context("registering a subscription")?;
+        Ok(TypedSubscription {
+            inner,
+            topic: topic.to_string(),
+            poll,
+            events: Events::with_capacity(4),
+            dropped: AtomicU64::new(0),
+        })
     }
 
     pub fn topic(&self) -> &str {
@@ -275,7 +372,9 @@ impl<M: RosMessage> TypedSubscription<M> {
 
     /// The next sample already received that decodes, with what validation found: for nodes
     /// that answer an invalid request (a refusal with the reason) rather than drop it.
-    pub fn try_take_checked(&self) -> Option<(M, MessageInfo, Result<(), nerfpush_msgs::InvalidField>)> {
+    pub fn try_take_checked(
+        &self,
+    ) -> Option<(M, MessageInfo, Result<(), nerfpush_msgs::InvalidField>)> {
         loop {
             match self.inner.take() {
                 Ok(Some((msg, info))) => {
@@ -307,13 +406,20 @@ impl<M: RosMessage> TypedSubscription<M> {
                 return None;
             }
             // Edge-triggered: wake on new data, or re-check at least every 50 ms.
-            let _ = self.poll.poll(&mut self.events, Some(left.min(Duration::from_millis(50))));
+            let _ = self
+                .poll
+                .poll(&mut self.events, Some(left.min(Duration::from_millis(50))));
         }
     }
 }
 
 /// Waits until `publisher` has at least `n` matched subscriptions, or `timeout` passes.
-pub fn wait_for_subscribers<M: serde::Serialize>(node: &GraphNode, publisher: &Publisher<M>, n: usize, timeout: Duration) -> bool {
+pub fn wait_for_subscribers<M: serde::Serialize>(
+    node: &GraphNode,
+    publisher: &Publisher<M>,
+    n: usize,
+    timeout: Duration,
+) -> bool {
     let deadline = Instant::now() + timeout;
     while Instant::now() < deadline {
         if publisher.get_subscription_count(&node.node) >= n {

@@ -32,7 +32,14 @@ pub struct PlayOptions {
 
 impl Default for PlayOptions {
     fn default() -> Self {
-        PlayOptions { rate: 1.0, topics: Vec::new(), looped: false, clock_hz: None, delay: Duration::ZERO, match_timeout: Duration::from_secs(5) }
+        PlayOptions {
+            rate: 1.0,
+            topics: Vec::new(),
+            looped: false,
+            clock_hz: None,
+            delay: Duration::ZERO,
+            match_timeout: Duration::from_secs(5),
+        }
     }
 }
 
@@ -53,8 +60,12 @@ enum Writer {
 impl Writer {
     fn write(&self, data: &[u8]) -> Result<()> {
         let r = match self {
-            Writer::Little(w) => w.write(RawCdr(data.to_vec()), None).map_err(|e| format!("{e:?}")),
-            Writer::Big(w) => w.write(RawCdr(data.to_vec()), None).map_err(|e| format!("{e:?}")),
+            Writer::Little(w) => w
+                .write(RawCdr(data.to_vec()), None)
+                .map_err(|e| format!("{e:?}")),
+            Writer::Big(w) => w
+                .write(RawCdr(data.to_vec()), None)
+                .map_err(|e| format!("{e:?}")),
         };
         r.map_err(|e| anyhow!(e))
     }
@@ -69,7 +80,9 @@ impl Writer {
                 Writer::Big(w) => w.try_recv_status(),
             };
             match status {
-                Some(DataWriterStatus::PublicationMatched { current, reader, .. }) => {
+                Some(DataWriterStatus::PublicationMatched {
+                    current, reader, ..
+                }) => {
                     changed = true;
                     if current.count_change() > 0 {
                         matched.insert(reader);
@@ -103,17 +116,45 @@ struct Played {
     matched: BTreeSet<GUID>,
 }
 
-fn make_writer(node: &GraphNode, publisher: &rustdds::Publisher, ch: &ChannelInfo, big_endian: bool) -> Result<Played> {
+fn make_writer(
+    node: &GraphNode,
+    publisher: &rustdds::Publisher,
+    ch: &ChannelInfo,
+    big_endian: bool,
+) -> Result<Played> {
     let qos = ch.offered_qos.first().cloned().unwrap_or_else(default_qos);
     let policies = QosPolicies::from(&qos);
-    let topic = ros_topic(&node.context.domain_participant(), &ch.topic, &ch.type_name, &policies)?;
+    let topic = ros_topic(
+        &node.context.domain_participant(),
+        &ch.topic,
+        &ch.type_name,
+        &policies,
+    )?;
     let writer = if big_endian {
-        Writer::Big(publisher.create_datawriter_no_key(&topic, Some(policies.clone())).map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?)
+        Writer::Big(
+            publisher
+                .create_datawriter_no_key(&topic, Some(policies.clone()))
+                .map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?,
+        )
     } else {
-        Writer::Little(publisher.create_datawriter_no_key(&topic, Some(policies.clone())).map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?)
+        Writer::Little(
+            publisher
+                .create_datawriter_no_key(&topic, Some(policies.clone()))
+                .map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?,
+        )
     };
-    let (dds_topic, dds_type) = (crate::topics::dds_topic_name(&ch.topic), crate::topics::dds_type_name(&ch.type_name));
-    Ok(Played { writer, topic: ch.topic.clone(), dds_topic, dds_type, policies, matched: BTreeSet::new() })
+    let (dds_topic, dds_type) = (
+        crate::topics::dds_topic_name(&ch.topic),
+        crate::topics::dds_type_name(&ch.type_name),
+    );
+    Ok(Played {
+        writer,
+        topic: ch.topic.clone(),
+        dds_topic,
+        dds_type,
+        policies,
+        matched: BTreeSet::new(),
+    })
 }
 
 /// Waits until discovery has settled (no reader appeared or went, and no match changed, for
@@ -130,7 +171,10 @@ fn wait_for_readers(node: &GraphNode, played: &mut [&mut Played], timeout: Durat
     let mut known = BTreeSet::new();
     loop {
         let readers = dp.discovered_readers();
-        let now_known: BTreeSet<GUID> = readers.iter().map(|r| r.reader_proxy.remote_reader_guid).collect();
+        let now_known: BTreeSet<GUID> = readers
+            .iter()
+            .map(|r| r.reader_proxy.remote_reader_guid)
+            .collect();
         let mut changed = now_known != known;
         known = now_known;
         let mut unmatched = Vec::new();
@@ -138,9 +182,13 @@ fn wait_for_readers(node: &GraphNode, played: &mut [&mut Played], timeout: Durat
             changed |= p.writer.update_matches(&mut p.matched);
             let wanted = readers.iter().filter(|r| {
                 let t = &r.subscription_topic_data;
-                *t.topic_name() == p.dds_topic && *t.type_name() == p.dds_type && p.policies.compliance_failure_wrt(&t.qos()).is_none()
+                *t.topic_name() == p.dds_topic
+                    && *t.type_name() == p.dds_type
+                    && p.policies.compliance_failure_wrt(&t.qos()).is_none()
             });
-            let missing = wanted.filter(|r| !p.matched.contains(&r.reader_proxy.remote_reader_guid)).count();
+            let missing = wanted
+                .filter(|r| !p.matched.contains(&r.reader_proxy.remote_reader_guid))
+                .count();
             if missing > 0 {
                 unmatched.push(format!("{} ({missing} reader(s) not matched)", p.topic));
             }
@@ -149,12 +197,20 @@ fn wait_for_readers(node: &GraphNode, played: &mut [&mut Played], timeout: Durat
             last_change = Instant::now();
         }
         if unmatched.is_empty() && last_change.elapsed() >= DISCOVERY_QUIET {
-            tracing::debug!("discovery settled in {:.2} s ({} readers)", start.elapsed().as_secs_f64(), known.len());
+            tracing::debug!(
+                "discovery settled in {:.2} s ({} readers)",
+                start.elapsed().as_secs_f64(),
+                known.len()
+            );
             return;
         }
         if start.elapsed() >= timeout {
             if !unmatched.is_empty() {
-                tracing::warn!("playing after {:.1} s of discovery: {}", timeout.as_secs_f64(), unmatched.join(", "));
+                tracing::warn!(
+                    "playing after {:.1} s of discovery: {}",
+                    timeout.as_secs_f64(),
+                    unmatched.join(", ")
+                );
             }
             return;
         }
@@ -163,14 +219,29 @@ fn wait_for_readers(node: &GraphNode, played: &mut [&mut Played], timeout: Durat
 }
 
 /// Plays `bag` until it ends (or forever with `looped`) or `stop` is set.
-pub fn play(node: &mut GraphNode, bag: &BagReader, options: &PlayOptions, stop: &AtomicBool) -> Result<PlayStats> {
+pub fn play(
+    node: &mut GraphNode,
+    bag: &BagReader,
+    options: &PlayOptions,
+    stop: &AtomicBool,
+) -> Result<PlayStats> {
     if !(options.rate.is_finite() && options.rate > 0.0) {
-        return Err(anyhow!("rate must be a positive number, not {}", options.rate));
+        return Err(anyhow!(
+            "rate must be a positive number, not {}",
+            options.rate
+        ));
     }
     if let Some(why) = bag.truncated() {
-        tracing::warn!("{}: {why}; playing what is readable", bag.mcap_path().display());
+        tracing::warn!(
+            "{}: {why}; playing what is readable",
+            bag.mcap_path().display()
+        );
     }
-    let publisher = node.context.domain_participant().create_publisher(&QosPolicies::from(&default_qos())).map_err(|e| anyhow!("creating a publisher: {e:?}"))?;
+    let publisher = node
+        .context
+        .domain_participant()
+        .create_publisher(&QosPolicies::from(&default_qos()))
+        .map_err(|e| anyhow!("creating a publisher: {e:?}"))?;
     let mut writers: HashMap<u16, Played> = HashMap::new();
     let mut stats = PlayStats::default();
     for ch in bag.channels() {
@@ -178,30 +249,50 @@ pub fn play(node: &mut GraphNode, bag: &BagReader, options: &PlayOptions, stop: 
             continue;
         }
         if ch.message_encoding != "cdr" || ch.type_name.is_empty() {
-            tracing::warn!("{}: encoding {:?}, type {:?}: not CDR with a type; skipped", ch.topic, ch.message_encoding, ch.type_name);
+            tracing::warn!(
+                "{}: encoding {:?}, type {:?}: not CDR with a type; skipped",
+                ch.topic,
+                ch.message_encoding,
+                ch.type_name
+            );
             continue;
         }
-        let big_endian = bag.messages().find(|m| m.channel_id == ch.id).is_some_and(|m| m.data.len() >= 2 && m.data[1] == 0x00);
+        let big_endian = bag
+            .messages()
+            .find(|m| m.channel_id == ch.id)
+            .is_some_and(|m| m.data.len() >= 2 && m.data[1] == 0x00);
         writers.insert(ch.id, make_writer(node, &publisher, ch, big_endian)?);
     }
     let clock = match options.clock_hz {
-        Some(hz) if hz > 0.0 && hz.is_finite() => Some((node.publisher::<Clock>(CLOCK)?, Duration::from_secs_f64(1.0 / hz))),
+        Some(hz) if hz > 0.0 && hz.is_finite() => Some((
+            node.publisher::<Clock>(CLOCK)?,
+            Duration::from_secs_f64(1.0 / hz),
+        )),
         Some(hz) => return Err(anyhow!("clock rate must be a positive number, not {hz}")),
         None => None,
     };
-    wait_for_readers(node, &mut writers.values_mut().collect::<Vec<_>>(), options.match_timeout);
+    wait_for_readers(
+        node,
+        &mut writers.values_mut().collect::<Vec<_>>(),
+        options.match_timeout,
+    );
     std::thread::sleep(options.delay);
     let start_ns = bag.start_ns();
     loop {
         let wall0 = Instant::now();
         let mut next_clock = wall0;
-        let bag_time_at = |wall: Instant| start_ns + (wall.duration_since(wall0).as_secs_f64() * options.rate * 1e9) as i64;
+        let bag_time_at = |wall: Instant| {
+            start_ns + (wall.duration_since(wall0).as_secs_f64() * options.rate * 1e9) as i64
+        };
         for m in bag.messages() {
             let Some(Played { writer, .. }) = writers.get(&m.channel_id) else {
                 stats.skipped += 1;
                 continue;
             };
-            let due = wall0 + Duration::from_secs_f64(((m.log_time - start_ns).max(0) as f64 / 1e9) / options.rate);
+            let due = wall0
+                + Duration::from_secs_f64(
+                    ((m.log_time - start_ns).max(0) as f64 / 1e9) / options.rate,
+                );
             loop {
                 if stop.load(Ordering::Relaxed) {
                     return Ok(stats);
@@ -209,7 +300,9 @@ pub fn play(node: &mut GraphNode, bag: &BagReader, options: &PlayOptions, stop: 
                 let now = Instant::now();
                 if let Some((pubr, period)) = &clock {
                     if now >= next_clock {
-                        let _ = pubr.publish(Clock { clock: Time::from_nanos(bag_time_at(now).min(m.log_time)) });
+                        let _ = pubr.publish(Clock {
+                            clock: Time::from_nanos(bag_time_at(now).min(m.log_time)),
+                        });
                         next_clock += *period;
                     }
                 }
@@ -217,20 +310,29 @@ pub fn play(node: &mut GraphNode, bag: &BagReader, options: &PlayOptions, stop: 
                     break;
                 }
                 let wake = clock.as_ref().map_or(due, |_| due.min(next_clock));
-                std::thread::sleep(wake.saturating_duration_since(now).min(Duration::from_millis(50)));
+                std::thread::sleep(
+                    wake.saturating_duration_since(now)
+                        .min(Duration::from_millis(50)),
+                );
             }
             match writer.write(m.data) {
                 Ok(()) => stats.published += 1,
                 Err(e) => {
                     stats.skipped += 1;
-                    tracing::warn!("{}: publish failed: {e}", bag.channel(m.channel_id).map_or("?", |c| c.topic.as_str()));
+                    tracing::warn!(
+                        "{}: publish failed: {e}",
+                        bag.channel(m.channel_id).map_or("?", |c| c.topic.as_str())
+                    );
                 }
             }
         }
         if !options.looped || stop.load(Ordering::Relaxed) {
             for (id, w) in &writers {
                 if !w.writer.flush(Duration::from_secs(2)) {
-                    tracing::warn!("{}: not every reader acknowledged the last messages", bag.channel(*id).map_or("?", |c| c.topic.as_str()));
+                    tracing::warn!(
+                        "{}: not every reader acknowledged the last messages",
+                        bag.channel(*id).map_or("?", |c| c.topic.as_str())
+                    );
                 }
             }
             return Ok(stats);

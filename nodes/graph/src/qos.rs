@@ -16,7 +16,9 @@ pub fn default_qos() -> QosProfile {
 
 /// Latched data (a contour, the robot description): reliable, transient local, keep-last 1.
 pub fn latched_qos() -> QosProfile {
-    QosProfile::publisher_default().durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
+    QosProfile::publisher_default()
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
 }
 
 fn duration_value(d: Option<Duration>) -> Value {
@@ -56,7 +58,10 @@ pub fn qos_to_yaml(q: &QosProfile) -> Value {
         Liveliness::ManualByTopic => "manual_by_topic",
     };
     m.insert("liveliness".into(), liveliness.into());
-    m.insert("liveliness_lease_duration".into(), duration_value(q.liveliness_lease));
+    m.insert(
+        "liveliness_lease_duration".into(),
+        duration_value(q.liveliness_lease),
+    );
     m.insert("avoid_ros_namespace_conventions".into(), false.into());
     Value::Mapping(m)
 }
@@ -94,11 +99,15 @@ pub fn qos_from_yaml(v: &Value) -> QosProfile {
     let depth = v.get("depth").and_then(Value::as_u64).unwrap_or(10) as usize;
     let history = match word("history").as_str() {
         "keep_all" | "2" => History::KeepAll,
-        _ => History::KeepLast { depth: depth.max(1) },
+        _ => History::KeepLast {
+            depth: depth.max(1),
+        },
     };
     let reliability = match word("reliability").as_str() {
         "best_effort" | "2" => Reliability::BestEffort,
-        _ => Reliability::Reliable { when_full: WhenFull::DEFAULT },
+        _ => Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        },
     };
     let durability = match word("durability").as_str() {
         "transient_local" | "1" => Durability::TransientLocal,
@@ -122,7 +131,9 @@ pub fn qos_from_yaml(v: &Value) -> QosProfile {
 /// Parses the `offered_qos_profiles` of a channel or topic: a YAML list, or a string holding one.
 pub fn qos_list_from_yaml(v: &Value) -> Vec<QosProfile> {
     match v {
-        Value::String(s) => serde_yaml::from_str::<Value>(s).map(|inner| qos_list_from_yaml(&inner)).unwrap_or_default(),
+        Value::String(s) => serde_yaml::from_str::<Value>(s)
+            .map(|inner| qos_list_from_yaml(&inner))
+            .unwrap_or_default(),
         Value::Sequence(items) => items.iter().map(qos_from_yaml).collect(),
         _ => Vec::new(),
     }
@@ -132,11 +143,27 @@ pub fn qos_list_from_yaml(v: &Value) -> Vec<QosProfile> {
 /// transient-local only when every publisher offers it (what rosbag2 does), keep-last deep enough
 /// for bursts.
 pub fn adapted_qos(offered: &[QosProfile], depth: usize) -> QosProfile {
-    let reliable = !offered.is_empty() && offered.iter().all(|q| matches!(q.reliability, Reliability::Reliable { .. }));
-    let latched = !offered.is_empty() && offered.iter().all(|q| q.durability == Durability::TransientLocal);
+    let reliable = !offered.is_empty()
+        && offered
+            .iter()
+            .all(|q| matches!(q.reliability, Reliability::Reliable { .. }));
+    let latched = !offered.is_empty()
+        && offered
+            .iter()
+            .all(|q| q.durability == Durability::TransientLocal);
     QosProfile {
-        reliability: if reliable { Reliability::Reliable { when_full: WhenFull::DEFAULT } } else { Reliability::BestEffort },
-        durability: if latched { Durability::TransientLocal } else { Durability::Volatile },
+        reliability: if reliable {
+            Reliability::Reliable {
+                when_full: WhenFull::DEFAULT,
+            }
+        } else {
+            Reliability::BestEffort
+        },
+        durability: if latched {
+            Durability::TransientLocal
+        } else {
+            Durability::Volatile
+        },
         history: History::KeepLast { depth },
         ..QosProfile::publisher_default()
     }
@@ -148,7 +175,11 @@ mod tests {
 
     #[test]
     fn yaml_round_trip_keeps_the_policies() {
-        for q in [default_qos(), latched_qos(), QosProfile::subscription_default()] {
+        for q in [
+            default_qos(),
+            latched_qos(),
+            QosProfile::subscription_default(),
+        ] {
             let text = qos_list_string(std::slice::from_ref(&q));
             let back = qos_list_from_yaml(&Value::String(text.clone()));
             assert_eq!(back.len(), 1, "{text}");
@@ -170,8 +201,17 @@ mod tests {
     #[test]
     fn adapted_qos_is_best_effort_if_any_publisher_is() {
         let be = QosProfile::subscription_default();
-        assert_eq!(adapted_qos(&[default_qos(), be], 100).reliability, Reliability::BestEffort);
-        assert!(matches!(adapted_qos(&[default_qos()], 100).reliability, Reliability::Reliable { .. }));
-        assert_eq!(adapted_qos(&[latched_qos()], 100).durability, Durability::TransientLocal);
+        assert_eq!(
+            adapted_qos(&[default_qos(), be], 100).reliability,
+            Reliability::BestEffort
+        );
+        assert!(matches!(
+            adapted_qos(&[default_qos()], 100).reliability,
+            Reliability::Reliable { .. }
+        ));
+        assert_eq!(
+            adapted_qos(&[latched_qos()], 100).durability,
+            Durability::TransientLocal
+        );
     }
 }

@@ -24,7 +24,11 @@ pub struct RawDecoder;
 impl<'de> Decode<'de, RawCdr> for RawDecoder {
     type Error = RawError;
 
-    fn decode_bytes(self, input: &'de [u8], encoding: RepresentationIdentifier) -> Result<RawCdr, RawError> {
+    fn decode_bytes(
+        self,
+        input: &'de [u8],
+        encoding: RepresentationIdentifier,
+    ) -> Result<RawCdr, RawError> {
         let mut v = Vec::with_capacity(input.len() + 4);
         v.extend_from_slice(&encoding.to_bytes());
         v.extend_from_slice(&[0, 0]);
@@ -38,7 +42,10 @@ impl<const BE: bool> DeserializerAdapter<RawCdr> for RawAdapter<BE> {
     type Decoded = RawCdr;
 
     fn supported_encodings() -> &'static [RepresentationIdentifier] {
-        &[RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE]
+        &[
+            RepresentationIdentifier::CDR_LE,
+            RepresentationIdentifier::CDR_BE,
+        ]
     }
 
     fn transform_decoded(decoded: RawCdr) -> RawCdr {
@@ -72,8 +79,19 @@ impl<const BE: bool> SerializerAdapter<RawCdr> for RawAdapter<BE> {
 
 /// The DDS topic of ROS topic `topic` carrying ROS type `type_name` (`/x` -> `rt/x`,
 /// `pkg/msg/T` -> `pkg::msg::dds_::T_`), for raw readers and writers.
-pub fn ros_topic(dp: &rustdds::DomainParticipant, topic: &str, type_name: &str, policies: &rustdds::QosPolicies) -> anyhow::Result<rustdds::Topic> {
-    dp.create_topic(crate::topics::dds_topic_name(topic), crate::topics::dds_type_name(type_name), policies, rustdds::TopicKind::NoKey).map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))
+pub fn ros_topic(
+    dp: &rustdds::DomainParticipant,
+    topic: &str,
+    type_name: &str,
+    policies: &rustdds::QosPolicies,
+) -> anyhow::Result<rustdds::Topic> {
+    dp.create_topic(
+        crate::topics::dds_topic_name(topic),
+        crate::topics::dds_type_name(type_name),
+        policies,
+        rustdds::TopicKind::NoKey,
+    )
+    .map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))
 }
 
 /// Nanoseconds since the epoch of a DDS timestamp.
@@ -91,18 +109,34 @@ pub struct RawReader {
 }
 
 impl RawReader {
-    pub fn new(node: &crate::GraphNode, topic: &str, type_name: &str, qos: &ros2_client::QosProfile) -> anyhow::Result<RawReader> {
+    pub fn new(
+        node: &crate::GraphNode,
+        topic: &str,
+        type_name: &str,
+        qos: &ros2_client::QosProfile,
+    ) -> anyhow::Result<RawReader> {
         let dp = node.context.domain_participant();
         let policies = rustdds::QosPolicies::from(qos);
-        let subscriber = dp.create_subscriber(&policies).map_err(|e| anyhow::anyhow!("a subscriber for {topic}: {e:?}"))?;
+        let subscriber = dp
+            .create_subscriber(&policies)
+            .map_err(|e| anyhow::anyhow!("a subscriber for {topic}: {e:?}"))?;
         let t = ros_topic(&dp, topic, type_name, &policies)?;
-        let reader = subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&t, Some(policies)).map_err(|e| anyhow::anyhow!("a reader of {topic}: {e:?}"))?;
-        Ok(RawReader { _subscriber: subscriber, reader })
+        let reader = subscriber
+            .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&t, Some(policies))
+            .map_err(|e| anyhow::anyhow!("a reader of {topic}: {e:?}"))?;
+        Ok(RawReader {
+            _subscriber: subscriber,
+            reader,
+        })
     }
 
     /// The next sample already received.
     pub fn take(&self) -> Option<RawCdr> {
         self.reader.drain_read_notifications();
-        self.reader.try_take_one().ok().flatten().map(|cc| cc.sample)
+        self.reader
+            .try_take_one()
+            .ok()
+            .flatten()
+            .map(|cc| cc.sample)
     }
 }

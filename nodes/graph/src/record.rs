@@ -60,12 +60,27 @@ impl Recorder {
         }
         for t in &options.topics {
             if !t.starts_with('/') {
-                return Err(anyhow!("topic {t:?} must be an absolute name (start with /)"));
+                return Err(anyhow!(
+                    "topic {t:?} must be an absolute name (start with /)"
+                ));
             }
         }
         let bag = BagWriter::create(dir)?;
-        let subscriber = node.context.domain_participant().create_subscriber(&QosPolicies::from(&QosProfile::subscription_default())).map_err(|e| anyhow!("creating a subscriber: {e:?}"))?;
-        Ok(Recorder { node, bag, subscriber, readers: Vec::new(), recorded: HashSet::new(), options, last_scan: None, before_clock: 0 })
+        let subscriber = node
+            .context
+            .domain_participant()
+            .create_subscriber(&QosPolicies::from(&QosProfile::subscription_default()))
+            .map_err(|e| anyhow!("creating a subscriber: {e:?}"))?;
+        Ok(Recorder {
+            node,
+            bag,
+            subscriber,
+            readers: Vec::new(),
+            recorded: HashSet::new(),
+            options,
+            last_scan: None,
+            before_clock: 0,
+        })
     }
 
     pub fn node(&self) -> &GraphNode {
@@ -78,22 +93,31 @@ impl Recorder {
     }
 
     fn wanted(&self, topic: &str) -> bool {
-        !self.recorded.contains(topic) && (self.options.all || self.options.topics.iter().any(|t| t == topic))
+        !self.recorded.contains(topic)
+            && (self.options.all || self.options.topics.iter().any(|t| t == topic))
     }
 
     fn scan(&mut self) -> Result<()> {
         let mut offered: BTreeMap<String, Offered> = BTreeMap::new();
         for w in self.node.context.domain_participant().discovered_writers() {
             let data = &w.publication_topic_data;
-            let Some(topic) = ros_topic_name(&data.topic_name) else { continue };
+            let Some(topic) = ros_topic_name(&data.topic_name) else {
+                continue;
+            };
             if !self.wanted(&topic) {
                 continue;
             }
             let Some(type_name) = ros_type_name(&data.type_name) else {
-                tracing::debug!("{topic}: DDS type {} is not a ROS type; not recorded", data.type_name);
+                tracing::debug!(
+                    "{topic}: DDS type {} is not a ROS type; not recorded",
+                    data.type_name
+                );
                 continue;
             };
-            let entry = offered.entry(topic).or_insert(Offered { type_name, qos: Vec::new() });
+            let entry = offered.entry(topic).or_insert(Offered {
+                type_name,
+                qos: Vec::new(),
+            });
             entry.qos.push(QosProfile::from(&data.qos()));
         }
         for (topic, o) in offered {
@@ -105,12 +129,26 @@ impl Recorder {
     fn subscribe(&mut self, topic: &str, offered: &Offered) -> Result<()> {
         let qos = adapted_qos(&offered.qos, READER_DEPTH);
         let policies = QosPolicies::from(&qos);
-        let dds_topic = ros_topic(&self.node.context.domain_participant(), topic, &offered.type_name, &policies)?;
-        let reader = self.subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies)).map_err(|e| anyhow!("reader for {topic}: {e:?}"))?;
-        let channel = self.bag.add_channel(topic, &offered.type_name, None, &offered.qos)?;
+        let dds_topic = ros_topic(
+            &self.node.context.domain_participant(),
+            topic,
+            &offered.type_name,
+            &policies,
+        )?;
+        let reader = self
+            .subscriber
+            .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies))
+            .map_err(|e| anyhow!("reader for {topic}: {e:?}"))?;
+        let channel = self
+            .bag
+            .add_channel(topic, &offered.type_name, None, &offered.qos)?;
         tracing::info!("recording {topic} ({})", offered.type_name);
         self.recorded.insert(topic.to_string());
-        self.readers.push(Reader { topic: topic.to_string(), channel, reader });
+        self.readers.push(Reader {
+            topic: topic.to_string(),
+            channel,
+            reader,
+        });
         Ok(())
     }
 
@@ -130,13 +168,21 @@ impl Recorder {
                 match r.reader.try_take_one() {
                     Ok(Some(cc)) => {
                         let received = timestamp_nanos(cc.receive_instant);
-                        let log_time = if sim_time { self.node.now().to_nanos() } else { received };
+                        let log_time = if sim_time {
+                            self.node.now().to_nanos()
+                        } else {
+                            received
+                        };
                         if log_time == 0 {
                             self.before_clock += 1;
                             continue;
                         }
-                        let publish_time = cc.source_timestamp().map(timestamp_nanos).unwrap_or(received);
-                        self.bag.write(r.channel, log_time, publish_time, &cc.sample.0)?;
+                        let publish_time = cc
+                            .source_timestamp()
+                            .map(timestamp_nanos)
+                            .unwrap_or(received);
+                        self.bag
+                            .write(r.channel, log_time, publish_time, &cc.sample.0)?;
                         n += 1;
                     }
                     Ok(None) => break,
@@ -165,9 +211,14 @@ impl Recorder {
 
     pub fn finish(self) -> Result<BagMetadata> {
         if self.before_clock > 0 {
-            tracing::info!("{} messages came before the first /clock and were not recorded", self.before_clock);
+            tracing::info!(
+                "{} messages came before the first /clock and were not recorded",
+                self.before_clock
+            );
         }
         let path = self.bag.path().to_path_buf();
-        self.bag.finish().with_context(|| format!("closing {}", path.display()))
+        self.bag
+            .finish()
+            .with_context(|| format!("closing {}", path.display()))
     }
 }

@@ -19,8 +19,14 @@ pub struct ServiceSpec {
     pub type_name: &'static str,
 }
 
-pub const GET_SURFACE: ServiceSpec = ServiceSpec { name: "/surface/get_surface", type_name: "nerfpush_msgs/srv/GetSurface" };
-pub const PREDICT_BATCH: ServiceSpec = ServiceSpec { name: "/dynamics/predict", type_name: "nerfpush_msgs/srv/PredictBatch" };
+pub const GET_SURFACE: ServiceSpec = ServiceSpec {
+    name: "/surface/get_surface",
+    type_name: "nerfpush_msgs/srv/GetSurface",
+};
+pub const PREDICT_BATCH: ServiceSpec = ServiceSpec {
+    name: "/dynamics/predict",
+    type_name: "nerfpush_msgs/srv/PredictBatch",
+};
 
 /// Every service of the graph (besides each node's parameter services).
 pub const SERVICES: &[ServiceSpec] = &[GET_SURFACE, PREDICT_BATCH];
@@ -40,9 +46,16 @@ pub fn mapping_for(rmw: Option<&str>) -> ServiceMapping {
 
 /// Splits `/a/b/c` into ros2-client's (namespace `/a/b`, base name `c`).
 pub fn split_name(full: &str) -> Result<Name> {
-    let full = if full.starts_with('/') { full.to_string() } else { format!("/{full}") };
-    let (ns, base) = full.rsplit_once('/').ok_or_else(|| anyhow!("bad name {full:?}"))?;
-    Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| anyhow!("bad name {full:?}: {e:?}"))
+    let full = if full.starts_with('/') {
+        full.to_string()
+    } else {
+        format!("/{full}")
+    };
+    let (ns, base) = full
+        .rsplit_once('/')
+        .ok_or_else(|| anyhow!("bad name {full:?}"))?;
+    Name::new(if ns.is_empty() { "/" } else { ns }, base)
+        .map_err(|e| anyhow!("bad name {full:?}: {e:?}"))
 }
 
 /// `pkg/srv/T` -> ros2-client's service type name.
@@ -54,10 +67,21 @@ fn service_type(type_name: &str) -> Result<ServiceTypeName> {
 }
 
 /// Checks that `Req`/`Resp` are the request and response of `spec`'s type.
-fn check_types<Req: RosMessage + Message, Resp: RosMessage + Message>(spec: ServiceSpec) -> Result<()> {
-    let (req, resp) = (format!("{}_Request", spec.type_name), format!("{}_Response", spec.type_name));
+fn check_types<Req: RosMessage + Message, Resp: RosMessage + Message>(
+    spec: ServiceSpec,
+) -> Result<()> {
+    let (req, resp) = (
+        format!("{}_Request", spec.type_name),
+        format!("{}_Response", spec.type_name),
+    );
     if Req::TYPE_NAME != req || Resp::TYPE_NAME != resp {
-        bail!("service {} is {}, not ({}, {})", spec.name, spec.type_name, Req::TYPE_NAME, Resp::TYPE_NAME);
+        bail!(
+            "service {} is {}, not ({}, {})",
+            spec.name,
+            spec.type_name,
+            Req::TYPE_NAME,
+            Resp::TYPE_NAME
+        );
     }
     Ok(())
 }
@@ -70,29 +94,54 @@ pub struct ServiceClient<Req: Message, Resp: Message> {
 
 impl GraphNode {
     /// A client of a service of the table, its types checked against it.
-    pub fn client<Req: RosMessage + Message, Resp: RosMessage + Message>(&mut self, spec: ServiceSpec) -> Result<ServiceClient<Req, Resp>> {
+    pub fn client<Req: RosMessage + Message, Resp: RosMessage + Message>(
+        &mut self,
+        spec: ServiceSpec,
+    ) -> Result<ServiceClient<Req, Resp>> {
         check_types::<Req, Resp>(spec)?;
         self.client_on(spec.name, spec.type_name)
     }
 
     /// A client of any service: `name` and its type `pkg/srv/T`.
-    pub fn client_on<Req: Message + Clone + 'static, Resp: Message + 'static>(&mut self, name: &str, type_name: &str) -> Result<ServiceClient<Req, Resp>> {
+    pub fn client_on<Req: Message + Clone + 'static, Resp: Message + 'static>(
+        &mut self,
+        name: &str,
+        type_name: &str,
+    ) -> Result<ServiceClient<Req, Resp>> {
         let qos = default_qos();
         let resolved = self.resolve(name, NameKind::Service)?;
         let inner = self
             .node
-            .create_client::<Req, Resp>(mapping_from_env(), &split_name(&resolved)?, &service_type(type_name)?, qos.clone(), qos)
+            .create_client::<Req, Resp>(
+                mapping_from_env(),
+                &split_name(&resolved)?,
+                &service_type(type_name)?,
+                qos.clone(),
+                qos,
+            )
             .map_err(|e| anyhow!("creating a client of {name}: {e:?}"))?;
-        Ok(ServiceClient { inner, name: name.to_string() })
+        Ok(ServiceClient {
+            inner,
+            name: name.to_string(),
+        })
     }
 
     /// A server of a service of the table, its types checked against it.
-    pub fn server<Req: RosMessage + Message, Resp: RosMessage + Message>(&mut self, spec: ServiceSpec) -> Result<Server<Req, Resp>> {
+    pub fn server<Req: RosMessage + Message, Resp: RosMessage + Message>(
+        &mut self,
+        spec: ServiceSpec,
+    ) -> Result<Server<Req, Resp>> {
         check_types::<Req, Resp>(spec)?;
         let qos = default_qos();
         let resolved = self.resolve(spec.name, NameKind::Service)?;
         self.node
-            .create_server::<Req, Resp>(mapping_from_env(), &split_name(&resolved)?, &service_type(spec.type_name)?, qos.clone(), qos)
+            .create_server::<Req, Resp>(
+                mapping_from_env(),
+                &split_name(&resolved)?,
+                &service_type(spec.type_name)?,
+                qos.clone(),
+                qos,
+            )
             .map_err(|e| anyhow!("creating the server of {}: {e:?}", spec.name))
     }
 }
@@ -122,12 +171,20 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
     pub fn call(&self, node: &GraphNode, req: Req, timeout: Duration) -> Result<Resp> {
         let deadline = Instant::now() + timeout;
         if !self.wait_for_service(node, timeout) {
-            bail!("no server of {} within {:.1} s", self.name, timeout.as_secs_f64());
+            bail!(
+                "no server of {} within {:.1} s",
+                self.name,
+                timeout.as_secs_f64()
+            );
         }
         let mut sent = Vec::new();
         let mut patience = Duration::from_millis(500);
         while Instant::now() < deadline {
-            sent.push(self.inner.send_request(req.clone()).map_err(|e| anyhow!("sending a request to {}: {e:?}", self.name))?);
+            sent.push(
+                self.inner
+                    .send_request(req.clone())
+                    .map_err(|e| anyhow!("sending a request to {}: {e:?}", self.name))?,
+            );
             let resend = (Instant::now() + patience).min(deadline);
             patience *= 2;
             while Instant::now() < resend {
@@ -140,22 +197,44 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                 }
             }
         }
-        bail!("no response from {} within {:.1} s ({} requests sent)", self.name, timeout.as_secs_f64(), sent.len())
+        bail!(
+            "no response from {} within {:.1} s ({} requests sent)",
+            self.name,
+            timeout.as_secs_f64(),
+            sent.len()
+        )
     }
 
     /// Sends every request at once and waits for all the responses (in the requests' order):
     /// the round trips overlap. A request unanswered for 0.5, 1, 2, ... s is sent again, as in
     /// [`Self::call`].
-    pub fn call_many(&self, node: &GraphNode, reqs: Vec<Req>, timeout: Duration) -> Result<Vec<Resp>> {
+    pub fn call_many(
+        &self,
+        node: &GraphNode,
+        reqs: Vec<Req>,
+        timeout: Duration,
+    ) -> Result<Vec<Resp>> {
         let deadline = Instant::now() + timeout;
         if !self.wait_for_service(node, timeout) {
-            bail!("no server of {} within {:.1} s", self.name, timeout.as_secs_f64());
+            bail!(
+                "no server of {} within {:.1} s",
+                self.name,
+                timeout.as_secs_f64()
+            );
         }
-        let send = |r: &Req| self.inner.send_request(r.clone()).map_err(|e| anyhow!("sending a request to {}: {e:?}", self.name));
+        let send = |r: &Req| {
+            self.inner
+                .send_request(r.clone())
+                .map_err(|e| anyhow!("sending a request to {}: {e:?}", self.name))
+        };
         // For each request: the ids of its copies, and when to send it again.
         let mut pending: Vec<(Vec<_>, Instant, Duration)> = Vec::with_capacity(reqs.len());
         for r in &reqs {
-            pending.push((vec![send(r)?], Instant::now() + Duration::from_millis(500), Duration::from_millis(500)));
+            pending.push((
+                vec![send(r)?],
+                Instant::now() + Duration::from_millis(500),
+                Duration::from_millis(500),
+            ));
         }
         let mut out: Vec<Option<Resp>> = (0..reqs.len()).map(|_| None).collect();
         let mut left = reqs.len();
@@ -172,7 +251,13 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                 Ok(None) => {
                     let now = Instant::now();
                     if now >= deadline {
-                        bail!("{} of {} responses from {} missing after {:.1} s", left, reqs.len(), self.name, timeout.as_secs_f64());
+                        bail!(
+                            "{} of {} responses from {} missing after {:.1} s",
+                            left,
+                            reqs.len(),
+                            self.name,
+                            timeout.as_secs_f64()
+                        );
                     }
                     for (k, (ids, resend, patience)) in pending.iter_mut().enumerate() {
                         if out[k].is_none() && now >= *resend {
@@ -186,13 +271,20 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                 Err(e) => bail!("a malformed response from {}: {e:?}", self.name),
             }
         }
-        Ok(out.into_iter().map(|r| r.expect("every response arrived")).collect())
+        Ok(out
+            .into_iter()
+            .map(|r| r.expect("every response arrived"))
+            .collect())
     }
 }
 
 /// Waits until `client` has matched a server's request reader and response writer, or `timeout`
 /// passes.
-pub fn wait_for_service<Req: Message + 'static, Resp: Message + 'static>(client: &Client<Req, Resp>, node: &GraphNode, timeout: Duration) -> bool {
+pub fn wait_for_service<Req: Message + 'static, Resp: Message + 'static>(
+    client: &Client<Req, Resp>,
+    node: &GraphNode,
+    timeout: Duration,
+) -> bool {
     let deadline = Instant::now() + timeout;
     let mut wait = Box::pin(client.wait_for_service(&node.node));
     loop {
@@ -233,8 +325,12 @@ fn raw_value(v: &ParamValue) -> raw::ParameterValue {
         ParamValue::Bool(b) => (r.ptype, r.boolean_value) = (raw::ParameterType::BOOL, *b),
         ParamValue::Integer(i) => (r.ptype, r.int_value) = (raw::ParameterType::INTEGER, *i),
         ParamValue::Double(d) => (r.ptype, r.double_value) = (raw::ParameterType::DOUBLE, *d),
-        ParamValue::String(s) => (r.ptype, r.string_value) = (raw::ParameterType::STRING, s.clone()),
-        ParamValue::DoubleArray(a) => (r.ptype, r.double_array) = (raw::ParameterType::DOUBLE_ARRAY, a.clone()),
+        ParamValue::String(s) => {
+            (r.ptype, r.string_value) = (raw::ParameterType::STRING, s.clone())
+        }
+        ParamValue::DoubleArray(a) => {
+            (r.ptype, r.double_array) = (raw::ParameterType::DOUBLE_ARRAY, a.clone())
+        }
     }
     r
 }
@@ -248,15 +344,32 @@ pub struct ParameterClient {
 impl ParameterClient {
     pub fn new(node: &mut GraphNode, target: &str) -> Result<ParameterClient> {
         let name = format!("{}/set_parameters", target.trim_end_matches('/'));
-        Ok(ParameterClient { client: node.client_on(&name, "rcl_interfaces/srv/SetParameters")? })
+        Ok(ParameterClient {
+            client: node.client_on(&name, "rcl_interfaces/srv/SetParameters")?,
+        })
     }
 
     /// Sets one parameter: `Ok(Ok(()))` when the node took it, `Ok(Err(reason))` when it
     /// refused it, `Err` when it did not answer.
-    pub fn set(&self, node: &GraphNode, name: &str, value: &ParamValue, timeout: Duration) -> Result<Result<(), String>> {
-        let req = SetParametersRequest { parameter: vec![raw::Parameter { name: name.to_string(), value: raw_value(value) }] };
+    pub fn set(
+        &self,
+        node: &GraphNode,
+        name: &str,
+        value: &ParamValue,
+        timeout: Duration,
+    ) -> Result<Result<(), String>> {
+        let req = SetParametersRequest {
+            parameter: vec![raw::Parameter {
+                name: name.to_string(),
+                value: raw_value(value),
+            }],
+        };
         let resp = self.client.call(node, req, timeout)?;
-        let r = resp.results.into_iter().next().ok_or_else(|| anyhow!("{} answered with no result", self.client.name()))?;
+        let r = resp
+            .results
+            .into_iter()
+            .next()
+            .ok_or_else(|| anyhow!("{} answered with no result", self.client.name()))?;
         Ok(if r.successful { Ok(()) } else { Err(r.reason) })
     }
 }
@@ -267,21 +380,35 @@ mod tests {
 
     #[test]
     fn names_split_into_namespace_and_base() {
-        assert_eq!(split_name("/surface/get_surface").unwrap(), Name::new("/surface", "get_surface").unwrap());
-        assert_eq!(split_name("/panda_sim/set_parameters").unwrap(), Name::new("/panda_sim", "set_parameters").unwrap());
+        assert_eq!(
+            split_name("/surface/get_surface").unwrap(),
+            Name::new("/surface", "get_surface").unwrap()
+        );
+        assert_eq!(
+            split_name("/panda_sim/set_parameters").unwrap(),
+            Name::new("/panda_sim", "set_parameters").unwrap()
+        );
         assert_eq!(split_name("/x").unwrap(), Name::new("/", "x").unwrap());
     }
 
     #[test]
     fn the_mapping_follows_the_rmw() {
         assert_eq!(mapping_for(None), ServiceMapping::Enhanced);
-        assert_eq!(mapping_for(Some("rmw_fastrtps_cpp")), ServiceMapping::Enhanced);
-        assert_eq!(mapping_for(Some("rmw_cyclonedds_cpp")), ServiceMapping::Cyclone);
+        assert_eq!(
+            mapping_for(Some("rmw_fastrtps_cpp")),
+            ServiceMapping::Enhanced
+        );
+        assert_eq!(
+            mapping_for(Some("rmw_cyclonedds_cpp")),
+            ServiceMapping::Cyclone
+        );
     }
 
     #[test]
     fn service_types_are_checked_against_the_table() {
-        use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PredictBatchRequest, PredictBatchResponse};
+        use nerfpush_msgs::{
+            GetSurfaceRequest, GetSurfaceResponse, PredictBatchRequest, PredictBatchResponse,
+        };
         assert!(check_types::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE).is_ok());
         assert!(check_types::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH).is_ok());
         let e = check_types::<GetSurfaceRequest, GetSurfaceResponse>(PREDICT_BATCH).unwrap_err();

@@ -8,18 +8,31 @@ use std::time::{Duration, Instant};
 /// A domain of the test's own (leased until the lease is dropped), localhost only.
 fn settings() -> (graph::DomainLease, DdsSettings) {
     let lease = graph::DomainLease::for_test();
-    let s = DdsSettings { domain_id: lease.id(), range: DiscoveryRange::Localhost };
+    let s = DdsSettings {
+        domain_id: lease.id(),
+        range: DiscoveryRange::Localhost,
+    };
     (lease, s)
 }
 
 #[test]
 fn typed_pose2d_goes_between_two_contexts() {
     let (_domain, s) = settings();
-    let mut a = GraphNode::with_context(s.context().unwrap(), "test_talker", &NodeConfig::default()).unwrap();
-    let mut b = GraphNode::with_context(s.context().unwrap(), "test_listener", &NodeConfig::default()).unwrap();
+    let mut a =
+        GraphNode::with_context(s.context().unwrap(), "test_talker", &NodeConfig::default())
+            .unwrap();
+    let mut b = GraphNode::with_context(
+        s.context().unwrap(),
+        "test_listener",
+        &NodeConfig::default(),
+    )
+    .unwrap();
     let publisher = a.publisher::<Pose2D>(OBJECT_POSE2D).unwrap();
     let mut sub = b.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
-    assert!(wait_for_subscribers(&a, &publisher, 1, Duration::from_secs(20)), "no match within 20 s");
+    assert!(
+        wait_for_subscribers(&a, &publisher, 1, Duration::from_secs(20)),
+        "no match within 20 s"
+    );
     std::thread::sleep(Duration::from_millis(200));
     publisher.publish(Pose2D::new(0.5, 0.1, f64::NAN)).unwrap();
     publisher.publish(Pose2D::new(0.5, 0.1, 0.2)).unwrap();
@@ -31,21 +44,39 @@ fn typed_pose2d_goes_between_two_contexts() {
 #[test]
 fn wrong_type_for_a_table_topic_is_refused() {
     let (_domain, s) = settings();
-    let mut a = GraphNode::with_context(s.context().unwrap(), "test_wrong", &NodeConfig::default()).unwrap();
-    let e = a.publisher::<Clock>(OBJECT_POSE2D).err().unwrap().to_string();
+    let mut a = GraphNode::with_context(s.context().unwrap(), "test_wrong", &NodeConfig::default())
+        .unwrap();
+    let e = a
+        .publisher::<Clock>(OBJECT_POSE2D)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("carries geometry_msgs/msg/Pose2D"), "{e}");
 }
 
 #[test]
 fn use_sim_time_follows_clock() {
     let (_domain, s) = settings();
-    let mut sim = GraphNode::with_context(s.context().unwrap(), "test_sim", &NodeConfig::default()).unwrap();
-    let node = GraphNode::with_context(s.context().unwrap(), "test_sim_user", &NodeConfig { use_sim_time: true }).unwrap();
+    let mut sim =
+        GraphNode::with_context(s.context().unwrap(), "test_sim", &NodeConfig::default()).unwrap();
+    let node = GraphNode::with_context(
+        s.context().unwrap(),
+        "test_sim_user",
+        &NodeConfig { use_sim_time: true },
+    )
+    .unwrap();
     let clock = sim.publisher::<Clock>(CLOCK).unwrap();
-    let target = Time { sec: 1234, nanosec: 5678 };
+    let target = Time {
+        sec: 1234,
+        nanosec: 5678,
+    };
     let deadline = Instant::now() + Duration::from_secs(20);
     while Instant::now() < deadline && node.now() != target {
-        clock.publish(Clock { clock: target.clone() }).unwrap();
+        clock
+            .publish(Clock {
+                clock: target.clone(),
+            })
+            .unwrap();
         std::thread::sleep(Duration::from_millis(50));
     }
     assert_eq!(node.now(), target);
@@ -65,18 +96,46 @@ fn play_reaches_a_waiting_subscriber_from_the_first_message() {
     let dir = tmp.path().join("poses");
     let n = 50;
     let mut w = BagWriter::create(&dir).unwrap();
-    let ch = w.add_channel(OBJECT_POSE2D.name, Pose2D::TYPE_NAME, None, &[default_qos()]).unwrap();
+    let ch = w
+        .add_channel(
+            OBJECT_POSE2D.name,
+            Pose2D::TYPE_NAME,
+            None,
+            &[default_qos()],
+        )
+        .unwrap();
     for i in 0..n {
         let t = 1_000_000_000 + i as i64 * 5_000_000;
-        w.write(ch, t, t, &cdr::to_cdr(&Pose2D::new(i as f64, 0.0, 0.0)).unwrap()).unwrap();
+        w.write(
+            ch,
+            t,
+            t,
+            &cdr::to_cdr(&Pose2D::new(i as f64, 0.0, 0.0)).unwrap(),
+        )
+        .unwrap();
     }
     w.finish().unwrap();
     let (_domain, s) = settings();
-    let mut waiting = GraphNode::with_context(s.context().unwrap(), "test_waiting", &NodeConfig::default()).unwrap();
+    let mut waiting =
+        GraphNode::with_context(s.context().unwrap(), "test_waiting", &NodeConfig::default())
+            .unwrap();
     // Deep enough to hold the whole bag: what is missing never came.
-    let mut sub = waiting.subscription_on::<Pose2D>(OBJECT_POSE2D.name, graph::qos::adapted_qos(&[default_qos()], 1000)).unwrap();
-    let mut player = GraphNode::with_context(s.context().unwrap(), "test_player", &NodeConfig::default()).unwrap();
-    let stats = play(&mut player, &BagReader::open(&dir).unwrap(), &PlayOptions::default(), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    let mut sub = waiting
+        .subscription_on::<Pose2D>(
+            OBJECT_POSE2D.name,
+            graph::qos::adapted_qos(&[default_qos()], 1000),
+        )
+        .unwrap();
+    let mut player =
+        GraphNode::with_context(s.context().unwrap(), "test_player", &NodeConfig::default())
+            .unwrap();
+    let stats = play(
+        &mut player,
+        &BagReader::open(&dir).unwrap(),
+        &PlayOptions::default(),
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap();
     assert_eq!(stats.published, n as u64);
     let mut got = Vec::new();
     while let Some((m, _)) = sub.recv_timeout(Duration::from_secs(2)) {

@@ -7,7 +7,10 @@ use clap::Parser;
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "mppi", about = "MPPI over the learned push dynamics: /goal_pose and /push_to_goal")]
+#[command(
+    name = "mppi",
+    about = "MPPI over the learned push dynamics: /goal_pose and /push_to_goal"
+)]
 pub struct Args {
     /// The dynamics model to roll out through in process (the fast path): the directory the
     /// dynamics node serves.
@@ -81,6 +84,10 @@ impl Args {
         if !(cfg.r_g.is_finite() && cfg.r_g > 0.0) {
             return Err(anyhow!("r_g = {} is not a radius", cfg.r_g));
         }
-        Ok(Resolved { mppi: cfg, episode, local })
+        Ok(Resolved {
+            mppi: cfg,
+            episode,
+            local,
+        })
     }
 }

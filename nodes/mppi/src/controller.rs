@@ -14,7 +14,12 @@ use serde::{Deserialize, Serialize};
 /// A dynamics model MPPI rolls out through.
 pub trait Model {
     /// The next state of each (state, action) pair, into `next`.
-    fn step(&mut self, states: &[Pose2], actions: &[PushAction], next: &mut [Pose2]) -> Result<(), String>;
+    fn step(
+        &mut self,
+        states: &[Pose2],
+        actions: &[PushAction],
+        next: &mut [Pose2],
+    ) -> Result<(), String>;
 
     /// Whether the next state is the state composed with a motion of the action alone (the
     /// absolute model): then all K x H actions go through the model in one batch.
@@ -24,7 +29,12 @@ pub trait Model {
 }
 
 impl Model for dynamics::Predictor {
-    fn step(&mut self, states: &[Pose2], actions: &[PushAction], next: &mut [Pose2]) -> Result<(), String> {
+    fn step(
+        &mut self,
+        states: &[Pose2],
+        actions: &[PushAction],
+        next: &mut [Pose2],
+    ) -> Result<(), String> {
         self.predict_into(states, actions, next);
         Ok(())
     }
@@ -106,7 +116,8 @@ impl Reach {
     fn new(contour: &Contour) -> Option<Reach> {
         let bins = (0..REACH_BINS)
             .map(|b| {
-                let phi = -std::f64::consts::PI + (b as f64 + 0.5) * std::f64::consts::TAU / REACH_BINS as f64;
+                let phi = -std::f64::consts::PI
+                    + (b as f64 + 0.5) * std::f64::consts::TAU / REACH_BINS as f64;
                 planar::action::contact_index(contour, phi).map(|k| {
                     let p = contour.points()[k];
                     (p, (-p[1]).atan2(-p[0]))
@@ -118,7 +129,9 @@ impl Reach {
 
     /// Whether the arm can make `a` with the object at `x`.
     fn reachable(&self, x: &Pose2, a: &PushAction) -> bool {
-        let b = (((a.phi + std::f64::consts::PI) / std::f64::consts::TAU * REACH_BINS as f64) as usize).min(REACH_BINS - 1);
+        let b = (((a.phi + std::f64::consts::PI) / std::f64::consts::TAU * REACH_BINS as f64)
+            as usize)
+            .min(REACH_BINS - 1);
         let (p, to_com) = self.bins[b];
         let c = x.transform_point(p);
         let (sin, cos) = (x.theta + to_com + a.theta).sin_cos();
@@ -133,7 +146,12 @@ impl Reach {
 /// The noise seed of an episode towards `goal` (FNV-1a over the seed's and the goal's bits).
 pub fn episode_seed(seed: u64, goal: &Pose2) -> u64 {
     let mut h: u64 = 0xcbf29ce484222325;
-    for word in [seed, goal.x.to_bits(), goal.y.to_bits(), goal.theta.to_bits()] {
+    for word in [
+        seed,
+        goal.x.to_bits(),
+        goal.y.to_bits(),
+        goal.theta.to_bits(),
+    ] {
         for b in word.to_le_bytes() {
             h ^= b as u64;
             h = h.wrapping_mul(0x100000001b3);
@@ -169,7 +187,11 @@ pub struct Plan {
 }
 
 fn clamp(a: PushAction) -> PushAction {
-    PushAction { phi: wrap_angle(a.phi), theta: a.theta.clamp(THETA_RANGE[0], THETA_RANGE[1]), length_fraction: a.length_fraction.clamp(LENGTH_RANGE[0], LENGTH_RANGE[1]) }
+    PushAction {
+        phi: wrap_angle(a.phi),
+        theta: a.theta.clamp(THETA_RANGE[0], THETA_RANGE[1]),
+        length_fraction: a.length_fraction.clamp(LENGTH_RANGE[0], LENGTH_RANGE[1]),
+    }
 }
 
 impl Mppi {
@@ -205,7 +227,9 @@ impl Mppi {
     /// the plan starts over. [`Mppi::moved`] forgets them.
     pub fn refused(&mut self, a: PushAction) {
         self.refused.push(a);
-        self.nominal.iter_mut().for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
+        self.nominal
+            .iter_mut()
+            .for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
     }
 
     /// The object moved: refusals from the old pose no longer say anything.
@@ -214,7 +238,9 @@ impl Mppi {
     }
 
     fn like_refused(&self, a: &PushAction) -> bool {
-        self.refused.iter().any(|r| wrap_angle(a.phi - r.phi).abs() < 0.35 && (a.theta - r.theta).abs() < 0.5)
+        self.refused
+            .iter()
+            .any(|r| wrap_angle(a.phi - r.phi).abs() < 0.35 && (a.theta - r.theta).abs() < 0.5)
     }
 
     /// A new episode towards `goal`: the plan starts over, and the noise stream restarts from a
@@ -222,7 +248,9 @@ impl Mppi {
     /// its start and the models, not on the episodes that came before it.
     pub fn reset(&mut self, goal: &Pose2) {
         self.refused.clear();
-        self.nominal.iter_mut().for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
+        self.nominal
+            .iter_mut()
+            .for_each(|a| *a = PushAction::new(0.0, 0.0, 0.5));
         self.rng = StdRng::seed_from_u64(episode_seed(self.cfg.seed, goal));
     }
 
@@ -259,7 +287,11 @@ impl Mppi {
                         }
                     }
                     x = x.compose(&self.motion[s * h + t]);
-                    let w = if t + 1 == h { self.cfg.terminal_weight } else { 1.0 };
+                    let w = if t + 1 == h {
+                        self.cfg.terminal_weight
+                    } else {
+                        1.0
+                    };
                     self.costs[s] += w * cost(&x, goal, r_g);
                 }
             }
@@ -276,7 +308,11 @@ impl Mppi {
                     }
                 }
                 model.step(&self.states, &step_actions, &mut self.next)?;
-                let w = if t + 1 == h { self.cfg.terminal_weight } else { 1.0 };
+                let w = if t + 1 == h {
+                    self.cfg.terminal_weight
+                } else {
+                    1.0
+                };
                 for s in 0..k {
                     if t == 0 && idle(&self.states[s].inverse().compose(&self.next[s])) {
                         self.costs[s] += self.cfg.idle_penalty;
@@ -296,11 +332,29 @@ impl Mppi {
         for s in 0..k {
             for t in 0..h {
                 // The first sample is the plan itself.
-                let e = if s == 0 { [0.0; 3] } else { [0, 1, 2].map(|j| sigma[j] * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut self.rng)) };
+                let e = if s == 0 {
+                    [0.0; 3]
+                } else {
+                    [0, 1, 2].map(|j| {
+                        sigma[j]
+                            * <StandardNormal as Distribution<f64>>::sample(
+                                &StandardNormal,
+                                &mut self.rng,
+                            )
+                    })
+                };
                 let n = self.nominal[t];
-                let a = clamp(PushAction { phi: n.phi + e[0], theta: n.theta + e[1], length_fraction: n.length_fraction + e[2] });
+                let a = clamp(PushAction {
+                    phi: n.phi + e[0],
+                    theta: n.theta + e[1],
+                    length_fraction: n.length_fraction + e[2],
+                });
                 // The noise actually applied, after wrapping and clamping.
-                self.noise[s * h + t] = [wrap_angle(a.phi - n.phi), a.theta - n.theta, a.length_fraction - n.length_fraction];
+                self.noise[s * h + t] = [
+                    wrap_angle(a.phi - n.phi),
+                    a.theta - n.theta,
+                    a.length_fraction - n.length_fraction,
+                ];
                 self.actions[s * h + t] = a;
             }
         }
@@ -323,13 +377,22 @@ impl Mppi {
         }
         for t in 0..h {
             let n = self.nominal[t];
-            self.nominal[t] = clamp(PushAction { phi: n.phi + step[t][0] / total, theta: n.theta + step[t][1] / total, length_fraction: n.length_fraction + step[t][2] / total });
+            self.nominal[t] = clamp(PushAction {
+                phi: n.phi + step[t][0] / total,
+                theta: n.theta + step[t][1] / total,
+                length_fraction: n.length_fraction + step[t][2] / total,
+            });
         }
         Ok(best)
     }
 
     /// The cost and end of the nominal plan from `x0`.
-    pub fn evaluate(&mut self, model: &mut dyn Model, x0: &Pose2, goal: &Pose2) -> Result<(f64, Pose2), String> {
+    pub fn evaluate(
+        &mut self,
+        model: &mut dyn Model,
+        x0: &Pose2,
+        goal: &Pose2,
+    ) -> Result<(f64, Pose2), String> {
         let mut x = *x0;
         let mut c = 0.0;
         let h = self.nominal.len();
@@ -337,13 +400,22 @@ impl Mppi {
             let mut next = [Pose2::IDENTITY];
             model.step(&[x], &[*a], &mut next)?;
             x = next[0];
-            c += if t + 1 == h { self.cfg.terminal_weight } else { 1.0 } * cost(&x, goal, self.cfg.r_g);
+            c += if t + 1 == h {
+                self.cfg.terminal_weight
+            } else {
+                1.0
+            } * cost(&x, goal, self.cfg.r_g);
         }
         Ok((c, x))
     }
 
     /// The push to make now from `x0` towards `goal`; the plan then moves on one push.
-    pub fn command(&mut self, model: &mut dyn Model, x0: &Pose2, goal: &Pose2) -> Result<Plan, String> {
+    pub fn command(
+        &mut self,
+        model: &mut dyn Model,
+        x0: &Pose2,
+        goal: &Pose2,
+    ) -> Result<Plan, String> {
         let mut best_cost = f64::INFINITY;
         for _ in 0..self.cfg.iterations.max(1) {
             best_cost = best_cost.min(self.update(model, x0, goal)?);
@@ -353,7 +425,12 @@ impl Mppi {
         self.nominal.rotate_left(1);
         let last = self.nominal.len() - 1;
         self.nominal[last] = PushAction::new(0.0, 0.0, 0.5);
-        Ok(Plan { action, cost, predicted_end, best_cost })
+        Ok(Plan {
+            action,
+            cost,
+            predicted_end,
+            best_cost,
+        })
     }
 }
 
@@ -364,11 +441,20 @@ mod tests {
     /// A push moves the object away from the contact, along the push, by 0.8 of its length.
     pub struct Law;
     impl Model for Law {
-        fn step(&mut self, states: &[Pose2], actions: &[PushAction], next: &mut [Pose2]) -> Result<(), String> {
+        fn step(
+            &mut self,
+            states: &[Pose2],
+            actions: &[PushAction],
+            next: &mut [Pose2],
+        ) -> Result<(), String> {
             for ((s, a), n) in states.iter().zip(actions).zip(next.iter_mut()) {
                 let dir = a.phi + std::f64::consts::PI + a.theta;
                 let d = 0.08 * a.length_fraction;
-                *n = s.compose(&Pose2::new(d * dir.cos(), d * dir.sin(), 0.5 * a.theta * a.length_fraction));
+                *n = s.compose(&Pose2::new(
+                    d * dir.cos(),
+                    d * dir.sin(),
+                    0.5 * a.theta * a.length_fraction,
+                ));
             }
             Ok(())
         }
@@ -399,20 +485,32 @@ mod tests {
         // Near the far edge, the goal towards the robot: the straight push comes down beyond reach.
         let (x0, goal) = (Pose2::new(0.765, 0.0, 0.0), Pose2::new(0.64, 0.0, 0.0));
         let reach = Reach::new(&square()).unwrap();
-        let mut blind = Mppi::new(MppiConfig { samples: 500, ..MppiConfig::default() });
+        let mut blind = Mppi::new(MppiConfig {
+            samples: 500,
+            ..MppiConfig::default()
+        });
         let a = blind.command(&mut Law, &x0, &goal).unwrap().action;
         assert!(!reach.reachable(&x0, &a), "{a:?}");
-        let mut seeing = Mppi::new(MppiConfig { samples: 500, ..MppiConfig::default() });
+        let mut seeing = Mppi::new(MppiConfig {
+            samples: 500,
+            ..MppiConfig::default()
+        });
         seeing.set_contour(Some(&square()));
         let plan = seeing.command(&mut Law, &x0, &goal).unwrap();
         assert!(reach.reachable(&x0, &plan.action), "{plan:?}");
         // And it still makes progress towards the goal.
-        assert!(plan.predicted_end.distance(&goal) < x0.distance(&goal), "{plan:?}");
+        assert!(
+            plan.predicted_end.distance(&goal) < x0.distance(&goal),
+            "{plan:?}"
+        );
     }
 
     #[test]
     fn mppi_pushes_a_modelled_object_to_a_goal_pose() {
-        let mut m = Mppi::new(MppiConfig { samples: 400, ..MppiConfig::default() });
+        let mut m = Mppi::new(MppiConfig {
+            samples: 400,
+            ..MppiConfig::default()
+        });
         let goal = Pose2::new(0.65, 0.1, 0.8);
         let mut x = Pose2::new(0.5, 0.0, 0.0);
         let mut used = 0;
@@ -424,26 +522,50 @@ mod tests {
             x = next[0];
             used += 1;
         }
-        assert!(x.distance(&goal) <= 0.02 && x.angle_distance(&goal) <= 0.1, "after {used} pushes at {x:?}");
+        assert!(
+            x.distance(&goal) <= 0.02 && x.angle_distance(&goal) <= 0.1,
+            "after {used} pushes at {x:?}"
+        );
     }
 
     #[test]
     fn the_same_seed_gives_the_same_commands_and_state_free_rollouts_match_stepped_ones() {
         let goal = Pose2::new(0.6, -0.1, -0.5);
         let x = Pose2::new(0.5, 0.0, 0.3);
-        let (mut a, mut b) = (Mppi::new(MppiConfig::default()), Mppi::new(MppiConfig::default()));
+        let (mut a, mut b) = (
+            Mppi::new(MppiConfig::default()),
+            Mppi::new(MppiConfig::default()),
+        );
         for _ in 0..3 {
-            assert_eq!(a.command(&mut Law, &x, &goal).unwrap(), b.command(&mut Law, &x, &goal).unwrap());
+            assert_eq!(
+                a.command(&mut Law, &x, &goal).unwrap(),
+                b.command(&mut Law, &x, &goal).unwrap()
+            );
         }
         /// The same law, rolled step by step.
         struct Stepped;
         impl Model for Stepped {
-            fn step(&mut self, s: &[Pose2], a: &[PushAction], n: &mut [Pose2]) -> Result<(), String> {
+            fn step(
+                &mut self,
+                s: &[Pose2],
+                a: &[PushAction],
+                n: &mut [Pose2],
+            ) -> Result<(), String> {
                 Law.step(s, a, n)
             }
         }
-        let (mut c, mut d) = (Mppi::new(MppiConfig::default()), Mppi::new(MppiConfig::default()));
-        let (pc, pd) = (c.command(&mut Law, &x, &goal).unwrap(), d.command(&mut Stepped, &x, &goal).unwrap());
-        assert!((pc.action.phi - pd.action.phi).abs() < 1e-9 && (pc.best_cost - pd.best_cost).abs() < 1e-9, "{pc:?} {pd:?}");
+        let (mut c, mut d) = (
+            Mppi::new(MppiConfig::default()),
+            Mppi::new(MppiConfig::default()),
+        );
+        let (pc, pd) = (
+            c.command(&mut Law, &x, &goal).unwrap(),
+            d.command(&mut Stepped, &x, &goal).unwrap(),
+        );
+        assert!(
+            (pc.action.phi - pd.action.phi).abs() < 1e-9
+                && (pc.best_cost - pd.best_cost).abs() < 1e-9,
+            "{pc:?} {pd:?}"
+        );
     }
 }

@@ -3,7 +3,9 @@
 //! sends it as a request, waits for its result, and ends when the object is within tolerance
 //! (succeeded), when the push budget is spent (failed), or when it is canceled or replaced.
 use crate::controller::{Model, Mppi};
-use nerfpush_msgs::{ControllerStatus, Header, PushCommand, PushResult, PushToGoalFeedback, PushToGoalResult, Time};
+use nerfpush_msgs::{
+    ControllerStatus, Header, PushCommand, PushResult, PushToGoalFeedback, PushToGoalResult, Time,
+};
 use planar::{Pose2, PushAction, OBJECT_WORKSPACE, TABLE};
 use serde::{Deserialize, Serialize};
 
@@ -19,7 +21,12 @@ pub struct EpisodeConfig {
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
-        EpisodeConfig { max_pushes: 30, position_tolerance_m: 0.02, angle_tolerance_rad: 0.1, max_refusals: 10 }
+        EpisodeConfig {
+            max_pushes: 30,
+            position_tolerance_m: 0.02,
+            angle_tolerance_rad: 0.1,
+            max_refusals: 10,
+        }
     }
 }
 
@@ -58,13 +65,22 @@ struct Episode {
 /// Refuses a goal that is not finite, off the table or outside the object workspace.
 pub fn check_goal(goal: &Pose2) -> Result<(), String> {
     if !goal.is_finite() {
-        return Err(format!("the goal ({}, {}, {}) has a number that is not finite", goal.x, goal.y, goal.theta));
+        return Err(format!(
+            "the goal ({}, {}, {}) has a number that is not finite",
+            goal.x, goal.y, goal.theta
+        ));
     }
     if !TABLE.contains(goal.x, goal.y) {
-        return Err(format!("the goal ({:.3}, {:.3}) is off the table", goal.x, goal.y));
+        return Err(format!(
+            "the goal ({:.3}, {:.3}) is off the table",
+            goal.x, goal.y
+        ));
     }
     if !OBJECT_WORKSPACE.contains(goal.x, goal.y) {
-        return Err(format!("the goal ({:.3}, {:.3}) is out of reach: outside the workspace {OBJECT_WORKSPACE}", goal.x, goal.y));
+        return Err(format!(
+            "the goal ({:.3}, {:.3}) is out of reach: outside the workspace {OBJECT_WORKSPACE}",
+            goal.x, goal.y
+        ));
     }
     Ok(())
 }
@@ -82,7 +98,15 @@ pub struct Controller {
 
 impl Controller {
     pub fn new(mppi: Mppi, defaults: EpisodeConfig) -> Controller {
-        Controller { mppi, defaults, episode: None, episodes: 0, next_push_id: 1, last: None, pose: None }
+        Controller {
+            mppi,
+            defaults,
+            episode: None,
+            episodes: 0,
+            next_push_id: 1,
+            last: None,
+            pose: None,
+        }
     }
 
     pub fn running(&self) -> bool {
@@ -109,37 +133,90 @@ impl Controller {
     pub fn status(&self, stamp: Time) -> ControllerStatus {
         match (&self.episode, &self.last) {
             (Some(e), _) => self.status_of(e, ControllerStatus::RUNNING, "", stamp),
-            (None, Some(s)) => ControllerStatus { header: Header::new(stamp, "world"), ..s.clone() },
-            (None, None) => ControllerStatus { header: Header::new(stamp, "world"), state: ControllerStatus::IDLE, ..Default::default() },
+            (None, Some(s)) => ControllerStatus {
+                header: Header::new(stamp, "world"),
+                ..s.clone()
+            },
+            (None, None) => ControllerStatus {
+                header: Header::new(stamp, "world"),
+                state: ControllerStatus::IDLE,
+                ..Default::default()
+            },
         }
     }
 
     fn finish(&mut self, state: u8, reason: String, stamp: Time) -> Vec<Output> {
-        let Some(e) = self.episode.take() else { return Vec::new() };
+        let Some(e) = self.episode.take() else {
+            return Vec::new();
+        };
         let s = self.status_of(&e, state, &reason, stamp);
         self.last = Some(s.clone());
-        let result = PushToGoalResult { state, reason, final_pose: s.pose.clone(), position_error_m: s.position_error_m, angle_error_rad: s.angle_error_rad, pushes_used: s.pushes_used };
+        let result = PushToGoalResult {
+            state,
+            reason,
+            final_pose: s.pose.clone(),
+            position_error_m: s.position_error_m,
+            angle_error_rad: s.angle_error_rad,
+            pushes_used: s.pushes_used,
+        };
         vec![Output::Status(s), Output::Finished(e.source, result)]
     }
 
     /// A new goal: the running episode (if any) ends as replaced; the new one starts, or is
     /// refused with the reason. Zero limits take the defaults.
-    pub fn start(&mut self, goal: Pose2, limits: EpisodeConfig, source: Source, model: &mut dyn Model, stamp: Time) -> Vec<Output> {
-        let mut out = self.finish(ControllerStatus::CANCELED, "replaced by a new goal".into(), stamp.clone());
+    pub fn start(
+        &mut self,
+        goal: Pose2,
+        limits: EpisodeConfig,
+        source: Source,
+        model: &mut dyn Model,
+        stamp: Time,
+    ) -> Vec<Output> {
+        let mut out = self.finish(
+            ControllerStatus::CANCELED,
+            "replaced by a new goal".into(),
+            stamp.clone(),
+        );
         self.episodes += 1;
         let d = &self.defaults;
         let cfg = EpisodeConfig {
-            max_pushes: if limits.max_pushes > 0 { limits.max_pushes } else { d.max_pushes },
-            position_tolerance_m: if limits.position_tolerance_m > 0.0 { limits.position_tolerance_m } else { d.position_tolerance_m },
-            angle_tolerance_rad: if limits.angle_tolerance_rad > 0.0 { limits.angle_tolerance_rad } else { d.angle_tolerance_rad },
+            max_pushes: if limits.max_pushes > 0 {
+                limits.max_pushes
+            } else {
+                d.max_pushes
+            },
+            position_tolerance_m: if limits.position_tolerance_m > 0.0 {
+                limits.position_tolerance_m
+            } else {
+                d.position_tolerance_m
+            },
+            angle_tolerance_rad: if limits.angle_tolerance_rad > 0.0 {
+                limits.angle_tolerance_rad
+            } else {
+                d.angle_tolerance_rad
+            },
             max_refusals: d.max_refusals,
         };
         // The first push is planned from the first pose heard after the goal, not from one heard
         // before it: a goal sent right after a reset starts from where the reset put the object,
         // however late the pose before it was taken.
-        let e = Episode { id: self.episodes, source, goal, cfg: cfg.clone(), pushes_used: 0, refusals: 0, waiting: None, pose: None };
-        let bad_limits = !(cfg.position_tolerance_m.is_finite() && cfg.angle_tolerance_rad.is_finite());
-        let check = if bad_limits { Err("the tolerances are not finite".to_string()) } else { check_goal(&goal) };
+        let e = Episode {
+            id: self.episodes,
+            source,
+            goal,
+            cfg: cfg.clone(),
+            pushes_used: 0,
+            refusals: 0,
+            waiting: None,
+            pose: None,
+        };
+        let bad_limits =
+            !(cfg.position_tolerance_m.is_finite() && cfg.angle_tolerance_rad.is_finite());
+        let check = if bad_limits {
+            Err("the tolerances are not finite".to_string())
+        } else {
+            check_goal(&goal)
+        };
         if let Err(reason) = check {
             self.episode = Some(e);
             out.extend(self.finish(ControllerStatus::REFUSED, reason, stamp));
@@ -178,7 +255,9 @@ impl Controller {
 
     /// A `/push/result`: the one waited for moves the episode on.
     pub fn on_result(&mut self, r: &PushResult, model: &mut dyn Model, stamp: Time) -> Vec<Output> {
-        let Some(e) = &mut self.episode else { return Vec::new() };
+        let Some(e) = &mut self.episode else {
+            return Vec::new();
+        };
         if e.waiting != Some(r.push_id) {
             return Vec::new();
         }
@@ -205,11 +284,20 @@ impl Controller {
             self.pose = Some(p);
         }
         if r.outcome == PushResult::OUTCOME_OFF_TABLE {
-            return self.finish(ControllerStatus::FAILED, "the object left the table".into(), stamp);
+            return self.finish(
+                ControllerStatus::FAILED,
+                "the object left the table".into(),
+                stamp,
+            );
         }
         let e = self.episode.as_ref().unwrap();
         let s = self.status_of(e, ControllerStatus::RUNNING, "", stamp.clone());
-        let fb = PushToGoalFeedback { pose: s.pose.clone(), position_error_m: s.position_error_m, angle_error_rad: s.angle_error_rad, pushes_used: s.pushes_used };
+        let fb = PushToGoalFeedback {
+            pose: s.pose.clone(),
+            position_error_m: s.position_error_m,
+            angle_error_rad: s.angle_error_rad,
+            pushes_used: s.pushes_used,
+        };
         let mut out = vec![Output::Feedback(e.source, fb), Output::Status(s)];
         out.extend(self.next(model, stamp));
         out
@@ -217,14 +305,28 @@ impl Controller {
 
     /// Ends the episode at the tolerance or the budget, or plans and requests the next push.
     fn next(&mut self, model: &mut dyn Model, stamp: Time) -> Vec<Output> {
-        let Some(e) = &self.episode else { return Vec::new() };
-        let Some(pose) = e.pose else { return Vec::new() };
-        if pose.distance(&e.goal) <= e.cfg.position_tolerance_m && pose.angle_distance(&e.goal) <= e.cfg.angle_tolerance_rad {
-            let reason = format!("within {} m and {} rad after {} pushes", e.cfg.position_tolerance_m, e.cfg.angle_tolerance_rad, e.pushes_used);
+        let Some(e) = &self.episode else {
+            return Vec::new();
+        };
+        let Some(pose) = e.pose else {
+            return Vec::new();
+        };
+        if pose.distance(&e.goal) <= e.cfg.position_tolerance_m
+            && pose.angle_distance(&e.goal) <= e.cfg.angle_tolerance_rad
+        {
+            let reason = format!(
+                "within {} m and {} rad after {} pushes",
+                e.cfg.position_tolerance_m, e.cfg.angle_tolerance_rad, e.pushes_used
+            );
             return self.finish(ControllerStatus::SUCCEEDED, reason, stamp);
         }
         if e.pushes_used >= e.cfg.max_pushes {
-            let reason = format!("not within tolerance after {} pushes ({:.3} m, {:.3} rad away)", e.pushes_used, pose.distance(&e.goal), pose.angle_distance(&e.goal));
+            let reason = format!(
+                "not within tolerance after {} pushes ({:.3} m, {:.3} rad away)",
+                e.pushes_used,
+                pose.distance(&e.goal),
+                pose.angle_distance(&e.goal)
+            );
             return self.finish(ControllerStatus::FAILED, reason, stamp);
         }
         if e.refusals >= e.cfg.max_refusals {
@@ -249,7 +351,11 @@ impl Controller {
                 };
                 vec![Output::Request(req)]
             }
-            Err(reason) => self.finish(ControllerStatus::FAILED, format!("planning failed: {reason}"), stamp),
+            Err(reason) => self.finish(
+                ControllerStatus::FAILED,
+                format!("planning failed: {reason}"),
+                stamp,
+            ),
         }
     }
 }
@@ -261,11 +367,20 @@ mod tests {
 
     struct Law;
     impl Model for Law {
-        fn step(&mut self, states: &[Pose2], actions: &[planar::PushAction], next: &mut [Pose2]) -> Result<(), String> {
+        fn step(
+            &mut self,
+            states: &[Pose2],
+            actions: &[planar::PushAction],
+            next: &mut [Pose2],
+        ) -> Result<(), String> {
             for ((s, a), n) in states.iter().zip(actions).zip(next.iter_mut()) {
                 let dir = a.phi + std::f64::consts::PI + a.theta;
                 let d = 0.08 * a.length_fraction;
-                *n = s.compose(&Pose2::new(d * dir.cos(), d * dir.sin(), 0.5 * a.theta * a.length_fraction));
+                *n = s.compose(&Pose2::new(
+                    d * dir.cos(),
+                    d * dir.sin(),
+                    0.5 * a.theta * a.length_fraction,
+                ));
             }
             Ok(())
         }
@@ -276,31 +391,82 @@ mod tests {
 
     fn result_of(req: &PushCommand, outcome: u8) -> PushResult {
         let mut next = [Pose2::IDENTITY];
-        Law.step(&[Pose2::from(&req.object_pose)], &[planar::PushAction::from(&req.action)], &mut next).unwrap();
-        let after = if outcome == PushResult::OUTCOME_OK { next[0] } else { Pose2::from(&req.object_pose) };
-        PushResult { push_id: req.push_id, command: req.clone(), pose_before: req.object_pose.clone(), pose_after: after.into(), outcome, ..Default::default() }
+        Law.step(
+            &[Pose2::from(&req.object_pose)],
+            &[planar::PushAction::from(&req.action)],
+            &mut next,
+        )
+        .unwrap();
+        let after = if outcome == PushResult::OUTCOME_OK {
+            next[0]
+        } else {
+            Pose2::from(&req.object_pose)
+        };
+        PushResult {
+            push_id: req.push_id,
+            command: req.clone(),
+            pose_before: req.object_pose.clone(),
+            pose_after: after.into(),
+            outcome,
+            ..Default::default()
+        }
     }
 
     fn controller() -> Controller {
-        Controller::new(Mppi::new(MppiConfig { samples: 300, ..MppiConfig::default() }), EpisodeConfig::default())
+        Controller::new(
+            Mppi::new(MppiConfig {
+                samples: 300,
+                ..MppiConfig::default()
+            }),
+            EpisodeConfig::default(),
+        )
     }
 
     #[test]
     fn an_episode_requests_pushes_until_the_goal_is_reached() {
         let mut c = controller();
         assert_eq!(c.status(Time::default()).state, ControllerStatus::IDLE);
-        let mut out =
-            c.start(Pose2::new(0.62, 0.08, 0.5), EpisodeConfig { max_pushes: 0, position_tolerance_m: 0.0, angle_tolerance_rad: 0.0, max_refusals: 0 }, Source::Topic, &mut Law, Time::default());
+        let mut out = c.start(
+            Pose2::new(0.62, 0.08, 0.5),
+            EpisodeConfig {
+                max_pushes: 0,
+                position_tolerance_m: 0.0,
+                angle_tolerance_rad: 0.0,
+                max_refusals: 0,
+            },
+            Source::Topic,
+            &mut Law,
+            Time::default(),
+        );
         // No pose yet: it waits for one.
         assert!(!out.iter().any(|o| matches!(o, Output::Request(_))));
         out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         for _ in 0..40 {
-            let Some(Output::Request(req)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { break };
-            out = c.on_result(&result_of(&req, PushResult::OUTCOME_OK), &mut Law, Time::default());
+            let Some(Output::Request(req)) = out
+                .iter()
+                .find(|o| matches!(o, Output::Request(_)))
+                .cloned()
+            else {
+                break;
+            };
+            out = c.on_result(
+                &result_of(&req, PushResult::OUTCOME_OK),
+                &mut Law,
+                Time::default(),
+            );
         }
-        let Some(Output::Finished(Source::Topic, r)) = out.iter().find(|o| matches!(o, Output::Finished(..))).cloned() else { panic!("{out:?}") };
+        let Some(Output::Finished(Source::Topic, r)) = out
+            .iter()
+            .find(|o| matches!(o, Output::Finished(..)))
+            .cloned()
+        else {
+            panic!("{out:?}")
+        };
         assert_eq!(r.state, ControllerStatus::SUCCEEDED, "{}", r.reason);
-        assert!(r.position_error_m <= 0.02 && r.angle_error_rad.abs() <= 0.1 && r.pushes_used <= 30, "{r:?}");
+        assert!(
+            r.position_error_m <= 0.02 && r.angle_error_rad.abs() <= 0.1 && r.pushes_used <= 30,
+            "{r:?}"
+        );
         assert_eq!(c.status(Time::default()).state, ControllerStatus::SUCCEEDED);
     }
 
@@ -311,75 +477,194 @@ mod tests {
         let goal = Pose2::new(0.6, 0.05, 0.3);
         let first_request = |c: &mut Controller| {
             c.on_pose(Pose2::new(0.45, -0.1, 1.0), &mut Law, Time::default());
-            let out = c.start(goal, EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
-            assert!(!out.iter().any(|o| matches!(o, Output::Request(_))), "planned from a pose heard before the goal: {out:?}");
+            let out = c.start(
+                goal,
+                EpisodeConfig::default(),
+                Source::Topic,
+                &mut Law,
+                Time::default(),
+            );
+            assert!(
+                !out.iter().any(|o| matches!(o, Output::Request(_))),
+                "planned from a pose heard before the goal: {out:?}"
+            );
             let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
-            let Some(Output::Request(req)) = out.into_iter().find(|o| matches!(o, Output::Request(_))) else { panic!("no request") };
+            let Some(Output::Request(req)) =
+                out.into_iter().find(|o| matches!(o, Output::Request(_)))
+            else {
+                panic!("no request")
+            };
             assert_eq!(Pose2::from(&req.object_pose), Pose2::new(0.5, 0.0, 0.0));
             req.action
         };
         let fresh = first_request(&mut controller());
         let mut used = controller();
         for g in [Pose2::new(0.55, -0.05, 0.0), Pose2::new(0.62, 0.1, -0.4)] {
-            used.start(g, EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+            used.start(
+                g,
+                EpisodeConfig::default(),
+                Source::Topic,
+                &mut Law,
+                Time::default(),
+            );
             let out = used.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
-            let Some(Output::Request(req)) = out.into_iter().find(|o| matches!(o, Output::Request(_))) else { panic!("no request") };
-            used.on_result(&result_of(&req, PushResult::OUTCOME_OK), &mut Law, Time::default());
+            let Some(Output::Request(req)) =
+                out.into_iter().find(|o| matches!(o, Output::Request(_)))
+            else {
+                panic!("no request")
+            };
+            used.on_result(
+                &result_of(&req, PushResult::OUTCOME_OK),
+                &mut Law,
+                Time::default(),
+            );
         }
-        assert_eq!(first_request(&mut used), fresh, "the same goal from the same pose planned otherwise after two other episodes");
+        assert_eq!(
+            first_request(&mut used),
+            fresh,
+            "the same goal from the same pose planned otherwise after two other episodes"
+        );
     }
 
     #[test]
     fn bad_goals_are_refused_and_a_new_goal_replaces_the_old() {
         let mut c = controller();
         c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
-        for (goal, why) in [(Pose2::new(f64::NAN, 0.0, 0.0), "not finite"), (Pose2::new(5.0, 0.0, 0.0), "off the table"), (Pose2::new(0.2, 0.0, 0.0), "out of reach")] {
-            let out = c.start(goal, EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
-            let Some(Output::Finished(_, r)) = out.last() else { panic!("{out:?}") };
+        for (goal, why) in [
+            (Pose2::new(f64::NAN, 0.0, 0.0), "not finite"),
+            (Pose2::new(5.0, 0.0, 0.0), "off the table"),
+            (Pose2::new(0.2, 0.0, 0.0), "out of reach"),
+        ] {
+            let out = c.start(
+                goal,
+                EpisodeConfig::default(),
+                Source::Topic,
+                &mut Law,
+                Time::default(),
+            );
+            let Some(Output::Finished(_, r)) = out.last() else {
+                panic!("{out:?}")
+            };
             assert_eq!(r.state, ControllerStatus::REFUSED);
             assert!(r.reason.contains(why), "{}", r.reason);
         }
         let a = Source::Action([1; 16]);
-        c.start(Pose2::new(0.6, 0.0, 0.0), EpisodeConfig::default(), a, &mut Law, Time::default());
+        c.start(
+            Pose2::new(0.6, 0.0, 0.0),
+            EpisodeConfig::default(),
+            a,
+            &mut Law,
+            Time::default(),
+        );
         let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         assert!(out.iter().any(|o| matches!(o, Output::Request(_))));
-        let out = c.start(Pose2::new(0.55, 0.1, 0.0), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
-        let Some(Output::Finished(s, r)) = out.iter().find(|o| matches!(o, Output::Finished(..))) else { panic!("{out:?}") };
-        assert_eq!((*s, r.state, r.reason.as_str()), (a, ControllerStatus::CANCELED, "replaced by a new goal"));
+        let out = c.start(
+            Pose2::new(0.55, 0.1, 0.0),
+            EpisodeConfig::default(),
+            Source::Topic,
+            &mut Law,
+            Time::default(),
+        );
+        let Some(Output::Finished(s, r)) = out.iter().find(|o| matches!(o, Output::Finished(..)))
+        else {
+            panic!("{out:?}")
+        };
+        assert_eq!(
+            (*s, r.state, r.reason.as_str()),
+            (a, ControllerStatus::CANCELED, "replaced by a new goal")
+        );
         let out = c.cancel(Source::Topic, Time::default());
-        assert!(matches!(out.last(), Some(Output::Finished(Source::Topic, r)) if r.state == ControllerStatus::CANCELED));
+        assert!(
+            matches!(out.last(), Some(Output::Finished(Source::Topic, r)) if r.state == ControllerStatus::CANCELED)
+        );
     }
 
     #[test]
     fn after_a_refusal_the_next_push_is_planned_from_the_pose_the_refusal_reports() {
         let mut c = controller();
-        c.start(Pose2::new(0.6, 0.05, 0.3), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        c.start(
+            Pose2::new(0.6, 0.05, 0.3),
+            EpisodeConfig::default(),
+            Source::Topic,
+            &mut Law,
+            Time::default(),
+        );
         let out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
-        let Some(Output::Request(first)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
+        let Some(Output::Request(first)) = out
+            .iter()
+            .find(|o| matches!(o, Output::Request(_)))
+            .cloned()
+        else {
+            panic!("{out:?}")
+        };
         assert_eq!(Pose2::from(&first.object_pose), Pose2::new(0.5, 0.0, 0.0));
         // The object was put elsewhere meanwhile; the sampler refuses the stale request and
         // reports where it knows the object to be. A pose heard in between changes nothing.
         c.on_pose(Pose2::new(0.5, 0.0, 1e-12), &mut Law, Time::default());
-        let refusal = PushResult { pose_after: Pose2::new(0.55, -0.02, 0.1).into(), ..result_of(&first, PushResult::OUTCOME_REFUSED) };
+        let refusal = PushResult {
+            pose_after: Pose2::new(0.55, -0.02, 0.1).into(),
+            ..result_of(&first, PushResult::OUTCOME_REFUSED)
+        };
         let out = c.on_result(&refusal, &mut Law, Time::default());
-        let Some(Output::Request(second)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
-        assert_eq!(Pose2::from(&second.object_pose), Pose2::new(0.55, -0.02, 0.1));
+        let Some(Output::Request(second)) = out
+            .iter()
+            .find(|o| matches!(o, Output::Request(_)))
+            .cloned()
+        else {
+            panic!("{out:?}")
+        };
+        assert_eq!(
+            Pose2::from(&second.object_pose),
+            Pose2::new(0.55, -0.02, 0.1)
+        );
     }
 
     #[test]
     fn the_budget_and_refusals_end_an_episode() {
-        let mut c = Controller::new(Mppi::new(MppiConfig { samples: 50, ..MppiConfig::default() }), EpisodeConfig { max_pushes: 2, max_refusals: 3, ..EpisodeConfig::default() });
-        c.start(Pose2::new(0.75, 0.3, 3.0), EpisodeConfig::default(), Source::Topic, &mut Law, Time::default());
+        let mut c = Controller::new(
+            Mppi::new(MppiConfig {
+                samples: 50,
+                ..MppiConfig::default()
+            }),
+            EpisodeConfig {
+                max_pushes: 2,
+                max_refusals: 3,
+                ..EpisodeConfig::default()
+            },
+        );
+        c.start(
+            Pose2::new(0.75, 0.3, 3.0),
+            EpisodeConfig::default(),
+            Source::Topic,
+            &mut Law,
+            Time::default(),
+        );
         let mut out = c.on_pose(Pose2::new(0.5, 0.0, 0.0), &mut Law, Time::default());
         let mut refused = 0;
         loop {
-            if let Some(Output::Finished(_, r)) = out.iter().find(|o| matches!(o, Output::Finished(..))) {
+            if let Some(Output::Finished(_, r)) =
+                out.iter().find(|o| matches!(o, Output::Finished(..)))
+            {
                 assert_eq!(r.state, ControllerStatus::FAILED);
-                assert!(r.reason.contains("refused") || r.reason.contains("after 2 pushes"), "{}", r.reason);
+                assert!(
+                    r.reason.contains("refused") || r.reason.contains("after 2 pushes"),
+                    "{}",
+                    r.reason
+                );
                 break;
             }
-            let Some(Output::Request(req)) = out.iter().find(|o| matches!(o, Output::Request(_))).cloned() else { panic!("{out:?}") };
-            let outcome = if refused < 3 { PushResult::OUTCOME_REFUSED } else { PushResult::OUTCOME_OK };
+            let Some(Output::Request(req)) = out
+                .iter()
+                .find(|o| matches!(o, Output::Request(_)))
+                .cloned()
+            else {
+                panic!("{out:?}")
+            };
+            let outcome = if refused < 3 {
+                PushResult::OUTCOME_REFUSED
+            } else {
+                PushResult::OUTCOME_OK
+            };
             refused += 1;
             out = c.on_result(&result_of(&req, outcome), &mut Law, Time::default());
         }

@@ -4,13 +4,18 @@
 use anyhow::{anyhow, Result};
 use clap::Parser;
 use graph::action::{ActionRequest, GoalEnd, PUSH_TO_GOAL};
-use graph::topics::{GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT, SURFACE_CONTOUR};
+use graph::topics::{
+    GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT, SURFACE_CONTOUR,
+};
 use graph::{GraphNode, NodeConfig};
 use mppi::cli::{Args, Resolved};
 use mppi::episode::check_goal;
 use mppi::remote::RemoteModel;
 use mppi::{Controller, EpisodeConfig, Model, Mppi, Output, Source};
-use nerfpush_msgs::{ControllerStatus, PolygonStamped, Pose2D, PoseStamped, PushCommand, PushResult, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
+use nerfpush_msgs::{
+    ControllerStatus, PolygonStamped, Pose2D, PoseStamped, PushCommand, PushResult,
+    PushToGoalFeedback, PushToGoalGoal, PushToGoalResult,
+};
 use planar::Pose2;
 use std::collections::HashMap;
 use std::sync::atomic::Ordering;
@@ -23,15 +28,30 @@ fn main() -> std::process::ExitCode {
 
 fn goal_of(msg: &PoseStamped) -> Result<Pose2, String> {
     if !(msg.header.frame_id.is_empty() || msg.header.frame_id == "world") {
-        return Err(format!("the goal is in frame {:?}; goals are in frame \"world\"", msg.header.frame_id));
+        return Err(format!(
+            "the goal is in frame {:?}; goals are in frame \"world\"",
+            msg.header.frame_id
+        ));
     }
-    Ok(Pose2::new(msg.pose.position.x, msg.pose.position.y, msg.pose.orientation.yaw()))
+    Ok(Pose2::new(
+        msg.pose.position.x,
+        msg.pose.position.y,
+        msg.pose.orientation.yaw(),
+    ))
 }
 
 fn run(args: Args) -> Result<()> {
-    let Resolved { mppi: cfg, episode, mut local } = args.resolve()?;
+    let Resolved {
+        mppi: cfg,
+        episode,
+        mut local,
+    } = args.resolve()?;
     if let Some(dir) = &args.model {
-        tracing::info!("rolling out in process through {} (r_g {:.4})", dir.display(), cfg.r_g);
+        tracing::info!(
+            "rolling out in process through {} (r_g {:.4})",
+            dir.display(),
+            cfg.r_g
+        );
     }
     let stop = graph::process::stop_flag()?;
     let mut node = GraphNode::new("mppi", &NodeConfig::default())?;
@@ -41,10 +61,21 @@ fn run(args: Args) -> Result<()> {
     let results = node.subscription::<PushResult>(PUSH_RESULT)?;
     let requests = node.publisher::<PushCommand>(PUSH_REQUEST)?;
     let status = node.publisher::<ControllerStatus>(MPPI_STATUS)?;
-    let mut action = node.action_server::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(PUSH_TO_GOAL)?;
-    let predict = if args.remote.is_some() { Some(mppi::remote::client(&mut node)?) } else { None };
+    let mut action =
+        node.action_server::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(PUSH_TO_GOAL)?;
+    let predict = if args.remote.is_some() {
+        Some(mppi::remote::client(&mut node)?)
+    } else {
+        None
+    };
     let mut controller = Controller::new(Mppi::new(cfg.clone()), episode);
-    tracing::info!("mppi ready: K = {}, H = {}, lambda = {}, {} iteration(s) per push", cfg.samples, cfg.horizon_steps, cfg.temperature, cfg.iterations);
+    tracing::info!(
+        "mppi ready: K = {}, H = {}, lambda = {}, {} iteration(s) per push",
+        cfg.samples,
+        cfg.horizon_steps,
+        cfg.temperature,
+        cfg.iterations
+    );
     // Action goal ids by the bytes the episode keeps.
     let mut action_goals: HashMap<[u8; 16], ros2_client::action::GoalId> = HashMap::new();
     let mut last_status = Instant::now() - Duration::from_secs(10);
@@ -52,7 +83,12 @@ fn run(args: Args) -> Result<()> {
     while !stop.load(Ordering::Relaxed) {
         let mut model: Box<dyn Model + '_> = match (&mut local, &predict) {
             (Some(p), _) => Box::new(LocalRef(p)),
-            (None, Some(c)) => Box::new(RemoteModel { node: &node, client: c, model: args.remote.clone().unwrap_or_default(), timeout: Duration::from_secs(10) }),
+            (None, Some(c)) => Box::new(RemoteModel {
+                node: &node,
+                client: c,
+                model: args.remote.clone().unwrap_or_default(),
+                timeout: Duration::from_secs(10),
+            }),
             (None, None) => unreachable!(),
         };
         let mut out = Vec::new();
@@ -60,7 +96,10 @@ fn run(args: Args) -> Result<()> {
         while let Some((c, _)) = contours.try_take() {
             match planar::Contour::try_from(&c.polygon) {
                 Ok(contour) => {
-                    tracing::info!("contour: {} points; pushes out of the arm's reach are penalised", contour.len());
+                    tracing::info!(
+                        "contour: {} points; pushes out of the arm's reach are penalised",
+                        contour.len()
+                    );
                     controller.mppi.set_contour(Some(&contour));
                 }
                 Err(e) => tracing::warn!("ignoring /surface/contour: {e}"),
@@ -72,14 +111,38 @@ fn run(args: Args) -> Result<()> {
         }
         while let Some((g, _, check)) = goals.try_take_checked() {
             let now = node.now();
-            match check.map_err(|e| format!("invalid goal: {e}")).and_then(|()| goal_of(&g)) {
+            match check
+                .map_err(|e| format!("invalid goal: {e}"))
+                .and_then(|()| goal_of(&g))
+            {
                 Ok(goal) => {
-                    tracing::info!("goal from /goal_pose: ({:.3}, {:.3}, {:.3})", goal.x, goal.y, goal.theta);
-                    out.extend(controller.start(goal, EpisodeConfig { max_pushes: 0, position_tolerance_m: 0.0, angle_tolerance_rad: 0.0, max_refusals: 0 }, Source::Topic, model.as_mut(), now));
+                    tracing::info!(
+                        "goal from /goal_pose: ({:.3}, {:.3}, {:.3})",
+                        goal.x,
+                        goal.y,
+                        goal.theta
+                    );
+                    out.extend(controller.start(
+                        goal,
+                        EpisodeConfig {
+                            max_pushes: 0,
+                            position_tolerance_m: 0.0,
+                            angle_tolerance_rad: 0.0,
+                            max_refusals: 0,
+                        },
+                        Source::Topic,
+                        model.as_mut(),
+                        now,
+                    ));
                 }
                 Err(reason) => {
                     tracing::warn!("goal refused: {reason}");
-                    let s = ControllerStatus { header: nerfpush_msgs::Header::new(now, "world"), state: ControllerStatus::REFUSED, reason, ..Default::default() };
+                    let s = ControllerStatus {
+                        header: nerfpush_msgs::Header::new(now, "world"),
+                        state: ControllerStatus::REFUSED,
+                        reason,
+                        ..Default::default()
+                    };
                     let _ = status.publish(s);
                 }
             }
@@ -89,26 +152,54 @@ fn run(args: Args) -> Result<()> {
             match req {
                 ActionRequest::Goal { id, goal } => {
                     let g = Pose2::from(&goal.goal);
-                    let limits = EpisodeConfig { max_pushes: goal.max_pushes, position_tolerance_m: goal.position_tolerance_m, angle_tolerance_rad: goal.angle_tolerance_rad, max_refusals: 0 };
+                    let limits = EpisodeConfig {
+                        max_pushes: goal.max_pushes,
+                        position_tolerance_m: goal.position_tolerance_m,
+                        angle_tolerance_rad: goal.angle_tolerance_rad,
+                        max_refusals: 0,
+                    };
                     // A goal that would be refused is accepted and ended at once, aborted with
                     // state REFUSED and the reason in its result (a rejected goal has no result
                     // for the client to read); accepted goals start an episode.
                     if let Err(reason) = check_goal(&g) {
                         tracing::warn!("action goal refused: {reason}");
                         action.accept(&id, now.clone())?;
-                        let result = PushToGoalResult { state: ControllerStatus::REFUSED, reason: reason.clone(), ..Default::default() };
+                        let result = PushToGoalResult {
+                            state: ControllerStatus::REFUSED,
+                            reason: reason.clone(),
+                            ..Default::default()
+                        };
                         action.finish(&id, GoalEnd::Aborted, result)?;
-                        let s = ControllerStatus { header: nerfpush_msgs::Header::new(now, "world"), goal: goal.goal.clone(), state: ControllerStatus::REFUSED, reason, ..Default::default() };
+                        let s = ControllerStatus {
+                            header: nerfpush_msgs::Header::new(now, "world"),
+                            goal: goal.goal.clone(),
+                            state: ControllerStatus::REFUSED,
+                            reason,
+                            ..Default::default()
+                        };
                         let _ = status.publish(s);
                         continue;
                     }
                     action.accept(&id, now.clone())?;
                     let key = *id.uuid.as_bytes();
                     action_goals.insert(key, id);
-                    tracing::info!("goal from /push_to_goal: ({:.3}, {:.3}, {:.3})", g.x, g.y, g.theta);
-                    out.extend(controller.start(g, limits, Source::Action(key), model.as_mut(), now));
+                    tracing::info!(
+                        "goal from /push_to_goal: ({:.3}, {:.3}, {:.3})",
+                        g.x,
+                        g.y,
+                        g.theta
+                    );
+                    out.extend(controller.start(
+                        g,
+                        limits,
+                        Source::Action(key),
+                        model.as_mut(),
+                        now,
+                    ));
                 }
-                ActionRequest::Cancel { id } => out.extend(controller.cancel(Source::Action(*id.uuid.as_bytes()), now)),
+                ActionRequest::Cancel { id } => {
+                    out.extend(controller.cancel(Source::Action(*id.uuid.as_bytes()), now))
+                }
             }
         }
         while let Some((r, _)) = results.try_take() {
@@ -117,7 +208,9 @@ fn run(args: Args) -> Result<()> {
         drop(model);
         for o in out {
             match o {
-                Output::Request(r) => requests.publish(r).map_err(|e| anyhow!("publishing a request: {e:?}"))?,
+                Output::Request(r) => requests
+                    .publish(r)
+                    .map_err(|e| anyhow!("publishing a request: {e:?}"))?,
                 Output::Status(s) => {
                     let _ = status.publish(s);
                     last_status = Instant::now();
@@ -129,7 +222,11 @@ fn run(args: Args) -> Result<()> {
                 }
                 Output::Feedback(Source::Topic, _) => {}
                 Output::Finished(src, result) => {
-                    tracing::info!("episode ended: {} ({})", ControllerStatus::state_name(result.state), result.reason);
+                    tracing::info!(
+                        "episode ended: {} ({})",
+                        ControllerStatus::state_name(result.state),
+                        result.reason
+                    );
                     if let Source::Action(k) = src {
                         if let Some(id) = action_goals.remove(&k) {
                             let end = match result.state {
@@ -157,7 +254,12 @@ fn run(args: Args) -> Result<()> {
 struct LocalRef<'a>(&'a mut dynamics::Predictor);
 
 impl Model for LocalRef<'_> {
-    fn step(&mut self, states: &[Pose2], actions: &[planar::PushAction], next: &mut [Pose2]) -> Result<(), String> {
+    fn step(
+        &mut self,
+        states: &[Pose2],
+        actions: &[planar::PushAction],
+        next: &mut [Pose2],
+    ) -> Result<(), String> {
         self.0.step(states, actions, next)
     }
 

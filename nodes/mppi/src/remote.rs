@@ -21,24 +21,45 @@ pub struct RemoteModel<'a> {
 /// Pairs per request: 1,000 pairs are a 48 kB request and a 24 kB response.
 pub const CHUNK: usize = 1000;
 
-pub fn client(node: &mut GraphNode) -> anyhow::Result<ServiceClient<PredictBatchRequest, PredictBatchResponse>> {
+pub fn client(
+    node: &mut GraphNode,
+) -> anyhow::Result<ServiceClient<PredictBatchRequest, PredictBatchResponse>> {
     node.client(PREDICT_BATCH)
 }
 
 impl Model for RemoteModel<'_> {
-    fn step(&mut self, states: &[Pose2], actions: &[PushAction], next: &mut [Pose2]) -> Result<(), String> {
+    fn step(
+        &mut self,
+        states: &[Pose2],
+        actions: &[PushAction],
+        next: &mut [Pose2],
+    ) -> Result<(), String> {
         let reqs: Vec<PredictBatchRequest> = states
             .chunks(CHUNK)
             .zip(actions.chunks(CHUNK))
-            .map(|(s, a)| PredictBatchRequest { model: self.model.clone(), states: s.iter().map(|s| (*s).into()).collect(), actions: a.iter().map(|a| (*a).into()).collect() })
+            .map(|(s, a)| PredictBatchRequest {
+                model: self.model.clone(),
+                states: s.iter().map(|s| (*s).into()).collect(),
+                actions: a.iter().map(|a| (*a).into()).collect(),
+            })
             .collect();
-        let resps = self.client.call_many(self.node, reqs, self.timeout).map_err(|e| format!("{e:#}"))?;
-        for (resp, (n, s)) in resps.iter().zip(next.chunks_mut(CHUNK).zip(states.chunks(CHUNK))) {
+        let resps = self
+            .client
+            .call_many(self.node, reqs, self.timeout)
+            .map_err(|e| format!("{e:#}"))?;
+        for (resp, (n, s)) in resps
+            .iter()
+            .zip(next.chunks_mut(CHUNK).zip(states.chunks(CHUNK)))
+        {
             if !resp.success {
                 return Err(format!("/dynamics/predict refused: {}", resp.message));
             }
             if resp.next_states.len() != s.len() {
-                return Err(format!("/dynamics/predict answered {} states for {}", resp.next_states.len(), s.len()));
+                return Err(format!(
+                    "/dynamics/predict answered {} states for {}",
+                    resp.next_states.len(),
+                    s.len()
+                ));
             }
             for (n, s) in n.iter_mut().zip(&resp.next_states) {
                 *n = Pose2::from(s);

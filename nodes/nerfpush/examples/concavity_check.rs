@@ -23,7 +23,11 @@ fn main() -> anyhow::Result<()> {
     }
     let (nerf, sidecar) = Nerf::load(Path::new(&args[0]), &candle_core::Device::Cpu)?;
     let train = Dataset::load(Path::new(&args[1]), "train")?;
-    let object = sidecar.frame.object.clone().ok_or_else(|| anyhow::anyhow!("the model names no object"))?;
+    let object = sidecar
+        .frame
+        .object
+        .clone()
+        .ok_or_else(|| anyhow::anyhow!("the model names no object"))?;
     let data_dir = assets::data_dir();
     let info = assets::ObjectInfo::load(&data_dir, &object)?;
     let mesh = ColoredMesh::from_urdf_visuals(&info.urdf_path(&data_dir))?;
@@ -37,10 +41,16 @@ fn main() -> anyhow::Result<()> {
             Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
         })
         .collect();
-    let trimesh = TriMesh::new(vertices, mesh.triangles.clone()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let trimesh =
+        TriMesh::new(vertices, mesh.triangles.clone()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let first_hit = |o: [f64; 3], d: [f64; 3], max: f64| {
-        let ray = Ray::new(Vector::new(o[0] as f32, o[1] as f32, o[2] as f32), Vector::new(d[0] as f32, d[1] as f32, d[2] as f32));
-        trimesh.cast_local_ray(&ray, max as f32, false).map(|t| t as f64)
+        let ray = Ray::new(
+            Vector::new(o[0] as f32, o[1] as f32, o[2] as f32),
+            Vector::new(d[0] as f32, d[1] as f32, d[2] as f32),
+        );
+        trimesh
+            .cast_local_ray(&ray, max as f32, false)
+            .map(|t| t as f64)
     };
 
     let slice = surface::slice(&nerf, info_z, 128)?;
@@ -50,8 +60,13 @@ fn main() -> anyhow::Result<()> {
     let mut counts = Vec::new();
     for j in 0..slice.res {
         for i in 0..slice.res {
-            let (x, y) = (slice.x0 + (i as f64 + 0.5) * slice.cell, slice.y0 + (j as f64 + 0.5) * slice.cell);
-            if slice.sigma[j * slice.res + i] <= 1.0 || planar::segments::inside_robust(&segments, x, y) {
+            let (x, y) = (
+                slice.x0 + (i as f64 + 0.5) * slice.cell,
+                slice.y0 + (j as f64 + 0.5) * slice.cell,
+            );
+            if slice.sigma[j * slice.res + i] <= 1.0
+                || planar::segments::inside_robust(&segments, x, y)
+            {
                 continue;
             }
             let p = frame.object_to_nerf([x, y, object_z]);
@@ -77,17 +92,25 @@ fn main() -> anyhow::Result<()> {
     }
     counts.sort_unstable();
     let median = counts.get(counts.len() / 2).copied().unwrap_or(0);
-    println!("training views that see each of them, 0..=10 and 11+: {seen_by:?}; median {median} of {}", train.cameras.len());
+    println!(
+        "training views that see each of them, 0..=10 and 11+: {seen_by:?}; median {median} of {}",
+        train.cameras.len()
+    );
 
     if args.len() == 4 {
         let test = Dataset::load(Path::new(&args[1]), "test")?;
         let k: usize = args[2].parse()?;
-        let cam = test.cameras.get(k).ok_or_else(|| anyhow::anyhow!("the test split has {} views", test.cameras.len()))?;
+        let cam = test
+            .cameras
+            .get(k)
+            .ok_or_else(|| anyhow::anyhow!("the test split has {} views", test.cameras.len()))?;
         let mm_per_unit = 1e3 / frame.scale;
         let mut img = image::RgbImage::new(cam.width, cam.height);
         let (mut both, mut front) = (0, 0);
         for y in 0..cam.height {
-            let rays: Vec<_> = (0..cam.width).map(|x| (cam.origin, cam.ray_dir(x as f64 + 0.5, y as f64 + 0.5))).collect();
+            let rays: Vec<_> = (0..cam.width)
+                .map(|x| (cam.origin, cam.ray_dir(x as f64 + 0.5, y as f64 + 0.5)))
+                .collect();
             let (_, opaque) = nerf.march_until_opaque(&rays, None, 0.5)?;
             let mut nerf_at = vec![None; rays.len()];
             for q in opaque {

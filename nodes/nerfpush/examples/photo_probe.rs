@@ -23,8 +23,15 @@ fn main() -> anyhow::Result<()> {
     let (nerf, sidecar) = Nerf::load(Path::new(&args[0]), &candle_core::Device::Cpu)?;
     let train = Dataset::load(Path::new(&args[1]), "train")?;
     let view: usize = args[2].parse()?;
-    let cam = train.cameras.get(view).ok_or_else(|| anyhow::anyhow!("the train split has {} views", train.cameras.len()))?;
-    let object = sidecar.frame.object.clone().ok_or_else(|| anyhow::anyhow!("the model names no object"))?;
+    let cam = train
+        .cameras
+        .get(view)
+        .ok_or_else(|| anyhow::anyhow!("the train split has {} views", train.cameras.len()))?;
+    let object = sidecar
+        .frame
+        .object
+        .clone()
+        .ok_or_else(|| anyhow::anyhow!("the model names no object"))?;
     let data_dir = assets::data_dir();
     let info = assets::ObjectInfo::load(&data_dir, &object)?;
     let mesh = ColoredMesh::from_urdf_visuals(&info.urdf_path(&data_dir))?;
@@ -37,20 +44,28 @@ fn main() -> anyhow::Result<()> {
             Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
         })
         .collect();
-    let trimesh = TriMesh::new(vertices, mesh.triangles.clone()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let trimesh =
+        TriMesh::new(vertices, mesh.triangles.clone()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let pc = PhotoConsistency::new(&train);
     let mm = 1e3 / frame.scale;
     let offsets: Vec<f64> = (-20..=4).map(|k| k as f64).collect();
     let mut sums = vec![0f64; offsets.len()];
     let (mut n, mut gaps) = (0usize, 0f64);
     for y in 0..cam.height {
-        let rays: Vec<_> = (0..cam.width).map(|x| (cam.origin, cam.ray_dir(x as f64 + 0.5, y as f64 + 0.5))).collect();
+        let rays: Vec<_> = (0..cam.width)
+            .map(|x| (cam.origin, cam.ray_dir(x as f64 + 0.5, y as f64 + 0.5)))
+            .collect();
         let (_, opaque) = nerf.march_until_opaque(&rays, None, 0.5)?;
         for q in opaque {
             let (o, d) = rays[q.ray];
             let nerf_t = (0..3).map(|c| (q.at[c] as f64 - o[c]) * d[c]).sum::<f64>();
-            let ray = Ray::new(Vector::new(o.x as f32, o.y as f32, o.z as f32), Vector::new(d.x as f32, d.y as f32, d.z as f32));
-            let Some(mesh_t) = trimesh.cast_local_ray(&ray, 100.0, false) else { continue };
+            let ray = Ray::new(
+                Vector::new(o.x as f32, o.y as f32, o.z as f32),
+                Vector::new(d.x as f32, d.y as f32, d.z as f32),
+            );
+            let Some(mesh_t) = trimesh.cast_local_ray(&ray, 100.0, false) else {
+                continue;
+            };
             let gap = (mesh_t as f64 - nerf_t) * mm;
             let k = (y * cam.width) as usize + q.ray;
             if train.images[view][k][3] < 0.999 || gap < 5.0 {

@@ -102,12 +102,34 @@ pub fn run(command: BenchCommand) -> Result<()> {
         BenchCommand::Latency { count, json } => latency(count, json),
         BenchCommand::Echo { count } => echo(count),
         BenchCommand::Sim { json } => crate::sim::bench(json),
-        BenchCommand::Nerf { model, points, json } => crate::nerf::bench(&model, points, json),
-        BenchCommand::Record { seconds, output, json } => record(seconds, output, json),
+        BenchCommand::Nerf {
+            model,
+            points,
+            json,
+        } => crate::nerf::bench(&model, points, json),
+        BenchCommand::Record {
+            seconds,
+            output,
+            json,
+        } => record(seconds, output, json),
         BenchCommand::Load { seconds } => load(seconds),
-        BenchCommand::Soak { pushes, max_gap, reset_probability, seed, json } => soak(pushes, max_gap, reset_probability, seed, json),
-        BenchCommand::Dynamics { model, runs, json } => crate::bench_models::dynamics(&model, runs, json),
-        BenchCommand::Mppi { model, samples, horizon, runs, json } => crate::bench_models::mppi(&model, samples, horizon, runs, json),
+        BenchCommand::Soak {
+            pushes,
+            max_gap,
+            reset_probability,
+            seed,
+            json,
+        } => soak(pushes, max_gap, reset_probability, seed, json),
+        BenchCommand::Dynamics { model, runs, json } => {
+            crate::bench_models::dynamics(&model, runs, json)
+        }
+        BenchCommand::Mppi {
+            model,
+            samples,
+            horizon,
+            runs,
+            json,
+        } => crate::bench_models::mppi(&model, samples, horizon, runs, json),
     }
 }
 
@@ -126,7 +148,12 @@ impl Drop for KillOnDrop {
 
 fn spawn_self(args: &[&str]) -> Result<KillOnDrop> {
     let exe = std::env::current_exe()?;
-    let child = Command::new(exe).args(args).stdout(Stdio::piped()).stdin(Stdio::null()).spawn().context("starting the peer process")?;
+    let child = Command::new(exe)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stdin(Stdio::null())
+        .spawn()
+        .context("starting the peer process")?;
     Ok(KillOnDrop(child))
 }
 
@@ -146,7 +173,8 @@ fn latency(count: usize, json: bool) -> Result<()> {
     // Until the peer's publisher is matched too, pings may go unanswered: retry the first one.
     let mut answered = false;
     for _ in 0..100 {
-        ping.publish(Pose2D::new(-1.0, 0.0, 0.0)).map_err(|e| anyhow!("{e:?}"))?;
+        ping.publish(Pose2D::new(-1.0, 0.0, 0.0))
+            .map_err(|e| anyhow!("{e:?}"))?;
         if pong.recv_timeout(Duration::from_millis(200)).is_some() {
             answered = true;
             break;
@@ -159,9 +187,12 @@ fn latency(count: usize, json: bool) -> Result<()> {
     let mut rtts = Vec::with_capacity(count);
     for i in 0..(count + warmup) {
         let t0 = Instant::now();
-        ping.publish(Pose2D::new(i as f64, 0.0, 0.0)).map_err(|e| anyhow!("{e:?}"))?;
+        ping.publish(Pose2D::new(i as f64, 0.0, 0.0))
+            .map_err(|e| anyhow!("{e:?}"))?;
         loop {
-            let (m, _) = pong.recv_timeout(Duration::from_secs(2)).ok_or_else(|| anyhow!("pong {i} lost"))?;
+            let (m, _) = pong
+                .recv_timeout(Duration::from_secs(2))
+                .ok_or_else(|| anyhow!("pong {i} lost"))?;
             if m.x == i as f64 {
                 break;
             }
@@ -171,10 +202,17 @@ fn latency(count: usize, json: bool) -> Result<()> {
         }
     }
     rtts.sort_by(f64::total_cmp);
-    let (p50, p99, max) = (percentile(&rtts, 0.5), percentile(&rtts, 0.99), *rtts.last().unwrap());
+    let (p50, p99, max) = (
+        percentile(&rtts, 0.5),
+        percentile(&rtts, 0.99),
+        *rtts.last().unwrap(),
+    );
     let mean = rtts.iter().sum::<f64>() / rtts.len() as f64;
     if json {
-        println!("{}", serde_json::json!({"samples": rtts.len(), "rtt_p50_ms": p50, "rtt_p99_ms": p99, "rtt_mean_ms": mean, "rtt_max_ms": max}));
+        println!(
+            "{}",
+            serde_json::json!({"samples": rtts.len(), "rtt_p50_ms": p50, "rtt_p99_ms": p99, "rtt_mean_ms": mean, "rtt_max_ms": max})
+        );
     } else {
         println!("round trip of a Pose2D between two processes, {} samples: p50 {p50:.3} ms, p99 {p99:.3} ms, mean {mean:.3} ms, max {max:.3} ms", rtts.len());
     }
@@ -200,7 +238,17 @@ fn echo(count: usize) -> Result<()> {
     Ok(())
 }
 
-const JOINTS: [&str; 9] = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7", "panda_finger_joint1", "panda_finger_joint2"];
+const JOINTS: [&str; 9] = [
+    "panda_joint1",
+    "panda_joint2",
+    "panda_joint3",
+    "panda_joint4",
+    "panda_joint5",
+    "panda_joint6",
+    "panda_joint7",
+    "panda_finger_joint1",
+    "panda_finger_joint2",
+];
 
 /// Publishes the load and prints `{"joint_states": n, "pose": n, "burst": n}` when done.
 fn load(seconds: f64) -> Result<()> {
@@ -211,7 +259,13 @@ fn load(seconds: f64) -> Result<()> {
     let burst = node.publisher_on::<Pose2D>("/bench/burst", deep)?;
     // Wait for the recorder to match all three.
     let t0 = Instant::now();
-    while [js.get_subscription_count(&node.node), pose.get_subscription_count(&node.node), burst.get_subscription_count(&node.node)].contains(&0) {
+    while [
+        js.get_subscription_count(&node.node),
+        pose.get_subscription_count(&node.node),
+        burst.get_subscription_count(&node.node),
+    ]
+    .contains(&0)
+    {
         if t0.elapsed() > Duration::from_secs(20) {
             return Err(anyhow!("recorder did not subscribe within 20 s"));
         }
@@ -237,12 +291,21 @@ fn load(seconds: f64) -> Result<()> {
         .map_err(|e| anyhow!("{e:?}"))?;
         n_js += 1;
         if tick.is_multiple_of(10) {
-            pose.publish(PoseStamped { header: Header::new(stamp, "world"), pose: Pose { orientation: Quaternion::from_yaw(t), ..Default::default() } }).map_err(|e| anyhow!("{e:?}"))?;
+            pose.publish(PoseStamped {
+                header: Header::new(stamp, "world"),
+                pose: Pose {
+                    orientation: Quaternion::from_yaw(t),
+                    ..Default::default()
+                },
+            })
+            .map_err(|e| anyhow!("{e:?}"))?;
             n_pose += 1;
         }
         if tick % 1000 < 500 {
             for k in 0..20 {
-                burst.publish(Pose2D::new(n_burst as f64, k as f64, t)).map_err(|e| anyhow!("{e:?}"))?;
+                burst
+                    .publish(Pose2D::new(n_burst as f64, k as f64, t))
+                    .map_err(|e| anyhow!("{e:?}"))?;
                 n_burst += 1;
             }
         }
@@ -251,7 +314,10 @@ fn load(seconds: f64) -> Result<()> {
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
     }
     std::thread::sleep(Duration::from_millis(500));
-    println!("{}", serde_json::json!({"joint_states": n_js, "pose": n_pose, "burst": n_burst, "seconds": start.elapsed().as_secs_f64()}));
+    println!(
+        "{}",
+        serde_json::json!({"joint_states": n_js, "pose": n_pose, "burst": n_burst, "seconds": start.elapsed().as_secs_f64()})
+    );
     Ok(())
 }
 
@@ -260,7 +326,11 @@ fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Resul
     let keep = output.is_some();
     let dir = output.unwrap_or_else(|| tmp.join("bench_record"));
     let node = GraphNode::new("recorder", &NodeConfig::default())?;
-    let topics = vec!["/joint_states".to_string(), "/object/pose".to_string(), "/bench/burst".to_string()];
+    let topics = vec![
+        "/joint_states".to_string(),
+        "/object/pose".to_string(),
+        "/bench/burst".to_string(),
+    ];
     let mut recorder = Recorder::new(node, &dir, RecordOptions { topics, all: false })?;
     let mut peer = spawn_self(&["bench", "load", "--seconds", &seconds.to_string()])?;
     let t0 = Instant::now();
@@ -293,11 +363,25 @@ fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Resul
     let elapsed = first.map_or(0.0, |f| f.elapsed().as_secs_f64());
     let mut out = String::new();
     std::io::Read::read_to_string(peer.0.stdout.as_mut().unwrap(), &mut out)?;
-    let sent: serde_json::Value = serde_json::from_str(out.trim()).context("reading the load process's counts")?;
+    let sent: serde_json::Value =
+        serde_json::from_str(out.trim()).context("reading the load process's counts")?;
     let meta = recorder.finish()?;
-    let count = |topic: &str| meta.topics.iter().find(|t| t.name == topic).map_or(0, |t| t.message_count);
-    let size = std::fs::read_dir(&dir)?.filter_map(|e| e.ok()).filter(|e| e.path().extension().is_some_and(|x| x == "mcap")).map(|e| e.metadata().map(|m| m.len()).unwrap_or(0)).sum::<u64>();
-    let rows = [("/joint_states", "joint_states"), ("/object/pose", "pose"), ("/bench/burst", "burst")];
+    let count = |topic: &str| {
+        meta.topics
+            .iter()
+            .find(|t| t.name == topic)
+            .map_or(0, |t| t.message_count)
+    };
+    let size = std::fs::read_dir(&dir)?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
+        .map(|e| e.metadata().map(|m| m.len()).unwrap_or(0))
+        .sum::<u64>();
+    let rows = [
+        ("/joint_states", "joint_states"),
+        ("/object/pose", "pose"),
+        ("/bench/burst", "burst"),
+    ];
     let mut dropped = 0i64;
     let mut per_topic = serde_json::Map::new();
     for (topic, key) in rows {
@@ -309,7 +393,10 @@ fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Resul
     let mb_s = size as f64 / 1e6 / elapsed.max(1e-9);
     let msg_s = written as f64 / elapsed.max(1e-9);
     if json {
-        println!("{}", serde_json::json!({"topics": per_topic, "dropped": dropped, "bag_bytes": size, "seconds": elapsed, "mb_per_s": mb_s, "msgs_per_s": msg_s, "bag": dir}));
+        println!(
+            "{}",
+            serde_json::json!({"topics": per_topic, "dropped": dropped, "bag_bytes": size, "seconds": elapsed, "mb_per_s": mb_s, "msgs_per_s": msg_s, "bag": dir})
+        );
     } else {
         println!("recorded {written} messages in {elapsed:.2} s: {msg_s:.0} msg/s, {mb_s:.2} MB/s, dropped {dropped}");
         for (t, v) in per_topic {
@@ -333,16 +420,37 @@ pub fn sibling_binary(name: &str) -> Result<std::path::PathBuf> {
     let exe = std::env::current_exe()?;
     let path = exe.with_file_name(name);
     if !path.exists() {
-        return Err(anyhow!("{} not found beside {} (cargo build --bins)", path.display(), exe.display()));
+        return Err(anyhow!(
+            "{} not found beside {} (cargo build --bins)",
+            path.display(),
+            exe.display()
+        ));
     }
     Ok(path)
 }
 
-fn soak(pushes: usize, max_gap_s: f64, reset_probability: f64, seed: u64, json: bool) -> Result<()> {
-    let opts = crate::soak::SoakOptions { pushes, max_gap_s, reset_probability, seed, panda_sim: sibling_binary("panda_sim")?, data: assets::data_dir(), domain: None };
+fn soak(
+    pushes: usize,
+    max_gap_s: f64,
+    reset_probability: f64,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    let opts = crate::soak::SoakOptions {
+        pushes,
+        max_gap_s,
+        reset_probability,
+        seed,
+        panda_sim: sibling_binary("panda_sim")?,
+        data: assets::data_dir(),
+        domain: None,
+    };
     let r = crate::soak::run(&opts)?;
     let gaps = &r.gaps_s;
-    let (gap_total, gap_max) = (gaps.iter().sum::<f64>(), gaps.iter().copied().fold(0.0, f64::max));
+    let (gap_total, gap_max) = (
+        gaps.iter().sum::<f64>(),
+        gaps.iter().copied().fold(0.0, f64::max),
+    );
     if json {
         let mut v = serde_json::to_value(&r)?;
         v["gap_total_s"] = gap_total.into();

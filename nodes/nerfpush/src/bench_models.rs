@@ -21,15 +21,36 @@ fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
 
 fn random_batch(n: usize, seed: u64) -> (Vec<Pose2>, Vec<PushAction>) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let states = (0..n).map(|_| Pose2::new(rng.random_range(0.3..0.8), rng.random_range(-0.35..0.35), rng.random_range(-3.0..3.0))).collect();
-    let actions = (0..n).map(|_| PushAction::from_unit([rng.random(), rng.random(), rng.random()])).collect();
+    let states = (0..n)
+        .map(|_| {
+            Pose2::new(
+                rng.random_range(0.3..0.8),
+                rng.random_range(-0.35..0.35),
+                rng.random_range(-3.0..3.0),
+            )
+        })
+        .collect();
+    let actions = (0..n)
+        .map(|_| PushAction::from_unit([rng.random(), rng.random(), rng.random()]))
+        .collect();
     (states, actions)
 }
 
 /// A dynamics node serving `model`, and a client that has matched it.
-fn serve(model: &Path) -> Result<(Procs, GraphNode, graph::service::ServiceClient<PredictBatchRequest, PredictBatchResponse>)> {
+fn serve(
+    model: &Path,
+) -> Result<(
+    Procs,
+    GraphNode,
+    graph::service::ServiceClient<PredictBatchRequest, PredictBatchResponse>,
+)> {
     let mut procs = Procs::new();
-    procs.spawn("dynamics", "dynamics", &["--model".to_string(), model.display().to_string()], &[])?;
+    procs.spawn(
+        "dynamics",
+        "dynamics",
+        &["--model".to_string(), model.display().to_string()],
+        &[],
+    )?;
     let mut node = GraphNode::new("bench_dynamics", &NodeConfig::default())?;
     let client = node.client::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH)?;
     if !client.wait_for_service(&node, Duration::from_secs(60)) {
@@ -38,7 +59,15 @@ fn serve(model: &Path) -> Result<(Procs, GraphNode, graph::service::ServiceClien
     // The first calls only wait for the last discovery messages.
     let (s, a) = random_batch(10, 1);
     for _ in 0..5 {
-        client.call(&node, PredictBatchRequest { model: String::new(), states: s.iter().map(|x| (*x).into()).collect(), actions: a.iter().map(|x| (*x).into()).collect() }, Duration::from_secs(30))?;
+        client.call(
+            &node,
+            PredictBatchRequest {
+                model: String::new(),
+                states: s.iter().map(|x| (*x).into()).collect(),
+                actions: a.iter().map(|x| (*x).into()).collect(),
+            },
+            Duration::from_secs(30),
+        )?;
     }
     Ok((procs, node, client))
 }
@@ -56,7 +85,11 @@ pub fn dynamics(model: &Path, runs: usize, json: bool) -> Result<()> {
         })
         .collect();
     let (procs, node, client) = serve(model)?;
-    let req = PredictBatchRequest { model: String::new(), states: states[..1000].iter().map(|x| Pose2D::from(*x)).collect(), actions: actions[..1000].iter().map(|x| (*x).into()).collect() };
+    let req = PredictBatchRequest {
+        model: String::new(),
+        states: states[..1000].iter().map(|x| Pose2D::from(*x)).collect(),
+        actions: actions[..1000].iter().map(|x| (*x).into()).collect(),
+    };
     let mut remote = Vec::new();
     for _ in 0..runs.max(1) {
         let t = Instant::now();
@@ -83,7 +116,13 @@ pub fn dynamics(model: &Path, runs: usize, json: bool) -> Result<()> {
 
 pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize, json: bool) -> Result<()> {
     let (mut p, side) = dynamics::Predictor::load(model)?;
-    let cfg = MppiConfig { samples, horizon_steps: horizon, iterations: 1, r_g: side.r_g, ..MppiConfig::default() };
+    let cfg = MppiConfig {
+        samples,
+        horizon_steps: horizon,
+        iterations: 1,
+        r_g: side.r_g,
+        ..MppiConfig::default()
+    };
     let (x0, goal) = (Pose2::new(0.5, 0.0, 0.0), Pose2::new(0.62, 0.08, 0.6));
     let time = |m: &mut Mppi, model: &mut dyn mppi::Model, runs: usize| -> Result<Vec<f64>> {
         m.command(model, &x0, &goal).map_err(|e| anyhow!(e))?;
@@ -98,7 +137,12 @@ pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize, json: boo
     let mut m = Mppi::new(cfg.clone());
     let local = time(&mut m, &mut p, runs)?;
     let (procs, node, client) = serve(model)?;
-    let mut remote_model = RemoteModel { node: &node, client: &client, model: side.architecture.kind.to_string(), timeout: Duration::from_secs(30) };
+    let mut remote_model = RemoteModel {
+        node: &node,
+        client: &client,
+        model: side.architecture.kind.to_string(),
+        timeout: Duration::from_secs(30),
+    };
     let mut m = Mppi::new(cfg);
     let remote = time(&mut m, &mut remote_model, (runs / 5).max(5))?;
     drop(procs);

@@ -69,17 +69,35 @@ pub use graph::process::stop_flag;
 
 pub fn record(args: RecordArgs, node_name: &str) -> Result<()> {
     let stop = stop_flag()?;
-    let node = GraphNode::new(node_name, &NodeConfig { use_sim_time: args.use_sim_time })?;
-    let recorder = Recorder::new(node, &args.output, RecordOptions { topics: args.topics, all: args.all })?;
+    let node = GraphNode::new(
+        node_name,
+        &NodeConfig {
+            use_sim_time: args.use_sim_time,
+        },
+    )?;
+    let recorder = Recorder::new(
+        node,
+        &args.output,
+        RecordOptions {
+            topics: args.topics,
+            all: args.all,
+        },
+    )?;
     tracing::info!("recording to {}", args.output.display());
     let meta = recorder.run(&stop, args.max_duration.map(Duration::from_secs_f64))?;
-    eprintln!("recorded {} messages on {} topics to {}", meta.message_count, meta.topics.len(), args.output.display());
+    eprintln!(
+        "recorded {} messages on {} topics to {}",
+        meta.message_count,
+        meta.topics.len(),
+        args.output.display()
+    );
     Ok(())
 }
 
 pub fn play(args: PlayArgs) -> Result<()> {
     let stop = stop_flag()?;
-    let reader = BagReader::open(&args.bag).with_context(|| format!("opening {}", args.bag.display()))?;
+    let reader =
+        BagReader::open(&args.bag).with_context(|| format!("opening {}", args.bag.display()))?;
     let mut node = GraphNode::new("player", &NodeConfig::default())?;
     let options = PlayOptions {
         rate: args.rate,
@@ -90,25 +108,37 @@ pub fn play(args: PlayArgs) -> Result<()> {
         match_timeout: Duration::from_secs_f64(args.match_timeout.max(0.0)),
     };
     let stats = graph::play::play(&mut node, &reader, &options, &stop)?;
-    eprintln!("published {} messages ({} skipped)", stats.published, stats.skipped);
+    eprintln!(
+        "published {} messages ({} skipped)",
+        stats.published, stats.skipped
+    );
     Ok(())
 }
 
 fn fmt_time(ns: i64) -> String {
-    format!("{}.{:09} s", ns.div_euclid(1_000_000_000), ns.rem_euclid(1_000_000_000))
+    format!(
+        "{}.{:09} s",
+        ns.div_euclid(1_000_000_000),
+        ns.rem_euclid(1_000_000_000)
+    )
 }
 
 pub fn bag(command: BagCommand) -> Result<()> {
     match command {
         BagCommand::Info { bag, json } => info(&bag, json),
         BagCommand::Reindex { dir } => {
-            let (meta, truncated) = bag::reindex(&dir).with_context(|| format!("reindexing {}", dir.display()))?;
+            let (meta, truncated) =
+                bag::reindex(&dir).with_context(|| format!("reindexing {}", dir.display()))?;
             eprintln!(
                 "reindexed {}: {} messages on {} topics{}",
                 dir.display(),
                 meta.message_count,
                 meta.topics.len(),
-                if truncated { " (the file had been cut short; everything readable was kept)" } else { "" }
+                if truncated {
+                    " (the file had been cut short; everything readable was kept)"
+                } else {
+                    ""
+                }
             );
             Ok(())
         }
@@ -118,7 +148,9 @@ pub fn bag(command: BagCommand) -> Result<()> {
 fn info(path: &std::path::Path, json: bool) -> Result<()> {
     let reader = BagReader::open(path).with_context(|| format!("opening {}", path.display()))?;
     let (start, end) = (reader.start_ns(), reader.end_ns());
-    let size = std::fs::metadata(reader.mcap_path()).map(|m| m.len()).unwrap_or(0);
+    let size = std::fs::metadata(reader.mcap_path())
+        .map(|m| m.len())
+        .unwrap_or(0);
     if json {
         let topics: Vec<_> = reader
             .channels()
@@ -149,7 +181,11 @@ fn info(path: &std::path::Path, json: bool) -> Result<()> {
     for c in reader.channels() {
         println!(
             "{}Topic: {} | Type: {} | Count: {} | Serialization Format: {}",
-            if first { "Topic information: " } else { "                   " },
+            if first {
+                "Topic information: "
+            } else {
+                "                   "
+            },
             c.topic,
             c.type_name,
             c.message_count,

@@ -79,7 +79,12 @@ struct Worker {
 
 /// Readers of DDS topic `topic` that other participants have.
 fn remote_readers(node: &GraphNode, topic: &str) -> usize {
-    node.context.domain_participant().discovered_readers().iter().filter(|r| r.subscription_topic_data.topic_name() == topic).count()
+    node.context
+        .domain_participant()
+        .discovered_readers()
+        .iter()
+        .filter(|r| r.subscription_topic_data.topic_name() == topic)
+        .count()
 }
 
 pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<CollectReport> {
@@ -87,11 +92,17 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
         bail!("--pushes and --workers must be at least 1");
     }
     if a.out.exists() {
-        bail!("{} exists: collect writes a new bag directory", a.out.display());
+        bail!(
+            "{} exists: collect writes a new bag directory",
+            a.out.display()
+        );
     }
     let data = assets::data_dir();
     let info = assets::ObjectInfo::load(&data, &a.object)?;
-    let model = a.model.clone().unwrap_or_else(|| default_model(&data, &a.object));
+    let model = a
+        .model
+        .clone()
+        .unwrap_or_else(|| default_model(&data, &a.object));
     if !model.join("model.json").exists() {
         bail!(
             "no NeRF model in {} (train one: nerfpush nerf render --object {o} --out data/nerf/{o}/dataset && nerfpush nerf train --data data/nerf/{o}/dataset --out {m})",
@@ -106,22 +117,60 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
         None => DdsSettings::from_env()?.domain_id + 1,
     };
     if base as usize + a.workers > 233 {
-        bail!("domains {base}..{} are not all ROS domains (0..=232)", base as usize + a.workers - 1);
+        bail!(
+            "domains {base}..{} are not all ROS domains (0..=232)",
+            base as usize + a.workers - 1
+        );
     }
     let mut procs = Procs::new();
     let mut workers = Vec::new();
     let mut bags = Vec::new();
     for k in 0..a.workers {
         let domain = base + k as u16;
-        let env = vec![("ROS_DOMAIN_ID".to_string(), domain.to_string()), ("RUST_LOG".to_string(), std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()))];
+        let env = vec![
+            ("ROS_DOMAIN_ID".to_string(), domain.to_string()),
+            (
+                "RUST_LOG".to_string(),
+                std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+            ),
+        ];
         let bag = a.out.join(format!("worker_{k}"));
         let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-        procs.spawn(&format!("recorder_{k}"), "recorder", &s(&["-o", bag.to_str().unwrap(), "/push/result", "/push/command", "/surface/contour"]), &env)?;
-        procs.spawn(&format!("surface_server_{k}"), "surface_server", &s(&["--model", model.to_str().unwrap()]), &env)?;
+        procs.spawn(
+            &format!("recorder_{k}"),
+            "recorder",
+            &s(&[
+                "-o",
+                bag.to_str().unwrap(),
+                "/push/result",
+                "/push/command",
+                "/surface/contour",
+            ]),
+            &env,
+        )?;
+        procs.spawn(
+            &format!("surface_server_{k}"),
+            "surface_server",
+            &s(&["--model", model.to_str().unwrap()]),
+            &env,
+        )?;
         procs.spawn(
             &format!("panda_sim_{k}"),
             "panda_sim",
-            &s(&["--object", &a.object, "--real-time-factor", "0", "--clock-hz", "10", "--joint-states-hz", "0", "--tf-hz", "0", "--pose-hz", "10"]),
+            &s(&[
+                "--object",
+                &a.object,
+                "--real-time-factor",
+                "0",
+                "--clock-hz",
+                "10",
+                "--joint-states-hz",
+                "0",
+                "--tf-hz",
+                "0",
+                "--pose-hz",
+                "10",
+            ]),
             &env,
         )?;
         let sampler_args = s(&[
@@ -136,20 +185,38 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
             "--squeeze-check",
             &a.squeeze_check.to_string(),
         ]);
-        procs.spawn(&format!("action_sampler_{k}"), "action_sampler", &sampler_args, &env)?;
-        let ctx = DdsSettings { domain_id: domain, ..DdsSettings::from_env()? }.context()?;
+        procs.spawn(
+            &format!("action_sampler_{k}"),
+            "action_sampler",
+            &sampler_args,
+            &env,
+        )?;
+        let ctx = DdsSettings {
+            domain_id: domain,
+            ..DdsSettings::from_env()?
+        }
+        .context()?;
         let mut node = GraphNode::with_context(ctx, "collect", &NodeConfig::default())?;
-        let deep = PUSH_RESULT.qos().history(History::KeepLast { depth: 10_000 });
+        let deep = PUSH_RESULT
+            .qos()
+            .history(History::KeepLast { depth: 10_000 });
         let results = node.subscription_on::<PushResult>(PUSH_RESULT.name, deep)?;
         let sampler = ParameterClient::new(&mut node, "/action_sampler")?;
-        workers.push(Worker { domain, node, results, sampler });
+        workers.push(Worker {
+            domain,
+            node,
+            results,
+            sampler,
+        });
         bags.push(bag);
     }
 
     // Ready: each recorder and sampler reads /push/result and the recorder holds the contour.
     let deadline = Instant::now() + Duration::from_secs(180);
     for w in &workers {
-        while remote_readers(&w.node, "rt/push/result") < 2 || remote_readers(&w.node, "rt/surface/contour") < 1 {
+        while remote_readers(&w.node, "rt/push/result") < 2
+            || remote_readers(&w.node, "rt/surface/contour") < 1
+        {
             if let Some((name, status)) = procs.dead() {
                 bail!("{name} exited ({status}) before the collection started");
             }
@@ -162,24 +229,44 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
     // The recorder subscribes a little after it discovers a topic.
     std::thread::sleep(Duration::from_millis(500));
     for w in &workers {
-        match w.sampler.set(&w.node, "explore", &ParamValue::Bool(true), Duration::from_secs(60))? {
+        match w.sampler.set(
+            &w.node,
+            "explore",
+            &ParamValue::Bool(true),
+            Duration::from_secs(60),
+        )? {
             Ok(()) => {}
-            Err(reason) => bail!("the sampler in domain {} refused explore: {reason}", w.domain),
+            Err(reason) => bail!(
+                "the sampler in domain {} refused explore: {reason}",
+                w.domain
+            ),
         }
     }
 
     let t0 = Instant::now();
     let bar = indicatif::ProgressBar::new(a.pushes as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix} {bar:40} {pos}/{len} pushes, {per_sec}, {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{prefix} {bar:40} {pos}/{len} pushes, {per_sec}, {elapsed_precise} (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(format!("collect {}", a.object));
-    let mut report = CollectReport { object: a.object.clone(), workers: a.workers, squeeze_check: a.squeeze_check, bags: bags.clone(), ..Default::default() };
+    let mut report = CollectReport {
+        object: a.object.clone(),
+        workers: a.workers,
+        squeeze_check: a.squeeze_check,
+        bags: bags.clone(),
+        ..Default::default()
+    };
     let mut done = 0usize;
     let count = |w: &mut Worker, report: &mut CollectReport| {
         let mut n = 0;
         while let Some((r, _)) = w.results.try_take() {
-            *report.outcomes.entry(PushResult::outcome_name(r.outcome).to_string()).or_default() += 1;
+            *report
+                .outcomes
+                .entry(PushResult::outcome_name(r.outcome).to_string())
+                .or_default() += 1;
             if r.outcome != PushResult::OUTCOME_REFUSED {
                 n += 1;
             }
@@ -203,7 +290,12 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
         std::thread::sleep(Duration::from_millis(20));
     };
     for w in &workers {
-        if let Err(e) = w.sampler.set(&w.node, "explore", &ParamValue::Bool(false), Duration::from_secs(5)) {
+        if let Err(e) = w.sampler.set(
+            &w.node,
+            "explore",
+            &ParamValue::Bool(false),
+            Duration::from_secs(5),
+        ) {
             tracing::warn!("turning explore off in domain {}: {e:#}", w.domain);
         }
     }
@@ -226,7 +318,11 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
     procs.stop_matching("recorder", Duration::from_secs(20))?;
     procs.stop_all(Duration::from_secs(10))?;
     if report.stopped_by != "push count" && report.stopped_by != "interrupted" {
-        return Err(anyhow!("collection stopped early: {} (the bags hold {} pushes)", report.stopped_by, done));
+        return Err(anyhow!(
+            "collection stopped early: {} (the bags hold {} pushes)",
+            report.stopped_by,
+            done
+        ));
     }
     Ok(report)
 }

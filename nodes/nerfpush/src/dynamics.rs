@@ -71,7 +71,10 @@ pub const REPORT_TABLE: &[(&str, &str, f64, f64)] = &[
 ];
 
 fn report_row(object: &str, kind: &str) -> Option<(f64, f64)> {
-    REPORT_TABLE.iter().find(|r| r.0 == object && r.1 == kind).map(|r| (r.2, r.3))
+    REPORT_TABLE
+        .iter()
+        .find(|r| r.0 == object && r.1 == kind)
+        .map(|r| (r.2, r.3))
 }
 
 pub fn run(command: DynamicsCommand) -> Result<()> {
@@ -83,11 +86,26 @@ pub fn run(command: DynamicsCommand) -> Result<()> {
 
 fn train(a: TrainArgs) -> Result<()> {
     if a.out.join("model.json").exists() {
-        bail!("{} holds a model already; choose another --out", a.out.display());
+        bail!(
+            "{} holds a model already; choose another --out",
+            a.out.display()
+        );
     }
-    let cfg = TrainConfig { epochs: a.epochs, learning_rate: a.learning_rate, batch_size: a.batch_size, seed: a.seed, hidden: a.hidden.clone(), ..TrainConfig::default() };
+    let cfg = TrainConfig {
+        epochs: a.epochs,
+        learning_rate: a.learning_rate,
+        batch_size: a.batch_size,
+        seed: a.seed,
+        hidden: a.hidden.clone(),
+        ..TrainConfig::default()
+    };
     let bar = indicatif::ProgressBar::new(cfg.epochs as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("train {prefix} {bar:40} epoch {pos}/{len} {msg} ({elapsed_precise})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "train {prefix} {bar:40} epoch {pos}/{len} {msg} ({elapsed_precise})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     bar.set_prefix(a.model.to_string());
     let r = dynamics::fit(&a.bags, a.model, &cfg, a.r_g, &a.out, |e| {
         bar.set_position(e.epoch as u64);
@@ -120,7 +138,12 @@ fn print_fit(r: &FitReport) {
 }
 
 /// One row of the table, read back from the model's sidecar and evaluated on its data.
-fn row(data: &std::path::Path, object: &str, kind: &str, opts: &StageOptions) -> Result<serde_json::Value> {
+fn row(
+    data: &std::path::Path,
+    object: &str,
+    kind: &str,
+    opts: &StageOptions,
+) -> Result<serde_json::Value> {
     let dir = stages::dynamics(data, object, kind, opts)?;
     let (mut p, side) = dynamics::Predictor::load(&dir)?;
     let last = side.curve.last().copied();
@@ -153,7 +176,13 @@ fn row(data: &std::path::Path, object: &str, kind: &str, opts: &StageOptions) ->
 fn table(a: TableArgs) -> Result<()> {
     let data = assets::data_dir();
     stages::assets(&data)?;
-    let opts = StageOptions { nerf_seconds: a.nerf_seconds, pushes: a.pushes, workers: a.workers, epochs: a.epochs, ..StageOptions::default() };
+    let opts = StageOptions {
+        nerf_seconds: a.nerf_seconds,
+        pushes: a.pushes,
+        workers: a.workers,
+        epochs: a.epochs,
+        ..StageOptions::default()
+    };
     let mut objects = serde_json::Map::new();
     for o in &a.objects {
         let mut m = serde_json::Map::new();
@@ -167,7 +196,17 @@ fn table(a: TableArgs) -> Result<()> {
         println!("{out}");
         return Ok(());
     }
-    println!("{:8} {:9} {:>11} {:>11} {:>13} {:>13} {:>9} {:>9}", "object", "model", "train loss", "val loss", "report train", "report val", "5-push mm", "5-push deg");
+    println!(
+        "{:8} {:9} {:>11} {:>11} {:>13} {:>13} {:>9} {:>9}",
+        "object",
+        "model",
+        "train loss",
+        "val loss",
+        "report train",
+        "report val",
+        "5-push mm",
+        "5-push deg"
+    );
     for (o, m) in objects {
         for kind in ["absolute", "residual"] {
             let r = &m[kind];

@@ -12,8 +12,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 fn parse_pose(s: &str) -> Result<Pose2> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{s:?} is not x,y,theta"))?;
-    let [x, y, t]: [f64; 3] = v.try_into().map_err(|_| anyhow!("{s:?} is not three numbers x,y,theta"))?;
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{s:?} is not x,y,theta"))?;
+    let [x, y, t]: [f64; 3] = v
+        .try_into()
+        .map_err(|_| anyhow!("{s:?} is not three numbers x,y,theta"))?;
     Ok(Pose2::new(x, y, t))
 }
 
@@ -61,13 +67,15 @@ pub struct RunLaunch {
 pub fn model_for(spec: &Option<String>, object: &str, flag: &str) -> Result<Option<PathBuf>> {
     let Some(spec) = spec else { return Ok(None) };
     fn named(s: &str) -> Option<(&str, &str)> {
-        s.split_once('=').filter(|(o, _)| !o.is_empty() && !o.contains('/'))
+        s.split_once('=')
+            .filter(|(o, _)| !o.is_empty() && !o.contains('/'))
     }
     if named(spec).is_none() {
         return Ok(Some(PathBuf::from(spec)));
     }
     for part in spec.split(',') {
-        let (o, dir) = named(part).ok_or_else(|| anyhow!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))?;
+        let (o, dir) =
+            named(part).ok_or_else(|| anyhow!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))?;
         if o == object {
             return Ok(Some(PathBuf::from(dir)));
         }
@@ -94,16 +102,39 @@ impl RunLaunch {
 pub type Client = GoalClient<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>;
 
 /// Sends `goal` to `/push_to_goal` and waits for the result, printing the feedback.
-fn push_to(g: &Graph, client: &Client, goal: &Pose2, max_pushes: u32, stop: &AtomicBool) -> Result<PushToGoalResult> {
-    let req = PushToGoalGoal { goal: (*goal).into(), max_pushes, ..Default::default() };
+fn push_to(
+    g: &Graph,
+    client: &Client,
+    goal: &Pose2,
+    max_pushes: u32,
+    stop: &AtomicBool,
+) -> Result<PushToGoalResult> {
+    let req = PushToGoalGoal {
+        goal: (*goal).into(),
+        max_pushes,
+        ..Default::default()
+    };
     let (id, accepted) = client.send_goal(&g.node, req, Duration::from_secs(60))?;
     if !accepted {
-        bail!("mppi rejected the goal ({:.3}, {:.3}, {:.3}): see its log and /mppi/status", goal.x, goal.y, goal.theta);
+        bail!(
+            "mppi rejected the goal ({:.3}, {:.3}, {:.3}): see its log and /mppi/status",
+            goal.x,
+            goal.y,
+            goal.theta
+        );
     }
     let deadline = Instant::now() + Duration::from_secs(1800);
     loop {
         while let Some(f) = client.feedback(id) {
-            eprintln!("push {:2}: ({:.3}, {:.3}, {:.3}), {:.1} mm and {:.3} rad to go", f.pushes_used, f.pose.x, f.pose.y, f.pose.theta, f.position_error_m * 1e3, f.angle_error_rad.abs());
+            eprintln!(
+                "push {:2}: ({:.3}, {:.3}, {:.3}), {:.1} mm and {:.3} rad to go",
+                f.pushes_used,
+                f.pose.x,
+                f.pose.y,
+                f.pose.theta,
+                f.position_error_m * 1e3,
+                f.angle_error_rad.abs()
+            );
         }
         if stop.load(Ordering::Relaxed) {
             let _ = client.cancel(id, Duration::from_secs(10));
@@ -143,7 +174,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         position_error_m: result.position_error_m,
         angle_error_rad: result.angle_error_rad,
     };
-    crate::report::draw(&episode, &goal, &caption).save(&report_png).with_context(|| format!("writing {}", report_png.display()))?;
+    crate::report::draw(&episode, &goal, &caption)
+        .save(&report_png)
+        .with_context(|| format!("writing {}", report_png.display()))?;
     let out = serde_json::json!({
         "object": a.object,
         "goal": {"x": goal.x, "y": goal.y, "theta": goal.theta},
@@ -161,7 +194,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         "bag": bag,
         "report_png": report_png,
     });
-    std::fs::write(bag.join("report.json"), serde_json::to_string_pretty(&out)? + "\n")?;
+    std::fs::write(
+        bag.join("report.json"),
+        serde_json::to_string_pretty(&out)? + "\n",
+    )?;
     if a.json {
         println!("{out}");
     } else {
@@ -188,9 +224,21 @@ pub fn run(a: RunArgs) -> Result<()> {
 pub fn trial_poses(rng: &mut impl Rng) -> (Pose2, Pose2) {
     let inner = OBJECT_WORKSPACE.shrunk(0.08);
     loop {
-        let start = Pose2::new(rng.random_range(inner.x[0]..inner.x[1]), rng.random_range(inner.y[0]..inner.y[1]), rng.random_range(-std::f64::consts::PI..std::f64::consts::PI));
-        let (d, dir, turn) = (rng.random_range(0.05..0.2), rng.random_range(-std::f64::consts::PI..std::f64::consts::PI), rng.random_range(-1.0..1.0));
-        let goal = Pose2::new(start.x + d * f64::cos(dir), start.y + d * f64::sin(dir), planar::wrap_angle(start.theta + turn));
+        let start = Pose2::new(
+            rng.random_range(inner.x[0]..inner.x[1]),
+            rng.random_range(inner.y[0]..inner.y[1]),
+            rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        );
+        let (d, dir, turn) = (
+            rng.random_range(0.05..0.2),
+            rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+            rng.random_range(-1.0..1.0),
+        );
+        let goal = Pose2::new(
+            start.x + d * f64::cos(dir),
+            start.y + d * f64::sin(dir),
+            planar::wrap_angle(start.theta + turn),
+        );
         if OBJECT_WORKSPACE.shrunk(0.05).contains(goal.x, goal.y) {
             return (start, goal);
         }

@@ -101,13 +101,21 @@ pub struct PoseJson {
 
 impl From<Pose2> for PoseJson {
     fn from(p: Pose2) -> Self {
-        PoseJson { x: p.x, y: p.y, theta: p.theta }
+        PoseJson {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        }
     }
 }
 
 impl From<&Pose2D> for PoseJson {
     fn from(p: &Pose2D) -> Self {
-        PoseJson { x: p.x, y: p.y, theta: p.theta }
+        PoseJson {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        }
     }
 }
 
@@ -186,23 +194,31 @@ impl Failure {
     }
 
     /// The class of an episode that ended in `state` with `reason`, its pushes and final error.
-    pub fn classify(state: u8, reason: &str, pushes: &[PushRecord], final_pos_err_m: f64) -> Option<Failure> {
+    pub fn classify(
+        state: u8,
+        reason: &str,
+        pushes: &[PushRecord],
+        final_pos_err_m: f64,
+    ) -> Option<Failure> {
         if state == ControllerStatus::SUCCEEDED {
             return None;
         }
-        Some(if pushes.iter().any(|p| p.outcome == "off_table") || reason.contains("left the table") {
-            Failure::OffTable
-        } else if pushes.iter().any(|p| p.outcome == "tilted") {
-            Failure::Tipped
-        } else if state == ControllerStatus::FAILED && reason.contains("refused") {
-            Failure::Refused
-        } else if state == ControllerStatus::FAILED && final_pos_err_m <= NEAR_M {
-            Failure::BudgetNear
-        } else if state == ControllerStatus::FAILED {
-            Failure::BudgetFar
-        } else {
-            Failure::Other
-        })
+        Some(
+            if pushes.iter().any(|p| p.outcome == "off_table") || reason.contains("left the table")
+            {
+                Failure::OffTable
+            } else if pushes.iter().any(|p| p.outcome == "tilted") {
+                Failure::Tipped
+            } else if state == ControllerStatus::FAILED && reason.contains("refused") {
+                Failure::Refused
+            } else if state == ControllerStatus::FAILED && final_pos_err_m <= NEAR_M {
+                Failure::BudgetNear
+            } else if state == ControllerStatus::FAILED {
+                Failure::BudgetFar
+            } else {
+                Failure::Other
+            },
+        )
     }
 }
 
@@ -239,8 +255,16 @@ pub fn wilson_95(successes: usize, trials: usize) -> [f64; 2] {
     let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;
     // The interval holds the observed rate; at 0 and n successes its ends are 0 and 1 exactly
     // (centre - half is 0 only up to rounding there).
-    let lo = if successes == 0 { 0.0 } else { (centre - half).clamp(0.0, p) };
-    let hi = if successes == trials { 1.0 } else { (centre + half).clamp(p, 1.0) };
+    let lo = if successes == 0 {
+        0.0
+    } else {
+        (centre - half).clamp(0.0, p)
+    };
+    let hi = if successes == trials {
+        1.0
+    } else {
+        (centre + half).clamp(p, 1.0)
+    };
     [lo, hi]
 }
 
@@ -250,7 +274,11 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
 }
 
 /// The report's figure for one object.
@@ -291,7 +319,10 @@ pub struct ObjectReport {
 
 impl ObjectReport {
     pub fn new(object: &str, trials: usize) -> ObjectReport {
-        let reference = REPORT_SUCCESS.iter().find(|(o, ..)| *o == object).map(|&(_, successes, trials)| Reference { successes, trials });
+        let reference = REPORT_SUCCESS
+            .iter()
+            .find(|(o, ..)| *o == object)
+            .map(|&(_, successes, trials)| Reference { successes, trials });
         ObjectReport {
             trials,
             finished: 0,
@@ -322,22 +353,42 @@ impl ObjectReport {
         self.success_rate = self.successes as f64 / self.finished as f64;
         self.success_interval_95 = wilson_95(self.successes, self.finished);
         self.median_pushes = median(runs.iter().map(|r| r.pushes as f64).collect());
-        self.median_pushes_succeeded = median(runs.iter().filter(|r| r.success).map(|r| r.pushes as f64).collect());
+        self.median_pushes_succeeded = median(
+            runs.iter()
+                .filter(|r| r.success)
+                .map(|r| r.pushes as f64)
+                .collect(),
+        );
         self.final_pos_err_m = median(runs.iter().map(|r| r.final_pos_err_m).collect());
         self.final_ang_err_rad = median(runs.iter().map(|r| r.final_ang_err_rad).collect());
         self.failures = BTreeMap::new();
         for f in runs.iter().filter_map(|r| r.failure) {
             *self.failures.entry(f.name().to_string()).or_default() += 1;
         }
-        self.trials_with_tipping = runs.iter().filter(|r| r.push_log.iter().any(|p| p.outcome == "tilted")).count();
+        self.trials_with_tipping = runs
+            .iter()
+            .filter(|r| r.push_log.iter().any(|p| p.outcome == "tilted"))
+            .count();
     }
 
     /// One line for people.
     pub fn summary(&self, object: &str) -> String {
         let pct = |v: f64| v * 100.0;
         let [lo, hi] = self.success_interval_95;
-        let failures = if self.failures.is_empty() { "none".to_string() } else { self.failures.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ") };
-        let reference = self.reference.as_ref().map(|r| format!("; the report: {}/{}", r.successes, r.trials)).unwrap_or_default();
+        let failures = if self.failures.is_empty() {
+            "none".to_string()
+        } else {
+            self.failures
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let reference = self
+            .reference
+            .as_ref()
+            .map(|r| format!("; the report: {}/{}", r.successes, r.trials))
+            .unwrap_or_default();
         format!(
             "{object:6}: {}/{} succeeded ({:.0} %, 95 % interval {:.0}-{:.0} %), median {} pushes, final error {:.1} mm and {:.3} rad (medians); failures: {failures}; {} trial(s) tipped the object{reference}",
             self.successes,
@@ -378,7 +429,11 @@ pub fn seed_of(parts: &[&[u8]]) -> u64 {
 /// The start and goal of trial `k` of `object`: from a generator of its own, so a trial is the
 /// same whichever job runs it and however many trials there are.
 pub fn trial_spec(seed: u64, object: &str, k: usize) -> (Pose2, Pose2) {
-    let h = seed_of(&[&seed.to_le_bytes(), object.as_bytes(), &(k as u64).to_le_bytes()]);
+    let h = seed_of(&[
+        &seed.to_le_bytes(),
+        object.as_bytes(),
+        &(k as u64).to_le_bytes(),
+    ]);
     trial_poses(&mut rand::rngs::StdRng::seed_from_u64(h))
 }
 
@@ -398,14 +453,29 @@ struct OracleSetup {
 }
 
 impl OracleSetup {
-    fn new(desc: &LaunchDescription, vars: &BTreeMap<String, String>, object: &str) -> Result<OracleSetup> {
+    fn new(
+        desc: &LaunchDescription,
+        vars: &BTreeMap<String, String>,
+        object: &str,
+    ) -> Result<OracleSetup> {
         let entry = desc.nodes.iter().find(|n| n.executable == "action_sampler").ok_or_else(|| anyhow!("the launch description has no action_sampler to ground the oracle's pushes as it does"))?;
         let args = LaunchDescription::arguments(entry, vars)?;
-        let (plain, _) = graph::ros_args::split(std::iter::once("action_sampler".into()).chain(args.iter().map(Into::into))).map_err(|e| anyhow!("action_sampler's arguments: {e}"))?;
-        let argv: Vec<String> = plain.into_iter().map(|s| s.to_string_lossy().into_owned()).collect();
-        let nerf = vars.get("nerf_model").ok_or_else(|| anyhow!("no NeRF model for {object}"))?;
+        let (plain, _) = graph::ros_args::split(
+            std::iter::once("action_sampler".into()).chain(args.iter().map(Into::into)),
+        )
+        .map_err(|e| anyhow!("action_sampler's arguments: {e}"))?;
+        let argv: Vec<String> = plain
+            .into_iter()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
+        let nerf = vars
+            .get("nerf_model")
+            .ok_or_else(|| anyhow!("no NeRF model for {object}"))?;
         let surface = crate::oracle::Surface::from_nerf(std::path::Path::new(nerf), &argv)?;
-        Ok(OracleSetup { world: WorldConfig::from_assets(&assets::data_dir(), object)?, surface })
+        Ok(OracleSetup {
+            world: WorldConfig::from_assets(&assets::data_dir(), object)?,
+            surface,
+        })
     }
 }
 
@@ -419,7 +489,13 @@ struct Job {
 }
 
 impl Job {
-    fn start(launch: &RunLaunch, object: &str, name: &str, domain: Option<u16>, stop: &AtomicBool) -> Result<Job> {
+    fn start(
+        launch: &RunLaunch,
+        object: &str,
+        name: &str,
+        domain: Option<u16>,
+        stop: &AtomicBool,
+    ) -> Result<Job> {
         let (desc, vars, bag) = prepare(&launch.for_object(object)?, name)?;
         let mut g = Graph::start_on(&desc, &vars, bag, stop, domain)?;
         let client: Client = g.node.action_client(PUSH_TO_GOAL)?;
@@ -428,30 +504,66 @@ impl Job {
         let results = g.node.subscription::<PushResult>(PUSH_RESULT)?;
         let deadline = Instant::now() + Duration::from_secs(60);
         // /push/result is volatile: the trials' pushes are heard only once it is matched.
-        let writers = |g: &Graph| g.node.context.domain_participant().discovered_writers().iter().filter(|w| w.publication_topic_data.topic_name == "rt/push/result").count();
+        let writers = |g: &Graph| {
+            g.node
+                .context
+                .domain_participant()
+                .discovered_writers()
+                .iter()
+                .filter(|w| w.publication_topic_data.topic_name == "rt/push/result")
+                .count()
+        };
         while writers(&g) < 2 {
             if Instant::now() > deadline {
                 bail!("/push/result of panda_sim and action_sampler not matched within 60 s");
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        Ok(Job { g, client, params, poses, results })
+        Ok(Job {
+            g,
+            client,
+            params,
+            poses,
+            results,
+        })
     }
 
     /// The newest pose heard, waiting up to `timeout` for the first.
     fn newest_pose(&mut self, timeout: Duration) -> Option<Pose2> {
-        let mut last = self.poses.recv_timeout(timeout).map(|(p, _)| Pose2::from(&p))?;
+        let mut last = self
+            .poses
+            .recv_timeout(timeout)
+            .map(|(p, _)| Pose2::from(&p))?;
         while let Some((p, _)) = self.poses.try_take() {
             last = Pose2::from(&p);
         }
         Some(last)
     }
 
-    fn trial(&mut self, k: usize, start: Pose2, goal: Pose2, max_pushes: u32, stop: &AtomicBool) -> Result<Trial> {
+    fn trial(
+        &mut self,
+        k: usize,
+        start: Pose2,
+        goal: Pose2,
+        max_pushes: u32,
+        stop: &AtomicBool,
+    ) -> Result<Trial> {
         let t0 = Instant::now();
-        let before = self.newest_pose(Duration::from_secs(30)).ok_or_else(|| anyhow!("no /object/pose2d from panda_sim within 30 s"))?;
-        if let Err(reason) = self.params.set(&self.g.node, "object_reset_pose", &ParamValue::DoubleArray(vec![start.x, start.y, start.theta]), Duration::from_secs(30))? {
-            bail!("panda_sim refused the start ({:.3}, {:.3}, {:.3}): {reason}", start.x, start.y, start.theta);
+        let before = self
+            .newest_pose(Duration::from_secs(30))
+            .ok_or_else(|| anyhow!("no /object/pose2d from panda_sim within 30 s"))?;
+        if let Err(reason) = self.params.set(
+            &self.g.node,
+            "object_reset_pose",
+            &ParamValue::DoubleArray(vec![start.x, start.y, start.theta]),
+            Duration::from_secs(30),
+        )? {
+            bail!(
+                "panda_sim refused the start ({:.3}, {:.3}, {:.3}): {reason}",
+                start.x,
+                start.y,
+                start.theta
+            );
         }
         // panda_sim publishes nothing between a reset and the world's rest after it: the first
         // pose near the start that differs from the one before the reset is where it settled.
@@ -468,10 +580,21 @@ impl Job {
             }
         }
         while self.results.try_take().is_some() {}
-        let req = PushToGoalGoal { goal: goal.into(), max_pushes, ..Default::default() };
-        let (id, accepted) = self.client.send_goal(&self.g.node, req, Duration::from_secs(60))?;
+        let req = PushToGoalGoal {
+            goal: goal.into(),
+            max_pushes,
+            ..Default::default()
+        };
+        let (id, accepted) = self
+            .client
+            .send_goal(&self.g.node, req, Duration::from_secs(60))?;
         if !accepted {
-            bail!("mppi rejected the goal ({:.3}, {:.3}, {:.3})", goal.x, goal.y, goal.theta);
+            bail!(
+                "mppi rejected the goal ({:.3}, {:.3}, {:.3})",
+                goal.x,
+                goal.y,
+                goal.theta
+            );
         }
         let mut heard: Vec<PushResult> = Vec::new();
         let deadline = Instant::now() + Duration::from_secs(1800);
@@ -495,7 +618,12 @@ impl Job {
         };
         // The last push's result may come after the action's.
         let deadline = Instant::now() + Duration::from_secs(10);
-        let carried_out = |heard: &[PushResult]| heard.iter().filter(|h| h.command.source == "mppi" && h.outcome != PushResult::OUTCOME_REFUSED).count();
+        let carried_out = |heard: &[PushResult]| {
+            heard
+                .iter()
+                .filter(|h| h.command.source == "mppi" && h.outcome != PushResult::OUTCOME_REFUSED)
+                .count()
+        };
         while (carried_out(&heard) as u32) < r.pushes_used && Instant::now() < deadline {
             if let Some((x, _)) = self.results.recv_timeout(Duration::from_millis(50)) {
                 heard.push(x);
@@ -529,22 +657,34 @@ fn check(a: &EvalArgs) -> Result<()> {
         bail!("--trials 0: an evaluation needs at least one trial");
     }
     if a.trials > 100_000 {
-        bail!("--trials {}: more than 100,000 trials per object is not an evaluation that ends", a.trials);
+        bail!(
+            "--trials {}: more than 100,000 trials per object is not an evaluation that ends",
+            a.trials
+        );
     }
     if a.jobs == 0 {
         bail!("--jobs 0: at least one graph must run the trials");
     }
     if a.jobs > 16 {
-        bail!("--jobs {}: at most 16 graphs (each is six processes)", a.jobs);
+        bail!(
+            "--jobs {}: at most 16 graphs (each is six processes)",
+            a.jobs
+        );
     }
     if a.max_pushes == 0 {
         bail!("--max-pushes 0: an episode needs a push budget");
     }
     if a.planner == Planner::Oracle && !(1..=4096).contains(&a.candidates) {
-        bail!("--candidates {}: the oracle tries 1 to 4096 candidate pushes before each push", a.candidates);
+        bail!(
+            "--candidates {}: the oracle tries 1 to 4096 candidate pushes before each push",
+            a.candidates
+        );
     }
     if a.objects.is_empty() || a.objects.iter().any(|o| o.trim().is_empty()) {
-        bail!("--objects {:?}: name at least one object, without empty names", a.objects.join(","));
+        bail!(
+            "--objects {:?}: name at least one object, without empty names",
+            a.objects.join(",")
+        );
     }
     Ok(())
 }
@@ -552,7 +692,8 @@ fn check(a: &EvalArgs) -> Result<()> {
 fn write_report(path: &Option<PathBuf>, report: &EvalReport) -> Result<()> {
     if let Some(path) = path {
         let tmp = path.with_extension("json.partial");
-        std::fs::write(&tmp, serde_json::to_string_pretty(report)? + "\n").with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::write(&tmp, serde_json::to_string_pretty(report)? + "\n")
+            .with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
@@ -566,18 +707,35 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         None => graph::DdsSettings::from_env()?.domain_id,
     };
     if base as usize + a.jobs - 1 > 232 {
-        bail!("--jobs {} from domain {base}: domains past 232 are not ROS domains", a.jobs);
+        bail!(
+            "--jobs {} from domain {base}: domains past 232 are not ROS domains",
+            a.jobs
+        );
     }
     // The evaluations to draw beside this one, read before the trials so a bad file fails at once.
     let beside = crate::eval_figure::read(&a.beside).map_err(|e| anyhow!("--beside {e:#}"))?;
     let stop = graph::process::stop_flag()?;
-    let report = Mutex::new(EvalReport { seed: a.seed, max_pushes: a.max_pushes, planner: a.planner.name().into(), jobs: a.jobs, objects: BTreeMap::new(), wall_s: 0.0 });
+    let report = Mutex::new(EvalReport {
+        seed: a.seed,
+        max_pushes: a.max_pushes,
+        planner: a.planner.name().into(),
+        jobs: a.jobs,
+        objects: BTreeMap::new(),
+        wall_s: 0.0,
+    });
     for object in &a.objects {
         let t_obj = Instant::now();
-        report.lock().unwrap().objects.insert(object.clone(), ObjectReport::new(object, a.trials));
+        report
+            .lock()
+            .unwrap()
+            .objects
+            .insert(object.clone(), ObjectReport::new(object, a.trials));
         // The stages first, once, so the jobs do not make them side by side (an object without
         // one gets it as `run` makes it).
-        let (desc, vars, _) = prepare(&a.launch.for_object(object)?, &run_name(&format!("eval_{object}")))?;
+        let (desc, vars, _) = prepare(
+            &a.launch.for_object(object)?,
+            &run_name(&format!("eval_{object}")),
+        )?;
         let oracle = match a.planner {
             Planner::Learned => None,
             Planner::Oracle => Some(OracleSetup::new(&desc, &vars, object)?),
@@ -587,7 +745,8 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         let name = run_name(&format!("eval_{object}"));
         std::thread::scope(|s| {
             for j in 0..a.jobs {
-                let (next, failed, report, stop, name, oracle) = (&next, &failed, &report, &stop, &name, &oracle);
+                let (next, failed, report, stop, name, oracle) =
+                    (&next, &failed, &report, &stop, &name, &oracle);
                 let a = &a;
                 s.spawn(move || {
                     let job_name = if a.jobs == 1 { name.clone() } else { format!("{name}_job{j}") };
@@ -673,10 +832,16 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         let mut all = beside;
         all.push(r.clone());
         let all = crate::eval_figure::merged(&all);
-        crate::eval_figure::draw(&all.iter().collect::<Vec<_>>()).save(png).with_context(|| format!("writing {}", png.display()))?;
+        crate::eval_figure::draw(&all.iter().collect::<Vec<_>>())
+            .save(png)
+            .with_context(|| format!("writing {}", png.display()))?;
         println!("figure: {}", png.display());
     }
-    println!("{} trial(s) in {:.0} s", r.objects.values().map(|o| o.finished).sum::<usize>(), r.wall_s);
+    println!(
+        "{} trial(s) in {:.0} s",
+        r.objects.values().map(|o| o.finished).sum::<usize>(),
+        r.wall_s
+    );
     Ok(())
 }
 
@@ -687,11 +852,28 @@ mod tests {
     #[test]
     fn wilson_intervals_match_the_textbook_values() {
         // Agresti and Coull (1998)-style checks: 0/10, 5/10, 10/10, 45/50.
-        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 5e-4 && (a[1] - b[1]).abs() < 5e-4;
-        assert!(close(wilson_95(0, 10), [0.0, 0.2775]), "{:?}", wilson_95(0, 10));
-        assert!(close(wilson_95(5, 10), [0.2366, 0.7634]), "{:?}", wilson_95(5, 10));
-        assert!(close(wilson_95(10, 10), [0.7225, 1.0]), "{:?}", wilson_95(10, 10));
-        assert!(close(wilson_95(45, 50), [0.7864, 0.9565]), "{:?}", wilson_95(45, 50));
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 5e-4 && (a[1] - b[1]).abs() < 5e-4;
+        assert!(
+            close(wilson_95(0, 10), [0.0, 0.2775]),
+            "{:?}",
+            wilson_95(0, 10)
+        );
+        assert!(
+            close(wilson_95(5, 10), [0.2366, 0.7634]),
+            "{:?}",
+            wilson_95(5, 10)
+        );
+        assert!(
+            close(wilson_95(10, 10), [0.7225, 1.0]),
+            "{:?}",
+            wilson_95(10, 10)
+        );
+        assert!(
+            close(wilson_95(45, 50), [0.7864, 0.9565]),
+            "{:?}",
+            wilson_95(45, 50)
+        );
         // Exactly 0 and 1 at the ends, and the rate always inside.
         assert_eq!(wilson_95(0, 3)[0], 0.0);
         assert_eq!(wilson_95(3, 3)[1], 1.0);
@@ -713,37 +895,114 @@ mod tests {
     }
 
     fn push(outcome: &str) -> PushRecord {
-        let p = PoseJson { x: 0.5, y: 0.0, theta: 0.0 };
-        PushRecord { action: [0.0; 3], outcome: outcome.into(), contact: true, contact_point: [0.0; 3], direction: 0.0, length_m: 0.05, pose_before: p, pose_after: p, reason: String::new() }
+        let p = PoseJson {
+            x: 0.5,
+            y: 0.0,
+            theta: 0.0,
+        };
+        PushRecord {
+            action: [0.0; 3],
+            outcome: outcome.into(),
+            contact: true,
+            contact_point: [0.0; 3],
+            direction: 0.0,
+            length_m: 0.05,
+            pose_before: p,
+            pose_after: p,
+            reason: String::new(),
+        }
     }
 
     #[test]
     fn failures_are_classed_off_table_then_tipped_then_refused_then_by_distance() {
         let f = ControllerStatus::FAILED;
-        assert_eq!(Failure::classify(ControllerStatus::SUCCEEDED, "", &[push("tilted")], 0.01), None);
-        assert_eq!(Failure::classify(f, "the object left the table", &[push("ok")], 0.3), Some(Failure::OffTable));
-        assert_eq!(Failure::classify(f, "not within tolerance", &[push("ok"), push("tilted")], 0.01), Some(Failure::Tipped));
-        assert_eq!(Failure::classify(f, "10 pushes in a row were refused", &[push("refused")], 0.2), Some(Failure::Refused));
-        assert_eq!(Failure::classify(f, "not within tolerance after 30 pushes", &[push("ok")], 0.049), Some(Failure::BudgetNear));
-        assert_eq!(Failure::classify(f, "not within tolerance after 30 pushes", &[push("ok")], 0.051), Some(Failure::BudgetFar));
-        assert_eq!(Failure::classify(ControllerStatus::CANCELED, "canceled", &[], 0.1), Some(Failure::Other));
+        assert_eq!(
+            Failure::classify(ControllerStatus::SUCCEEDED, "", &[push("tilted")], 0.01),
+            None
+        );
+        assert_eq!(
+            Failure::classify(f, "the object left the table", &[push("ok")], 0.3),
+            Some(Failure::OffTable)
+        );
+        assert_eq!(
+            Failure::classify(
+                f,
+                "not within tolerance",
+                &[push("ok"), push("tilted")],
+                0.01
+            ),
+            Some(Failure::Tipped)
+        );
+        assert_eq!(
+            Failure::classify(
+                f,
+                "10 pushes in a row were refused",
+                &[push("refused")],
+                0.2
+            ),
+            Some(Failure::Refused)
+        );
+        assert_eq!(
+            Failure::classify(
+                f,
+                "not within tolerance after 30 pushes",
+                &[push("ok")],
+                0.049
+            ),
+            Some(Failure::BudgetNear)
+        );
+        assert_eq!(
+            Failure::classify(
+                f,
+                "not within tolerance after 30 pushes",
+                &[push("ok")],
+                0.051
+            ),
+            Some(Failure::BudgetFar)
+        );
+        assert_eq!(
+            Failure::classify(ControllerStatus::CANCELED, "canceled", &[], 0.1),
+            Some(Failure::Other)
+        );
     }
 
     #[test]
     fn a_report_keeps_trials_in_order_and_counts_them() {
         let mut r = ObjectReport::new("link6", 3);
-        assert_eq!(r.reference, Some(Reference { successes: 5, trials: 10 }));
+        assert_eq!(
+            r.reference,
+            Some(Reference {
+                successes: 5,
+                trials: 10
+            })
+        );
         assert_eq!(ObjectReport::new("cube", 3).reference, None);
         let trial = |k: usize, success: bool, err: f64| Trial {
             trial: k,
-            start: PoseJson { x: 0.5, y: 0.0, theta: 0.0 },
-            goal: PoseJson { x: 0.6, y: 0.0, theta: 0.0 },
+            start: PoseJson {
+                x: 0.5,
+                y: 0.0,
+                theta: 0.0,
+            },
+            goal: PoseJson {
+                x: 0.6,
+                y: 0.0,
+                theta: 0.0,
+            },
             state: if success { "SUCCEEDED" } else { "FAILED" }.into(),
             reason: String::new(),
             success,
-            failure: if success { None } else { Some(Failure::BudgetFar) },
+            failure: if success {
+                None
+            } else {
+                Some(Failure::BudgetFar)
+            },
             pushes: k as u32 + 1,
-            final_pose: PoseJson { x: 0.6, y: 0.0, theta: 0.0 },
+            final_pose: PoseJson {
+                x: 0.6,
+                y: 0.0,
+                theta: 0.0,
+            },
             final_pos_err_m: err,
             final_ang_err_rad: 0.0,
             push_log: vec![push("ok")],
@@ -752,7 +1011,10 @@ mod tests {
         r.add(trial(2, false, 0.3));
         r.add(trial(0, true, 0.01));
         r.add(trial(1, true, 0.02));
-        assert_eq!(r.runs.iter().map(|t| t.trial).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert_eq!(
+            r.runs.iter().map(|t| t.trial).collect::<Vec<_>>(),
+            vec![0, 1, 2]
+        );
         assert_eq!((r.finished, r.successes), (3, 2));
         assert_eq!(r.median_pushes, Some(2.0));
         assert_eq!(r.final_pos_err_m, Some(0.02));

@@ -46,7 +46,12 @@ pub fn read(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<EvalReport>> {
     use anyhow::Context;
     paths
         .iter()
-        .map(|p| std::fs::read_to_string(p).map_err(anyhow::Error::from).and_then(|t| Ok(serde_json::from_str(&t)?)).with_context(|| format!("{}: not an evaluation's JSON", p.display())))
+        .map(|p| {
+            std::fs::read_to_string(p)
+                .map_err(anyhow::Error::from)
+                .and_then(|t| Ok(serde_json::from_str(&t)?))
+                .with_context(|| format!("{}: not an evaluation's JSON", p.display()))
+        })
         .collect()
 }
 
@@ -69,7 +74,9 @@ pub fn merged(reports: &[EvalReport]) -> Vec<EvalReport> {
 pub fn run(a: FigureArgs) -> anyhow::Result<()> {
     use anyhow::Context;
     let all = merged(&read(&a.reports)?);
-    draw(&all.iter().collect::<Vec<_>>()).save(&a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    draw(&all.iter().collect::<Vec<_>>())
+        .save(&a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
     println!("figure: {}", a.out.display());
     Ok(())
 }
@@ -77,35 +84,88 @@ pub fn run(a: FigureArgs) -> anyhow::Result<()> {
 pub fn draw(reports: &[&EvalReport]) -> RgbImage {
     let objs = objects(reports);
     let mut c = Canvas::new(W, (TOP_H + POSE_H) as u32 + 20);
-    let seeds: Vec<String> = reports.iter().map(|r| format!("{} seed {}, {} pushes at most", r.planner, r.seed, r.max_pushes)).collect();
-    c.text(20.0, 12.0, 22.0, "nerfpush eval: goals reached per object, with 95 % Wilson intervals", BLACK);
+    let seeds: Vec<String> = reports
+        .iter()
+        .map(|r| {
+            format!(
+                "{} seed {}, {} pushes at most",
+                r.planner, r.seed, r.max_pushes
+            )
+        })
+        .collect();
+    c.text(
+        20.0,
+        12.0,
+        22.0,
+        "nerfpush eval: goals reached per object, with 95 % Wilson intervals",
+        BLACK,
+    );
     c.text(20.0, 40.0, 15.0, &seeds.join("; "), GREY);
 
     // Success rates.
-    let ax = Axes { px: [90.0, 80.0, W as f32 - 260.0, TOP_H - 60.0], x: [0.0, objs.len().max(1) as f64], y: [0.0, 1.0] };
-    ax.draw(&mut c, 10.0, 0.2, &|_| String::new(), &|v| format!("{:.0} %", v * 100.0), true);
-    c.text(ax.px[0] - 70.0, ax.px[1] - 24.0, 14.0, "goals reached", BLACK);
+    let ax = Axes {
+        px: [90.0, 80.0, W as f32 - 260.0, TOP_H - 60.0],
+        x: [0.0, objs.len().max(1) as f64],
+        y: [0.0, 1.0],
+    };
+    ax.draw(
+        &mut c,
+        10.0,
+        0.2,
+        &|_| String::new(),
+        &|v| format!("{:.0} %", v * 100.0),
+        true,
+    );
+    c.text(
+        ax.px[0] - 70.0,
+        ax.px[1] - 24.0,
+        14.0,
+        "goals reached",
+        BLACK,
+    );
     let n = reports.len().max(1) as f64;
     let width = 0.7 / (n + 1.0);
     for (i, o) in objs.iter().enumerate() {
         let (cx, _) = ax.to_px(i as f64 + 0.5, 0.0);
         c.text_centred(cx, ax.px[3] + 8.0, 16.0, o, BLACK);
         for (j, r) in reports.iter().enumerate() {
-            let Some(rep) = r.objects.get(o) else { continue };
+            let Some(rep) = r.objects.get(o) else {
+                continue;
+            };
             let x0 = i as f64 + 0.15 + j as f64 * width;
             let (l, top) = ax.to_px(x0, rep.success_rate);
             let (rr, bottom) = ax.to_px(x0 + width * 0.9, 0.0);
             c.filled_rect(l, top, rr, bottom, colour(&r.planner));
             whisker(&mut c, &ax, x0 + width * 0.45, rep.success_interval_95);
-            c.text_centred((l + rr) / 2.0, ax.to_px(0.0, rep.success_interval_95[1]).1 - 20.0, 13.0, &format!("{}/{}", rep.successes, rep.finished), BLACK);
+            c.text_centred(
+                (l + rr) / 2.0,
+                ax.to_px(0.0, rep.success_interval_95[1]).1 - 20.0,
+                13.0,
+                &format!("{}/{}", rep.successes, rep.finished),
+                BLACK,
+            );
         }
         // The report's own figure, where it has one, as a diamond with its interval.
-        if let Some(reference) = reports.iter().find_map(|r| r.objects.get(o).and_then(|x| x.reference.clone())) {
+        if let Some(reference) = reports
+            .iter()
+            .find_map(|r| r.objects.get(o).and_then(|x| x.reference.clone()))
+        {
             let x = i as f64 + 0.15 + n * width + width * 0.45;
             let p = reference.successes as f64 / reference.trials as f64;
-            whisker(&mut c, &ax, x, wilson_95(reference.successes as usize, reference.trials as usize));
+            whisker(
+                &mut c,
+                &ax,
+                x,
+                wilson_95(reference.successes as usize, reference.trials as usize),
+            );
             diamond(&mut c, ax.to_px(x, p), 7.0, BLACK);
-            c.text_centred(ax.to_px(x, 0.0).0, ax.to_px(0.0, p).1 + 10.0, 12.0, &format!("report {}/{}", reference.successes, reference.trials), BLACK);
+            c.text_centred(
+                ax.to_px(x, 0.0).0,
+                ax.to_px(0.0, p).1 + 10.0,
+                12.0,
+                &format!("report {}/{}", reference.successes, reference.trials),
+                BLACK,
+            );
         }
     }
     // Legend.
@@ -113,7 +173,13 @@ pub fn draw(reports: &[&EvalReport]) -> RgbImage {
     let mut ly = ax.px[1];
     for r in reports {
         c.filled_rect(lx, ly, lx + 18.0, ly + 14.0, colour(&r.planner));
-        c.text(lx + 26.0, ly - 2.0, 15.0, &format!("{} planner", r.planner), BLACK);
+        c.text(
+            lx + 26.0,
+            ly - 2.0,
+            15.0,
+            &format!("{} planner", r.planner),
+            BLACK,
+        );
         ly += 24.0;
     }
     diamond(&mut c, (lx + 9.0, ly + 7.0), 7.0, BLACK);
@@ -133,12 +199,47 @@ pub fn draw(reports: &[&EvalReport]) -> RgbImage {
         let ws = OBJECT_WORKSPACE;
         let h = POSE_H - 110.0;
         let w = h * ((ws.y[1] - ws.y[0]) / (ws.x[1] - ws.x[0])) as f32;
-        let ax = Axes { px: [left + 10.0, y0 + 70.0, left + 10.0 + w.min(cell - 40.0), y0 + 70.0 + h], x: [-ws.y[1], -ws.y[0]], y: [ws.x[0], ws.x[1]] };
+        let ax = Axes {
+            px: [
+                left + 10.0,
+                y0 + 70.0,
+                left + 10.0 + w.min(cell - 40.0),
+                y0 + 70.0 + h,
+            ],
+            x: [-ws.y[1], -ws.y[0]],
+            y: [ws.x[0], ws.x[1]],
+        };
         // The horizontal axis is -y: its ticks are labelled with y.
-        ax.draw(&mut c, 0.1, 0.1, &|v| format!("{:.1}", -v + 0.0), &|v| format!("{:.1}", v + 0.0), false);
-        let failed: Vec<String> = reports.iter().filter_map(|r| r.objects.get(o).map(|x| format!("{} {}", x.finished - x.successes, r.planner))).collect();
-        c.text(left + 10.0, y0 + 30.0, 16.0, &format!("{o}: {} failed", failed.join(", ")), BLACK);
-        c.text(left + 10.0, y0 + 50.0, 12.0, "from above: x (m) up, y (m) to the left", GREY);
+        ax.draw(
+            &mut c,
+            0.1,
+            0.1,
+            &|v| format!("{:.1}", -v + 0.0),
+            &|v| format!("{:.1}", v + 0.0),
+            false,
+        );
+        let failed: Vec<String> = reports
+            .iter()
+            .filter_map(|r| {
+                r.objects
+                    .get(o)
+                    .map(|x| format!("{} {}", x.finished - x.successes, r.planner))
+            })
+            .collect();
+        c.text(
+            left + 10.0,
+            y0 + 30.0,
+            16.0,
+            &format!("{o}: {} failed", failed.join(", ")),
+            BLACK,
+        );
+        c.text(
+            left + 10.0,
+            y0 + 50.0,
+            12.0,
+            "from above: x (m) up, y (m) to the left",
+            GREY,
+        );
         // A pose off the panel (an object pushed out of the workspace) is drawn at its edge.
         let at = |p: &PoseJson| {
             let (u, v) = ax.to_px(-p.y, p.x);
@@ -152,7 +253,9 @@ pub fn draw(reports: &[&EvalReport]) -> RgbImage {
             c.dot(a, 3, colour);
         };
         for r in reports {
-            let Some(rep) = r.objects.get(o) else { continue };
+            let Some(rep) = r.objects.get(o) else {
+                continue;
+            };
             for t in rep.runs.iter().filter(|t| !t.success) {
                 c.line(at(&t.goal), at(&t.final_pose), GREY);
                 heading(&mut c, &t.goal, GREEN);
@@ -213,14 +316,25 @@ mod tests {
         for t in runs {
             o.add(t);
         }
-        EvalReport { seed: 1, max_pushes: 30, planner: planner.into(), jobs: 1, objects: [("link6".to_string(), o)].into(), wall_s: 0.0 }
+        EvalReport {
+            seed: 1,
+            max_pushes: 30,
+            planner: planner.into(),
+            jobs: 1,
+            objects: [("link6".to_string(), o)].into(),
+            wall_s: 0.0,
+        }
     }
 
     #[test]
     fn bars_stand_at_the_rate_and_failures_where_they_ended() {
         let (learned, oracle) = (report("learned", 5), report("oracle", 9));
         let img = draw(&[&learned, &oracle]);
-        let ax = Axes { px: [90.0, 80.0, W as f32 - 260.0, TOP_H - 60.0], x: [0.0, 1.0], y: [0.0, 1.0] };
+        let ax = Axes {
+            px: [90.0, 80.0, W as f32 - 260.0, TOP_H - 60.0],
+            x: [0.0, 1.0],
+            y: [0.0, 1.0],
+        };
         let n = 2.0;
         let width = 0.7 / (n + 1.0);
         let at = |x: f64, y: f64| {
@@ -232,8 +346,19 @@ mod tests {
         assert_eq!(at(0.15 + width * 0.2, 0.55), [255, 255, 255]);
         assert_eq!(at(0.15 + width * 1.2, 0.85), ORANGE.0);
         // The failed trials' final poses are drawn in the pose panel in their planner's colour.
-        let count = |c: Rgb<u8>| img.pixels().skip((W * (TOP_H as u32 + 60)) as usize).filter(|p| **p == c).count();
-        assert!(count(BLUE) > 10 && count(ORANGE) > 5 && count(GREEN) > 10, "{} {} {}", count(BLUE), count(ORANGE), count(GREEN));
+        let count = |c: Rgb<u8>| {
+            img.pixels()
+                .skip((W * (TOP_H as u32 + 60)) as usize)
+                .filter(|p| **p == c)
+                .count()
+        };
+        assert!(
+            count(BLUE) > 10 && count(ORANGE) > 5 && count(GREEN) > 10,
+            "{} {} {}",
+            count(BLUE),
+            count(ORANGE),
+            count(GREEN)
+        );
     }
 
     #[test]
@@ -245,8 +370,18 @@ mod tests {
         a.wall_s = 1.0;
         b.wall_s = 2.0;
         let m = merged(&[a, report("oracle", 9), b]);
-        assert_eq!(m.iter().map(|r| r.planner.as_str()).collect::<Vec<_>>(), ["learned", "oracle"]);
+        assert_eq!(
+            m.iter().map(|r| r.planner.as_str()).collect::<Vec<_>>(),
+            ["learned", "oracle"]
+        );
         assert_eq!(m[0].objects.keys().collect::<Vec<_>>(), ["clamp", "link6"]);
-        assert_eq!((m[0].objects["link6"].successes, m[0].objects["clamp"].successes, m[0].wall_s), (5, 7, 3.0));
+        assert_eq!(
+            (
+                m[0].objects["link6"].successes,
+                m[0].objects["clamp"].successes,
+                m[0].wall_s
+            ),
+            (5, 7, 3.0)
+        );
     }
 }

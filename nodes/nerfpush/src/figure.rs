@@ -2,7 +2,10 @@
 //! any range) to pixels with labelled ticks.
 use ab_glyph::{FontRef, PxScale};
 use image::{Rgb, RgbImage};
-use imageproc::drawing::{draw_filled_circle_mut, draw_filled_rect_mut, draw_hollow_rect_mut, draw_line_segment_mut, draw_text_mut, text_size};
+use imageproc::drawing::{
+    draw_filled_circle_mut, draw_filled_rect_mut, draw_hollow_rect_mut, draw_line_segment_mut,
+    draw_text_mut, text_size,
+};
 use imageproc::rect::Rect;
 
 pub const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
@@ -21,8 +24,12 @@ pub struct Canvas {
 
 impl Canvas {
     pub fn new(width: u32, height: u32) -> Canvas {
-        let font = FontRef::try_from_slice(dejavu::sans::regular()).expect("DejaVu Sans, as the dejavu crate ships it, is a font");
-        Canvas { img: RgbImage::from_pixel(width, height, WHITE), font }
+        let font = FontRef::try_from_slice(dejavu::sans::regular())
+            .expect("DejaVu Sans, as the dejavu crate ships it, is a font");
+        Canvas {
+            img: RgbImage::from_pixel(width, height, WHITE),
+            font,
+        }
     }
 
     /// The width and height of `s` at `size` px.
@@ -32,7 +39,15 @@ impl Canvas {
 
     /// `s` with its top left corner at (x, y).
     pub fn text(&mut self, x: f32, y: f32, size: f32, s: &str, color: Rgb<u8>) {
-        draw_text_mut(&mut self.img, color, x.round() as i32, y.round() as i32, PxScale::from(size), &self.font, s);
+        draw_text_mut(
+            &mut self.img,
+            color,
+            x.round() as i32,
+            y.round() as i32,
+            PxScale::from(size),
+            &self.font,
+            s,
+        );
     }
 
     /// `s` centred on x, its top at y.
@@ -59,22 +74,45 @@ impl Canvas {
         let k = width.max(1.0).round() as i32;
         for i in 0..k {
             let o = i as f32 - (k - 1) as f32 / 2.0;
-            self.line((a.0 + nx * o, a.1 + ny * o), (b.0 + nx * o, b.1 + ny * o), color);
+            self.line(
+                (a.0 + nx * o, a.1 + ny * o),
+                (b.0 + nx * o, b.1 + ny * o),
+                color,
+            );
         }
     }
 
     pub fn rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, color: Rgb<u8>) {
-        let (w, h) = ((x1 - x0).abs().max(1.0) as u32, (y1 - y0).abs().max(1.0) as u32);
-        draw_hollow_rect_mut(&mut self.img, Rect::at(x0.min(x1) as i32, y0.min(y1) as i32).of_size(w, h), color);
+        let (w, h) = (
+            (x1 - x0).abs().max(1.0) as u32,
+            (y1 - y0).abs().max(1.0) as u32,
+        );
+        draw_hollow_rect_mut(
+            &mut self.img,
+            Rect::at(x0.min(x1) as i32, y0.min(y1) as i32).of_size(w, h),
+            color,
+        );
     }
 
     pub fn filled_rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, color: Rgb<u8>) {
-        let (w, h) = ((x1 - x0).abs().max(1.0) as u32, (y1 - y0).abs().max(1.0) as u32);
-        draw_filled_rect_mut(&mut self.img, Rect::at(x0.min(x1) as i32, y0.min(y1) as i32).of_size(w, h), color);
+        let (w, h) = (
+            (x1 - x0).abs().max(1.0) as u32,
+            (y1 - y0).abs().max(1.0) as u32,
+        );
+        draw_filled_rect_mut(
+            &mut self.img,
+            Rect::at(x0.min(x1) as i32, y0.min(y1) as i32).of_size(w, h),
+            color,
+        );
     }
 
     pub fn dot(&mut self, at: (f32, f32), r: i32, color: Rgb<u8>) {
-        draw_filled_circle_mut(&mut self.img, (at.0.round() as i32, at.1.round() as i32), r, color);
+        draw_filled_circle_mut(
+            &mut self.img,
+            (at.0.round() as i32, at.1.round() as i32),
+            r,
+            color,
+        );
     }
 
     /// An arrow from `a` to `b` with its head at `b`.
@@ -83,7 +121,12 @@ impl Canvas {
         let ang = (b.1 - a.1).atan2(b.0 - a.0);
         for side in [-0.5f32, 0.5] {
             let back = ang + std::f32::consts::PI + side;
-            self.thick_line(b, (b.0 + head * back.cos(), b.1 + head * back.sin()), 2.0, color);
+            self.thick_line(
+                b,
+                (b.0 + head * back.cos(), b.1 + head * back.sin()),
+                2.0,
+                color,
+            );
         }
     }
 }
@@ -111,7 +154,15 @@ impl Axes {
     }
 
     /// The frame, and ticks every `step_x` and `step_y` labelled with `fmt_x` and `fmt_y`.
-    pub fn draw(&self, c: &mut Canvas, step_x: f64, step_y: f64, fmt_x: &dyn Fn(f64) -> String, fmt_y: &dyn Fn(f64) -> String, grid: bool) {
+    pub fn draw(
+        &self,
+        c: &mut Canvas,
+        step_x: f64,
+        step_y: f64,
+        fmt_x: &dyn Fn(f64) -> String,
+        fmt_y: &dyn Fn(f64) -> String,
+        grid: bool,
+    ) {
         let [l, t, r, b] = self.px;
         let ticks = |lo: f64, hi: f64, step: f64| {
             let first = (lo / step - 1e-9).ceil() as i64;
@@ -144,7 +195,11 @@ mod tests {
 
     #[test]
     fn axes_map_their_corners_and_text_is_drawn() {
-        let a = Axes { px: [100.0, 50.0, 300.0, 250.0], x: [0.0, 1.0], y: [-1.0, 1.0] };
+        let a = Axes {
+            px: [100.0, 50.0, 300.0, 250.0],
+            x: [0.0, 1.0],
+            y: [-1.0, 1.0],
+        };
         assert_eq!(a.to_px(0.0, -1.0), (100.0, 250.0));
         assert_eq!(a.to_px(1.0, 1.0), (300.0, 50.0));
         assert_eq!(a.to_px(0.5, 0.0), (200.0, 150.0));

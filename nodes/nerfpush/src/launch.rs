@@ -88,9 +88,18 @@ impl LaunchDescription {
             .map(|a| {
                 let mut out = a.clone();
                 while let Some(start) = out.find('{') {
-                    let end = out[start..].find('}').map(|e| start + e).ok_or_else(|| anyhow!("{}: unclosed {{ in {a:?}", entry.name))?;
+                    let end = out[start..]
+                        .find('}')
+                        .map(|e| start + e)
+                        .ok_or_else(|| anyhow!("{}: unclosed {{ in {a:?}", entry.name))?;
                     let key = &out[start + 1..end];
-                    let v = vars.get(key).ok_or_else(|| anyhow!("{}: {{{key}}} is not known (known: {})", entry.name, vars.keys().cloned().collect::<Vec<_>>().join(", ")))?;
+                    let v = vars.get(key).ok_or_else(|| {
+                        anyhow!(
+                            "{}: {{{key}}} is not known (known: {})",
+                            entry.name,
+                            vars.keys().cloned().collect::<Vec<_>>().join(", ")
+                        )
+                    })?;
                     out.replace_range(start..=end, v);
                 }
                 Ok(out)
@@ -106,7 +115,14 @@ pub struct Graph {
     pub bag: PathBuf,
 }
 
-fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str, stop: &AtomicBool, timeout: Duration) -> Result<()> {
+fn wait_ready(
+    node: &mut GraphNode,
+    ready: &Ready,
+    procs: &mut Procs,
+    name: &str,
+    stop: &AtomicBool,
+    timeout: Duration,
+) -> Result<()> {
     let deadline = Instant::now() + timeout;
     let check_alive = |procs: &mut Procs| -> Result<()> {
         if let Some((n, s)) = procs.dead() {
@@ -116,13 +132,18 @@ fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str
             bail!("interrupted while starting {name}");
         }
         if Instant::now() > deadline {
-            bail!("{name} was not ready within {:.0} s ({ready:?})", timeout.as_secs_f64());
+            bail!(
+                "{name} was not ready within {:.0} s ({ready:?})",
+                timeout.as_secs_f64()
+            );
         }
         Ok(())
     };
     match ready {
         Ready::Topic(t) => {
-            let spec = graph::topics::lookup(t).ok_or_else(|| anyhow!("{name}: ready on {t}, which is not a topic of the table"))?;
+            let spec = graph::topics::lookup(t).ok_or_else(|| {
+                anyhow!("{name}: ready on {t}, which is not a topic of the table")
+            })?;
             let sub = graph::raw::RawReader::new(node, t, spec.type_name, &spec.qos())?;
             loop {
                 if sub.take().is_some() {
@@ -133,11 +154,15 @@ fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str
             }
         }
         Ready::Service(s) => {
-            let spec = graph::service::SERVICES.iter().find(|x| x.name == s).ok_or_else(|| anyhow!("{name}: {s} is not a service of the table"))?;
+            let spec = graph::service::SERVICES
+                .iter()
+                .find(|x| x.name == s)
+                .ok_or_else(|| anyhow!("{name}: {s} is not a service of the table"))?;
             let up = match spec.type_name {
                 "nerfpush_msgs/srv/GetSurface" => {
                     let c = node.client::<nerfpush_msgs::GetSurfaceRequest, nerfpush_msgs::GetSurfaceResponse>(*spec)?;
-                    Box::new(move |n: &GraphNode| c.wait_for_service(n, Duration::from_millis(50))) as Box<dyn Fn(&GraphNode) -> bool>
+                    Box::new(move |n: &GraphNode| c.wait_for_service(n, Duration::from_millis(50)))
+                        as Box<dyn Fn(&GraphNode) -> bool>
                 }
                 _ => {
                     let c = node.client::<nerfpush_msgs::PredictBatchRequest, nerfpush_msgs::PredictBatchResponse>(*spec)?;
@@ -150,8 +175,12 @@ fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str
             Ok(())
         }
         Ready::Action(a) => {
-            let spec = graph::action::ACTIONS.iter().find(|x| x.name == a).ok_or_else(|| anyhow!("{name}: {a} is not an action of the table"))?;
-            let c = node.action_client::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(*spec)?;
+            let spec = graph::action::ACTIONS
+                .iter()
+                .find(|x| x.name == a)
+                .ok_or_else(|| anyhow!("{name}: {a} is not an action of the table"))?;
+            let c =
+                node.action_client::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(*spec)?;
             while !c.wait_for_server(node, Duration::from_millis(50)) {
                 check_alive(procs)?;
             }
@@ -160,7 +189,13 @@ fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str
         Ready::Subscribes(t) => {
             let dds = graph::topics::dds_topic_name(t);
             loop {
-                if node.context.domain_participant().discovered_readers().iter().any(|r| r.subscription_topic_data.topic_name() == &dds) {
+                if node
+                    .context
+                    .domain_participant()
+                    .discovered_readers()
+                    .iter()
+                    .any(|r| r.subscription_topic_data.topic_name() == &dds)
+                {
                     return Ok(());
                 }
                 check_alive(procs)?;
@@ -172,16 +207,31 @@ fn wait_ready(node: &mut GraphNode, ready: &Ready, procs: &mut Procs, name: &str
 
 impl Graph {
     /// Starts every node of `desc` in order, each once the last is ready.
-    pub fn start(desc: &LaunchDescription, vars: &BTreeMap<String, String>, bag: PathBuf, stop: &AtomicBool) -> Result<Graph> {
+    pub fn start(
+        desc: &LaunchDescription,
+        vars: &BTreeMap<String, String>,
+        bag: PathBuf,
+        stop: &AtomicBool,
+    ) -> Result<Graph> {
         Graph::start_on(desc, vars, bag, stop, None)
     }
 
     /// As [`Graph::start`], on ROS domain `domain` (the nodes' `ROS_DOMAIN_ID`) when given.
-    pub fn start_on(desc: &LaunchDescription, vars: &BTreeMap<String, String>, bag: PathBuf, stop: &AtomicBool, domain: Option<u16>) -> Result<Graph> {
+    pub fn start_on(
+        desc: &LaunchDescription,
+        vars: &BTreeMap<String, String>,
+        bag: PathBuf,
+        stop: &AtomicBool,
+        domain: Option<u16>,
+    ) -> Result<Graph> {
         let mut procs = Procs::new();
         let settings = DdsSettings::from_env()?;
-        let settings = DdsSettings { domain_id: domain.unwrap_or(settings.domain_id), ..settings };
-        let mut node = GraphNode::with_context(settings.context()?, "launch", &NodeConfig::default())?;
+        let settings = DdsSettings {
+            domain_id: domain.unwrap_or(settings.domain_id),
+            ..settings
+        };
+        let mut node =
+            GraphNode::with_context(settings.context()?, "launch", &NodeConfig::default())?;
         let env = [("ROS_DOMAIN_ID".to_string(), settings.domain_id.to_string())];
         let mut launched = Vec::new();
         for entry in &desc.nodes {
@@ -189,8 +239,19 @@ impl Graph {
             launched.push(serde_json::json!({"name": entry.name, "executable": entry.executable, "arguments": args}));
             let t0 = Instant::now();
             procs.spawn(&entry.name, &entry.executable, &args, &env)?;
-            wait_ready(&mut node, &entry.ready.condition(&entry.name)?, &mut procs, &entry.name, stop, Duration::from_secs(300))?;
-            eprintln!("launch: {} ready in {:.1} s", entry.name, t0.elapsed().as_secs_f64());
+            wait_ready(
+                &mut node,
+                &entry.ready.condition(&entry.name)?,
+                &mut procs,
+                &entry.name,
+                stop,
+                Duration::from_secs(300),
+            )?;
+            eprintln!(
+                "launch: {} ready in {:.1} s",
+                entry.name,
+                t0.elapsed().as_secs_f64()
+            );
         }
         // What ran, beside the bag (the recorder made its directory): `nerfpush replay-check`
         // replays each node with its own arguments.
@@ -220,7 +281,13 @@ impl Graph {
 
     /// Stops every node: the recorder last.
     pub fn stop(&mut self) -> Result<()> {
-        for name in ["mppi", "action_sampler", "dynamics", "panda_sim", "surface_server"] {
+        for name in [
+            "mppi",
+            "action_sampler",
+            "dynamics",
+            "panda_sim",
+            "surface_server",
+        ] {
             self.procs.stop_matching(name, Duration::from_secs(10))?;
         }
         self.procs.stop_all(Duration::from_secs(20))
@@ -258,11 +325,18 @@ pub struct LaunchArgs {
 }
 
 /// The stages the graph needs (made if missing) and the description's variables.
-pub fn prepare(a: &LaunchArgs, run: &str) -> Result<(LaunchDescription, BTreeMap<String, String>, PathBuf)> {
+pub fn prepare(
+    a: &LaunchArgs,
+    run: &str,
+) -> Result<(LaunchDescription, BTreeMap<String, String>, PathBuf)> {
     let data = assets::data_dir();
     stages::assets(&data)?;
     let info = assets::ObjectInfo::load(&data, &a.object)?;
-    let opts = StageOptions { nerf_seconds: a.nerf_seconds, pushes: a.pushes, ..StageOptions::default() };
+    let opts = StageOptions {
+        nerf_seconds: a.nerf_seconds,
+        pushes: a.pushes,
+        ..StageOptions::default()
+    };
     let nerf = match &a.nerf_model {
         Some(m) => m.clone(),
         None => stages::nerf(&data, &a.object, &opts)?,
@@ -272,13 +346,19 @@ pub fn prepare(a: &LaunchArgs, run: &str) -> Result<(LaunchDescription, BTreeMap
         None => stages::dynamics(&data, &a.object, "absolute", &opts)?,
     };
     let desc_path = a.config.clone().unwrap_or_else(default_description);
-    let desc = LaunchDescription::load(&desc_path).with_context(|| format!("the launch description {}", desc_path.display()))?;
+    let desc = LaunchDescription::load(&desc_path)
+        .with_context(|| format!("the launch description {}", desc_path.display()))?;
     let bag = a.bag_dir.join(run);
     if bag.exists() {
         bail!("{} exists", bag.display());
     }
     std::fs::create_dir_all(&a.bag_dir)?;
-    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
+    let abs = |p: &Path| {
+        std::fs::canonicalize(p)
+            .unwrap_or_else(|_| p.to_path_buf())
+            .display()
+            .to_string()
+    };
     let vars: BTreeMap<String, String> = [
         ("object", a.object.clone()),
         ("start", a.start.clone()),
@@ -296,7 +376,10 @@ pub fn prepare(a: &LaunchArgs, run: &str) -> Result<(LaunchDescription, BTreeMap
 
 /// A run's name: the object and the wall time.
 pub fn run_name(prefix: &str) -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     format!("{prefix}_{secs}")
 }
 
@@ -304,7 +387,10 @@ pub fn launch(a: LaunchArgs) -> Result<()> {
     let stop = graph::process::stop_flag()?;
     let (desc, vars, bag) = prepare(&a, &run_name(&format!("launch_{}", a.object)))?;
     let mut g = Graph::start(&desc, &vars, bag.clone(), &stop)?;
-    eprintln!("launch: the graph is up, recording to {}; Ctrl-C stops it", bag.display());
+    eprintln!(
+        "launch: the graph is up, recording to {}; Ctrl-C stops it",
+        bag.display()
+    );
     g.wait(&stop)
 }
 
@@ -316,18 +402,49 @@ mod tests {
     fn the_shipped_description_loads_and_fills_its_arguments() {
         let d = LaunchDescription::load(&default_description()).unwrap();
         let names: Vec<&str> = d.nodes.iter().map(|n| n.name.as_str()).collect();
-        assert_eq!(names, ["surface_server", "panda_sim", "action_sampler", "dynamics", "mppi", "recorder"]);
-        let vars: BTreeMap<String, String> = [("object", "cube"), ("start", "0.5,0,0"), ("nerf_model", "N"), ("dynamics_model", "D"), ("push_z", "0.05"), ("bag", "B"), ("real_time_factor", "0")]
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect();
-        assert_eq!(LaunchDescription::arguments(&d.nodes[0], &vars).unwrap(), ["--model", "N"]);
-        assert_eq!(d.nodes[4].ready.condition("mppi").unwrap(), Ready::Action("/push_to_goal".into()));
+        assert_eq!(
+            names,
+            [
+                "surface_server",
+                "panda_sim",
+                "action_sampler",
+                "dynamics",
+                "mppi",
+                "recorder"
+            ]
+        );
+        let vars: BTreeMap<String, String> = [
+            ("object", "cube"),
+            ("start", "0.5,0,0"),
+            ("nerf_model", "N"),
+            ("dynamics_model", "D"),
+            ("push_z", "0.05"),
+            ("bag", "B"),
+            ("real_time_factor", "0"),
+        ]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        assert_eq!(
+            LaunchDescription::arguments(&d.nodes[0], &vars).unwrap(),
+            ["--model", "N"]
+        );
+        assert_eq!(
+            d.nodes[4].ready.condition("mppi").unwrap(),
+            Ready::Action("/push_to_goal".into())
+        );
         let mut missing = vars.clone();
         missing.remove("bag");
-        let e = LaunchDescription::arguments(&d.nodes[5], &missing).unwrap_err().to_string();
+        let e = LaunchDescription::arguments(&d.nodes[5], &missing)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("{bag}"), "{e}");
-        let two = ReadyEntry { topic: Some("/a".into()), service: Some("/b".into()), action: None, subscribes: None };
+        let two = ReadyEntry {
+            topic: Some("/a".into()),
+            service: Some("/b".into()),
+            action: None,
+            subscribes: None,
+        };
         assert!(two.condition("x").is_err());
     }
 }

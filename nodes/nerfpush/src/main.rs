@@ -3,11 +3,17 @@
 //! inspection, topic tools, interface hashes and benchmarks.
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use nerfpush::{bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, replay, sim, topic};
+use nerfpush::{
+    bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, replay, sim, topic,
+};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "nerfpush", version, about = "NeRF-aided planar pushing on a ROS 2 graph")]
+#[command(
+    name = "nerfpush",
+    version,
+    about = "NeRF-aided planar pushing on a ROS 2 graph"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -86,10 +92,22 @@ fn run_assets(data_dir: Option<std::path::PathBuf>, json: bool) -> Result<()> {
     let data = data_dir.unwrap_or_else(assets::data_dir);
     let objects = assets::install(&data)?;
     if json {
-        println!("{}", serde_json::json!({"data_dir": data, "objects": objects}));
+        println!(
+            "{}",
+            serde_json::json!({"data_dir": data, "objects": objects})
+        );
     } else {
         for o in &objects {
-            println!("{:6} {:.3} kg, {:.3} x {:.3} x {:.3} m, push/slice z {:.4} m  ({})", o.name, o.mass_kg, o.extents_m[0], o.extents_m[1], o.extents_m[2], o.push_z_m, o.source);
+            println!(
+                "{:6} {:.3} kg, {:.3} x {:.3} x {:.3} m, push/slice z {:.4} m  ({})",
+                o.name,
+                o.mass_kg,
+                o.extents_m[0],
+                o.extents_m[1],
+                o.extents_m[2],
+                o.push_z_m,
+                o.source
+            );
         }
         println!("assets in {}", data.display());
     }

@@ -31,13 +31,16 @@ pub fn run(command: MsgsCommand) -> Result<()> {
                     .iter()
                     .map(|t| {
                         let name = nerfpush_msgs::schema::normalize_type_name(t, "");
-                        let h = all.get(&name).ok_or_else(|| anyhow!("unknown type {t}: `nerfpush msgs hashes` lists the known ones"))?;
+                        let h = all.get(&name).ok_or_else(|| {
+                            anyhow!("unknown type {t}: `nerfpush msgs hashes` lists the known ones")
+                        })?;
                         Ok((name, h.as_str()))
                     })
                     .collect::<Result<_>>()?
             };
             if json {
-                let map: serde_json::Map<String, serde_json::Value> = chosen.into_iter().map(|(n, h)| (n, h.into())).collect();
+                let map: serde_json::Map<String, serde_json::Value> =
+                    chosen.into_iter().map(|(n, h)| (n, h.into())).collect();
                 println!("{}", serde_json::Value::Object(map));
             } else {
                 for (n, h) in chosen {
@@ -48,7 +51,9 @@ pub fn run(command: MsgsCommand) -> Result<()> {
         }
         MsgsCommand::Describe { type_name } => {
             let name = nerfpush_msgs::schema::normalize_type_name(&type_name, "");
-            let d = type_description(&name).ok_or_else(|| anyhow!("unknown type {type_name}: `nerfpush msgs hashes` lists the known ones"))?;
+            let d = type_description(&name).ok_or_else(|| {
+                anyhow!("unknown type {type_name}: `nerfpush msgs hashes` lists the known ones")
+            })?;
             println!("{}", d.rosidl_json());
             Ok(())
         }

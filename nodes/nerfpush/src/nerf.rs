@@ -165,7 +165,11 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
     let data = a.data_dir.unwrap_or_else(assets::data_dir);
     let (info, mesh) = object_mesh(&data, &a.object)?;
     let frame = render::frame_for(&mesh, &info.name, info.com_height_m);
-    let opt = RenderOptions { train_views: a.views, size: a.size, ..Default::default() };
+    let opt = RenderOptions {
+        train_views: a.views,
+        size: a.size,
+        ..Default::default()
+    };
     let t = Instant::now();
     render::write_dataset(&mesh, &frame, &a.out, &opt)?;
     eprintln!(
@@ -184,7 +188,12 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
     let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
-    let model = ModelConfig { log2_table_size: a.log2_table_size, max_resolution: a.max_resolution, density_bias: a.density_bias, ..Default::default() };
+    let model = ModelConfig {
+        log2_table_size: a.log2_table_size,
+        max_resolution: a.max_resolution,
+        density_bias: a.density_bias,
+        ..Default::default()
+    };
     let settings = TrainConfig {
         steps: a.steps,
         max_seconds: a.max_seconds,
@@ -201,15 +210,32 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         solid_prior_weight: a.solid_prior,
         ..Default::default()
     };
-    eprintln!("training on {} images ({} pixels) from {}", data.images.len(), data.pixel_count(), a.data.display());
+    eprintln!(
+        "training on {} images ({} pixels) from {}",
+        data.images.len(),
+        data.pixel_count(),
+        a.data.display()
+    );
     let bar = indicatif::ProgressBar::new(settings.steps as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}").unwrap().progress_chars("=> "));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
     let mut smooth = None::<f64>;
     let (model, sidecar) = nerf::train(&data, model, settings, &Device::Cpu, |e| {
         let s = smooth.map_or(e.loss, |s| 0.95 * s + 0.05 * e.loss);
         smooth = Some(s);
         bar.set_position(e.step as u64);
-        bar.set_message(format!("loss {:.5} psnr {:.2} dB, {} rays, {} samples", s, nerf::psnr(s), e.rays, e.samples));
+        bar.set_message(format!(
+            "loss {:.5} psnr {:.2} dB, {} rays, {} samples",
+            s,
+            nerf::psnr(s),
+            e.rays,
+            e.samples
+        ));
     })?;
     bar.finish();
     let val = match surface_server::dataset::Dataset::load(&a.data, "val") {
@@ -229,14 +255,22 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     if a.json {
         println!("{out}");
     } else {
-        println!("trained {} steps in {:.1} s, PSNR {:.2} dB; model in {}", sidecar.steps, sidecar.train_seconds, final_psnr, a.out.display());
+        println!(
+            "trained {} steps in {:.1} s, PSNR {:.2} dB; model in {}",
+            sidecar.steps,
+            sidecar.train_seconds,
+            final_psnr,
+            a.out.display()
+        );
     }
     Ok(())
 }
 
 /// The object a model is of, for defaults that need its info.
 fn model_object(model: &Nerf, explicit: Option<&str>) -> Option<String> {
-    explicit.map(str::to_string).or_else(|| model.frame.object.clone())
+    explicit
+        .map(str::to_string)
+        .or_else(|| model.frame.object.clone())
 }
 
 fn default_z(model: &Nerf, data: &Path, z: Option<f64>, object: Option<&str>) -> Result<f64> {
@@ -257,8 +291,10 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
     let (psnr_db, views) = nerf::test_psnr(&model, &test)?;
     let render_s = t.elapsed().as_secs_f64();
     let z = default_z(&model, &data_dir, a.z, a.object.as_deref())?;
-    let (slice, s) = surface::query(&model, z, a.tau, a.res, 64).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let name = model_object(&model, a.object.as_deref()).context("the model names no object: give --object for the exact cross-section")?;
+    let (slice, s) =
+        surface::query(&model, z, a.tau, a.res, 64).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let name = model_object(&model, a.object.as_deref())
+        .context("the model names no object: give --object for the exact cross-section")?;
     let (_, mesh) = object_mesh(&data_dir, &name)?;
     let object_z = model.frame.world_z_to_object(z);
     let metrics = surface_server::eval::compare(&slice, a.tau, &s.loops, &mesh, object_z);
@@ -308,7 +344,8 @@ pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
     let (model, _) = Nerf::load(&a.model, &Device::Cpu)?;
     let z = default_z(&model, &data_dir, a.z, None)?;
     let t = Instant::now();
-    let (slice, s) = surface::query(&model, z, a.tau, a.res, a.points).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (slice, s) =
+        surface::query(&model, z, a.tau, a.res, a.points).map_err(|e| anyhow::anyhow!("{e}"))?;
     let elapsed_ms = t.elapsed().as_secs_f64() * 1e3;
     if let Some(png) = &a.png {
         figures::fig2(&model, &slice, &s, png)?;
@@ -344,7 +381,13 @@ pub fn bench(model_dir: &Path, points: usize, json: bool) -> Result<()> {
     let (model, _) = Nerf::load(model_dir, &Device::Cpu)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
     let [lo, hi] = model.frame.aabb;
-    let pts: Vec<f32> = (0..points).flat_map(|_| (0..3).map(|k| rng.random_range(lo[k]..hi[k]) as f32).collect::<Vec<_>>()).collect();
+    let pts: Vec<f32> = (0..points)
+        .flat_map(|_| {
+            (0..3)
+                .map(|k| rng.random_range(lo[k]..hi[k]) as f32)
+                .collect::<Vec<_>>()
+        })
+        .collect();
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]

@@ -43,12 +43,22 @@ impl Surface {
     /// grounds requests on, answered from the NeRF at `nerf_model` in process.
     pub fn from_nerf(nerf_model: &std::path::Path, argv: &[String]) -> Result<Surface> {
         use clap::Parser;
-        let args = action_sampler::cli::Args::try_parse_from(argv).map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
-        let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu).map_err(|e| anyhow!("the NeRF model {}: {e:#}", nerf_model.display()))?;
-        let (contour, overhang) = action_sampler::cli::fetch_surface(|req| Ok(surface_server::node::answer(&nerf, &req, Time::default())), &args)?;
+        let args = action_sampler::cli::Args::try_parse_from(argv)
+            .map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
+        let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
+            .map_err(|e| anyhow!("the NeRF model {}: {e:#}", nerf_model.display()))?;
+        let (contour, overhang) = action_sampler::cli::fetch_surface(
+            |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),
+            &args,
+        )?;
         let plan = args.sampler_config().plan;
         let r_g = contour.radius_of_gyration();
-        Ok(Surface { contour, overhang, plan, r_g })
+        Ok(Surface {
+            contour,
+            overhang,
+            plan,
+            r_g,
+        })
     }
 }
 
@@ -62,9 +72,30 @@ struct Tried {
 
 /// Grounds `action` at `pose` as action_sampler would and carries it out in a copy of `world`
 /// as panda_sim would; `Err` with the reason where either refuses it.
-fn try_push(world: &World, surface: &Surface, action: &planar::PushAction, pose: &Pose2, goal: &Pose2) -> Result<Tried, String> {
-    let planned = plan(action, pose, &surface.contour, Some(&surface.overhang), &surface.plan)?;
-    let cmd = action_sampler::plan::command(0, "oracle", 0, action, pose, &planned, surface.plan.push_z_m, Time::default());
+fn try_push(
+    world: &World,
+    surface: &Surface,
+    action: &planar::PushAction,
+    pose: &Pose2,
+    goal: &Pose2,
+) -> Result<Tried, String> {
+    let planned = plan(
+        action,
+        pose,
+        &surface.contour,
+        Some(&surface.overhang),
+        &surface.plan,
+    )?;
+    let cmd = action_sampler::plan::command(
+        0,
+        "oracle",
+        0,
+        action,
+        pose,
+        &planned,
+        surface.plan.push_z_m,
+        Time::default(),
+    );
     let spec = panda_sim::node::spec_of(&cmd, world.object_push_z());
     let mut copy = world.clone();
     let report = push::execute(&mut copy, &spec, &PushParams::default(), &mut |_| {});
@@ -72,48 +103,111 @@ fn try_push(world: &World, surface: &Surface, action: &planar::PushAction, pose:
         return Err(report.reason);
     }
     // Off the table ends the episode: never the best.
-    let cost = if report.outcome == Outcome::OffTable { f64::INFINITY } else { mppi::controller::cost(&report.after, goal, surface.r_g) };
+    let cost = if report.outcome == Outcome::OffTable {
+        f64::INFINITY
+    } else {
+        mppi::controller::cost(&report.after, goal, surface.r_g)
+    };
     // Recorded as the eval records the graph's pushes: from the PushResult panda_sim would send.
     let record = PushRecord::from(&panda_sim::node::result_of(&copy, cmd, &report, 0.0));
-    Ok(Tried { record, report, world: copy, cost })
+    Ok(Tried {
+        record,
+        report,
+        world: copy,
+        cost,
+    })
 }
 
 /// One oracle episode from `start` to `goal`, `candidates` actions tried before each push.
 /// `world` is any world of the object (it is restarted at `start`).
 #[allow(clippy::too_many_arguments)]
-pub fn trial(world: &mut World, cfg: &WorldConfig, surface: &Surface, candidates: usize, seed: u64, object: &str, k: usize, start: Pose2, goal: Pose2, max_pushes: u32) -> Result<Trial> {
+pub fn trial(
+    world: &mut World,
+    cfg: &WorldConfig,
+    surface: &Surface,
+    candidates: usize,
+    seed: u64,
+    object: &str,
+    k: usize,
+    start: Pose2,
+    goal: Pose2,
+    max_pushes: u32,
+) -> Result<Trial> {
     let t0 = Instant::now();
-    let episode = EpisodeConfig { max_pushes, ..EpisodeConfig::default() };
+    let episode = EpisodeConfig {
+        max_pushes,
+        ..EpisodeConfig::default()
+    };
     // As panda_sim resets: the world built anew at the start, then settled.
     world.restart(cfg, start.x, start.y, start.theta)?;
     push::settle(world, push::MAX_SETTLE_S, &mut |_| {});
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed_of(&[&seed.to_le_bytes(), object.as_bytes(), &(k as u64).to_le_bytes(), b"oracle"]));
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed_of(&[
+        &seed.to_le_bytes(),
+        object.as_bytes(),
+        &(k as u64).to_le_bytes(),
+        b"oracle",
+    ]));
     let (mut pushes, mut refusals) = (0u32, 0u32);
     let mut log: Vec<PushRecord> = Vec::new();
     let (state, reason) = loop {
         let pose = world.object_pose2d();
-        if pose.distance(&goal) <= episode.position_tolerance_m && pose.angle_distance(&goal) <= episode.angle_tolerance_rad {
-            break (ControllerStatus::SUCCEEDED, format!("within {} m and {} rad after {pushes} pushes", episode.position_tolerance_m, episode.angle_tolerance_rad));
+        if pose.distance(&goal) <= episode.position_tolerance_m
+            && pose.angle_distance(&goal) <= episode.angle_tolerance_rad
+        {
+            break (
+                ControllerStatus::SUCCEEDED,
+                format!(
+                    "within {} m and {} rad after {pushes} pushes",
+                    episode.position_tolerance_m, episode.angle_tolerance_rad
+                ),
+            );
         }
         if pushes >= episode.max_pushes {
-            break (ControllerStatus::FAILED, format!("not within tolerance after {pushes} pushes ({:.3} m, {:.3} rad away)", pose.distance(&goal), pose.angle_distance(&goal)));
+            break (
+                ControllerStatus::FAILED,
+                format!(
+                    "not within tolerance after {pushes} pushes ({:.3} m, {:.3} rad away)",
+                    pose.distance(&goal),
+                    pose.angle_distance(&goal)
+                ),
+            );
         }
         if refusals >= episode.max_refusals {
-            break (ControllerStatus::FAILED, format!("{refusals} pushes in a row were refused"));
+            break (
+                ControllerStatus::FAILED,
+                format!("{refusals} pushes in a row were refused"),
+            );
         }
         // panda_sim settles the world before every push; a settled world stays as it is.
         push::settle(world, push::MAX_SETTLE_S, &mut |_| {});
-        let actions: Vec<planar::PushAction> = (0..candidates).map(|_| action_sampler::explore::random_action(&mut rng)).collect();
+        let actions: Vec<planar::PushAction> = (0..candidates)
+            .map(|_| action_sampler::explore::random_action(&mut rng))
+            .collect();
         // The candidates side by side (each in a copy of its own); the best is the first of the
         // lowest cost in candidate order, whatever thread tried it, and is tried again here for
         // its world (the same bits: a push from the same state ends in the same state).
-        let costs: Vec<Result<f64, String>> = actions.par_iter().map(|a| try_push(world, surface, a, &pose, &goal).map(|t| t.cost)).collect();
-        let lowest = costs.iter().enumerate().filter_map(|(i, c)| c.as_ref().ok().map(|c| (i, *c))).min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+        let costs: Vec<Result<f64, String>> = actions
+            .par_iter()
+            .map(|a| try_push(world, surface, a, &pose, &goal).map(|t| t.cost))
+            .collect();
+        let lowest = costs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.as_ref().ok().map(|c| (i, *c)))
+            .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
         let best = match lowest {
-            Some((i, _)) => Some(try_push(world, surface, &actions[i], &pose, &goal).map_err(|e| anyhow!("candidate {i} was refused when tried again: {e}"))?),
+            Some((i, _)) => Some(
+                try_push(world, surface, &actions[i], &pose, &goal)
+                    .map_err(|e| anyhow!("candidate {i} was refused when tried again: {e}"))?,
+            ),
             None => None,
         };
-        let last_refusal = match costs.iter().enumerate().rev().find_map(|(i, c)| c.as_ref().err().map(|e| (i, e.clone()))) {
+        let last_refusal = match costs
+            .iter()
+            .enumerate()
+            .rev()
+            .find_map(|(i, c)| c.as_ref().err().map(|e| (i, e.clone())))
+        {
             Some((i, why)) => (actions[i], why),
             None => (actions.first().copied().unwrap_or_default(), String::new()),
         };
@@ -140,7 +234,10 @@ pub fn trial(world: &mut World, cfg: &WorldConfig, surface: &Surface, candidates
                 *world = t.world;
                 log.push(t.record);
                 if t.report.outcome == Outcome::OffTable {
-                    break (ControllerStatus::FAILED, "the object left the table".to_string());
+                    break (
+                        ControllerStatus::FAILED,
+                        "the object left the table".to_string(),
+                    );
                 }
             }
         }

@@ -33,17 +33,32 @@ impl Procs {
 
     /// Starts `binary` (a sibling of this executable) as `name`, with `args` and extra `env`;
     /// its stdout and stderr go to this process's stderr, line by line, prefixed `[name]`.
-    pub fn spawn(&mut self, name: &str, binary: &str, args: &[String], env: &[(String, String)]) -> Result<()> {
+    pub fn spawn(
+        &mut self,
+        name: &str,
+        binary: &str,
+        args: &[String],
+        env: &[(String, String)],
+    ) -> Result<()> {
         let exe = crate::bench::sibling_binary(binary)?;
         let mut cmd = Command::new(&exe);
-        cmd.args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+        cmd.args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
         for (k, v) in env {
             cmd.env(k, v);
         }
-        let mut child = cmd.spawn().with_context(|| format!("starting {name} ({})", exe.display()))?;
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("starting {name} ({})", exe.display()))?;
         prefix_lines(name.to_string(), child.stdout.take().unwrap());
         prefix_lines(name.to_string(), child.stderr.take().unwrap());
-        self.procs.push(Proc { name: name.to_string(), child, exited: None });
+        self.procs.push(Proc {
+            name: name.to_string(),
+            child,
+            exited: None,
+        });
         Ok(())
     }
 
@@ -64,12 +79,22 @@ impl Procs {
     /// each, then SIGKILL.
     pub fn stop_matching(&mut self, prefix: &str, timeout: Duration) -> Result<()> {
         let mut failed = Vec::new();
-        for p in self.procs.iter_mut().filter(|p| p.name.starts_with(prefix) && p.exited.is_none()) {
+        for p in self
+            .procs
+            .iter_mut()
+            .filter(|p| p.name.starts_with(prefix) && p.exited.is_none())
+        {
             // kill(1) rather than libc: no unsafe for one signal to our own child.
-            let _ = Command::new("kill").args(["-INT", &p.child.id().to_string()]).status();
+            let _ = Command::new("kill")
+                .args(["-INT", &p.child.id().to_string()])
+                .status();
         }
         let deadline = Instant::now() + timeout;
-        for p in self.procs.iter_mut().filter(|p| p.name.starts_with(prefix) && p.exited.is_none()) {
+        for p in self
+            .procs
+            .iter_mut()
+            .filter(|p| p.name.starts_with(prefix) && p.exited.is_none())
+        {
             loop {
                 if let Ok(Some(s)) = p.child.try_wait() {
                     p.exited = Some(s);
@@ -87,7 +112,11 @@ impl Procs {
         if failed.is_empty() {
             Ok(())
         } else {
-            Err(anyhow!("{} did not stop within {:.0} s of SIGINT and were killed", failed.join(", "), timeout.as_secs_f64()))
+            Err(anyhow!(
+                "{} did not stop within {:.0} s of SIGINT and were killed",
+                failed.join(", "),
+                timeout.as_secs_f64()
+            ))
         }
     }
 

@@ -16,7 +16,10 @@
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, ValueEnum};
 use graph::bag::BagReader;
-use nerfpush_msgs::{cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushResult, RosMessage, Time};
+use nerfpush_msgs::{
+    cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushResult,
+    RosMessage, Time,
+};
 use planar::{Pose2, PushAction};
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -61,24 +64,53 @@ struct LaunchedNode {
 /// `launch.json` beside the bag: each node's arguments as launched.
 fn launched(bag: &Path, node: &str) -> Result<Vec<String>> {
     let path = bag.join("launch.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {} (give the node's arguments after --)", path.display()))?;
-    let rec: LaunchRecord = serde_json::from_str(&text).with_context(|| format!("{} is not a launch record", path.display()))?;
-    rec.nodes.into_iter().find(|n| n.name == node).map(|n| n.arguments).ok_or_else(|| anyhow!("{} has no node {node}", path.display()))
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "reading {} (give the node's arguments after --)",
+            path.display()
+        )
+    })?;
+    let rec: LaunchRecord = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a launch record", path.display()))?;
+    rec.nodes
+        .into_iter()
+        .find(|n| n.name == node)
+        .map(|n| n.arguments)
+        .ok_or_else(|| anyhow!("{} has no node {node}", path.display()))
 }
 
 /// The node's arguments (after `--`, or launch.json's), without ROS arguments, for its parser.
 fn node_argv(a: &ReplayArgs, node: &str) -> Result<Vec<String>> {
-    let args = if a.node_args.is_empty() { launched(&a.bag, node)? } else { a.node_args.clone() };
-    let (plain, _) = graph::ros_args::split(std::iter::once(node.into()).chain(args.iter().map(Into::into))).map_err(|e| anyhow!("{node}'s arguments: {e}"))?;
-    Ok(plain.into_iter().map(|s| s.to_string_lossy().into_owned()).collect())
+    let args = if a.node_args.is_empty() {
+        launched(&a.bag, node)?
+    } else {
+        a.node_args.clone()
+    };
+    let (plain, _) =
+        graph::ros_args::split(std::iter::once(node.into()).chain(args.iter().map(Into::into)))
+            .map_err(|e| anyhow!("{node}'s arguments: {e}"))?;
+    Ok(plain
+        .into_iter()
+        .map(|s| s.to_string_lossy().into_owned())
+        .collect())
 }
 
 /// A bag's messages of one topic and type, decoded, with their log times.
-fn read<M: RosMessage + for<'de> Deserialize<'de>>(r: &BagReader, topic: &str) -> Result<Vec<(i64, M)>> {
-    let ids: Vec<u16> = r.channels().filter(|c| c.topic == topic && c.type_name == M::TYPE_NAME).map(|c| c.id).collect();
+fn read<M: RosMessage + for<'de> Deserialize<'de>>(
+    r: &BagReader,
+    topic: &str,
+) -> Result<Vec<(i64, M)>> {
+    let ids: Vec<u16> = r
+        .channels()
+        .filter(|c| c.topic == topic && c.type_name == M::TYPE_NAME)
+        .map(|c| c.id)
+        .collect();
     let mut out = Vec::new();
     for m in r.messages().filter(|m| ids.contains(&m.channel_id)) {
-        out.push((m.log_time, cdr::from_cdr::<M>(m.data).map_err(|e| anyhow!("{topic} at {} ns: {e}", m.log_time))?));
+        out.push((
+            m.log_time,
+            cdr::from_cdr::<M>(m.data).map_err(|e| anyhow!("{topic} at {} ns: {e}", m.log_time))?,
+        ));
     }
     Ok(out)
 }
@@ -96,16 +128,29 @@ pub struct Report {
 
 impl Report {
     fn new(node: &str) -> Report {
-        Report { node: node.into(), ..Default::default() }
+        Report {
+            node: node.into(),
+            ..Default::default()
+        }
     }
 
     /// One output checked: equal within `tol`, or a mismatch.
     fn compare(&mut self, what: &str, recorded: &[f64], replayed: &[f64], tol: f64) {
-        let d = recorded.iter().zip(replayed).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        let d = if recorded.len() != replayed.len() || d.is_nan() { f64::INFINITY } else { d };
+        let d = recorded
+            .iter()
+            .zip(replayed)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let d = if recorded.len() != replayed.len() || d.is_nan() {
+            f64::INFINITY
+        } else {
+            d
+        };
         self.max_abs_diff = self.max_abs_diff.max(d);
         if d > tol {
-            self.mismatch(format!("{what}: recorded {recorded:?}, replayed {replayed:?}"));
+            self.mismatch(format!(
+                "{what}: recorded {recorded:?}, replayed {replayed:?}"
+            ));
         } else {
             self.checked += 1;
         }
@@ -125,20 +170,37 @@ fn action_vec(a: &PushAction) -> [f64; 3] {
 }
 
 fn command_vec(c: &PushCommand) -> Vec<f64> {
-    vec![c.contact_point.x, c.contact_point.y, c.contact_point.z, c.contact_point_object.x, c.contact_point_object.y, c.direction, c.length_m, c.descent_offset_m]
+    vec![
+        c.contact_point.x,
+        c.contact_point.y,
+        c.contact_point.z,
+        c.contact_point_object.x,
+        c.contact_point_object.y,
+        c.direction,
+        c.length_m,
+        c.descent_offset_m,
+    ]
 }
 
 /// MPPI: every request it sent, planned again in order.
 pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
-    let args = mppi::cli::Args::try_parse_from(&argv).map_err(|e| anyhow!("mppi's arguments {argv:?}: {e}"))?;
+    let args = mppi::cli::Args::try_parse_from(&argv)
+        .map_err(|e| anyhow!("mppi's arguments {argv:?}: {e}"))?;
     let resolved = args.resolve()?;
     let mut model: Box<dyn mppi::Model> = match resolved.local {
         Some(p) => Box::new(p),
         None => bail!("mppi ran with --remote: replay it with the model the dynamics node served, `-- --model DIR` and its other arguments"),
     };
     let r = BagReader::open(bag)?;
-    let goals: HashMap<u64, Pose2> = read::<ControllerStatus>(&r, "/mppi/status")?.into_iter().filter(|(_, s)| s.episode_id > 0).map(|(_, s)| (s.episode_id, Pose2::from(&s.goal))).collect();
-    let requests: Vec<(i64, PushCommand)> = read::<PushCommand>(&r, "/push/request")?.into_iter().filter(|(_, c)| c.source == "mppi").collect();
+    let goals: HashMap<u64, Pose2> = read::<ControllerStatus>(&r, "/mppi/status")?
+        .into_iter()
+        .filter(|(_, s)| s.episode_id > 0)
+        .map(|(_, s)| (s.episode_id, Pose2::from(&s.goal)))
+        .collect();
+    let requests: Vec<(i64, PushCommand)> = read::<PushCommand>(&r, "/push/request")?
+        .into_iter()
+        .filter(|(_, c)| c.source == "mppi")
+        .collect();
     if requests.is_empty() {
         bail!("{} has no /push/request from mppi", bag.display());
     }
@@ -149,16 +211,28 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
     let contours = read::<PolygonStamped>(&r, "/surface/contour")?;
     let mut next_contour = 0;
     // How each request ended: refused (by the sampler or the simulator) or carried out.
-    let refused: HashMap<u64, bool> = read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| (p.push_id, p.outcome == PushResult::OUTCOME_REFUSED)).collect();
+    let refused: HashMap<u64, bool> = read::<PushResult>(&r, "/push/result")?
+        .into_iter()
+        .map(|(_, p)| (p.push_id, p.outcome == PushResult::OUTCOME_REFUSED))
+        .collect();
     let mut report = Report::new("mppi");
     let mut episode = None;
     let mut last: Option<&PushCommand> = None;
     for (t, req) in &requests {
         while next_contour < contours.len() && contours[next_contour].0 <= *t {
-            planner.set_contour(Some(&planar::Contour::try_from(&contours[next_contour].1.polygon).map_err(|e| anyhow!("/surface/contour: {e}"))?));
+            planner.set_contour(Some(
+                &planar::Contour::try_from(&contours[next_contour].1.polygon)
+                    .map_err(|e| anyhow!("/surface/contour: {e}"))?,
+            ));
             next_contour += 1;
         }
-        let goal = *goals.get(&req.trajectory_id).ok_or_else(|| anyhow!("push {}: no /mppi/status of its episode {}", req.push_id, req.trajectory_id))?;
+        let goal = *goals.get(&req.trajectory_id).ok_or_else(|| {
+            anyhow!(
+                "push {}: no /mppi/status of its episode {}",
+                req.push_id,
+                req.trajectory_id
+            )
+        })?;
         if episode != Some(req.trajectory_id) {
             planner.reset(&goal);
             episode = Some(req.trajectory_id);
@@ -167,12 +241,22 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
             match refused.get(&prev.push_id) {
                 Some(true) => planner.refused(PushAction::from(&prev.action)),
                 Some(false) => planner.moved(),
-                None => bail!("push {}: the recording has no /push/result for it", prev.push_id),
+                None => bail!(
+                    "push {}: the recording has no /push/result for it",
+                    prev.push_id
+                ),
             }
         }
         last = Some(req);
-        let plan = planner.command(model.as_mut(), &Pose2::from(&req.object_pose), &goal).map_err(|e| anyhow!("push {}: planning failed: {e}", req.push_id))?;
-        report.compare(&format!("push {} (episode {})", req.push_id, req.trajectory_id), &action_vec(&PushAction::from(&req.action)), &action_vec(&plan.action), 1e-9);
+        let plan = planner
+            .command(model.as_mut(), &Pose2::from(&req.object_pose), &goal)
+            .map_err(|e| anyhow!("push {}: planning failed: {e}", req.push_id))?;
+        report.compare(
+            &format!("push {} (episode {})", req.push_id, req.trajectory_id),
+            &action_vec(&PushAction::from(&req.action)),
+            &action_vec(&plan.action),
+            1e-9,
+        );
     }
     Ok(report)
 }
@@ -180,19 +264,32 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
 /// action_sampler: every request grounded again on the NeRF's slices.
 pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) -> Result<Report> {
     use action_sampler::{Output, Sampler};
-    let args = action_sampler::cli::Args::try_parse_from(&argv).map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
+    let args = action_sampler::cli::Args::try_parse_from(&argv)
+        .map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
     if args.explore {
         bail!("action_sampler explored (random pushes of its own): only requests are replayed");
     }
-    let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu).with_context(|| format!("the NeRF model {}", nerf_model.display()))?;
-    let (contour, overhang) = action_sampler::cli::fetch_surface(|req| Ok(surface_server::node::answer(&nerf, &req, Time::default())), &args)?;
+    let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
+        .with_context(|| format!("the NeRF model {}", nerf_model.display()))?;
+    let (contour, overhang) = action_sampler::cli::fetch_surface(
+        |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),
+        &args,
+    )?;
     let mut sampler = Sampler::new(args.sampler_config());
     sampler.set_surface(contour, Some(overhang));
     let r = BagReader::open(bag)?;
     let poses = read::<Pose2D>(&r, "/object/pose2d")?;
     let requests = read::<PushCommand>(&r, "/push/request")?;
-    let commands: HashMap<u64, PushCommand> = read::<PushCommand>(&r, "/push/command")?.into_iter().map(|(_, c)| (c.push_id, c)).collect();
-    let refusals: HashMap<u64, PushResult> = read::<PushResult>(&r, "/push/result")?.into_iter().map(|(_, p)| p).filter(|p| p.outcome == PushResult::OUTCOME_REFUSED).map(|p| (p.push_id, p)).collect();
+    let commands: HashMap<u64, PushCommand> = read::<PushCommand>(&r, "/push/command")?
+        .into_iter()
+        .map(|(_, c)| (c.push_id, c))
+        .collect();
+    let refusals: HashMap<u64, PushResult> = read::<PushResult>(&r, "/push/result")?
+        .into_iter()
+        .map(|(_, p)| p)
+        .filter(|p| p.outcome == PushResult::OUTCOME_REFUSED)
+        .map(|p| (p.push_id, p))
+        .collect();
     if requests.is_empty() {
         bail!("{} has no /push/request", bag.display());
     }
@@ -205,18 +302,35 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
             next_pose += 1;
         }
         let what = format!("push {}", req.push_id);
-        match (sampler.on_request(req, Time::default()), commands.get(&req.push_id), refusals.get(&req.push_id)) {
-            (Output::Command(c), Some(rec), _) => report.compare(&what, &command_vec(rec), &command_vec(&c), 1e-9),
+        match (
+            sampler.on_request(req, Time::default()),
+            commands.get(&req.push_id),
+            refusals.get(&req.push_id),
+        ) {
+            (Output::Command(c), Some(rec), _) => {
+                report.compare(&what, &command_vec(rec), &command_vec(&c), 1e-9)
+            }
             (Output::Refusal(p), None, Some(rec)) => {
                 if p.reason != rec.reason {
-                    report.mismatch(format!("{what}: refused as recorded, but \"{}\" instead of \"{}\"", p.reason, rec.reason));
+                    report.mismatch(format!(
+                        "{what}: refused as recorded, but \"{}\" instead of \"{}\"",
+                        p.reason, rec.reason
+                    ));
                 } else {
                     report.checked += 1;
                 }
             }
-            (Output::Command(_), None, Some(rec)) => report.mismatch(format!("{what}: grounded now, refused in the recording ({})", rec.reason)),
-            (Output::Refusal(p), Some(_), _) => report.mismatch(format!("{what}: refused now ({}), grounded in the recording", p.reason)),
-            (_, None, None) => report.mismatch(format!("{what}: the recording has neither its command nor its refusal")),
+            (Output::Command(_), None, Some(rec)) => report.mismatch(format!(
+                "{what}: grounded now, refused in the recording ({})",
+                rec.reason
+            )),
+            (Output::Refusal(p), Some(_), _) => report.mismatch(format!(
+                "{what}: refused now ({}), grounded in the recording",
+                p.reason
+            )),
+            (_, None, None) => report.mismatch(format!(
+                "{what}: the recording has neither its command nor its refusal"
+            )),
             (other, ..) => report.mismatch(format!("{what}: replayed as {other:?}")),
         }
     }
@@ -225,7 +339,8 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
 
 /// dynamics: every recorded `/dynamics/predict` call answered again.
 pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
-    let args = dynamics::node::Args::try_parse_from(&argv).map_err(|e| anyhow!("dynamics' arguments {argv:?}: {e}"))?;
+    let args = dynamics::node::Args::try_parse_from(&argv)
+        .map_err(|e| anyhow!("dynamics' arguments {argv:?}: {e}"))?;
     let mut models = dynamics::node::Models::load(&args.models)?;
     let r = BagReader::open(bag)?;
     let events = read::<PredictBatchEvent>(&r, "/dynamics/predict/_service_event")?;
@@ -242,12 +357,24 @@ pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
                 continue;
             };
             let again = models.answer(&req);
-            let flat = |s: &[Pose2D]| s.iter().flat_map(|p| [p.x, p.y, p.theta]).collect::<Vec<f64>>();
+            let flat = |s: &[Pose2D]| {
+                s.iter()
+                    .flat_map(|p| [p.x, p.y, p.theta])
+                    .collect::<Vec<f64>>()
+            };
             if again.success != resp.success {
-                report.mismatch(format!("call {}: success {} now, {} recorded ({})", key.1, again.success, resp.success, resp.message));
+                report.mismatch(format!(
+                    "call {}: success {} now, {} recorded ({})",
+                    key.1, again.success, resp.success, resp.message
+                ));
                 continue;
             }
-            report.compare(&format!("call {} ({} states)", key.1, req.states.len()), &flat(&resp.next_states), &flat(&again.next_states), 1e-9);
+            report.compare(
+                &format!("call {} ({} states)", key.1, req.states.len()),
+                &flat(&resp.next_states),
+                &flat(&again.next_states),
+                1e-9,
+            );
         }
     }
     if report.checked == 0 {
@@ -264,8 +391,15 @@ pub fn run(a: ReplayArgs) -> Result<()> {
                 Some(m) => m.clone(),
                 None => {
                     let argv = launched(&a.bag, "surface_server")?;
-                    let i = argv.iter().position(|x| x == "--model").ok_or_else(|| anyhow!("surface_server's launch arguments have no --model: give --nerf-model"))?;
-                    PathBuf::from(argv.get(i + 1).ok_or_else(|| anyhow!("surface_server's --model has no value"))?)
+                    let i = argv.iter().position(|x| x == "--model").ok_or_else(|| {
+                        anyhow!(
+                            "surface_server's launch arguments have no --model: give --nerf-model"
+                        )
+                    })?;
+                    PathBuf::from(
+                        argv.get(i + 1)
+                            .ok_or_else(|| anyhow!("surface_server's --model has no value"))?,
+                    )
                 }
             };
             check_action_sampler(&a.bag, node_argv(&a, "action_sampler")?, &nerf)?
@@ -275,13 +409,21 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!("{}: {} outputs replayed, {} differ from the recording (largest difference {:.3e})", report.node, report.checked, report.mismatches, report.max_abs_diff);
+        println!(
+            "{}: {} outputs replayed, {} differ from the recording (largest difference {:.3e})",
+            report.node, report.checked, report.mismatches, report.max_abs_diff
+        );
         for m in &report.first {
             println!("  {m}");
         }
     }
     if report.mismatches > 0 {
-        bail!("{} of {} replayed outputs of {} differ from the recording", report.mismatches, report.checked, report.node);
+        bail!(
+            "{} of {} replayed outputs of {} differ from the recording",
+            report.mismatches,
+            report.checked,
+            report.node
+        );
     }
     Ok(())
 }

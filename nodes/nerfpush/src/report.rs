@@ -22,20 +22,40 @@ pub struct Episode {
 impl Episode {
     pub fn from_bag(bag: &Path) -> Result<Episode> {
         let r = BagReader::open(bag)?;
-        let id = |topic: &str, ty: &str| r.channels().find(|c| c.topic == topic && c.type_name == ty).map(|c| c.id);
-        let (contour_ch, results_ch) = (id("/surface/contour", PolygonStamped::TYPE_NAME), id("/push/result", PushResult::TYPE_NAME));
+        let id = |topic: &str, ty: &str| {
+            r.channels()
+                .find(|c| c.topic == topic && c.type_name == ty)
+                .map(|c| c.id)
+        };
+        let (contour_ch, results_ch) = (
+            id("/surface/contour", PolygonStamped::TYPE_NAME),
+            id("/push/result", PushResult::TYPE_NAME),
+        );
         let mut e = Episode::default();
         for m in r.messages() {
             if Some(m.channel_id) == contour_ch && e.contour.is_empty() {
-                let c: PolygonStamped = cdr::from_cdr(m.data).map_err(|e| anyhow!("/surface/contour: {e}"))?;
-                e.contour = c.polygon.points.iter().map(|p| [p.x as f64, p.y as f64]).collect();
+                let c: PolygonStamped =
+                    cdr::from_cdr(m.data).map_err(|e| anyhow!("/surface/contour: {e}"))?;
+                e.contour = c
+                    .polygon
+                    .points
+                    .iter()
+                    .map(|p| [p.x as f64, p.y as f64])
+                    .collect();
             }
             if Some(m.channel_id) == results_ch {
-                let p: PushResult = cdr::from_cdr(m.data).map_err(|e| anyhow!("/push/result: {e}"))?;
+                let p: PushResult =
+                    cdr::from_cdr(m.data).map_err(|e| anyhow!("/push/result: {e}"))?;
                 // The grounded pushes that ran (panda_sim's answers), not the sampler's refusals.
                 if p.outcome != PushResult::OUTCOME_REFUSED && p.command.source == "mppi" {
                     let c = &p.command;
-                    e.pushes.push((Pose2::from(&p.pose_before), [c.contact_point.x, c.contact_point.y], c.direction, c.length_m, Pose2::from(&p.pose_after)));
+                    e.pushes.push((
+                        Pose2::from(&p.pose_before),
+                        [c.contact_point.x, c.contact_point.y],
+                        c.direction,
+                        c.length_m,
+                        Pose2::from(&p.pose_after),
+                    ));
                 }
             }
         }
@@ -68,7 +88,11 @@ const LEGEND_W: f32 = 230.0;
 /// left (the horizontal axis is -y).
 fn axes() -> Axes {
     let (w, h) = (((Y1 - Y0) as f32) * SCALE, ((X1 - X0) as f32) * SCALE);
-    Axes { px: [LEFT, TOP, LEFT + w, TOP + h], x: [-Y1, -Y0], y: [X0, X1] }
+    Axes {
+        px: [LEFT, TOP, LEFT + w, TOP + h],
+        x: [-Y1, -Y0],
+        y: [X0, X1],
+    }
 }
 
 /// World (x, y) to pixels.
@@ -84,24 +108,55 @@ fn outline(c: &mut Canvas, pts: &[[f64; 2]], color: Rgb<u8>) {
 
 pub fn draw(e: &Episode, goal: &Pose2, caption: &Caption) -> RgbImage {
     let ax = axes();
-    let mut c = Canvas::new((ax.px[2] + LEGEND_W + 20.0) as u32, (ax.px[3] + 60.0) as u32);
-    let title = format!("{}: {} after {} pushes; final error {:.1} mm, {:.3} rad", caption.object, caption.outcome, caption.pushes, caption.position_error_m * 1e3, caption.angle_error_rad.abs());
+    let mut c = Canvas::new(
+        (ax.px[2] + LEGEND_W + 20.0) as u32,
+        (ax.px[3] + 60.0) as u32,
+    );
+    let title = format!(
+        "{}: {} after {} pushes; final error {:.1} mm, {:.3} rad",
+        caption.object,
+        caption.outcome,
+        caption.pushes,
+        caption.position_error_m * 1e3,
+        caption.angle_error_rad.abs()
+    );
     c.text(LEFT, 12.0, 22.0, &title, BLACK);
-    c.text(LEFT, 40.0, 14.0, "seen from above, the robot's base at (0, 0) below; world frame, metres", GREY);
+    c.text(
+        LEFT,
+        40.0,
+        14.0,
+        "seen from above, the robot's base at (0, 0) below; world frame, metres",
+        GREY,
+    );
     // The horizontal axis is -y: its ticks are labelled with y.
     let metres = |v: f64| format!("{:.1}", v + 0.0);
     ax.draw(&mut c, 0.1, 0.1, &|v| metres(-v), &metres, true);
-    c.text_centred((ax.px[0] + ax.px[2]) / 2.0, ax.px[3] + 26.0, 14.0, "y (m), positive to the left", BLACK);
+    c.text_centred(
+        (ax.px[0] + ax.px[2]) / 2.0,
+        ax.px[3] + 26.0,
+        14.0,
+        "y (m), positive to the left",
+        BLACK,
+    );
     c.text(4.0, TOP - 22.0, 14.0, "x (m)", BLACK);
     let ws = OBJECT_WORKSPACE;
     let (a, b) = (px([ws.x[1], ws.y[1]]), px([ws.x[0], ws.y[0]]));
     c.rect(a.0, a.1, b.0, b.1, GREY);
     c.text(a.0 + 4.0, a.1 + 2.0, 12.0, "object workspace", GREY);
-    let at = |pose: &Pose2| e.contour.iter().map(|p| pose.transform_point(*p)).collect::<Vec<_>>();
+    let at = |pose: &Pose2| {
+        e.contour
+            .iter()
+            .map(|p| pose.transform_point(*p))
+            .collect::<Vec<_>>()
+    };
     let n = e.pushes.len().max(1) as f32;
     for (k, (before, ..)) in e.pushes.iter().enumerate() {
         let g = (200.0 - 140.0 * k as f32 / n) as u8;
-        outline(&mut c, &at(before), if k == 0 { BLACK } else { Rgb([g, g, g]) });
+        outline(
+            &mut c,
+            &at(before),
+            if k == 0 { BLACK } else { Rgb([g, g, g]) },
+        );
     }
     if let Some((.., last)) = e.pushes.last() {
         outline(&mut c, &at(last), BLUE);
@@ -113,7 +168,10 @@ pub fn draw(e: &Episode, goal: &Pose2, caption: &Caption) -> RgbImage {
         c.arrow(px(*contact), px(end), 8.0, RED);
         c.dot(px(*contact), 2, RED);
         // The push's number, behind its contact point.
-        let back = [contact[0] - 0.015 * dir.cos(), contact[1] - 0.015 * dir.sin()];
+        let back = [
+            contact[0] - 0.015 * dir.cos(),
+            contact[1] - 0.015 * dir.sin(),
+        ];
         let (u, v) = px(back);
         c.text(u - 5.0, v - 7.0, 12.0, &format!("{}", k + 1), RED);
     }
@@ -148,8 +206,26 @@ mod tests {
     #[test]
     fn the_goal_and_the_pushes_are_where_the_run_put_them() {
         let square = vec![[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]];
-        let e = Episode { contour: square, pushes: vec![(Pose2::new(0.5, 0.0, 0.0), [0.45, 0.0], 0.0, 0.05, Pose2::new(0.54, 0.0, 0.0))] };
-        let img = draw(&e, &Pose2::new(0.65, 0.1, 0.0), &Caption { object: "cube".into(), outcome: "SUCCEEDED".into(), pushes: 1, ..Caption::default() });
+        let e = Episode {
+            contour: square,
+            pushes: vec![(
+                Pose2::new(0.5, 0.0, 0.0),
+                [0.45, 0.0],
+                0.0,
+                0.05,
+                Pose2::new(0.54, 0.0, 0.0),
+            )],
+        };
+        let img = draw(
+            &e,
+            &Pose2::new(0.65, 0.1, 0.0),
+            &Caption {
+                object: "cube".into(),
+                outcome: "SUCCEEDED".into(),
+                pushes: 1,
+                ..Caption::default()
+            },
+        );
         let at = |p: [f64; 2]| {
             let (u, v) = px(p);
             img.get_pixel(u as u32, v as u32).0
@@ -161,8 +237,21 @@ mod tests {
         assert_eq!(at([0.33, -0.27]), [255, 255, 255]);
         // The title, the tick labels and the legend are drawn: dark pixels above and right of
         // the plot.
-        let dark = |x0: u32, x1: u32, y0: u32, y1: u32| (x0..x1).flat_map(|x| (y0..y1).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[0] < 100).count();
+        let dark = |x0: u32, x1: u32, y0: u32, y1: u32| {
+            (x0..x1)
+                .flat_map(|x| (y0..y1).map(move |y| (x, y)))
+                .filter(|&(x, y)| img.get_pixel(x, y).0[0] < 100)
+                .count()
+        };
         assert!(dark(0, img.width(), 0, TOP as u32 - 30) > 200, "no title");
-        assert!(dark(axes().px[2] as u32 + 10, img.width(), TOP as u32, TOP as u32 + 150) > 200, "no legend");
+        assert!(
+            dark(
+                axes().px[2] as u32 + 10,
+                img.width(),
+                TOP as u32,
+                TOP as u32 + 150
+            ) > 200,
+            "no legend"
+        );
     }
 }

@@ -58,8 +58,12 @@ pub struct PushArgs {
 }
 
 fn parse_numbers<const N: usize>(s: &str) -> Result<[f64; N], String> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}"))).collect::<Result<_, _>>()?;
-    v.try_into().map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    v.try_into()
+        .map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
 }
 
 fn parse_triple(s: &str) -> Result<[f64; 3], String> {
@@ -103,9 +107,18 @@ pub fn run(command: SimCommand) -> Result<()> {
             // The push starts from a world at rest, as the panda_sim node's pushes do: the
             // two give the same poses for the same start and command.
             if !push::settle(&mut world, push::MAX_SETTLE_S, &mut |_| {}) {
-                anyhow::bail!("the world did not come to rest within {} s of the reset", push::MAX_SETTLE_S);
+                anyhow::bail!(
+                    "the world did not come to rest within {} s of the reset",
+                    push::MAX_SETTLE_S
+                );
             }
-            let spec = PushSpec { contact: a.contact, direction: a.direction, length: a.length, push_z, descent_offset: a.descent_offset };
+            let spec = PushSpec {
+                contact: a.contact,
+                direction: a.direction,
+                length: a.length,
+                push_z,
+                descent_offset: a.descent_offset,
+            };
             let mut tip_path = Vec::new();
             let record = a.png.is_some();
             let t0 = Instant::now();
@@ -117,7 +130,10 @@ pub fn run(command: SimCommand) -> Result<()> {
             });
             let wall = t0.elapsed().as_secs_f64();
             if let Some(png) = &a.png {
-                let overlay = snapshot::Overlay { object_before: Some(r.before), tip_path };
+                let overlay = snapshot::Overlay {
+                    object_before: Some(r.before),
+                    tip_path,
+                };
                 snapshot::write_png(&world, &overlay, png).map_err(anyhow::Error::msg)?;
             }
             let out = serde_json::json!({
@@ -160,7 +176,8 @@ pub fn run(command: SimCommand) -> Result<()> {
             for _ in 0..60 {
                 world.step();
             }
-            snapshot::write_png(&world, &snapshot::Overlay::default(), &a.png).map_err(anyhow::Error::msg)?;
+            snapshot::write_png(&world, &snapshot::Overlay::default(), &a.png)
+                .map_err(anyhow::Error::msg)?;
             println!("{}", a.png.display());
             Ok(())
         }
@@ -203,7 +220,13 @@ pub fn bench(json: bool) -> Result<()> {
     let mut last = None;
     for _ in 0..5 {
         let mut w = load_world("cube")?;
-        let spec = PushSpec { contact: [0.45, 0.0], direction: 0.0, length: 0.05, push_z: 0.05, descent_offset: 0.0 };
+        let spec = PushSpec {
+            contact: [0.45, 0.0],
+            direction: 0.0,
+            length: 0.05,
+            push_z: 0.05,
+            descent_offset: 0.0,
+        };
         let t = Instant::now();
         let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
         walls.push(t.elapsed().as_secs_f64());

@@ -75,7 +75,11 @@ fn position_error(a: &Pose2D, b: &Pose2D) -> f64 {
 }
 
 /// The newest pose on the topic, waiting up to `timeout` for one that `accept`s.
-fn newest_pose(sub: &mut TypedSubscription<Pose2D>, timeout: Duration, accept: impl Fn(&Pose2D) -> bool) -> Option<Pose2D> {
+fn newest_pose(
+    sub: &mut TypedSubscription<Pose2D>,
+    timeout: Duration,
+    accept: impl Fn(&Pose2D) -> bool,
+) -> Option<Pose2D> {
     let deadline = Instant::now() + timeout;
     let mut newest = None;
     loop {
@@ -103,7 +107,11 @@ fn random_push(rng: &mut impl Rng, pose: &Pose2D, id: u64) -> PushCommand {
     let (nx, ny) = (face.cos(), face.sin());
     let (ox, oy) = (CUBE_HALF_M * nx - along * ny, CUBE_HALF_M * ny + along * nx);
     let (s, c) = pose.theta.sin_cos();
-    let contact = Point { x: pose.x + c * ox - s * oy, y: pose.y + s * ox + c * oy, z: 0.0 };
+    let contact = Point {
+        x: pose.x + c * ox - s * oy,
+        y: pose.y + s * ox + c * oy,
+        z: 0.0,
+    };
     let direction = pose.theta + face + PI + rng.random_range(-0.4..0.4);
     PushCommand {
         push_id: id,
@@ -126,7 +134,10 @@ impl Headless {
     fn new(cfg: &WorldConfig, start: [f64; 3]) -> Result<Headless> {
         let mut world = World::new(cfg)?;
         world.reset_object(start[0], start[1], start[2]);
-        Ok(Headless { world, cfg: cfg.clone() })
+        Ok(Headless {
+            world,
+            cfg: cfg.clone(),
+        })
     }
 
     fn reset(&mut self, p: &Pose2D) -> Result<()> {
@@ -137,14 +148,22 @@ impl Headless {
 
     fn push(&mut self, cmd: &PushCommand) -> push::PushReport {
         push::settle(&mut self.world, push::MAX_SETTLE_S, &mut |_| {});
-        let spec =
-            PushSpec { contact: [cmd.contact_point.x, cmd.contact_point.y], direction: cmd.direction, length: cmd.length_m, push_z: self.world.object_push_z(), descent_offset: cmd.descent_offset_m };
+        let spec = PushSpec {
+            contact: [cmd.contact_point.x, cmd.contact_point.y],
+            direction: cmd.direction,
+            length: cmd.length_m,
+            push_z: self.world.object_push_z(),
+            descent_offset: cmd.descent_offset_m,
+        };
         push::execute(&mut self.world, &spec, &PushParams::default(), &mut |_| {})
     }
 }
 
 fn pose_difference(a: &Pose2D, b: Pose2) -> f64 {
-    (a.x - b.x).abs().max((a.y - b.y).abs()).max(planar::wrap_angle(a.theta - b.theta).abs())
+    (a.x - b.x)
+        .abs()
+        .max((a.y - b.y).abs())
+        .max(planar::wrap_angle(a.theta - b.theta).abs())
 }
 
 pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
@@ -164,74 +183,131 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
     );
     let cfg = WorldConfig::from_assets(&opts.data, "cube")?;
     let mut headless = Headless::new(&cfg, [0.5, 0.0, 0.0])?;
-    let mut node = GraphNode::with_context(settings.context()?, "soak_driver", &NodeConfig::default())?;
+    let mut node =
+        GraphNode::with_context(settings.context()?, "soak_driver", &NodeConfig::default())?;
     let cmds = node.publisher::<PushCommand>(PUSH_COMMAND)?;
     let mut results = node.subscription::<PushResult>(PUSH_RESULT)?;
     let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
     let params = ParameterClient::new(&mut node, "/panda_sim")?;
-    newest_pose(&mut poses, Duration::from_secs(60), |_| true).ok_or_else(|| anyhow!("no /object/pose2d from panda_sim within 60 s"))?;
+    newest_pose(&mut poses, Duration::from_secs(60), |_| true)
+        .ok_or_else(|| anyhow!("no /object/pose2d from panda_sim within 60 s"))?;
     if !graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)) {
         bail!("panda_sim did not subscribe to /push/command within 30 s");
     }
 
     let mut rng = rand::rngs::StdRng::seed_from_u64(opts.seed);
-    let mut report = SoakReport { pushes: opts.pushes, ..Default::default() };
+    let mut report = SoakReport {
+        pushes: opts.pushes,
+        ..Default::default()
+    };
     let mut need_reset = false;
     for i in 0..opts.pushes {
         if need_reset || rng.random_bool(opts.reset_probability) {
             if rng.random_bool(0.1) {
                 // Off the table: refused with the reason, nothing moves.
-                let r = params.set(&node, "object_reset_pose", &ParamValue::DoubleArray(vec![5.0, 0.0, 0.0]), Duration::from_secs(20))?;
+                let r = params.set(
+                    &node,
+                    "object_reset_pose",
+                    &ParamValue::DoubleArray(vec![5.0, 0.0, 0.0]),
+                    Duration::from_secs(20),
+                )?;
                 match r {
                     Err(reason) if reason.contains("off the table") => report.resets_refused += 1,
-                    other => report.problems.push(format!("a reset to (5, 0) was answered {other:?}")),
+                    other => report
+                        .problems
+                        .push(format!("a reset to (5, 0) was answered {other:?}")),
                 }
             }
-            let target = Pose2D::new(rng.random_range(0.42..0.62), rng.random_range(-0.15..0.15), rng.random_range(-PI..PI));
-            let r = params.set(&node, "object_reset_pose", &ParamValue::DoubleArray(vec![target.x, target.y, target.theta]), Duration::from_secs(20))?;
+            let target = Pose2D::new(
+                rng.random_range(0.42..0.62),
+                rng.random_range(-0.15..0.15),
+                rng.random_range(-PI..PI),
+            );
+            let r = params.set(
+                &node,
+                "object_reset_pose",
+                &ParamValue::DoubleArray(vec![target.x, target.y, target.theta]),
+                Duration::from_secs(20),
+            )?;
             match r {
-                Err(reason) => report.problems.push(format!("a reset to {target:?} was refused: {reason}")),
+                Err(reason) => report
+                    .problems
+                    .push(format!("a reset to {target:?} was refused: {reason}")),
                 Ok(()) => headless.reset(&target)?,
             }
-            if newest_pose(&mut poses, Duration::from_secs(20), |p| position_error(p, &target) < 0.005).is_none() {
-                report.problems.push(format!("the object never showed up at the reset pose {target:?}"));
+            if newest_pose(&mut poses, Duration::from_secs(20), |p| {
+                position_error(p, &target) < 0.005
+            })
+            .is_none()
+            {
+                report.problems.push(format!(
+                    "the object never showed up at the reset pose {target:?}"
+                ));
             }
             report.resets += 1;
             need_reset = false;
         }
-        let gap = if rng.random_bool(0.25) { 0.0 } else { rng.random_range(0.0..opts.max_gap_s) };
+        let gap = if rng.random_bool(0.25) {
+            0.0
+        } else {
+            rng.random_range(0.0..opts.max_gap_s)
+        };
         std::thread::sleep(Duration::from_secs_f64(gap));
         report.gaps_s.push(gap);
-        let pose = newest_pose(&mut poses, Duration::from_secs(10), |_| true).ok_or_else(|| anyhow!("/object/pose2d stopped"))?;
+        let pose = newest_pose(&mut poses, Duration::from_secs(10), |_| true)
+            .ok_or_else(|| anyhow!("/object/pose2d stopped"))?;
         let id = 1000 + i as u64;
         let cmd = random_push(&mut rng, &pose, id);
-        cmds.publish(cmd.clone()).map_err(|e| anyhow!("publishing push {id}: {e:?}"))?;
+        cmds.publish(cmd.clone())
+            .map_err(|e| anyhow!("publishing push {id}: {e:?}"))?;
         let Some((r, _)) = results.recv_timeout(Duration::from_secs(120)) else {
-            report.problems.push(format!("push {id} was never answered"));
+            report
+                .problems
+                .push(format!("push {id} was never answered"));
             continue;
         };
         if r.push_id != id {
-            report.problems.push(format!("push {id} was answered with push_id {}", r.push_id));
+            report
+                .problems
+                .push(format!("push {id} was answered with push_id {}", r.push_id));
             continue;
         }
         report.answered += 1;
-        *report.outcomes.entry(PushResult::outcome_name(r.outcome).to_string()).or_default() += 1;
+        *report
+            .outcomes
+            .entry(PushResult::outcome_name(r.outcome).to_string())
+            .or_default() += 1;
         let before_err = position_error(&r.pose_before, &pose);
         report.max_pose_before_error_m = report.max_pose_before_error_m.max(before_err);
         if before_err > 1e-3 {
-            report.problems.push(format!("push {id}: pose_before {:?}, but the object was at {pose:?}", r.pose_before));
+            report.problems.push(format!(
+                "push {id}: pose_before {:?}, but the object was at {pose:?}",
+                r.pose_before
+            ));
         }
-        let after = newest_pose(&mut poses, Duration::from_secs(10), |p| position_error(p, &r.pose_after) < 1e-3);
-        let after_err = after.as_ref().map_or(f64::INFINITY, |p| position_error(p, &r.pose_after));
+        let after = newest_pose(&mut poses, Duration::from_secs(10), |p| {
+            position_error(p, &r.pose_after) < 1e-3
+        });
+        let after_err = after
+            .as_ref()
+            .map_or(f64::INFINITY, |p| position_error(p, &r.pose_after));
         report.max_pose_after_error_m = report.max_pose_after_error_m.max(after_err);
         if after.is_none() {
-            report.problems.push(format!("push {id}: pose_after {:?} is not where the object was published after it", r.pose_after));
+            report.problems.push(format!(
+                "push {id}: pose_after {:?} is not where the object was published after it",
+                r.pose_after
+            ));
         }
-        if r.outcome == PushResult::OUTCOME_REFUSED && position_error(&r.pose_before, &r.pose_after) > 0.0 {
-            report.problems.push(format!("push {id} was refused but the object moved"));
+        if r.outcome == PushResult::OUTCOME_REFUSED
+            && position_error(&r.pose_before, &r.pose_after) > 0.0
+        {
+            report
+                .problems
+                .push(format!("push {id} was refused but the object moved"));
         }
         let h = headless.push(&cmd);
-        let (node_outcome, headless_outcome) = (PushResult::outcome_name(r.outcome), h.outcome.name());
+        let (node_outcome, headless_outcome) =
+            (PushResult::outcome_name(r.outcome), h.outcome.name());
         if node_outcome != headless_outcome {
             report.outcome_mismatches += 1;
             report.problems.push(format!("push {id}: the node says {node_outcome} ({}), headless says {headless_outcome} ({})", r.reason, h.reason));
@@ -239,21 +315,29 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
                 report.no_contact_where_headless_contacts += 1;
             }
         }
-        let diff = pose_difference(&r.pose_before, h.before).max(pose_difference(&r.pose_after, h.after));
+        let diff =
+            pose_difference(&r.pose_before, h.before).max(pose_difference(&r.pose_after, h.after));
         report.max_headless_difference = report.max_headless_difference.max(diff);
         if diff > 1e-6 {
             report.pose_mismatches += 1;
-            report.problems.push(format!("push {id}: the node went {:?} -> {:?}, headless {:?} -> {:?}", r.pose_before, r.pose_after, h.before, h.after));
+            report.problems.push(format!(
+                "push {id}: the node went {:?} -> {:?}, headless {:?} -> {:?}",
+                r.pose_before, r.pose_after, h.before, h.after
+            ));
         }
         // An object pushed towards the workspace's edge is put back before the next push.
-        need_reset = !planar::OBJECT_WORKSPACE.shrunk(0.1).contains(r.pose_after.x, r.pose_after.y);
+        need_reset = !planar::OBJECT_WORKSPACE
+            .shrunk(0.1)
+            .contains(r.pose_after.x, r.pose_after.y);
     }
     // Nothing more may come: each command is answered once.
     let deadline = Instant::now() + Duration::from_secs(1);
     while Instant::now() < deadline {
         if let Some((r, _)) = results.recv_timeout(Duration::from_millis(100)) {
             report.duplicate_answers += 1;
-            report.problems.push(format!("an extra answer for push {}", r.push_id));
+            report
+                .problems
+                .push(format!("an extra answer for push {}", r.push_id));
         }
     }
     report.wall_s = t0.elapsed().as_secs_f64();

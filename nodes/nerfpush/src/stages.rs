@@ -19,7 +19,13 @@ pub struct StageOptions {
 
 impl Default for StageOptions {
     fn default() -> Self {
-        StageOptions { nerf_seconds: 120.0, pushes: 5000, workers: 2, trajectory_length: 10, epochs: 1000 }
+        StageOptions {
+            nerf_seconds: 120.0,
+            pushes: 5000,
+            workers: 2,
+            trajectory_length: 10,
+            epochs: 1000,
+        }
     }
 }
 
@@ -30,8 +36,16 @@ fn nerfpush(args: &[&str]) -> Result<()> {
     // replaced meanwhile: `cargo build` during an hour of stages left `current_exe()` naming
     // "nerfpush (deleted)", and the next stage failed to start.
     let proc_exe = Path::new("/proc/self/exe");
-    let exe = if proc_exe.exists() { proc_exe.to_path_buf() } else { std::env::current_exe()? };
-    let status = Command::new(&exe).args(args).stdout(std::io::stderr()).status().with_context(|| format!("running {} {}", exe.display(), args.join(" ")))?;
+    let exe = if proc_exe.exists() {
+        proc_exe.to_path_buf()
+    } else {
+        std::env::current_exe()?
+    };
+    let status = Command::new(&exe)
+        .args(args)
+        .stdout(std::io::stderr())
+        .status()
+        .with_context(|| format!("running {} {}", exe.display(), args.join(" ")))?;
     if !status.success() {
         bail!("nerfpush {} failed ({status})", args.join(" "));
     }
@@ -52,12 +66,30 @@ pub fn nerf(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf> {
     let dir = data.join("nerf").join(object);
     let (dataset, model) = (dir.join("dataset"), dir.join("model"));
     if !dataset.join("transforms_train.json").exists() {
-        eprintln!("stage: rendering {object}'s dataset into {}", dataset.display());
+        eprintln!(
+            "stage: rendering {object}'s dataset into {}",
+            dataset.display()
+        );
         nerfpush(&["nerf", "render", "--object", object, "--out", s(&dataset)])?;
     }
     if !model.join("model.json").exists() {
-        eprintln!("stage: training {object}'s NeRF for {} s into {}", opts.nerf_seconds, model.display());
-        nerfpush(&["nerf", "train", "--data", s(&dataset), "--out", s(&model), "--steps", "100000", "--max-seconds", &opts.nerf_seconds.to_string()])?;
+        eprintln!(
+            "stage: training {object}'s NeRF for {} s into {}",
+            opts.nerf_seconds,
+            model.display()
+        );
+        nerfpush(&[
+            "nerf",
+            "train",
+            "--data",
+            s(&dataset),
+            "--out",
+            s(&model),
+            "--steps",
+            "100000",
+            "--max-seconds",
+            &opts.nerf_seconds.to_string(),
+        ])?;
     }
     Ok(model)
 }
@@ -74,9 +106,16 @@ pub fn pushes(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf>
         // A collection that did not finish: its bags are kept aside, not mixed in.
         let aside = dir.with_extension(format!("incomplete-{}", std::process::id()));
         std::fs::rename(&dir, &aside).with_context(|| format!("moving {} aside", dir.display()))?;
-        eprintln!("stage: an unfinished collection was moved to {}", aside.display());
+        eprintln!(
+            "stage: an unfinished collection was moved to {}",
+            aside.display()
+        );
     }
-    eprintln!("stage: collecting {} pushes of {object} into {}", opts.pushes, dir.display());
+    eprintln!(
+        "stage: collecting {} pushes of {object} into {}",
+        opts.pushes,
+        dir.display()
+    );
     nerfpush(&[
         "collect",
         "--object",
@@ -103,7 +142,21 @@ pub fn dynamics(data: &Path, object: &str, kind: &str, opts: &StageOptions) -> R
         return Ok(out);
     }
     let bags = pushes(data, object, opts)?;
-    eprintln!("stage: training {object}'s {kind} model into {}", out.display());
-    nerfpush(&["dynamics", "train", "--bag", s(&bags), "--model", kind, "--out", s(&out), "--epochs", &opts.epochs.to_string()])?;
+    eprintln!(
+        "stage: training {object}'s {kind} model into {}",
+        out.display()
+    );
+    nerfpush(&[
+        "dynamics",
+        "train",
+        "--bag",
+        s(&bags),
+        "--model",
+        kind,
+        "--out",
+        s(&out),
+        "--epochs",
+        &opts.epochs.to_string(),
+    ])?;
     Ok(out)
 }

@@ -81,23 +81,57 @@ macro_rules! with_type {
 pub fn run(command: TopicCommand) -> Result<()> {
     let stop = crate::cli_bag::stop_flag()?;
     match command {
-        TopicCommand::Pub { topic, type_name, value, rate, times, wait_matching, subscribers, stamp, node_name } => {
-            let json: serde_json::Value = serde_json::from_str(&value).context("the message is not JSON")?;
+        TopicCommand::Pub {
+            topic,
+            type_name,
+            value,
+            rate,
+            times,
+            wait_matching,
+            subscribers,
+            stamp,
+            node_name,
+        } => {
+            let json: serde_json::Value =
+                serde_json::from_str(&value).context("the message is not JSON")?;
             with_type!(&type_name, M => publish::<M>(&node_name, &topic, json, rate, times, (wait_matching, subscribers), stamp, &stop))
         }
-        TopicCommand::Echo { topic, type_name, count, timeout, best_effort, node_name } => {
+        TopicCommand::Echo {
+            topic,
+            type_name,
+            count,
+            timeout,
+            best_effort,
+            node_name,
+        } => {
             let type_name = match type_name {
                 Some(t) => t,
-                None => graph::topics::lookup(&topic).map(|t| t.type_name.to_string()).ok_or_else(|| anyhow!("{topic} is not a graph topic; give its type"))?,
+                None => graph::topics::lookup(&topic)
+                    .map(|t| t.type_name.to_string())
+                    .ok_or_else(|| anyhow!("{topic} is not a graph topic; give its type"))?,
             };
-            let qos = if best_effort { QosProfile::subscription_default().history(ros2_client::qos::History::KeepLast { depth: 100 }) } else { default_qos() };
+            let qos = if best_effort {
+                QosProfile::subscription_default()
+                    .history(ros2_client::qos::History::KeepLast { depth: 100 })
+            } else {
+                default_qos()
+            };
             with_type!(&type_name, M => echo::<M>(&node_name, &topic, qos, count, timeout, &stop))
         }
         TopicCommand::List { wait } => {
             let node = GraphNode::new("topic_list", &NodeConfig::default())?;
             std::thread::sleep(Duration::from_secs_f64(wait.max(0.0)));
-            let mut seen: Vec<(String, String)> =
-                node.context.discovered_topics().into_iter().filter_map(|t| Some((ros_topic_name(&t.name)?, ros_type_name(&t.type_name).unwrap_or(t.type_name)))).collect();
+            let mut seen: Vec<(String, String)> = node
+                .context
+                .discovered_topics()
+                .into_iter()
+                .filter_map(|t| {
+                    Some((
+                        ros_topic_name(&t.name)?,
+                        ros_type_name(&t.type_name).unwrap_or(t.type_name),
+                    ))
+                })
+                .collect();
             seen.sort();
             seen.dedup();
             for (name, ty) in seen {
@@ -123,10 +157,21 @@ fn publish<M: RosMessage>(
     let mut json = serde_json::to_value(M::default())?;
     merge(&mut json, given);
     let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
-    let qos = graph::topics::lookup(topic).filter(|t| t.type_name == M::TYPE_NAME).map_or_else(default_qos, |t| t.qos());
+    let qos = graph::topics::lookup(topic)
+        .filter(|t| t.type_name == M::TYPE_NAME)
+        .map_or_else(default_qos, |t| t.qos());
     let publisher = node.publisher_on::<M>(topic, qos)?;
-    if wait > 0.0 && !graph::node::wait_for_subscribers(&node, &publisher, subscribers.max(1), Duration::from_secs_f64(wait)) {
-        tracing::warn!("fewer than {subscribers} subscriber(s) on {topic} after {wait} s; publishing anyway");
+    if wait > 0.0
+        && !graph::node::wait_for_subscribers(
+            &node,
+            &publisher,
+            subscribers.max(1),
+            Duration::from_secs_f64(wait),
+        )
+    {
+        tracing::warn!(
+            "fewer than {subscribers} subscriber(s) on {topic} after {wait} s; publishing anyway"
+        );
     }
     let period = Duration::from_secs_f64(1.0 / rate.max(1e-3));
     let mut sent = 0u64;
@@ -138,8 +183,11 @@ fn publish<M: RosMessage>(
                 h["stamp"] = serde_json::to_value(node.now())?;
             }
         }
-        let msg: M = serde_json::from_value(value).with_context(|| format!("the JSON is not a {}", M::TYPE_NAME))?;
-        publisher.publish(msg).map_err(|e| anyhow!("publish on {topic}: {e:?}"))?;
+        let msg: M = serde_json::from_value(value)
+            .with_context(|| format!("the JSON is not a {}", M::TYPE_NAME))?;
+        publisher
+            .publish(msg)
+            .map_err(|e| anyhow!("publish on {topic}: {e:?}"))?;
         sent += 1;
         next += period;
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
@@ -166,17 +214,30 @@ fn merge(base: &mut serde_json::Value, given: serde_json::Value) {
     }
 }
 
-fn echo<M: RosMessage>(node_name: &str, topic: &str, qos: QosProfile, count: Option<u64>, timeout: Option<f64>, stop: &std::sync::atomic::AtomicBool) -> Result<()> {
+fn echo<M: RosMessage>(
+    node_name: &str,
+    topic: &str,
+    qos: QosProfile,
+    count: Option<u64>,
+    timeout: Option<f64>,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<()> {
     let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
     let mut sub = node.subscription_on::<M>(topic, qos)?;
     let deadline = timeout.map(|t| Instant::now() + Duration::from_secs_f64(t));
     let mut received = 0u64;
-    while !stop.load(Ordering::Relaxed) && count.is_none_or(|c| received < c) && deadline.is_none_or(|d| Instant::now() < d) {
+    while !stop.load(Ordering::Relaxed)
+        && count.is_none_or(|c| received < c)
+        && deadline.is_none_or(|d| Instant::now() < d)
+    {
         if let Some((msg, _)) = sub.recv_timeout(Duration::from_millis(100)) {
             println!("{}", serde_json::to_string(&msg)?);
             received += 1;
         }
     }
-    eprintln!("received {received} valid messages on {topic}, dropped {} invalid", sub.dropped());
+    eprintln!(
+        "received {received} valid messages on {topic}, dropped {} invalid",
+        sub.dropped()
+    );
     Ok(())
 }

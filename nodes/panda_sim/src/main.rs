@@ -2,9 +2,14 @@
 //! answers each with a `/push/result`.
 use anyhow::{Context, Result};
 use clap::Parser;
-use graph::topics::{CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION, TF, TF_STATIC};
+use graph::topics::{
+    CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION,
+    TF, TF_STATIC,
+};
 use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::{Clock, JointState, Pose2D, PoseStamped, PushCommand, PushResult, StringMsg, TFMessage};
+use nerfpush_msgs::{
+    Clock, JointState, Pose2D, PoseStamped, PushCommand, PushResult, StringMsg, TFMessage,
+};
 use panda_sim::node::{NodeState, Rates};
 use panda_sim::world::{World, WorldConfig};
 use ros2_client::ParameterValue;
@@ -13,7 +18,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 #[derive(Parser, Debug)]
-#[command(name = "panda_sim", about = "The simulated Panda pushing an object on a table")]
+#[command(
+    name = "panda_sim",
+    about = "The simulated Panda pushing an object on a table"
+)]
 struct Args {
     /// Object to load (cube, clamp, link6, link7).
     #[arg(long, default_value = "cube")]
@@ -35,8 +43,13 @@ struct Args {
 }
 
 fn parse_pose(s: &str) -> Result<[f64; 3]> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().context("--start takes x,y,theta")?;
-    v.try_into().map_err(|_| anyhow::anyhow!("--start takes three numbers x,y,theta"))
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .context("--start takes x,y,theta")?;
+    v.try_into()
+        .map_err(|_| anyhow::anyhow!("--start takes three numbers x,y,theta"))
 }
 
 struct Pubs {
@@ -51,13 +64,19 @@ fn publish_due(state: &mut NodeState, world: &World, pubs: &Pubs) {
     let due = state.due(world.time());
     let stamp = nerfpush_msgs::Time::from_secs_f64(world.time());
     if due.clock {
-        let _ = pubs.clock.publish(Clock { clock: stamp.clone() });
+        let _ = pubs.clock.publish(Clock {
+            clock: stamp.clone(),
+        });
     }
     if due.joint_states {
-        let _ = pubs.joints.publish(panda_sim::node::joint_state(world, stamp.clone()));
+        let _ = pubs
+            .joints
+            .publish(panda_sim::node::joint_state(world, stamp.clone()));
     }
     if due.pose {
-        let _ = pubs.pose.publish(panda_sim::node::object_pose(world, stamp.clone()));
+        let _ = pubs
+            .pose
+            .publish(panda_sim::node::object_pose(world, stamp.clone()));
         let _ = pubs.pose2d.publish(Pose2D::from(world.object_pose2d()));
     }
     if due.tf {
@@ -75,7 +94,10 @@ fn pace(world: &World, wall0: Instant, sim0: f64, rtf: f64) {
 
 fn settle(world: &mut World, on_step: &mut dyn FnMut(&World)) {
     if !panda_sim::push::settle(world, panda_sim::push::MAX_SETTLE_S, on_step) {
-        tracing::warn!("the world did not come to rest within {} s", panda_sim::push::MAX_SETTLE_S);
+        tracing::warn!(
+            "the world did not come to rest within {} s",
+            panda_sim::push::MAX_SETTLE_S
+        );
     }
 }
 
@@ -99,20 +121,25 @@ fn run(args: Args) -> Result<()> {
     let mut node = GraphNode::with_options(
         "panda_sim",
         &NodeConfig::default(),
-        ros2_client::NodeOptions::new().declare_parameter("object_reset_pose", ParameterValue::DoubleArray(start.to_vec())).parameter_set_action(Box::new(move |name, value| {
-            if name != "object_reset_pose" {
-                return Ok(());
-            }
-            match value {
-                ParameterValue::DoubleArray(v) if v.len() == 3 => {
-                    let p = [v[0], v[1], v[2]];
-                    panda_sim::node::check_object_pose(p)?;
-                    *reset_in.lock().unwrap() = Some(p);
-                    Ok(())
+        ros2_client::NodeOptions::new()
+            .declare_parameter(
+                "object_reset_pose",
+                ParameterValue::DoubleArray(start.to_vec()),
+            )
+            .parameter_set_action(Box::new(move |name, value| {
+                if name != "object_reset_pose" {
+                    return Ok(());
                 }
-                _ => Err("object_reset_pose takes three numbers [x, y, theta]".into()),
-            }
-        })),
+                match value {
+                    ParameterValue::DoubleArray(v) if v.len() == 3 => {
+                        let p = [v[0], v[1], v[2]];
+                        panda_sim::node::check_object_pose(p)?;
+                        *reset_in.lock().unwrap() = Some(p);
+                        Ok(())
+                    }
+                    _ => Err("object_reset_pose takes three numbers [x, y, theta]".into()),
+                }
+            })),
     )?;
     // ros2-client runs the set action once for each declared value as the node is created; the
     // object is at `start` already, and a second reset would settle and drop it again. A value
@@ -120,19 +147,46 @@ fn run(args: Args) -> Result<()> {
     if !node.overridden("object_reset_pose") {
         reset.lock().unwrap().take();
     }
-    let pubs = Pubs { clock: node.publisher(CLOCK)?, joints: node.publisher(JOINT_STATES)?, tf: node.publisher(TF)?, pose: node.publisher(OBJECT_POSE)?, pose2d: node.publisher(OBJECT_POSE2D)? };
+    let pubs = Pubs {
+        clock: node.publisher(CLOCK)?,
+        joints: node.publisher(JOINT_STATES)?,
+        tf: node.publisher(TF)?,
+        pose: node.publisher(OBJECT_POSE)?,
+        pose2d: node.publisher(OBJECT_POSE2D)?,
+    };
     // Once, latched: the fixed joints never move, and the arm's base stays where it is.
     let tf_static = node.publisher::<TFMessage>(TF_STATIC)?;
-    tf_static.publish(panda_sim::node::static_transforms(&world, nerfpush_msgs::Time::from_secs_f64(world.time()))).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    tf_static
+        .publish(panda_sim::node::static_transforms(
+            &world,
+            nerfpush_msgs::Time::from_secs_f64(world.time()),
+        ))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let description = node.publisher::<StringMsg>(ROBOT_DESCRIPTION)?;
     // The URDF's package:// mesh URIs resolve only in a ROS install with that package; viewers
     // (RViz, Foxglove) load the file:// URIs of the files here.
     let urdf = panda_sim::description::panda_description(&data).context("the robot description")?;
-    description.publish(StringMsg { data: urdf }).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    description
+        .publish(StringMsg { data: urdf })
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let results = node.publisher::<PushResult>(PUSH_RESULT)?;
     let commands = node.subscription::<PushCommand>(PUSH_COMMAND)?;
-    let mut state = NodeState::new(Rates { clock_hz: args.clock_hz, joint_states_hz: args.joint_states_hz, pose_hz: args.pose_hz, tf_hz: args.tf_hz }, cfg.dt);
-    tracing::info!("panda_sim ready: {} at ({:.3}, {:.3}, {:.3})", args.object, start[0], start[1], start[2]);
+    let mut state = NodeState::new(
+        Rates {
+            clock_hz: args.clock_hz,
+            joint_states_hz: args.joint_states_hz,
+            pose_hz: args.pose_hz,
+            tf_hz: args.tf_hz,
+        },
+        cfg.dt,
+    );
+    tracing::info!(
+        "panda_sim ready: {} at ({:.3}, {:.3}, {:.3})",
+        args.object,
+        start[0],
+        start[1],
+        start[2]
+    );
 
     let rtf = args.real_time_factor;
     // Idle stepping is paced against this anchor, re-set after each push or reset.
@@ -169,10 +223,19 @@ fn run(args: Args) -> Result<()> {
             // Every push starts from a world at rest, as `nerfpush sim push` does, so its outcome
             // does not depend on how long the node sat idle before it.
             settle(&mut world, &mut on_step);
-            let report = panda_sim::push::execute(&mut world, &spec, &Default::default(), &mut on_step);
-            let result = panda_sim::node::result_of(&world, cmd, &report, t_wall.elapsed().as_secs_f64());
-            tracing::info!("push {}: {:?} {}", result.push_id, report.outcome, report.reason);
-            results.publish(result).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let report =
+                panda_sim::push::execute(&mut world, &spec, &Default::default(), &mut on_step);
+            let result =
+                panda_sim::node::result_of(&world, cmd, &report, t_wall.elapsed().as_secs_f64());
+            tracing::info!(
+                "push {}: {:?} {}",
+                result.push_id,
+                report.outcome,
+                report.reason
+            );
+            results
+                .publish(result)
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
             (wall0, sim0) = (Instant::now(), world.time());
             continue;
         }

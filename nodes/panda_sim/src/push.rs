@@ -117,7 +117,17 @@ pub struct PushReport {
 impl PushReport {
     /// A push that was not carried out: the object stays at `pose`.
     pub fn refused(pose: Pose2, reason: String) -> PushReport {
-        PushReport { before: pose, after: pose, pushed_length_m: 0.0, contact: false, squeezed: false, outcome: Outcome::Refused, reason, sim_duration_s: 0.0, max_tracking_error_m: 0.0 }
+        PushReport {
+            before: pose,
+            after: pose,
+            pushed_length_m: 0.0,
+            contact: false,
+            squeezed: false,
+            outcome: Outcome::Refused,
+            reason,
+            sim_duration_s: 0.0,
+            max_tracking_error_m: 0.0,
+        }
     }
 }
 
@@ -138,7 +148,9 @@ enum Phase {
 /// were out of reach with one side and not the other.
 pub fn hand_yaw(direction: f64, contact: [f64; 2]) -> f64 {
     let reference = contact[1].atan2(contact[0]) + std::f64::consts::FRAC_PI_4;
-    let wrap = |a: f64| (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    let wrap = |a: f64| {
+        (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+    };
     let flipped = wrap(direction + std::f64::consts::PI);
     if wrap(direction - reference).abs() <= wrap(flipped - reference).abs() {
         wrap(direction)
@@ -156,22 +168,41 @@ pub fn travel_z(world: &World, spec: &PushSpec, params: &PushParams) -> f64 {
 /// waypoints after the finger's start: above the pre-contact point at travel height, the
 /// pre-contact point, the end of the push, the back-off point, and above it at travel height.
 pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f64; 3]; 5], String> {
-    let nums = [spec.contact[0], spec.contact[1], spec.direction, spec.length, spec.push_z, spec.descent_offset];
+    let nums = [
+        spec.contact[0],
+        spec.contact[1],
+        spec.direction,
+        spec.length,
+        spec.push_z,
+        spec.descent_offset,
+    ];
     if nums.iter().any(|v| !v.is_finite()) {
         return Err(format!("invalid numbers in the push: contact ({}, {}), direction {}, length {}, push_z {}, descent offset {}", nums[0], nums[1], nums[2], nums[3], nums[4], nums[5]));
     }
     if !(0.0..=params.max_descent_offset_m).contains(&spec.descent_offset) {
-        return Err(format!("descent offset {} m is outside [0, {}]", spec.descent_offset, params.max_descent_offset_m));
+        return Err(format!(
+            "descent offset {} m is outside [0, {}]",
+            spec.descent_offset, params.max_descent_offset_m
+        ));
     }
     let [x0, x1, y0, y1] = params.workspace.bounds();
     if !params.workspace.contains(spec.contact[0], spec.contact[1]) {
-        return Err(format!("contact ({:.3}, {:.3}) is outside the workspace x [{x0}, {x1}], y [{y0}, {y1}]", spec.contact[0], spec.contact[1]));
+        return Err(format!(
+            "contact ({:.3}, {:.3}) is outside the workspace x [{x0}, {x1}], y [{y0}, {y1}]",
+            spec.contact[0], spec.contact[1]
+        ));
     }
     if !(0.0..=params.max_length_m).contains(&spec.length) {
-        return Err(format!("push length {} m is outside [0, {}]", spec.length, params.max_length_m));
+        return Err(format!(
+            "push length {} m is outside [0, {}]",
+            spec.length, params.max_length_m
+        ));
     }
     if !(0.003..=0.3).contains(&spec.push_z) {
-        return Err(format!("push height {} m is outside [0.003, 0.3]", spec.push_z));
+        return Err(format!(
+            "push height {} m is outside [0.003, 0.3]",
+            spec.push_z
+        ));
     }
     // The finger's front touches the contact point when the tip is `reach` behind it; the push
     // then carries the object `length` further.
@@ -180,20 +211,48 @@ pub fn check(world: &World, spec: &PushSpec, params: &PushParams) -> Result<[[f6
     if spec.descent_offset > 0.0 && spec.descent_offset < reach {
         return Err(format!("descent offset {:.4} m is less than the pusher's reach, {reach:.4} m: the finger would come down on the contact", spec.descent_offset));
     }
-    let back = if spec.descent_offset > 0.0 { spec.descent_offset } else { reach + params.standoff_m };
-    let pre = [spec.contact[0] - dx * back, spec.contact[1] - dy * back, spec.push_z];
+    let back = if spec.descent_offset > 0.0 {
+        spec.descent_offset
+    } else {
+        reach + params.standoff_m
+    };
+    let pre = [
+        spec.contact[0] - dx * back,
+        spec.contact[1] - dy * back,
+        spec.push_z,
+    ];
     let travel = travel_z(world, spec, params);
     let above = [pre[0], pre[1], travel];
     let ahead = spec.length - reach;
-    let end = [spec.contact[0] + dx * ahead, spec.contact[1] + dy * ahead, spec.push_z];
+    let end = [
+        spec.contact[0] + dx * ahead,
+        spec.contact[1] + dy * ahead,
+        spec.push_z,
+    ];
     // Back off before lifting: a finger that rises while still pressing drags a light object's
     // edge up with it (the 125 g clamp tilted 0.15 rad).
-    let back = [end[0] - dx * params.back_off_m, end[1] - dy * params.back_off_m, spec.push_z];
+    let back = [
+        end[0] - dx * params.back_off_m,
+        end[1] - dy * params.back_off_m,
+        spec.push_z,
+    ];
     let up = [back[0], back[1], travel];
     let yaw = hand_yaw(spec.direction, spec.contact);
     for p in [above, pre, end, back, up] {
-        if world.chain().solve_ik(Point3::new(p[0], p[1], p[2]), Some(yaw), &world.joint_targets(), &Default::default()).is_err() {
-            return Err(format!("unreachable: the finger cannot reach ({:.3}, {:.3}, {:.3}) pointing down", p[0], p[1], p[2]));
+        if world
+            .chain()
+            .solve_ik(
+                Point3::new(p[0], p[1], p[2]),
+                Some(yaw),
+                &world.joint_targets(),
+                &Default::default(),
+            )
+            .is_err()
+        {
+            return Err(format!(
+                "unreachable: the finger cannot reach ({:.3}, {:.3}, {:.3}) pointing down",
+                p[0], p[1], p[2]
+            ));
         }
     }
     Ok([above, pre, end, back, up])
@@ -229,7 +288,12 @@ pub fn settle(world: &mut World, max_s: f64, on_step: &mut dyn FnMut(&World)) ->
 
 /// Carries out `spec`, stepping the world; `on_step` runs after every step (the node publishes
 /// from it). A refused push leaves the world untouched.
-pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step: &mut dyn FnMut(&World)) -> PushReport {
+pub fn execute(
+    world: &mut World,
+    spec: &PushSpec,
+    params: &PushParams,
+    on_step: &mut dyn FnMut(&World),
+) -> PushReport {
     let [above, pre, end, back, up] = match check(world, spec, params) {
         Ok(w) => w,
         Err(reason) => return PushReport::refused(world.object_pose2d(), reason),
@@ -242,7 +306,8 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
     // it round at once), and then faces the push direction (one side or the other), so
     // `pusher_reach` is its front.
     let (yaw0, yaw1) = (world.tip_yaw(), hand_yaw(spec.direction, spec.contact));
-    let turn = (yaw1 - yaw0 + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    let turn = (yaw1 - yaw0 + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+        - std::f64::consts::PI;
     world.set_tip_yaw(Some(yaw0));
     let dt = world.dt();
     let start = world.tip_position();
@@ -263,7 +328,11 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
     for (phase, a, b, speed) in legs {
         let dist = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
         let turning = phase == Phase::Travel;
-        let duration = if turning { (dist / speed).max(turn.abs() / params.turn_speed_rad_s) } else { dist / speed };
+        let duration = if turning {
+            (dist / speed).max(turn.abs() / params.turn_speed_rad_s)
+        } else {
+            dist / speed
+        };
         if duration == 0.0 {
             continue;
         }
@@ -273,7 +342,11 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
             if turning {
                 world.set_tip_yaw(Some(yaw0 + turn * s));
             }
-            let cmd = [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s, a[2] + (b[2] - a[2]) * s];
+            let cmd = [
+                a[0] + (b[0] - a[0]) * s,
+                a[1] + (b[1] - a[1]) * s,
+                a[2] + (b[2] - a[2]) * s,
+            ];
             if !world.command_tip(cmd) {
                 reason = format!("IK failed at ({:.3}, {:.3}, {:.3})", cmd[0], cmd[1], cmd[2]);
             }
@@ -288,7 +361,10 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
                 Phase::Push => {
                     contact |= touching;
                     let tip = world.tip_position();
-                    let e = ((tip[0] - cmd[0]).powi(2) + (tip[1] - cmd[1]).powi(2) + (tip[2] - cmd[2]).powi(2)).sqrt();
+                    let e = ((tip[0] - cmd[0]).powi(2)
+                        + (tip[1] - cmd[1]).powi(2)
+                        + (tip[2] - cmd[2]).powi(2))
+                    .sqrt();
                     max_err = max_err.max(e);
                 }
                 _ => {}
@@ -298,8 +374,16 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
                 // On the way down the hand pressed on it (a squeeze); while pushing it tipped.
                 let down = matches!(phase, Phase::Rise | Phase::Travel | Phase::Descend);
                 if !squeezed && !tilted {
-                    let what = if down { "pressed on the way down" } else { "tipped by the push" };
-                    reason = format!("the object was lifted or tilted (z {:.4} m, tilt {:.3} rad): {what}", p[2], world.object_tilt());
+                    let what = if down {
+                        "pressed on the way down"
+                    } else {
+                        "tipped by the push"
+                    };
+                    reason = format!(
+                        "the object was lifted or tilted (z {:.4} m, tilt {:.3} rad): {what}",
+                        p[2],
+                        world.object_tilt()
+                    );
                 }
                 if down {
                     squeezed = true;
@@ -332,5 +416,15 @@ pub fn execute(world: &mut World, spec: &PushSpec, params: &PushParams, on_step:
     } else {
         Outcome::Ok
     };
-    PushReport { before, after, pushed_length_m: spec.length, contact, squeezed, outcome, reason, sim_duration_s: world.time() - t0, max_tracking_error_m: max_err }
+    PushReport {
+        before,
+        after,
+        pushed_length_m: spec.length,
+        contact,
+        squeezed,
+        outcome,
+        reason,
+        sim_duration_s: world.time() - t0,
+        max_tracking_error_m: max_err,
+    }
 }

@@ -34,7 +34,10 @@ pub struct Overlay {
 /// Where the world point (x, y) lands in the picture (pixels, x right, y down).
 pub fn to_px(x: f64, y: f64) -> (f32, f32) {
     // x to the right, y up (the image's rows go down).
-    (((x - X0) * SCALE) as f32, ((HEIGHT_M / 2.0 - y) * SCALE) as f32)
+    (
+        ((x - X0) * SCALE) as f32,
+        ((HEIGHT_M / 2.0 - y) * SCALE) as f32,
+    )
 }
 
 /// The outline of a convex collider seen from above: its support points in 64 horizontal
@@ -47,7 +50,9 @@ fn silhouette(col: &Collider, pose: &Pose) -> Option<Vec<(f32, f32)>> {
             .map(|k| {
                 let a = k as f32 / n as f32 * std::f32::consts::TAU;
                 let world_dir = Vector::new(a.cos(), a.sin(), 0.0);
-                let p = pose.transform_point(support.local_support_point(pose.rotation.inverse() * world_dir));
+                let p = pose.transform_point(
+                    support.local_support_point(pose.rotation.inverse() * world_dir),
+                );
                 to_px(p.x as f64, p.y as f64)
             })
             .collect(),
@@ -60,10 +65,30 @@ fn fill_convex(img: &mut RgbImage, poly: &[(f32, f32)], color: Rgb<u8>, alpha: f
         return;
     }
     let (w, h) = (img.width() as i64, img.height() as i64);
-    let x0 = poly.iter().map(|p| p.0).fold(f32::INFINITY, f32::min).floor().max(0.0) as i64;
-    let x1 = (poly.iter().map(|p| p.0).fold(f32::NEG_INFINITY, f32::max).ceil() as i64).min(w - 1);
-    let y0 = poly.iter().map(|p| p.1).fold(f32::INFINITY, f32::min).floor().max(0.0) as i64;
-    let y1 = (poly.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max).ceil() as i64).min(h - 1);
+    let x0 = poly
+        .iter()
+        .map(|p| p.0)
+        .fold(f32::INFINITY, f32::min)
+        .floor()
+        .max(0.0) as i64;
+    let x1 = (poly
+        .iter()
+        .map(|p| p.0)
+        .fold(f32::NEG_INFINITY, f32::max)
+        .ceil() as i64)
+        .min(w - 1);
+    let y0 = poly
+        .iter()
+        .map(|p| p.1)
+        .fold(f32::INFINITY, f32::min)
+        .floor()
+        .max(0.0) as i64;
+    let y1 = (poly
+        .iter()
+        .map(|p| p.1)
+        .fold(f32::NEG_INFINITY, f32::max)
+        .ceil() as i64)
+        .min(h - 1);
     // The polygon's winding, from its signed area, decides which side of each edge is inside.
     let area: f32 = (0..poly.len())
         .map(|i| {
@@ -82,7 +107,8 @@ fn fill_convex(img: &mut RgbImage, poly: &[(f32, f32)], color: Rgb<u8>, alpha: f
             if inside {
                 let p = img.get_pixel_mut(x as u32, y as u32);
                 for c in 0..3 {
-                    p.0[c] = (p.0[c] as f32 * (1.0 - alpha) + color.0[c] as f32 * alpha).round() as u8;
+                    p.0[c] =
+                        (p.0[c] as f32 * (1.0 - alpha) + color.0[c] as f32 * alpha).round() as u8;
                 }
             }
         }
@@ -100,24 +126,55 @@ fn outline(img: &mut RgbImage, poly: &[(f32, f32)], color: Rgb<u8>) {
 fn object_poses_at(world: &World, pose2d: Pose2) -> Vec<(ColliderHandle, Pose)> {
     let body = world.physics.bodies.get(world.object).unwrap();
     let now = world.object_pose2d();
-    let shift = Pose::from_parts(Vector::new((pose2d.x - now.x) as f32, (pose2d.y - now.y) as f32, 0.0), Rotation::IDENTITY);
+    let shift = Pose::from_parts(
+        Vector::new((pose2d.x - now.x) as f32, (pose2d.y - now.y) as f32, 0.0),
+        Rotation::IDENTITY,
+    );
     // Rotate about the object's own vertical axis through its centre.
     let c = body.translation();
-    let turn = Pose::from_parts(c, Rotation::from_rotation_z((pose2d.theta - now.theta) as f32)) * Pose::from_parts(-c, Rotation::IDENTITY);
-    world.object_colliders.iter().map(|h| (*h, shift * turn * world.collider_pose(world.physics.colliders.get(*h).unwrap()))).collect()
+    let turn = Pose::from_parts(
+        c,
+        Rotation::from_rotation_z((pose2d.theta - now.theta) as f32),
+    ) * Pose::from_parts(-c, Rotation::IDENTITY);
+    world
+        .object_colliders
+        .iter()
+        .map(|h| {
+            (
+                *h,
+                shift * turn * world.collider_pose(world.physics.colliders.get(*h).unwrap()),
+            )
+        })
+        .collect()
 }
 
 /// Draws the scene from above.
 pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
-    let mut img = RgbImage::from_pixel((WIDTH_M * SCALE) as u32, (HEIGHT_M * SCALE) as u32, Rgb([255, 255, 255]));
+    let mut img = RgbImage::from_pixel(
+        (WIDTH_M * SCALE) as u32,
+        (HEIGHT_M * SCALE) as u32,
+        Rgb([255, 255, 255]),
+    );
     // The table top and the push workspace.
-    let corners = |x0: f64, x1: f64, y0: f64, y1: f64| vec![to_px(x0, y0), to_px(x1, y0), to_px(x1, y1), to_px(x0, y1)];
+    let corners = |x0: f64, x1: f64, y0: f64, y1: f64| {
+        vec![to_px(x0, y0), to_px(x1, y0), to_px(x1, y1), to_px(x0, y1)]
+    };
     let table = planar::TABLE;
-    fill_convex(&mut img, &corners(table.x[0], table.x[1], table.y[0], table.y[1]), TABLE, 1.0);
+    fill_convex(
+        &mut img,
+        &corners(table.x[0], table.x[1], table.y[0], table.y[1]),
+        TABLE,
+        1.0,
+    );
     let [wx0, wx1, wy0, wy1] = PushParams::default().workspace.bounds();
     outline(&mut img, &corners(wx0, wx1, wy0, wy1), WORKSPACE);
     // The arm's base.
-    imageproc::drawing::draw_hollow_circle_mut(&mut img, (to_px(0.0, 0.0).0 as i32, to_px(0.0, 0.0).1 as i32), (0.1 * SCALE) as i32, ARM);
+    imageproc::drawing::draw_hollow_circle_mut(
+        &mut img,
+        (to_px(0.0, 0.0).0 as i32, to_px(0.0, 0.0).1 as i32),
+        (0.1 * SCALE) as i32,
+        ARM,
+    );
 
     if let Some(before) = overlay.object_before {
         for (h, pose) in object_poses_at(world, before) {
@@ -138,7 +195,11 @@ pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
         let b = world.physics.bodies.get(*body).unwrap();
         for c in b.colliders() {
             let col = world.physics.colliders.get(*c).unwrap();
-            arm.push((col.compute_aabb().maxs.z, *c, world.hand_colliders.contains(c)));
+            arm.push((
+                col.compute_aabb().maxs.z,
+                *c,
+                world.hand_colliders.contains(c),
+            ));
         }
     }
     arm.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -150,7 +211,12 @@ pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
         }
     }
     for w in overlay.tip_path.windows(2) {
-        imageproc::drawing::draw_line_segment_mut(&mut img, to_px(w[0][0], w[0][1]), to_px(w[1][0], w[1][1]), TRAIL);
+        imageproc::drawing::draw_line_segment_mut(
+            &mut img,
+            to_px(w[0][0], w[0][1]),
+            to_px(w[1][0], w[1][1]),
+            TRAIL,
+        );
     }
     let tip = world.tip_position();
     let (tx, ty) = to_px(tip[0], tip[1]);
@@ -160,7 +226,9 @@ pub fn draw(world: &World, overlay: &Overlay) -> RgbImage {
 
 /// Draws the scene and writes it as a PNG.
 pub fn write_png(world: &World, overlay: &Overlay, path: &std::path::Path) -> Result<(), String> {
-    draw(world, overlay).save(path).map_err(|e| format!("writing {}: {e}", path.display()))
+    draw(world, overlay)
+        .save(path)
+        .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
 #[cfg(test)]
@@ -171,7 +239,10 @@ mod tests {
     fn a_convex_fill_covers_its_area() {
         let mut img = RgbImage::from_pixel(100, 100, Rgb([0, 0, 0]));
         // A 40 x 20 px rectangle, either winding.
-        for poly in [vec![(10.0, 10.0), (50.0, 10.0), (50.0, 30.0), (10.0, 30.0)], vec![(10.0, 10.0), (10.0, 30.0), (50.0, 30.0), (50.0, 10.0)]] {
+        for poly in [
+            vec![(10.0, 10.0), (50.0, 10.0), (50.0, 30.0), (10.0, 30.0)],
+            vec![(10.0, 10.0), (10.0, 30.0), (50.0, 30.0), (50.0, 10.0)],
+        ] {
             img.pixels_mut().for_each(|p| *p = Rgb([0, 0, 0]));
             fill_convex(&mut img, &poly, Rgb([255, 0, 0]), 1.0);
             let n = img.pixels().filter(|p| p.0[0] == 255).count();
@@ -179,7 +250,12 @@ mod tests {
         }
         // Half opacity blends.
         let mut img = RgbImage::from_pixel(10, 10, Rgb([0, 0, 200]));
-        fill_convex(&mut img, &[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)], Rgb([200, 0, 0]), 0.5);
+        fill_convex(
+            &mut img,
+            &[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)],
+            Rgb([200, 0, 0]),
+            0.5,
+        );
         assert_eq!(img.get_pixel(5, 5).0, [100, 0, 100]);
     }
 

@@ -8,7 +8,9 @@ use std::collections::{HashMap, HashSet};
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum TreeError {
-    #[error("joint {0} has type {1}; a tf tree takes fixed, revolute, continuous and prismatic joints")]
+    #[error(
+        "joint {0} has type {1}; a tf tree takes fixed, revolute, continuous and prismatic joints"
+    )]
     JointType(String, String),
     #[error("joint {joint} names link {link}, which the URDF does not have")]
     NoLink { joint: String, link: String },
@@ -79,7 +81,10 @@ impl Tree {
         for j in &robot.joints {
             for link in [&j.parent.link, &j.child.link] {
                 if !links.contains(link.as_str()) {
-                    return Err(TreeError::NoLink { joint: j.name.clone(), link: link.clone() });
+                    return Err(TreeError::NoLink {
+                        joint: j.name.clone(),
+                        link: link.clone(),
+                    });
                 }
             }
             if !children.insert(j.child.link.as_str()) {
@@ -91,8 +96,15 @@ impl Tree {
                 }
             }
         }
-        let roots: Vec<String> = robot.links.iter().filter(|l| !children.contains(l.name.as_str())).map(|l| l.name.clone()).collect();
-        let [root] = roots.as_slice() else { return Err(TreeError::Roots(roots)) };
+        let roots: Vec<String> = robot
+            .links
+            .iter()
+            .filter(|l| !children.contains(l.name.as_str()))
+            .map(|l| l.name.clone())
+            .collect();
+        let [root] = roots.as_slice() else {
+            return Err(TreeError::Roots(roots));
+        };
         // Breadth first from the root; with one parent per link and one root, a link left over
         // sits on a cycle.
         let mut joints = Vec::with_capacity(robot.joints.len());
@@ -102,21 +114,44 @@ impl Tree {
                 let axis = || Unit::new_normalize(Vector3::from(j.axis.xyz.0));
                 let motion = match j.joint_type {
                     urdf_rs::JointType::Fixed => Motion::Fixed,
-                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => Motion::Turn(axis()),
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                        Motion::Turn(axis())
+                    }
                     urdf_rs::JointType::Prismatic => Motion::Slide(axis()),
-                    ref other => return Err(TreeError::JointType(j.name.clone(), format!("{other:?}"))),
+                    ref other => {
+                        return Err(TreeError::JointType(j.name.clone(), format!("{other:?}")))
+                    }
                 };
-                let mimic = j.mimic.as_ref().map(|m| Mimic { joint: m.joint.clone(), multiplier: m.multiplier.unwrap_or(1.0), offset: m.offset.unwrap_or(0.0) });
-                joints.push(TreeJoint { name: j.name.clone(), parent: j.parent.link.clone(), child: j.child.link.clone(), origin: pose(&j.origin), motion, mimic });
+                let mimic = j.mimic.as_ref().map(|m| Mimic {
+                    joint: m.joint.clone(),
+                    multiplier: m.multiplier.unwrap_or(1.0),
+                    offset: m.offset.unwrap_or(0.0),
+                });
+                joints.push(TreeJoint {
+                    name: j.name.clone(),
+                    parent: j.parent.link.clone(),
+                    child: j.child.link.clone(),
+                    origin: pose(&j.origin),
+                    motion,
+                    mimic,
+                });
                 frontier.push(j.child.link.as_str());
             }
         }
         if joints.len() != robot.joints.len() {
             let reached: HashSet<&str> = joints.iter().map(|j| j.child.as_str()).collect();
-            let cut: Vec<String> = robot.joints.iter().filter(|j| !reached.contains(j.child.link.as_str())).map(|j| j.child.link.clone()).collect();
+            let cut: Vec<String> = robot
+                .joints
+                .iter()
+                .filter(|j| !reached.contains(j.child.link.as_str()))
+                .map(|j| j.child.link.clone())
+                .collect();
             return Err(TreeError::Roots([vec![root.clone()], cut].concat()));
         }
-        Ok(Tree { root: root.clone(), joints })
+        Ok(Tree {
+            root: root.clone(),
+            joints,
+        })
     }
 
     pub fn fixed(&self) -> impl Iterator<Item = &TreeJoint> {
@@ -134,7 +169,9 @@ impl Tree {
         for j in self.moving() {
             let v = match (known.get(&j.name), &j.mimic) {
                 (Some(v), _) => *v,
-                (None, Some(m)) => m.multiplier * known.get(&m.joint).copied().unwrap_or(0.0) + m.offset,
+                (None, Some(m)) => {
+                    m.multiplier * known.get(&m.joint).copied().unwrap_or(0.0) + m.offset
+                }
                 (None, None) => 0.0,
             };
             q.insert(j.name.clone(), v);
@@ -145,7 +182,8 @@ impl Tree {
     /// Every link's pose in the root's frame (the root first, then in joint order), the moving
     /// joints at `q` (missing ones at 0).
     pub fn link_poses(&self, q: &HashMap<String, f64>) -> Vec<(&str, Isometry3<f64>)> {
-        let mut at: HashMap<&str, Isometry3<f64>> = HashMap::from([(self.root.as_str(), Isometry3::identity())]);
+        let mut at: HashMap<&str, Isometry3<f64>> =
+            HashMap::from([(self.root.as_str(), Isometry3::identity())]);
         let mut out = vec![(self.root.as_str(), Isometry3::identity())];
         for j in &self.joints {
             let t = at[j.parent.as_str()] * j.transform(q.get(&j.name).copied().unwrap_or(0.0));
@@ -173,9 +211,15 @@ mod tests {
     fn joints_come_root_first_with_their_motion() {
         let tree = Tree::from_robot(&urdf_rs::read_from_string(ROBOT).unwrap()).unwrap();
         assert_eq!(tree.root, "a");
-        assert_eq!(tree.fixed().map(|j| j.name.as_str()).collect::<Vec<_>>(), ["ab"]);
+        assert_eq!(
+            tree.fixed().map(|j| j.name.as_str()).collect::<Vec<_>>(),
+            ["ab"]
+        );
         assert_eq!(tree.moving().count(), 2);
-        let q = tree.positions(&HashMap::from([("bc".to_string(), std::f64::consts::FRAC_PI_2)]));
+        let q = tree.positions(&HashMap::from([(
+            "bc".to_string(),
+            std::f64::consts::FRAC_PI_2,
+        )]));
         assert!((q["bd"] - (0.5 * std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12);
         let poses: HashMap<&str, Isometry3<f64>> = tree.link_poses(&q).into_iter().collect();
         assert!((poses["c"].translation.vector - Vector3::new(1.0, 1.0, 0.0)).norm() < 1e-12);
@@ -186,8 +230,14 @@ mod tests {
     #[test]
     fn a_forest_or_a_link_with_two_parents_is_refused() {
         let two_roots = ROBOT.replace(r#"<link name="d"/>"#, r#"<link name="d"/><link name="e"/>"#);
-        assert_eq!(Tree::from_robot(&urdf_rs::read_from_string(&two_roots).unwrap()), Err(TreeError::Roots(vec!["a".into(), "e".into()])));
+        assert_eq!(
+            Tree::from_robot(&urdf_rs::read_from_string(&two_roots).unwrap()),
+            Err(TreeError::Roots(vec!["a".into(), "e".into()]))
+        );
         let two_parents = ROBOT.replace(r#"<child link="d"/>"#, r#"<child link="c"/>"#);
-        assert_eq!(Tree::from_robot(&urdf_rs::read_from_string(&two_parents).unwrap()), Err(TreeError::TwoParents("c".into())));
+        assert_eq!(
+            Tree::from_robot(&urdf_rs::read_from_string(&two_parents).unwrap()),
+            Err(TreeError::TwoParents("c".into()))
+        );
     }
 }

@@ -64,7 +64,8 @@ pub struct WorldConfig {
 impl WorldConfig {
     /// The Panda and object `name` as `nerfpush assets` wrote them into `data`.
     pub fn from_assets(data: &Path, name: &str) -> Result<WorldConfig, WorldError> {
-        let info = assets::ObjectInfo::load(data, name).map_err(|e| load_err(&data.join("objects").join(name), format!("{e:#}")))?;
+        let info = assets::ObjectInfo::load(data, name)
+            .map_err(|e| load_err(&data.join("objects").join(name), format!("{e:#}")))?;
         let (com, push_z) = (info.com_height_m, info.push_z_m);
         Ok(WorldConfig {
             panda_urdf: data.join("robots/panda_description/urdf/panda_local.urdf"),
@@ -173,7 +174,10 @@ impl Clone for World {
 }
 
 fn load_err(path: &Path, e: impl std::fmt::Display) -> WorldError {
-    WorldError::Load { path: path.display().to_string(), message: e.to_string() }
+    WorldError::Load {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
 }
 
 impl World {
@@ -189,7 +193,9 @@ impl World {
         // Predictive contacts reach this far (rapier's default is 2 cm): a body here moves at
         // most 0.5 m/s, 2 mm a step. At 2 cm the solver gave impulses across gaps of 6 mm: the
         // palm, 5.7 mm above the cube, pushed it before the fingers reached its face.
-        physics.integration_parameters.normalized_prediction_distance = PREDICTION_DISTANCE_M as f32;
+        physics
+            .integration_parameters
+            .normalized_prediction_distance = PREDICTION_DISTANCE_M as f32;
         // Coulomb friction at every contact point. rapier's default ("Simplified") solves one
         // friction constraint per manifold plus a "twist" constraint that removes the rotation
         // in the contact plane: a flat face on the table (the cube's) could then not turn at
@@ -197,14 +203,29 @@ impl World {
         physics.integration_parameters.friction_model = rapier3d::dynamics::FrictionModel::Coulomb;
 
         // Table: a fixed slab whose top is z = 0.
-        let half = [(TABLE.x[1] - TABLE.x[0]) / 2.0, (TABLE.y[1] - TABLE.y[0]) / 2.0];
-        let centre = Vector::new((TABLE.x[0] + half[0]) as f32, (TABLE.y[0] + half[1]) as f32, -0.025);
-        let table = physics.bodies.insert(RigidBodyBuilder::fixed().translation(centre));
+        let half = [
+            (TABLE.x[1] - TABLE.x[0]) / 2.0,
+            (TABLE.y[1] - TABLE.y[0]) / 2.0,
+        ];
+        let centre = Vector::new(
+            (TABLE.x[0] + half[0]) as f32,
+            (TABLE.y[0] + half[1]) as f32,
+            -0.025,
+        );
+        let table = physics
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(centre));
         let table_collider = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, 0.025)
             .friction(OBJECT_FRICTION)
-            .collision_groups(InteractionGroups::new(G_TABLE, G_OBJECT | G_HAND, InteractionTestMode::And))
+            .collision_groups(InteractionGroups::new(
+                G_TABLE,
+                G_OBJECT | G_HAND,
+                InteractionTestMode::And,
+            ))
             .build();
-        physics.colliders.insert_with_parent(table_collider, table, &mut physics.bodies);
+        physics
+            .colliders
+            .insert_with_parent(table_collider, table, &mut physics.bodies);
 
         // The arm.
         let options = UrdfLoaderOptions {
@@ -215,7 +236,8 @@ impl World {
             mesh_converter: Some(MeshConverter::ConvexHull),
             ..Default::default()
         };
-        let urdf = urdf_rs::read_file(&cfg.panda_urdf).map_err(|e| load_err(&cfg.panda_urdf, format!("{e:#}")))?;
+        let urdf = urdf_rs::read_file(&cfg.panda_urdf)
+            .map_err(|e| load_err(&cfg.panda_urdf, format!("{e:#}")))?;
         let chain = Chain::from_robot(&urdf, "panda_link0", "panda_hand_tcp")?;
         let tree = Tree::from_robot(&urdf)?;
         // The hand and the closed fingers ride on link 7 as one body (see `lump`): the
@@ -224,18 +246,37 @@ impl World {
         let mesh_dir = cfg.panda_urdf.parent().unwrap_or(Path::new("."));
         let robot = UrdfRobot::from_robot(&lumped.robot, options, mesh_dir);
         let urdf_links: Vec<usize> = robot.links.iter().map(|l| l.urdf_link_index).collect();
-        let link_names: Vec<String> = urdf_links.iter().map(|&i| lumped.robot.links[i].name.clone()).collect();
-        let handles = robot.insert_using_multibody_joints(&mut physics.bodies, &mut physics.colliders, &mut physics.multibody_joints, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
+        let link_names: Vec<String> = urdf_links
+            .iter()
+            .map(|&i| lumped.robot.links[i].name.clone())
+            .collect();
+        let handles = robot.insert_using_multibody_joints(
+            &mut physics.bodies,
+            &mut physics.colliders,
+            &mut physics.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
         let mut hand_colliders = Vec::new();
         let mut arm_bodies = Vec::new();
         for ((name, link), urdf_link) in link_names.iter().zip(&handles.links).zip(urdf_links) {
             let sources = &lumped.collision_sources[urdf_link];
             if sources.len() != link.colliders.len() {
-                return Err(load_err(&cfg.panda_urdf, format!("link {name}: {} collision elements gave {} colliders", sources.len(), link.colliders.len())));
+                return Err(load_err(
+                    &cfg.panda_urdf,
+                    format!(
+                        "link {name}: {} collision elements gave {} colliders",
+                        sources.len(),
+                        link.colliders.len()
+                    ),
+                ));
             }
             for (c, source) in link.colliders.iter().zip(sources) {
                 let is_hand = source.contains("hand") || source.contains("finger");
-                let groups = if is_hand { InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And) } else { InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And) };
+                let groups = if is_hand {
+                    InteractionGroups::new(G_HAND, G_OBJECT | G_TABLE, InteractionTestMode::And)
+                } else {
+                    InteractionGroups::new(G_ARM, G_OBJECT, InteractionTestMode::And)
+                };
                 let col = physics.colliders.get_mut(c.handle).unwrap();
                 col.set_collision_groups(groups);
                 col.set_friction(OBJECT_FRICTION);
@@ -244,25 +285,51 @@ impl World {
                 }
             }
             // The controller compensates gravity.
-            physics.bodies.get_mut(link.body).unwrap().set_gravity_scale(0.0, true);
+            physics
+                .bodies
+                .get_mut(link.body)
+                .unwrap()
+                .set_gravity_scale(0.0, true);
             arm_bodies.push((name.clone(), link.body));
         }
-        let arm = handles.joints.iter().find_map(|j| j.joint).ok_or_else(|| WorldError::Missing("multibody joints".into()))?;
+        let arm = handles
+            .joints
+            .iter()
+            .find_map(|j| j.joint)
+            .ok_or_else(|| WorldError::Missing("multibody joints".into()))?;
         // Map each URDF joint name to its link inside the multibody.
-        let body_of = |name: &str| -> Option<RigidBodyHandle> { link_names.iter().position(|n| n == name).map(|i| handles.links[i].body) };
+        let body_of = |name: &str| -> Option<RigidBodyHandle> {
+            link_names
+                .iter()
+                .position(|n| n == name)
+                .map(|i| handles.links[i].body)
+        };
         let (mb, _) = physics.multibody_joints.get(arm).unwrap();
-        let link_index = |body: RigidBodyHandle| mb.links().position(|l| l.rigid_body_handle() == body);
+        let link_index =
+            |body: RigidBodyHandle| mb.links().position(|l| l.rigid_body_handle() == body);
         let mut joints = Vec::new();
-        for j in lumped.robot.joints.iter().filter(|j| j.name.starts_with("panda_joint") && j.joint_type == urdf_rs::JointType::Revolute) {
-            let body = body_of(&j.child.link).ok_or_else(|| WorldError::Missing(j.child.link.clone()))?;
-            joints.push(ArmJoint { link: link_index(body).ok_or_else(|| WorldError::Missing(j.name.clone()))? });
+        for j in lumped.robot.joints.iter().filter(|j| {
+            j.name.starts_with("panda_joint") && j.joint_type == urdf_rs::JointType::Revolute
+        }) {
+            let body =
+                body_of(&j.child.link).ok_or_else(|| WorldError::Missing(j.child.link.clone()))?;
+            joints.push(ArmJoint {
+                link: link_index(body).ok_or_else(|| WorldError::Missing(j.name.clone()))?,
+            });
         }
         if joints.len() != 7 {
-            return Err(WorldError::Missing(format!("7 revolute panda_joint* (found {})", joints.len())));
+            return Err(WorldError::Missing(format!(
+                "7 revolute panda_joint* (found {})",
+                joints.len()
+            )));
         }
 
         // The object, resting at the default pose.
-        let mesh_converter = if cfg.convex_decomposition { MeshConverter::ConvexDecomposition } else { MeshConverter::ConvexHull };
+        let mesh_converter = if cfg.convex_decomposition {
+            MeshConverter::ConvexDecomposition
+        } else {
+            MeshConverter::ConvexHull
+        };
         let obj_options = UrdfLoaderOptions {
             create_colliders_from_collision_shapes: true,
             create_colliders_from_visual_shapes: false,
@@ -271,13 +338,31 @@ impl World {
             mesh_converter: Some(mesh_converter),
             ..Default::default()
         };
-        let (obj, _) = UrdfRobot::from_file(&cfg.object_urdf, obj_options, None).map_err(|e| load_err(&cfg.object_urdf, format!("{e:#}")))?;
-        let obj_handles = obj.insert_using_multibody_joints(&mut physics.bodies, &mut physics.colliders, &mut physics.multibody_joints, UrdfMultibodyOptions::empty());
-        let object = obj_handles.links.first().ok_or_else(|| WorldError::Missing("object link".into()))?.body;
-        let object_colliders: Vec<ColliderHandle> = obj_handles.links[0].colliders.iter().map(|c| c.handle).collect();
+        let (obj, _) = UrdfRobot::from_file(&cfg.object_urdf, obj_options, None)
+            .map_err(|e| load_err(&cfg.object_urdf, format!("{e:#}")))?;
+        let obj_handles = obj.insert_using_multibody_joints(
+            &mut physics.bodies,
+            &mut physics.colliders,
+            &mut physics.multibody_joints,
+            UrdfMultibodyOptions::empty(),
+        );
+        let object = obj_handles
+            .links
+            .first()
+            .ok_or_else(|| WorldError::Missing("object link".into()))?
+            .body;
+        let object_colliders: Vec<ColliderHandle> = obj_handles.links[0]
+            .colliders
+            .iter()
+            .map(|c| c.handle)
+            .collect();
         for c in &object_colliders {
             let col = physics.colliders.get_mut(*c).unwrap();
-            col.set_collision_groups(InteractionGroups::new(G_OBJECT, G_TABLE | G_ARM | G_HAND, InteractionTestMode::And));
+            col.set_collision_groups(InteractionGroups::new(
+                G_OBJECT,
+                G_TABLE | G_ARM | G_HAND,
+                InteractionTestMode::And,
+            ));
             col.set_friction(OBJECT_FRICTION);
         }
         let mut world = World {
@@ -306,9 +391,24 @@ impl World {
         world.set_arm_configuration(&PANDA_READY);
         // The hand is symmetric under a half turn about the tip's axis, so it pushes alike with
         // either side: the larger reach of the two is the pusher's front.
-        world.pusher_reach = world.measure_pusher_reach(1.0).max(world.measure_pusher_reach(-1.0));
+        world.pusher_reach = world
+            .measure_pusher_reach(1.0)
+            .max(world.measure_pusher_reach(-1.0));
         let boxes = world.hand_boxes();
-        world.pusher_parts = world.hand_colliders.clone().iter().zip(&boxes).map(|(c, b)| (world.collider_reach(*c, 1.0).max(world.collider_reach(*c, -1.0)), b.bottom_m)).collect();
+        world.pusher_parts = world
+            .hand_colliders
+            .clone()
+            .iter()
+            .zip(&boxes)
+            .map(|(c, b)| {
+                (
+                    world
+                        .collider_reach(*c, 1.0)
+                        .max(world.collider_reach(*c, -1.0)),
+                    b.bottom_m,
+                )
+            })
+            .collect();
         world.reset_object(0.5, 0.0, 0.0);
         Ok(world)
     }
@@ -344,7 +444,10 @@ impl World {
     /// down and yawed to the push direction, that is the pusher's front. (The palm is only 37 mm
     /// above the tip, so at half the height of a 10 cm cube it is the palm that meets the object.)
     pub fn measure_pusher_reach(&self, sign: f64) -> f64 {
-        self.hand_colliders.iter().map(|c| self.collider_reach(*c, sign)).fold(0.0, f64::max)
+        self.hand_colliders
+            .iter()
+            .map(|c| self.collider_reach(*c, sign))
+            .fold(0.0, f64::max)
     }
 
     /// How far hand collider `c` reaches ahead of the tip along the tip frame's x (`sign` 1) or
@@ -354,7 +457,9 @@ impl World {
         let dir = tip.rotation * (nalgebra::Vector3::x() * sign);
         let world_dir = Vector::new(dir.x as f32, dir.y as f32, dir.z as f32);
         let col = &self.physics.colliders[c];
-        let Some(support) = col.shape().as_support_map() else { return 0.0 };
+        let Some(support) = col.shape().as_support_map() else {
+            return 0.0;
+        };
         let pose = self.collider_pose(col);
         let local_dir = pose.rotation.inverse() * world_dir;
         let w = pose.transform_point(support.local_support_point(local_dir));
@@ -382,7 +487,11 @@ impl World {
                     }
                 }
                 // The tip frame's z points down: a height above the tip is -z.
-                planar::PusherBox { x: [lo[0], hi[0]], y: [lo[1], hi[1]], bottom_m: -hi[2] }
+                planar::PusherBox {
+                    x: [lo[0], hi[0]],
+                    y: [lo[1], hi[1]],
+                    bottom_m: -hi[2],
+                }
             })
             .collect()
     }
@@ -391,7 +500,9 @@ impl World {
     /// this composes the body's pose with the collider's: right after a reset too.
     pub fn collider_pose(&self, col: &Collider) -> Pose {
         let body = col.parent().and_then(|b| self.physics.bodies.get(b));
-        body.map_or(*col.position(), |b| *b.position() * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY))
+        body.map_or(*col.position(), |b| {
+            *b.position() * col.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY)
+        })
     }
 
     /// The larger of [`Self::measure_pusher_reach`] ahead and behind.
@@ -404,11 +515,19 @@ impl World {
     /// lowest part's.
     pub fn pusher_reach_at(&self, push_z: f64) -> f64 {
         let top = self.object_height;
-        let touching = self.pusher_parts.iter().filter(|(_, bottom)| push_z + bottom < top).map(|(r, _)| *r).fold(f64::NEG_INFINITY, f64::max);
+        let touching = self
+            .pusher_parts
+            .iter()
+            .filter(|(_, bottom)| push_z + bottom < top)
+            .map(|(r, _)| *r)
+            .fold(f64::NEG_INFINITY, f64::max);
         if touching.is_finite() {
             touching
         } else {
-            self.pusher_parts.iter().min_by(|a, b| a.1.total_cmp(&b.1)).map_or(self.pusher_reach, |p| p.0)
+            self.pusher_parts
+                .iter()
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or(self.pusher_reach, |p| p.0)
         }
     }
 
@@ -419,7 +538,10 @@ impl World {
 
     /// Degrees of freedom of the arm's multibody (7: the hand and fingers are lumped into link 7).
     pub fn arm_dofs(&self) -> usize {
-        self.physics.multibody_joints.get(self.arm).map_or(0, |(mb, _)| mb.ndofs())
+        self.physics
+            .multibody_joints
+            .get(self.arm)
+            .map_or(0, |(mb, _)| mb.ndofs())
     }
 
     /// The arm's joint angles as simulated.
@@ -448,7 +570,13 @@ impl World {
             // without the lag a pure position servo has.
             let rate = (v - self.q_target[i]) / dt;
             self.q_target[i] = v;
-            mb.link_mut(j.link).unwrap().joint.data.set_motor(JointAxis::AngX, v as f32, rate as f32, k, d);
+            mb.link_mut(j.link).unwrap().joint.data.set_motor(
+                JointAxis::AngX,
+                v as f32,
+                rate as f32,
+                k,
+                d,
+            );
         }
         // A multibody reached through `MultibodyJointSet::get_mut` is not woken (impulse joints'
         // `get_mut` takes a `wake_up` flag, multibodies' has none), and a sleeping multibody's
@@ -476,14 +604,24 @@ impl World {
     /// changes nothing until something wakes them.
     pub fn at_rest(&self) -> bool {
         // The arm's root is fixed, and rapier never puts a fixed body to sleep.
-        let asleep = |h: &RigidBodyHandle| self.physics.bodies.get(*h).is_none_or(|b| b.is_fixed() || b.is_sleeping());
+        let asleep = |h: &RigidBodyHandle| {
+            self.physics
+                .bodies
+                .get(*h)
+                .is_none_or(|b| b.is_fixed() || b.is_sleeping())
+        };
         self.arm_bodies.iter().all(|(_, h)| asleep(h)) && asleep(&self.object)
     }
 
     /// Finger-tip position commanded by IK: solves for `tip` (pointing down) from the current
     /// targets and sets the new targets. Returns false (targets unchanged) if IK fails.
     pub fn command_tip(&mut self, tip: [f64; 3]) -> bool {
-        match self.chain.solve_ik(Point3::new(tip[0], tip[1], tip[2]), self.tip_yaw, &self.q_target, &self.ik) {
+        match self.chain.solve_ik(
+            Point3::new(tip[0], tip[1], tip[2]),
+            self.tip_yaw,
+            &self.q_target,
+            &self.ik,
+        ) {
             Ok(sol) => {
                 let q: [f64; 7] = sol.q.try_into().unwrap();
                 self.set_joint_targets(&q);
@@ -501,7 +639,11 @@ impl World {
 
     /// The finger tip's simulated position (forward kinematics of the simulated joints).
     pub fn tip_position(&self) -> [f64; 3] {
-        let p = self.chain.forward(&self.joint_positions()).translation.vector;
+        let p = self
+            .chain
+            .forward(&self.joint_positions())
+            .translation
+            .vector;
         [p.x, p.y, p.z]
     }
 
@@ -509,7 +651,13 @@ impl World {
     /// at start-up; only the clock goes on. What happens after a restart does not depend on what
     /// happened before it (rapier's contact caches, islands and pair order are new too), so a
     /// trial started by a reset plays out the same wherever it runs in a sequence of trials.
-    pub fn restart(&mut self, cfg: &WorldConfig, x: f64, y: f64, theta: f64) -> Result<(), WorldError> {
+    pub fn restart(
+        &mut self,
+        cfg: &WorldConfig,
+        x: f64,
+        y: f64,
+        theta: f64,
+    ) -> Result<(), WorldError> {
         let (time, steps) = (self.time, self.steps);
         *self = World::new(cfg)?;
         (self.time, self.steps) = (time, steps);
@@ -520,7 +668,10 @@ impl World {
     /// Puts the object at rest at (x, y, theta) on the table.
     pub fn reset_object(&mut self, x: f64, y: f64, theta: f64) {
         let body = self.physics.bodies.get_mut(self.object).unwrap();
-        let pose = Pose::from_parts(Vector::new(x as f32, y as f32, self.object_com_height as f32 + 1e-4), Rotation::from_rotation_z(theta as f32));
+        let pose = Pose::from_parts(
+            Vector::new(x as f32, y as f32, self.object_com_height as f32 + 1e-4),
+            Rotation::from_rotation_z(theta as f32),
+        );
         body.set_position(pose, true);
         body.set_linvel(Vector::ZERO, true);
         body.set_angvel(Vector::ZERO, true);
@@ -531,7 +682,10 @@ impl World {
         let b = self.physics.bodies.get(self.object).unwrap();
         let t = b.translation();
         let r = b.rotation();
-        ([t.x as f64, t.y as f64, t.z as f64], [r.x as f64, r.y as f64, r.z as f64, r.w as f64])
+        (
+            [t.x as f64, t.y as f64, t.z as f64],
+            [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+        )
     }
 
     /// SE(2) state (x, y, yaw) of the object.
@@ -567,7 +721,14 @@ impl World {
     /// impulse. rapier makes predictive contacts out to [`PREDICTION_DISTANCE_M`], so a hand part
     /// that close to the object counts as touching it.
     pub fn hand_touches_object(&self) -> bool {
-        self.hand_colliders.iter().any(|h| self.object_colliders.iter().any(|o| self.physics.narrow_phase.contact_pair(*h, *o).is_some_and(|p| p.total_impulse_magnitude() > 1e-6)))
+        self.hand_colliders.iter().any(|h| {
+            self.object_colliders.iter().any(|o| {
+                self.physics
+                    .narrow_phase
+                    .contact_pair(*h, *o)
+                    .is_some_and(|p| p.total_impulse_magnitude() > 1e-6)
+            })
+        })
     }
 
     /// Simulated time (s) and steps since the world was made.
@@ -602,14 +763,22 @@ impl World {
             .map(|(name, h)| {
                 let b = &self.physics.bodies[*h];
                 let (t, r) = (b.translation(), b.rotation());
-                (name.as_str(), [t.x as f64, t.y as f64, t.z as f64], [r.x as f64, r.y as f64, r.z as f64, r.w as f64])
+                (
+                    name.as_str(),
+                    [t.x as f64, t.y as f64, t.z as f64],
+                    [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+                )
             })
             .collect()
     }
 
     /// The arm's simulated mass without its fixed base link (kg).
     pub fn arm_mass(&self) -> f64 {
-        self.arm_bodies.iter().filter(|(_, h)| !self.physics.bodies[*h].is_fixed()).map(|(_, h)| self.physics.bodies[*h].mass() as f64).sum()
+        self.arm_bodies
+            .iter()
+            .filter(|(_, h)| !self.physics.bodies[*h].is_fixed())
+            .map(|(_, h)| self.physics.bodies[*h].mass() as f64)
+            .sum()
     }
 
     /// How many collision shapes make up the hand and fingers (the pusher).
@@ -654,7 +823,15 @@ impl World {
         };
         for (_, b) in self.physics.bodies.iter() {
             let p = b.position();
-            for v in [p.translation.x, p.translation.y, p.translation.z, p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w] {
+            for v in [
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+                p.rotation.x,
+                p.rotation.y,
+                p.rotation.z,
+                p.rotation.w,
+            ] {
                 eat(v);
             }
         }

@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 fn data() -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    std::env::var_os("NERFPUSH_DATA").map(PathBuf::from).unwrap_or_else(|| root.join("data"))
+    std::env::var_os("NERFPUSH_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("data"))
 }
 
 fn world(object: &str) -> World {
@@ -13,7 +15,13 @@ fn world(object: &str) -> World {
 }
 
 fn cube_push() -> PushSpec {
-    PushSpec { contact: [0.45, 0.0], direction: 0.0, length: 0.05, push_z: 0.05, descent_offset: 0.0 }
+    PushSpec {
+        contact: [0.45, 0.0],
+        direction: 0.0,
+        length: 0.05,
+        push_z: 0.05,
+        descent_offset: 0.0,
+    }
 }
 
 #[test]
@@ -25,10 +33,15 @@ fn arm_and_object_hold_still() {
         w.step();
     }
     let tip = w.tip_position();
-    let drift = ((tip[0] - tip0[0]).powi(2) + (tip[1] - tip0[1]).powi(2) + (tip[2] - tip0[2]).powi(2)).sqrt();
+    let drift =
+        ((tip[0] - tip0[0]).powi(2) + (tip[1] - tip0[1]).powi(2) + (tip[2] - tip0[2]).powi(2))
+            .sqrt();
     assert!(drift < 1e-3, "tip drifted {drift} m");
     let obj = w.object_pose2d();
-    assert!((obj.x - obj0.x).abs() < 1e-3 && (obj.y - obj0.y).abs() < 1e-3, "{obj:?}");
+    assert!(
+        (obj.x - obj0.x).abs() < 1e-3 && (obj.y - obj0.y).abs() < 1e-3,
+        "{obj:?}"
+    );
 }
 
 #[test]
@@ -41,16 +54,34 @@ fn a_5cm_push_moves_the_cube_3_to_5cm_along_the_push() {
     let dx = r.after.x - r.before.x;
     assert!((0.03..=0.05).contains(&dx), "moved {dx} m");
     assert!((r.after.y - r.before.y).abs() < 0.01);
-    assert!(r.max_tracking_error_m <= 0.002, "tracking error {} m", r.max_tracking_error_m);
+    assert!(
+        r.max_tracking_error_m <= 0.002,
+        "tracking error {} m",
+        r.max_tracking_error_m
+    );
 }
 
 #[test]
 fn pushes_are_deterministic() {
     let run = || {
         let mut w = world("cube");
-        let spec = PushSpec { direction: 0.3, ..cube_push() };
+        let spec = PushSpec {
+            direction: 0.3,
+            ..cube_push()
+        };
         push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
-        push::execute(&mut w, &PushSpec { contact: [0.52, -0.06], direction: 1.5, length: 0.03, push_z: 0.05, descent_offset: 0.0 }, &PushParams::default(), &mut |_| {});
+        push::execute(
+            &mut w,
+            &PushSpec {
+                contact: [0.52, -0.06],
+                direction: 1.5,
+                length: 0.03,
+                push_z: 0.05,
+                descent_offset: 0.0,
+            },
+            &PushParams::default(),
+            &mut |_| {},
+        );
         w.state_hash()
     };
     let h = run();
@@ -58,7 +89,10 @@ fn pushes_are_deterministic() {
     assert_eq!(h, run());
     // The same bits on every machine and build profile (enhanced-determinism, one thread): a
     // change here is a change of the simulation, to be made on purpose.
-    assert_eq!(h, GOLDEN_PUSH_HASH, "the scripted pushes ended in another state: {h:#018x}");
+    assert_eq!(
+        h, GOLDEN_PUSH_HASH,
+        "the scripted pushes ended in another state: {h:#018x}"
+    );
 }
 
 // Changed on purpose: by issue 11 (was 0x433162faa4397002: the finger travels above the object's
@@ -73,13 +107,56 @@ fn bad_pushes_are_refused_and_nothing_moves() {
     let mut w = world("cube");
     let hash = w.state_hash();
     for (spec, why) in [
-        (PushSpec { contact: [f64::NAN, 0.0], ..cube_push() }, "invalid numbers"),
-        (PushSpec { contact: [1.2, 0.0], ..cube_push() }, "outside the workspace"),
-        (PushSpec { length: 0.5, ..cube_push() }, "push length"),
-        (PushSpec { contact: [0.88, 0.44], direction: 0.7, ..cube_push() }, "unreachable"),
-        (PushSpec { descent_offset: -0.01, ..cube_push() }, "descent offset"),
-        (PushSpec { descent_offset: 0.01, ..cube_push() }, "less than the pusher's reach"),
-        (PushSpec { descent_offset: f64::INFINITY, ..cube_push() }, "invalid numbers"),
+        (
+            PushSpec {
+                contact: [f64::NAN, 0.0],
+                ..cube_push()
+            },
+            "invalid numbers",
+        ),
+        (
+            PushSpec {
+                contact: [1.2, 0.0],
+                ..cube_push()
+            },
+            "outside the workspace",
+        ),
+        (
+            PushSpec {
+                length: 0.5,
+                ..cube_push()
+            },
+            "push length",
+        ),
+        (
+            PushSpec {
+                contact: [0.88, 0.44],
+                direction: 0.7,
+                ..cube_push()
+            },
+            "unreachable",
+        ),
+        (
+            PushSpec {
+                descent_offset: -0.01,
+                ..cube_push()
+            },
+            "descent offset",
+        ),
+        (
+            PushSpec {
+                descent_offset: 0.01,
+                ..cube_push()
+            },
+            "less than the pusher's reach",
+        ),
+        (
+            PushSpec {
+                descent_offset: f64::INFINITY,
+                ..cube_push()
+            },
+            "invalid numbers",
+        ),
     ] {
         let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
         assert_eq!(r.outcome, Outcome::Refused, "{spec:?}");
@@ -91,7 +168,15 @@ fn bad_pushes_are_refused_and_nothing_moves() {
 #[test]
 fn a_push_that_misses_reports_no_contact() {
     let mut w = world("cube");
-    let r = push::execute(&mut w, &PushSpec { contact: [0.45, 0.2], ..cube_push() }, &PushParams::default(), &mut |_| {});
+    let r = push::execute(
+        &mut w,
+        &PushSpec {
+            contact: [0.45, 0.2],
+            ..cube_push()
+        },
+        &PushParams::default(),
+        &mut |_| {},
+    );
     assert_eq!(r.outcome, Outcome::NoContact, "{r:?}");
 }
 
@@ -100,39 +185,91 @@ fn the_arm_is_seven_joints_and_keeps_the_urdf_mass() {
     let mut w = world("cube");
     w.step();
     assert_eq!(w.arm_dofs(), 7);
-    let urdf = rapier3d_urdf::urdf_rs::read_file(data().join("robots/panda_description/urdf/panda_local.urdf")).unwrap();
-    let urdf_mass: f64 = urdf.links.iter().filter(|l| l.name != "panda_link0").map(|l| l.inertial.mass.value).sum();
+    let urdf = rapier3d_urdf::urdf_rs::read_file(
+        data().join("robots/panda_description/urdf/panda_local.urdf"),
+    )
+    .unwrap();
+    let urdf_mass: f64 = urdf
+        .links
+        .iter()
+        .filter(|l| l.name != "panda_link0")
+        .map(|l| l.inertial.mass.value)
+        .sum();
     let sim_mass = w.arm_mass();
-    assert!((sim_mass - urdf_mass).abs() < 1e-4, "{sim_mass} vs {urdf_mass}");
+    assert!(
+        (sim_mass - urdf_mass).abs() < 1e-4,
+        "{sim_mass} vs {urdf_mass}"
+    );
     // The hand and both fingers collide as the pusher; link 7's own shape does not touch the table.
-    assert!(w.hand_shape_count() >= 9, "{} hand colliders", w.hand_shape_count());
+    assert!(
+        w.hand_shape_count() >= 9,
+        "{} hand colliders",
+        w.hand_shape_count()
+    );
 }
 
 /// Every object rests flat on its convex parts and moves along a 5 cm push from one side.
 #[test]
 fn every_object_rests_as_its_mesh_does_and_moves_along_a_push() {
     use std::f64::consts::FRAC_PI_2;
-    for (name, contact, direction) in [("clamp", [0.45, 0.0], 0.0), ("link6", [0.5, 0.06], -FRAC_PI_2), ("link7", [0.45, 0.0], 0.0)] {
+    for (name, contact, direction) in [
+        ("clamp", [0.45, 0.0], 0.0),
+        ("link6", [0.5, 0.06], -FRAC_PI_2),
+        ("link7", [0.45, 0.0], 0.0),
+    ] {
         let mut w = world(name);
         for _ in 0..120 {
             w.step();
         }
         let (p, _) = w.object_pose();
-        assert!(w.object_tilt() < 0.02, "{name} rests tilted {} rad", w.object_tilt());
-        assert!((p[2] - w.object_com_height()).abs() < 1e-3, "{name} rests at z {} (COM height {})", p[2], w.object_com_height());
-        let spec = PushSpec { contact, direction, length: 0.05, push_z: w.object_push_z(), descent_offset: 0.0 };
+        assert!(
+            w.object_tilt() < 0.02,
+            "{name} rests tilted {} rad",
+            w.object_tilt()
+        );
+        assert!(
+            (p[2] - w.object_com_height()).abs() < 1e-3,
+            "{name} rests at z {} (COM height {})",
+            p[2],
+            w.object_com_height()
+        );
+        let spec = PushSpec {
+            contact,
+            direction,
+            length: 0.05,
+            push_z: w.object_push_z(),
+            descent_offset: 0.0,
+        };
         let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
         eprintln!("{name}: {r:?}");
         // Pushed by the fingers above half height, the clamp and link6 rock by about 0.1 rad
         // and settle flat again: tipped, and moved as a push moves them.
-        assert!(matches!(r.outcome, Outcome::Ok | Outcome::Tilted), "{name}: {:?} {}", r.outcome, r.reason);
-        let (d, n) = ([direction.cos(), direction.sin()], [-direction.sin(), direction.cos()]);
+        assert!(
+            matches!(r.outcome, Outcome::Ok | Outcome::Tilted),
+            "{name}: {:?} {}",
+            r.outcome,
+            r.reason
+        );
+        let (d, n) = (
+            [direction.cos(), direction.sin()],
+            [-direction.sin(), direction.cos()],
+        );
         let moved = [r.after.x - r.before.x, r.after.y - r.before.y];
         let along = moved[0] * d[0] + moved[1] * d[1];
         let across = moved[0] * n[0] + moved[1] * n[1];
-        assert!((0.01..=0.06).contains(&along), "{name} moved {along} m along the push");
-        assert!(across.abs() < 0.02, "{name} moved {across} m across the push");
-        assert!(r.max_tracking_error_m <= 0.002, "{name}: tracking error {} m", r.max_tracking_error_m);
+        assert!(
+            (0.01..=0.06).contains(&along),
+            "{name} moved {along} m along the push"
+        );
+        assert!(
+            across.abs() < 0.02,
+            "{name} moved {across} m across the push"
+        );
+        assert!(
+            r.max_tracking_error_m <= 0.002,
+            "{name}: tracking error {} m",
+            r.max_tracking_error_m
+        );
     }
 }
 
@@ -141,10 +278,17 @@ fn every_object_rests_as_its_mesh_does_and_moves_along_a_push() {
 #[test]
 fn a_finger_that_lands_on_the_object_is_reported_squeezed() {
     let mut w = world("cube");
-    let spec = PushSpec { contact: [0.49, 0.0], ..cube_push() };
+    let spec = PushSpec {
+        contact: [0.49, 0.0],
+        ..cube_push()
+    };
     let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
     assert_eq!(r.outcome, Outcome::Squeezed, "{r:?}");
-    assert!(r.squeezed && r.reason.contains("before reaching push height"), "{}", r.reason);
+    assert!(
+        r.squeezed && r.reason.contains("before reaching push height"),
+        "{}",
+        r.reason
+    );
 }
 
 /// The top view puts the object where the world has it, and the push's path behind it.
@@ -161,7 +305,11 @@ fn the_snapshot_shows_the_object_where_it_is() {
     assert_eq!(px(0.6, -0.2), OBJECT.0);
     assert_eq!(px(0.6, -0.2 + 0.045), OBJECT.0, "inside the turned cube");
     assert_eq!(px(0.6, 0.2), TABLE.0);
-    assert_eq!(px(0.5, 0.0), TABLE.0, "the object is no longer at its default pose");
+    assert_eq!(
+        px(0.5, 0.0),
+        TABLE.0,
+        "the object is no longer at its default pose"
+    );
 }
 
 /// /joint_states names every movable joint of the URDF (robot_state_publisher needs them all
@@ -170,9 +318,21 @@ fn the_snapshot_shows_the_object_where_it_is() {
 fn joint_states_cover_every_movable_urdf_joint() {
     let w = world("cube");
     let js = panda_sim::node::joint_state(&w, Default::default());
-    let urdf = rapier3d_urdf::urdf_rs::read_file(data().join("robots/panda_description/urdf/panda_local.urdf")).unwrap();
-    for j in urdf.joints.iter().filter(|j| j.joint_type != rapier3d_urdf::urdf_rs::JointType::Fixed) {
-        assert!(js.name.contains(&j.name), "{} missing from {:?}", j.name, js.name);
+    let urdf = rapier3d_urdf::urdf_rs::read_file(
+        data().join("robots/panda_description/urdf/panda_local.urdf"),
+    )
+    .unwrap();
+    for j in urdf
+        .joints
+        .iter()
+        .filter(|j| j.joint_type != rapier3d_urdf::urdf_rs::JointType::Fixed)
+    {
+        assert!(
+            js.name.contains(&j.name),
+            "{} missing from {:?}",
+            j.name,
+            js.name
+        );
     }
     assert_eq!(js.name.len(), js.position.len());
     assert_eq!(&js.position[7..], &[0.0, 0.0]);
@@ -183,7 +343,10 @@ fn joint_states_cover_every_movable_urdf_joint() {
 #[test]
 fn a_push_after_the_world_fell_asleep_moves_the_arm() {
     let mut w = world("cube");
-    assert!(push::settle(&mut w, push::MAX_SETTLE_S, &mut |_| {}), "the world never came to rest");
+    assert!(
+        push::settle(&mut w, push::MAX_SETTLE_S, &mut |_| {}),
+        "the world never came to rest"
+    );
     assert!(w.at_rest());
     let hash = w.state_hash();
     for _ in 0..2400 {
@@ -217,14 +380,35 @@ fn idle_time_before_a_settled_push_changes_nothing() {
 #[test]
 fn a_copy_of_the_world_goes_on_as_the_original() {
     let mut w = world("cube");
-    push::execute(&mut w, &PushSpec { direction: 0.3, ..cube_push() }, &PushParams::default(), &mut |_| {});
-    let second = PushSpec { contact: [0.52, -0.06], direction: 1.5, length: 0.03, push_z: 0.05, descent_offset: 0.0 };
+    push::execute(
+        &mut w,
+        &PushSpec {
+            direction: 0.3,
+            ..cube_push()
+        },
+        &PushParams::default(),
+        &mut |_| {},
+    );
+    let second = PushSpec {
+        contact: [0.52, -0.06],
+        direction: 1.5,
+        length: 0.03,
+        push_z: 0.05,
+        descent_offset: 0.0,
+    };
     let mut copy = w.clone();
     assert_eq!(copy.state_hash(), w.state_hash());
-    let (a, b) = (push::execute(&mut w, &second, &PushParams::default(), &mut |_| {}), push::execute(&mut copy, &second, &PushParams::default(), &mut |_| {}));
+    let (a, b) = (
+        push::execute(&mut w, &second, &PushParams::default(), &mut |_| {}),
+        push::execute(&mut copy, &second, &PushParams::default(), &mut |_| {}),
+    );
     assert_eq!(a, b);
     assert_eq!(copy.state_hash(), w.state_hash());
-    assert_eq!(w.state_hash(), GOLDEN_PUSH_HASH, "the original, copied from, ended elsewhere");
+    assert_eq!(
+        w.state_hash(),
+        GOLDEN_PUSH_HASH,
+        "the original, copied from, ended elsewhere"
+    );
     // Mid-push: a copy taken while the arm and the cube move.
     let mut w = world("cube");
     for _ in 0..5 {
@@ -262,9 +446,20 @@ fn pushes_towards_the_base_are_reachable() {
         let mut w = world("cube");
         let (c, s) = (direction.cos(), direction.sin());
         // The face of the cube that faces away from the push.
-        let spec = PushSpec { contact: [0.5 - 0.05 * c, -0.05 * s], direction, length: 0.03, push_z: 0.05, descent_offset: 0.0 };
+        let spec = PushSpec {
+            contact: [0.5 - 0.05 * c, -0.05 * s],
+            direction,
+            length: 0.03,
+            push_z: 0.05,
+            descent_offset: 0.0,
+        };
         let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
-        assert_ne!(r.outcome, Outcome::Refused, "direction {direction:.2}: {}", r.reason);
+        assert_ne!(
+            r.outcome,
+            Outcome::Refused,
+            "direction {direction:.2}: {}",
+            r.reason
+        );
         assert!(r.contact, "direction {direction:.2}: {r:?}");
     }
 }
@@ -278,7 +473,13 @@ fn the_finger_travels_above_the_object_between_pushes() {
     let first = push::execute(&mut w, &cube_push(), &PushParams::default(), &mut |_| {});
     assert_eq!(first.outcome, Outcome::Ok, "{}", first.reason);
     let x = first.after.x;
-    let back = PushSpec { contact: [x + 0.05, 0.0], direction: PI, length: 0.03, push_z: 0.05, descent_offset: 0.0 };
+    let back = PushSpec {
+        contact: [x + 0.05, 0.0],
+        direction: PI,
+        length: 0.03,
+        push_z: 0.05,
+        descent_offset: 0.0,
+    };
     let mut lowest_over_cube = f64::INFINITY;
     let r = push::execute(&mut w, &back, &PushParams::default(), &mut |w| {
         let t = w.tip_position();
@@ -287,7 +488,10 @@ fn the_finger_travels_above_the_object_between_pushes() {
         }
     });
     assert_eq!(r.outcome, Outcome::Ok, "{}", r.reason);
-    assert!(lowest_over_cube > w.object_height() + 0.02, "the finger passed {lowest_over_cube} m over the cube");
+    assert!(
+        lowest_over_cube > w.object_height() + 0.02,
+        "the finger passed {lowest_over_cube} m over the cube"
+    );
 }
 
 /// The planner's model of the pusher (planar::PANDA_HAND) holds the simulated hand: its reach, and
@@ -296,13 +500,33 @@ fn the_finger_travels_above_the_object_between_pushes() {
 fn hand_lies_inside_the_shared_pusher_model() {
     let w = world("cube");
     let model = &planar::PANDA_HAND;
-    assert!((model.reach_m - w.pusher_reach()).abs() < 5e-4 && model.reach_m >= w.pusher_reach(), "model reach {} vs {}", model.reach_m, w.pusher_reach());
+    assert!(
+        (model.reach_m - w.pusher_reach()).abs() < 5e-4 && model.reach_m >= w.pusher_reach(),
+        "model reach {} vs {}",
+        model.reach_m,
+        w.pusher_reach()
+    );
     assert_eq!(model.standoff_m, PushParams::default().standoff_m);
     for b in w.hand_boxes() {
         for flip in [1.0, -1.0] {
-            let (x, y) = if flip > 0.0 { (b.x, b.y) } else { ([-b.x[1], -b.x[0]], [-b.y[1], -b.y[0]]) };
-            let inside = model.boxes.iter().any(|m| m.x[0] <= x[0] && x[1] <= m.x[1] && m.y[0] <= y[0] && y[1] <= m.y[1] && m.bottom_m <= b.bottom_m);
-            assert!(inside, "hand shape {b:?} (flipped {}) is outside the model {:?}", flip < 0.0, model.boxes);
+            let (x, y) = if flip > 0.0 {
+                (b.x, b.y)
+            } else {
+                ([-b.x[1], -b.x[0]], [-b.y[1], -b.y[0]])
+            };
+            let inside = model.boxes.iter().any(|m| {
+                m.x[0] <= x[0]
+                    && x[1] <= m.x[1]
+                    && m.y[0] <= y[0]
+                    && y[1] <= m.y[1]
+                    && m.bottom_m <= b.bottom_m
+            });
+            assert!(
+                inside,
+                "hand shape {b:?} (flipped {}) is outside the model {:?}",
+                flip < 0.0,
+                model.boxes
+            );
         }
     }
 }
@@ -313,15 +537,26 @@ fn a_push_with_a_descent_offset_comes_down_farther_back() {
     let mut lowest_x = f64::INFINITY;
     let mut w = world("cube");
     let offset = w.pusher_reach() + PushParams::default().standoff_m + 0.05;
-    let r = push::execute(&mut w, &PushSpec { descent_offset: offset, ..cube_push() }, &PushParams::default(), &mut |w| {
-        let t = w.tip_position();
-        if t[2] < 0.06 {
-            lowest_x = lowest_x.min(t[0]);
-        }
-    });
+    let r = push::execute(
+        &mut w,
+        &PushSpec {
+            descent_offset: offset,
+            ..cube_push()
+        },
+        &PushParams::default(),
+        &mut |w| {
+            let t = w.tip_position();
+            if t[2] < 0.06 {
+                lowest_x = lowest_x.min(t[0]);
+            }
+        },
+    );
     assert_eq!(r.outcome, Outcome::Ok, "{}", r.reason);
     let back = 0.45 - w.pusher_reach() - PushParams::default().standoff_m - 0.05;
-    assert!((lowest_x - back).abs() < 2e-3, "the finger came down at x {lowest_x}, not {back}");
+    assert!(
+        (lowest_x - back).abs() < 2e-3,
+        "the finger came down at x {lowest_x}, not {back}"
+    );
     assert!((0.03..=0.05).contains(&(r.after.x - r.before.x)), "{r:?}");
 }
 
@@ -331,12 +566,28 @@ fn a_push_with_a_descent_offset_comes_down_farther_back() {
 fn under_the_palm_the_fingers_push_the_cube_its_length() {
     let mut w = world("cube");
     let fingers = w.pusher_reach_at(w.object_push_z());
-    assert!(fingers < 0.02 && (fingers - 0.011).abs() < 1e-3, "fingers reach {fingers}");
-    assert_eq!(w.pusher_reach_at(0.05), w.pusher_reach(), "at half height the palm reaches the cube");
-    assert!((planar::PANDA_HAND.reach_at(w.object_push_z(), w.object_height()) - fingers).abs() < 1e-3, "the shared model agrees");
-    let spec = PushSpec { push_z: w.object_push_z(), ..cube_push() };
+    assert!(
+        fingers < 0.02 && (fingers - 0.011).abs() < 1e-3,
+        "fingers reach {fingers}"
+    );
+    assert_eq!(
+        w.pusher_reach_at(0.05),
+        w.pusher_reach(),
+        "at half height the palm reaches the cube"
+    );
+    assert!(
+        (planar::PANDA_HAND.reach_at(w.object_push_z(), w.object_height()) - fingers).abs() < 1e-3,
+        "the shared model agrees"
+    );
+    let spec = PushSpec {
+        push_z: w.object_push_z(),
+        ..cube_push()
+    };
     let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
     assert_eq!(r.outcome, Outcome::Ok, "{}", r.reason);
     let moved = r.after.x - r.before.x;
-    assert!((0.045..=0.052).contains(&moved), "a 5 cm push from the contact moved the cube {moved} m");
+    assert!(
+        (0.045..=0.052).contains(&moved),
+        "a 5 cm push from the contact moved the cube {moved} m"
+    );
 }

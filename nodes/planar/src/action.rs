@@ -27,20 +27,33 @@ impl Workspace {
 
     /// The box shrunk by `margin` on every side.
     pub fn shrunk(&self, margin: f64) -> Workspace {
-        Workspace { x: [self.x[0] + margin, self.x[1] - margin], y: [self.y[0] + margin, self.y[1] - margin] }
+        Workspace {
+            x: [self.x[0] + margin, self.x[1] - margin],
+            y: [self.y[0] + margin, self.y[1] - margin],
+        }
     }
 }
 
 impl std::fmt::Display for Workspace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "x [{}, {}] m, y [{}, {}] m", self.x[0], self.x[1], self.y[0], self.y[1])
+        write!(
+            f,
+            "x [{}, {}] m, y [{}, {}] m",
+            self.x[0], self.x[1], self.y[0], self.y[1]
+        )
     }
 }
 
 /// Where objects may be placed and pushed to (DESIGN.md), in the world frame.
-pub const OBJECT_WORKSPACE: Workspace = Workspace { x: [0.3, 0.8], y: [-0.35, 0.35] };
+pub const OBJECT_WORKSPACE: Workspace = Workspace {
+    x: [0.3, 0.8],
+    y: [-0.35, 0.35],
+};
 /// Where contact points may be: the object workspace widened by an object's half size.
-pub const CONTACT_WORKSPACE: Workspace = Workspace { x: [0.2, 0.9], y: [-0.45, 0.45] };
+pub const CONTACT_WORKSPACE: Workspace = Workspace {
+    x: [0.2, 0.9],
+    y: [-0.45, 0.45],
+};
 /// How far from the arm's base (the world origin) the finger tip reaches pointing down, at the
 /// heights pushes travel at (m): an annulus. Measured on the simulated Panda's pushes: of 7,923
 /// recorded cube and clamp pushes that went ahead, none came down farther than 0.805 m or nearer
@@ -48,7 +61,10 @@ pub const CONTACT_WORKSPACE: Workspace = Workspace { x: [0.2, 0.9], y: [-0.45, 0
 /// Planners use it to keep to pushes the arm can make (panda_sim's IK has the last word).
 pub const ARM_REACH_M: [f64; 2] = [0.3, 0.79];
 /// The table top (z = 0).
-pub const TABLE: Workspace = Workspace { x: [-0.5, 1.5], y: [-1.0, 1.0] };
+pub const TABLE: Workspace = Workspace {
+    x: [-0.5, 1.5],
+    y: [-1.0, 1.0],
+};
 
 /// phi in [-pi, pi]: the direction, in the object frame, from the centre of mass to the contact.
 pub const PHI_RANGE: [f64; 2] = [-PI, PI];
@@ -86,14 +102,24 @@ impl std::error::Error for ActionError {}
 
 impl PushAction {
     pub const fn new(phi: f64, theta: f64, length_fraction: f64) -> PushAction {
-        PushAction { phi, theta, length_fraction }
+        PushAction {
+            phi,
+            theta,
+            length_fraction,
+        }
     }
 
     /// Refuses numbers that are not finite or out of their ranges, naming them.
     pub fn check(&self) -> Result<(), ActionError> {
-        for (name, v, [lo, hi]) in [("phi", self.phi, PHI_RANGE), ("theta", self.theta, THETA_RANGE), ("length_fraction", self.length_fraction, LENGTH_RANGE)] {
+        for (name, v, [lo, hi]) in [
+            ("phi", self.phi, PHI_RANGE),
+            ("theta", self.theta, THETA_RANGE),
+            ("length_fraction", self.length_fraction, LENGTH_RANGE),
+        ] {
             if !v.is_finite() || v < lo || v > hi {
-                return Err(ActionError::OutOfBounds(format!("{name} = {v} is outside [{lo:.4}, {hi:.4}]")));
+                return Err(ActionError::OutOfBounds(format!(
+                    "{name} = {v} is outside [{lo:.4}, {hi:.4}]"
+                )));
             }
         }
         Ok(())
@@ -101,13 +127,21 @@ impl PushAction {
 
     /// The action with each number clamped into its range (phi wrapped).
     pub fn clamped(&self) -> PushAction {
-        PushAction { phi: wrap_angle(self.phi), theta: self.theta.clamp(THETA_RANGE[0], THETA_RANGE[1]), length_fraction: self.length_fraction.clamp(LENGTH_RANGE[0], LENGTH_RANGE[1]) }
+        PushAction {
+            phi: wrap_angle(self.phi),
+            theta: self.theta.clamp(THETA_RANGE[0], THETA_RANGE[1]),
+            length_fraction: self.length_fraction.clamp(LENGTH_RANGE[0], LENGTH_RANGE[1]),
+        }
     }
 
     /// An action from three numbers in [0, 1) (a sampler's uniforms).
     pub fn from_unit(u: [f64; 3]) -> PushAction {
         let lerp = |[a, b]: [f64; 2], t: f64| a + (b - a) * t;
-        PushAction { phi: lerp(PHI_RANGE, u[0]), theta: lerp(THETA_RANGE, u[1]), length_fraction: lerp(LENGTH_RANGE, u[2]) }
+        PushAction {
+            phi: lerp(PHI_RANGE, u[0]),
+            theta: lerp(THETA_RANGE, u[1]),
+            length_fraction: lerp(LENGTH_RANGE, u[2]),
+        }
     }
 
     pub fn to_array(self) -> [f64; 3] {
@@ -150,7 +184,12 @@ pub fn contact_index(contour: &Contour, phi: f64) -> Option<usize> {
 /// Grounds `action` on `contour` (object frame) with the object at `pose` (world): the contact
 /// point by [`contact_index`], the direction theta from the line contact -> centre of mass (0
 /// pushes straight at the centre), the length `length_fraction * max_push_length_m`.
-pub fn ground(action: &PushAction, pose: &Pose2, contour: &Contour, max_push_length_m: f64) -> Result<GroundedPush, ActionError> {
+pub fn ground(
+    action: &PushAction,
+    pose: &Pose2,
+    contour: &Contour,
+    max_push_length_m: f64,
+) -> Result<GroundedPush, ActionError> {
     action.check()?;
     let k = contact_index(contour, action.phi).ok_or(ActionError::EmptyContour)?;
     let p = contour.points()[k];
@@ -171,13 +210,21 @@ mod msgs {
 
     impl From<&nerfpush_msgs::PushAction> for PushAction {
         fn from(a: &nerfpush_msgs::PushAction) -> PushAction {
-            PushAction { phi: a.phi, theta: a.theta, length_fraction: a.length_fraction }
+            PushAction {
+                phi: a.phi,
+                theta: a.theta,
+                length_fraction: a.length_fraction,
+            }
         }
     }
 
     impl From<PushAction> for nerfpush_msgs::PushAction {
         fn from(a: PushAction) -> nerfpush_msgs::PushAction {
-            nerfpush_msgs::PushAction { phi: a.phi, theta: a.theta, length_fraction: a.length_fraction }
+            nerfpush_msgs::PushAction {
+                phi: a.phi,
+                theta: a.theta,
+                length_fraction: a.length_fraction,
+            }
         }
     }
 }
@@ -207,25 +254,57 @@ mod tests {
     fn phi_picks_the_point_in_its_direction_and_theta_zero_pushes_at_the_centre() {
         let c = square();
         let pose = Pose2::new(0.5, 0.1, FRAC_PI_2);
-        let g = ground(&PushAction::new(0.0, 0.0, 0.5), &pose, &c, MAX_PUSH_LENGTH_M).unwrap();
+        let g = ground(
+            &PushAction::new(0.0, 0.0, 0.5),
+            &pose,
+            &c,
+            MAX_PUSH_LENGTH_M,
+        )
+        .unwrap();
         assert_eq!(g.contact_object, [0.05, 0.0]);
         // The object frame's +x is the world's +y here.
-        assert!((g.contact_world[0] - 0.5).abs() < 1e-12 && (g.contact_world[1] - 0.15).abs() < 1e-12, "{g:?}");
-        assert!((g.direction_object.abs() - PI).abs() < 1e-12, "pushes along -x of the object");
-        assert!((g.direction + FRAC_PI_2).abs() < 1e-12, "along -y of the world: {}", g.direction);
+        assert!(
+            (g.contact_world[0] - 0.5).abs() < 1e-12 && (g.contact_world[1] - 0.15).abs() < 1e-12,
+            "{g:?}"
+        );
+        assert!(
+            (g.direction_object.abs() - PI).abs() < 1e-12,
+            "pushes along -x of the object"
+        );
+        assert!(
+            (g.direction + FRAC_PI_2).abs() < 1e-12,
+            "along -y of the world: {}",
+            g.direction
+        );
         assert!((g.length_m - 0.05).abs() < 1e-15);
         // theta turns the push away from the centre line.
-        let t = ground(&PushAction::new(0.0, 0.5, 1.0), &Pose2::IDENTITY, &c, MAX_PUSH_LENGTH_M).unwrap();
+        let t = ground(
+            &PushAction::new(0.0, 0.5, 1.0),
+            &Pose2::IDENTITY,
+            &c,
+            MAX_PUSH_LENGTH_M,
+        )
+        .unwrap();
         assert!((wrap_angle(t.direction - (PI + 0.5))).abs() < 1e-12);
         // A corner for phi = pi/4.
-        let corner = ground(&PushAction::new(std::f64::consts::FRAC_PI_4, 0.0, 0.0), &Pose2::IDENTITY, &c, 0.1).unwrap();
+        let corner = ground(
+            &PushAction::new(std::f64::consts::FRAC_PI_4, 0.0, 0.0),
+            &Pose2::IDENTITY,
+            &c,
+            0.1,
+        )
+        .unwrap();
         assert_eq!(corner.contact_object, [0.05, 0.05]);
     }
 
     #[test]
     fn out_of_range_actions_are_refused_by_name() {
         let c = square();
-        for (a, name) in [(PushAction::new(f64::NAN, 0.0, 0.5), "phi"), (PushAction::new(0.0, 2.0, 0.5), "theta"), (PushAction::new(0.0, 0.0, 1.5), "length_fraction")] {
+        for (a, name) in [
+            (PushAction::new(f64::NAN, 0.0, 0.5), "phi"),
+            (PushAction::new(0.0, 2.0, 0.5), "theta"),
+            (PushAction::new(0.0, 0.0, 1.5), "length_fraction"),
+        ] {
             let e = ground(&a, &Pose2::IDENTITY, &c, 0.1).unwrap_err();
             assert!(e.to_string().starts_with(name), "{e}");
         }
@@ -236,10 +315,17 @@ mod tests {
     #[test]
     fn the_workspaces_nest() {
         for (x, y) in [(0.3, -0.35), (0.8, 0.35), (0.55, 0.0)] {
-            assert!(OBJECT_WORKSPACE.contains(x, y) && CONTACT_WORKSPACE.contains(x, y) && TABLE.contains(x, y));
+            assert!(
+                OBJECT_WORKSPACE.contains(x, y)
+                    && CONTACT_WORKSPACE.contains(x, y)
+                    && TABLE.contains(x, y)
+            );
         }
         assert!(!OBJECT_WORKSPACE.contains(0.25, 0.0) && CONTACT_WORKSPACE.contains(0.25, 0.0));
         assert!(!TABLE.contains(5.0, 0.0));
-        assert!(OBJECT_WORKSPACE.shrunk(0.1).contains(0.45, 0.2) && !OBJECT_WORKSPACE.shrunk(0.1).contains(0.35, 0.0));
+        assert!(
+            OBJECT_WORKSPACE.shrunk(0.1).contains(0.45, 0.2)
+                && !OBJECT_WORKSPACE.shrunk(0.1).contains(0.35, 0.0)
+        );
     }
 }

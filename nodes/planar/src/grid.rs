@@ -10,7 +10,12 @@ pub fn flood(start: usize, w: usize, h: usize, pass: impl Fn(usize) -> bool, see
     let mut stack = vec![start];
     while let Some(k) = stack.pop() {
         let (i, j) = (k % w, k / w);
-        let neighbours = [(i > 0).then(|| k - 1), (i + 1 < w).then(|| k + 1), (j > 0).then(|| k - w), (j + 1 < h).then(|| k + w)];
+        let neighbours = [
+            (i > 0).then(|| k - 1),
+            (i + 1 < w).then(|| k + 1),
+            (j > 0).then(|| k - w),
+            (j + 1 < h).then(|| k + w),
+        ];
         for n in neighbours.into_iter().flatten() {
             if pass(n) && !seen[n] {
                 seen[n] = true;

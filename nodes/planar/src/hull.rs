@@ -27,7 +27,9 @@ pub fn convex_hull<T: HullScalar>(points: &[Point2<T>], merge: T) -> Vec<Point2<
     if p.len() < 3 {
         return p;
     }
-    let cross = |o: Point2<T>, a: Point2<T>, b: Point2<T>| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+    let cross = |o: Point2<T>, a: Point2<T>, b: Point2<T>| {
+        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+    };
     let zero = T::zero();
     let mut lower: Vec<Point2<T>> = Vec::new();
     for &q in &p {
@@ -55,9 +57,28 @@ mod tests {
 
     #[test]
     fn inner_duplicate_and_collinear_points_are_dropped() {
-        let pts: Vec<Point2<f32>> = [(0.0, 0.0), (1.0, 0.0), (0.5, 0.0), (1.0, 1.0), (0.0, 1.0), (0.5, 0.5), (1.0, 1.0 + 1e-9)].iter().map(|&(x, y)| Point2::new(x, y)).collect();
+        let pts: Vec<Point2<f32>> = [
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (0.5, 0.0),
+            (1.0, 1.0),
+            (0.0, 1.0),
+            (0.5, 0.5),
+            (1.0, 1.0 + 1e-9),
+        ]
+        .iter()
+        .map(|&(x, y)| Point2::new(x, y))
+        .collect();
         let h = convex_hull(&pts, 1e-7);
-        assert_eq!(h, vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0), Point2::new(1.0, 1.0), Point2::new(0.0, 1.0)]);
+        assert_eq!(
+            h,
+            vec![
+                Point2::new(0.0, 0.0),
+                Point2::new(1.0, 0.0),
+                Point2::new(1.0, 1.0),
+                Point2::new(0.0, 1.0)
+            ]
+        );
         let two = convex_hull(&[Point2::new(0.0f64, 0.0), Point2::new(1.0, 1.0)], 1e-12);
         assert_eq!(two.len(), 2);
     }

@@ -15,7 +15,10 @@ pub mod pose;
 pub mod pusher;
 pub mod segments;
 
-pub use action::{ActionError, GroundedPush, PushAction, Workspace, ARM_REACH_M, CONTACT_WORKSPACE, MAX_PUSH_LENGTH_M, OBJECT_WORKSPACE, TABLE};
+pub use action::{
+    ActionError, GroundedPush, PushAction, Workspace, ARM_REACH_M, CONTACT_WORKSPACE,
+    MAX_PUSH_LENGTH_M, OBJECT_WORKSPACE, TABLE,
+};
 pub use hull::convex_hull;
 pub use loss::{se2_loss, se2_loss_mean};
 pub use polygon::Contour;

@@ -12,7 +12,12 @@ pub fn se2_loss_mean(predicted: &[Pose2], target: &[Pose2], r_g: f64) -> f64 {
     if predicted.is_empty() {
         return 0.0;
     }
-    predicted.iter().zip(target).map(|(p, t)| se2_loss(p, t, r_g)).sum::<f64>() / predicted.len() as f64
+    predicted
+        .iter()
+        .zip(target)
+        .map(|(p, t)| se2_loss(p, t, r_g))
+        .sum::<f64>()
+        / predicted.len() as f64
 }
 
 #[cfg(test)]

@@ -6,7 +6,10 @@ use crate::pose::Pose2;
 /// Signed area (counter-clockwise positive) of a closed polygon.
 pub fn signed_area(p: &[[f64; 2]]) -> f64 {
     let n = p.len();
-    (0..n).map(|i| p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1]).sum::<f64>() / 2.0
+    (0..n)
+        .map(|i| p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1])
+        .sum::<f64>()
+        / 2.0
 }
 
 pub fn perimeter(p: &[[f64; 2]]) -> f64 {
@@ -29,7 +32,11 @@ pub fn resample(p: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
         loop {
             let len = dist(p[seg % m], p[(seg + 1) % m]);
             if acc + len >= s || seg >= m {
-                let t = if len > 0.0 { ((s - acc) / len).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if len > 0.0 {
+                    ((s - acc) / len).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let (a, b) = (p[seg % m], p[(seg + 1) % m]);
                 out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
                 break;
@@ -103,7 +110,9 @@ pub enum ContourError {
 impl std::fmt::Display for ContourError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            ContourError::TooFewPoints(n) => write!(f, "a contour needs 3 or more points, this one has {n}"),
+            ContourError::TooFewPoints(n) => {
+                write!(f, "a contour needs 3 or more points, this one has {n}")
+            }
             ContourError::NotFinite => write!(f, "a contour point is not a finite number"),
             ContourError::NoArea => write!(f, "the contour encloses no area"),
         }
@@ -171,7 +180,9 @@ impl Contour {
 
     /// `n` points equally spaced by arc length, from the first vertex.
     pub fn resampled(&self, n: usize) -> Contour {
-        Contour { points: resample(&self.points, n) }
+        Contour {
+            points: resample(&self.points, n),
+        }
     }
 
     /// The unit outward normal at each vertex: the mean of its two edges' outward normals (for a
@@ -204,13 +215,25 @@ impl Contour {
 
     /// The convex hull, counter-clockwise.
     pub fn convex_hull(&self) -> Contour {
-        let pts: Vec<nalgebra::Point2<f64>> = self.points.iter().map(|p| nalgebra::Point2::new(p[0], p[1])).collect();
-        Contour { points: crate::hull::convex_hull(&pts, 1e-12).into_iter().map(|p| [p.x, p.y]).collect() }
+        let pts: Vec<nalgebra::Point2<f64>> = self
+            .points
+            .iter()
+            .map(|p| nalgebra::Point2::new(p[0], p[1]))
+            .collect();
+        Contour {
+            points: crate::hull::convex_hull(&pts, 1e-12)
+                .into_iter()
+                .map(|p| [p.x, p.y])
+                .collect(),
+        }
     }
 
     /// The points moved from the contour's frame into the parent frame of `pose`.
     pub fn transformed(&self, pose: &Pose2) -> Vec<[f64; 2]> {
-        self.points.iter().map(|p| pose.transform_point(*p)).collect()
+        self.points
+            .iter()
+            .map(|p| pose.transform_point(*p))
+            .collect()
     }
 }
 
@@ -253,9 +276,18 @@ mod tests {
         cw.reverse();
         let c = Contour::new(cw).unwrap();
         assert!(c.area() > 0.0);
-        assert_eq!(Contour::new(vec![[0.0, 0.0], [1.0, 0.0]]), Err(ContourError::TooFewPoints(2)));
-        assert_eq!(Contour::new(vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), Err(ContourError::NoArea));
-        assert_eq!(Contour::new(vec![[0.0, 0.0], [1.0, f64::NAN], [2.0, 1.0]]), Err(ContourError::NotFinite));
+        assert_eq!(
+            Contour::new(vec![[0.0, 0.0], [1.0, 0.0]]),
+            Err(ContourError::TooFewPoints(2))
+        );
+        assert_eq!(
+            Contour::new(vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]),
+            Err(ContourError::NoArea)
+        );
+        assert_eq!(
+            Contour::new(vec![[0.0, 0.0], [1.0, f64::NAN], [2.0, 1.0]]),
+            Err(ContourError::NotFinite)
+        );
     }
 
     #[test]
@@ -263,7 +295,11 @@ mod tests {
         let c = Contour::new(square(1.0)).unwrap();
         let n = c.outward_normals();
         let h = std::f64::consts::FRAC_1_SQRT_2;
-        assert!((n[0][0] + h).abs() < 1e-12 && (n[0][1] + h).abs() < 1e-12, "{:?}", n[0]);
+        assert!(
+            (n[0][0] + h).abs() < 1e-12 && (n[0][1] + h).abs() < 1e-12,
+            "{:?}",
+            n[0]
+        );
         for (p, q) in c.points().iter().zip(&n) {
             // Outward: away from the centre.
             assert!(p[0] * q[0] + p[1] * q[1] > 0.0);
@@ -284,6 +320,9 @@ mod tests {
         assert_eq!(h.len(), 4);
         assert!((h.area() - 4.0).abs() < 1e-12);
         let moved = c.transformed(&Pose2::new(1.0, 0.0, std::f64::consts::PI));
-        assert!((moved[1][0] + 1.0).abs() < 1e-12 && moved[1][1].abs() < 1e-12, "{moved:?}");
+        assert!(
+            (moved[1][0] + 1.0).abs() < 1e-12 && moved[1][1].abs() < 1e-12,
+            "{moved:?}"
+        );
     }
 }

@@ -17,14 +17,22 @@ pub struct Pose2 {
 }
 
 impl Pose2 {
-    pub const IDENTITY: Pose2 = Pose2 { x: 0.0, y: 0.0, theta: 0.0 };
+    pub const IDENTITY: Pose2 = Pose2 {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+    };
 
     pub const fn new(x: f64, y: f64, theta: f64) -> Pose2 {
         Pose2 { x, y, theta }
     }
 
     pub fn from_array(p: [f64; 3]) -> Pose2 {
-        Pose2 { x: p[0], y: p[1], theta: p[2] }
+        Pose2 {
+            x: p[0],
+            y: p[1],
+            theta: p[2],
+        }
     }
 
     pub fn to_array(self) -> [f64; 3] {
@@ -37,7 +45,10 @@ impl Pose2 {
 
     /// The same pose with theta wrapped into [-pi, pi).
     pub fn wrapped(self) -> Pose2 {
-        Pose2 { theta: wrap_angle(self.theta), ..self }
+        Pose2 {
+            theta: wrap_angle(self.theta),
+            ..self
+        }
     }
 
     /// A point given in this frame, in the parent frame.
@@ -61,19 +72,31 @@ impl Pose2 {
     /// `self ∘ other`: the pose `other`, given in this frame, in the parent frame.
     pub fn compose(&self, other: &Pose2) -> Pose2 {
         let [x, y] = self.transform_point([other.x, other.y]);
-        Pose2 { x, y, theta: wrap_angle(self.theta + other.theta) }
+        Pose2 {
+            x,
+            y,
+            theta: wrap_angle(self.theta + other.theta),
+        }
     }
 
     /// The pose of the parent frame in this one.
     pub fn inverse(&self) -> Pose2 {
         let [x, y] = self.inverse_transform_point([0.0, 0.0]);
-        Pose2 { x, y, theta: wrap_angle(-self.theta) }
+        Pose2 {
+            x,
+            y,
+            theta: wrap_angle(-self.theta),
+        }
     }
 
     /// `other` seen from this pose: `self⁻¹ ∘ other`, so that `self.compose(&self.relative(o)) == o`.
     pub fn relative(&self, other: &Pose2) -> Pose2 {
         let [x, y] = self.inverse_transform_point([other.x, other.y]);
-        Pose2 { x, y, theta: wrap_angle(other.theta - self.theta) }
+        Pose2 {
+            x,
+            y,
+            theta: wrap_angle(other.theta - self.theta),
+        }
     }
 
     /// Distance between the two positions (m).
@@ -91,7 +114,11 @@ impl Pose2 {
     }
 
     pub fn from_isometry(iso: &Isometry2<f64>) -> Pose2 {
-        Pose2 { x: iso.translation.x, y: iso.translation.y, theta: iso.rotation.angle() }
+        Pose2 {
+            x: iso.translation.x,
+            y: iso.translation.y,
+            theta: iso.rotation.angle(),
+        }
     }
 }
 
@@ -110,19 +137,31 @@ mod msgs {
 
     impl From<Pose2D> for Pose2 {
         fn from(p: Pose2D) -> Pose2 {
-            Pose2 { x: p.x, y: p.y, theta: p.theta }
+            Pose2 {
+                x: p.x,
+                y: p.y,
+                theta: p.theta,
+            }
         }
     }
 
     impl From<&Pose2D> for Pose2 {
         fn from(p: &Pose2D) -> Pose2 {
-            Pose2 { x: p.x, y: p.y, theta: p.theta }
+            Pose2 {
+                x: p.x,
+                y: p.y,
+                theta: p.theta,
+            }
         }
     }
 
     impl From<Pose2> for Pose2D {
         fn from(p: Pose2) -> Pose2D {
-            Pose2D { x: p.x, y: p.y, theta: p.theta }
+            Pose2D {
+                x: p.x,
+                y: p.y,
+                theta: p.theta,
+            }
         }
     }
 }
@@ -132,7 +171,9 @@ mod tests {
     use super::*;
 
     fn close(a: Pose2, b: Pose2) -> bool {
-        (a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12 && wrap_angle(a.theta - b.theta).abs() < 1e-12
+        (a.x - b.x).abs() < 1e-12
+            && (a.y - b.y).abs() < 1e-12
+            && wrap_angle(a.theta - b.theta).abs() < 1e-12
     }
 
     #[test]
@@ -161,7 +202,10 @@ mod tests {
     fn points_move_with_the_frame() {
         let p = Pose2::new(1.0, 2.0, PI / 2.0);
         let q = p.transform_point([1.0, 0.0]);
-        assert!((q[0] - 1.0).abs() < 1e-12 && (q[1] - 3.0).abs() < 1e-12, "{q:?}");
+        assert!(
+            (q[0] - 1.0).abs() < 1e-12 && (q[1] - 3.0).abs() < 1e-12,
+            "{q:?}"
+        );
         let back = p.inverse_transform_point(q);
         assert!((back[0] - 1.0).abs() < 1e-12 && back[1].abs() < 1e-12);
         let iso = p.to_isometry();

@@ -30,7 +30,18 @@ pub struct Pusher {
 pub const PANDA_HAND: Pusher = Pusher {
     reach_m: 0.0317,
     standoff_m: 0.02,
-    boxes: &[PusherBox { x: [-0.0317, 0.0317], y: [-0.105, 0.105], bottom_m: 0.037 }, PusherBox { x: [-0.0115, 0.0115], y: [-0.0265, 0.0265], bottom_m: -0.010 }],
+    boxes: &[
+        PusherBox {
+            x: [-0.0317, 0.0317],
+            y: [-0.105, 0.105],
+            bottom_m: 0.037,
+        },
+        PusherBox {
+            x: [-0.0115, 0.0115],
+            y: [-0.0265, 0.0265],
+            bottom_m: -0.010,
+        },
+    ],
 };
 
 impl Pusher {
@@ -38,27 +49,56 @@ impl Pusher {
     /// tip at `push_z` (world heights): on an object lower than the palm's bottom only the
     /// fingers push. With no part below the top, the lowest part's.
     pub fn reach_at(&self, push_z: f64, top_z: f64) -> f64 {
-        let touching = self.boxes.iter().filter(|b| push_z + b.bottom_m < top_z).map(|b| b.x[1]).fold(f64::NEG_INFINITY, f64::max);
+        let touching = self
+            .boxes
+            .iter()
+            .filter(|b| push_z + b.bottom_m < top_z)
+            .map(|b| b.x[1])
+            .fold(f64::NEG_INFINITY, f64::max);
         if touching.is_finite() {
             touching
         } else {
-            self.boxes.iter().min_by(|a, b| a.bottom_m.total_cmp(&b.bottom_m)).map_or(self.reach_m, |b| b.x[1])
+            self.boxes
+                .iter()
+                .min_by(|a, b| a.bottom_m.total_cmp(&b.bottom_m))
+                .map_or(self.reach_m, |b| b.x[1])
         }
     }
 
     /// Where the tip comes down for a push along `direction` at `contact` (any frame) with a
     /// front `reach` ahead of it, `approach_m` more than the standoff behind the contact.
-    pub fn descent_point(&self, contact: [f64; 2], direction: f64, reach: f64, approach_m: f64) -> [f64; 2] {
+    pub fn descent_point(
+        &self,
+        contact: [f64; 2],
+        direction: f64,
+        reach: f64,
+        approach_m: f64,
+    ) -> [f64; 2] {
         let back = reach + self.standoff_m + approach_m;
-        [contact[0] - direction.cos() * back, contact[1] - direction.sin() * back]
+        [
+            contact[0] - direction.cos() * back,
+            contact[1] - direction.sin() * back,
+        ]
     }
 
     /// The corners of `b`, grown by `margin`, with the tip at `tip` and the push along
     /// `direction` (counter-clockwise).
-    pub fn footprint(&self, b: &PusherBox, tip: [f64; 2], direction: f64, margin: f64) -> [[f64; 2]; 4] {
+    pub fn footprint(
+        &self,
+        b: &PusherBox,
+        tip: [f64; 2],
+        direction: f64,
+        margin: f64,
+    ) -> [[f64; 2]; 4] {
         let (s, c) = direction.sin_cos();
-        let (x0, x1, y0, y1) = (b.x[0] - margin, b.x[1] + margin, b.y[0] - margin, b.y[1] + margin);
-        [[x0, y0], [x1, y0], [x1, y1], [x0, y1]].map(|[x, y]| [tip[0] + c * x - s * y, tip[1] + s * x + c * y])
+        let (x0, x1, y0, y1) = (
+            b.x[0] - margin,
+            b.x[1] + margin,
+            b.y[0] - margin,
+            b.y[1] + margin,
+        );
+        [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+            .map(|[x, y]| [tip[0] + c * x - s * y, tip[1] + s * x + c * y])
     }
 }
 
@@ -68,7 +108,9 @@ pub fn polygons_overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
     if a.iter().any(|p| contains(b, *p)) || b.iter().any(|p| contains(a, *p)) {
         return true;
     }
-    let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0]);
+    let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
+        (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+    };
     let (n, m) = (a.len(), b.len());
     for i in 0..n {
         let (p, q) = (a[i], a[(i + 1) % n]);
@@ -99,18 +141,31 @@ mod tests {
         let f = h.footprint(&h.boxes[0], [0.0, 0.0], std::f64::consts::FRAC_PI_2, 0.0);
         // Turned a quarter: the palm's width now lies along x.
         let xs: Vec<f64> = f.iter().map(|c| c[0]).collect();
-        assert!((xs.iter().cloned().fold(f64::MIN, f64::max) - 0.105).abs() < 1e-12, "{f:?}");
+        assert!(
+            (xs.iter().cloned().fold(f64::MIN, f64::max) - 0.105).abs() < 1e-12,
+            "{f:?}"
+        );
     }
 
     #[test]
     fn overlap_is_found_by_corners_and_by_crossing_edges() {
-        let sq = |cx: f64, cy: f64, h: f64| vec![[cx - h, cy - h], [cx + h, cy - h], [cx + h, cy + h], [cx - h, cy + h]];
+        let sq = |cx: f64, cy: f64, h: f64| {
+            vec![
+                [cx - h, cy - h],
+                [cx + h, cy - h],
+                [cx + h, cy + h],
+                [cx - h, cy + h],
+            ]
+        };
         assert!(polygons_overlap(&sq(0.0, 0.0, 1.0), &sq(1.5, 0.0, 1.0)));
         assert!(!polygons_overlap(&sq(0.0, 0.0, 1.0), &sq(2.5, 0.0, 1.0)));
         // A cross: no corner of either inside the other, edges cross.
         let wide = vec![[-3.0, -0.5], [3.0, -0.5], [3.0, 0.5], [-3.0, 0.5]];
         let tall = vec![[-0.5, -3.0], [0.5, -3.0], [0.5, 3.0], [-0.5, 3.0]];
         assert!(polygons_overlap(&wide, &tall));
-        assert!(polygons_overlap(&sq(0.0, 0.0, 5.0), &sq(0.0, 0.0, 1.0)), "one inside the other");
+        assert!(
+            polygons_overlap(&sq(0.0, 0.0, 5.0), &sq(0.0, 0.0, 1.0)),
+            "one inside the other"
+        );
     }
 }

@@ -47,7 +47,8 @@ pub fn on_boundary(segments: &[[[f64; 2]; 2]], [a, b]: &[[f64; 2]; 2], offset: f
         return false;
     }
     let n = [-dy / l * offset, dx / l * offset];
-    inside_robust(segments, m[0] + n[0], m[1] + n[1]) != inside_robust(segments, m[0] - n[0], m[1] - n[1])
+    inside_robust(segments, m[0] + n[0], m[1] + n[1])
+        != inside_robust(segments, m[0] - n[0], m[1] - n[1])
 }
 
 #[cfg(test)]
@@ -56,7 +57,12 @@ mod tests {
 
     /// A counter-clockwise box of half size `h` around (cx, cy).
     fn square(cx: f64, cy: f64, h: f64) -> Vec<[[f64; 2]; 2]> {
-        let c = [[cx - h, cy - h], [cx + h, cy - h], [cx + h, cy + h], [cx - h, cy + h]];
+        let c = [
+            [cx - h, cy - h],
+            [cx + h, cy - h],
+            [cx + h, cy + h],
+            [cx - h, cy + h],
+        ];
         (0..4).map(|i| [c[i], c[(i + 1) % 4]]).collect()
     }
 

@@ -18,12 +18,34 @@ pub struct Camera {
 }
 
 impl Camera {
-    pub fn from_matrix(m: &Matrix4<f64>, width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Camera {
-        Camera { rotation: m.fixed_view::<3, 3>(0, 0).into_owned(), origin: Point3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), width, height, fx, fy, cx, cy }
+    pub fn from_matrix(
+        m: &Matrix4<f64>,
+        width: u32,
+        height: u32,
+        fx: f64,
+        fy: f64,
+        cx: f64,
+        cy: f64,
+    ) -> Camera {
+        Camera {
+            rotation: m.fixed_view::<3, 3>(0, 0).into_owned(),
+            origin: Point3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+        }
     }
 
     /// A square camera at `eye` looking at `target`, world +z as up (Blender's convention).
-    pub fn look_at(eye: Point3<f64>, target: Point3<f64>, size: u32, camera_angle_x: f64) -> Camera {
+    pub fn look_at(
+        eye: Point3<f64>,
+        target: Point3<f64>,
+        size: u32,
+        camera_angle_x: f64,
+    ) -> Camera {
         let back = (eye - target).normalize();
         let mut right = Vector3::z().cross(&back);
         if right.norm() < 1e-6 {
@@ -33,7 +55,16 @@ impl Camera {
         let up = back.cross(&right);
         let f = 0.5 * size as f64 / (0.5 * camera_angle_x).tan();
         let c = size as f64 / 2.0;
-        Camera { rotation: Matrix3::from_columns(&[right, up, back]), origin: eye, width: size, height: size, fx: f, fy: f, cx: c, cy: c }
+        Camera {
+            rotation: Matrix3::from_columns(&[right, up, back]),
+            origin: eye,
+            width: size,
+            height: size,
+            fx: f,
+            fy: f,
+            cx: c,
+            cy: c,
+        }
     }
 
     pub fn matrix(&self) -> Matrix4<f64> {
@@ -64,7 +95,13 @@ impl Camera {
     /// Pixel coordinates and depth of a world point in front of the camera.
     pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64, f64)> {
         let c = self.to_camera(p);
-        (c.z > 1e-9).then(|| (self.cx + self.fx * c.x / c.z, self.cy - self.fy * c.y / c.z, c.z))
+        (c.z > 1e-9).then(|| {
+            (
+                self.cx + self.fx * c.x / c.z,
+                self.cy - self.fy * c.y / c.z,
+                c.z,
+            )
+        })
     }
 }
 
@@ -89,7 +126,14 @@ pub struct FrameMap {
 impl FrameMap {
     /// For a dataset without one: the NeRF-synthetic scenes' box, metres taken as NeRF units.
     pub fn nerf_synthetic() -> FrameMap {
-        FrameMap { object: None, scale: 1.0, offset_m: [0.0; 3], com_height_m: 0.0, aabb: [[-1.5; 3], [1.5; 3]], bound_radius: None }
+        FrameMap {
+            object: None,
+            scale: 1.0,
+            offset_m: [0.0; 3],
+            com_height_m: 0.0,
+            aabb: [[-1.5; 3], [1.5; 3]],
+            bound_radius: None,
+        }
     }
 
     /// Refuse a mapping that cannot be used: a `bound_radius` that is no radius would empty the box.
@@ -101,11 +145,19 @@ impl FrameMap {
     }
 
     pub fn object_to_nerf(&self, p: [f64; 3]) -> [f64; 3] {
-        [self.scale * (p[0] - self.offset_m[0]), self.scale * (p[1] - self.offset_m[1]), self.scale * (p[2] - self.offset_m[2])]
+        [
+            self.scale * (p[0] - self.offset_m[0]),
+            self.scale * (p[1] - self.offset_m[1]),
+            self.scale * (p[2] - self.offset_m[2]),
+        ]
     }
 
     pub fn nerf_to_object(&self, p: [f64; 3]) -> [f64; 3] {
-        [p[0] / self.scale + self.offset_m[0], p[1] / self.scale + self.offset_m[1], p[2] / self.scale + self.offset_m[2]]
+        [
+            p[0] / self.scale + self.offset_m[0],
+            p[1] / self.scale + self.offset_m[1],
+            p[2] / self.scale + self.offset_m[2],
+        ]
     }
 
     /// The object-frame height of world height `z`, the object resting in its stable pose.
@@ -136,7 +188,10 @@ mod tests {
     fn look_at_projects_its_target_to_the_centre_and_rays_round_trip() {
         let cam = Camera::look_at(Point3::new(2.0, 1.0, 1.5), Point3::origin(), 64, 0.69);
         let (u, v, d) = cam.project(&Point3::origin()).unwrap();
-        assert!((u - 32.0).abs() < 1e-9 && (v - 32.0).abs() < 1e-9, "{u} {v}");
+        assert!(
+            (u - 32.0).abs() < 1e-9 && (v - 32.0).abs() < 1e-9,
+            "{u} {v}"
+        );
         assert!((d - (4.0f64 + 1.0 + 2.25).sqrt()).abs() < 1e-9);
         let p = Point3::new(0.1, -0.2, 0.3);
         let (u, v, d) = cam.project(&p).unwrap();
@@ -150,11 +205,20 @@ mod tests {
 
     #[test]
     fn frame_map_round_trips() {
-        let f = FrameMap { object: None, scale: 10.0, offset_m: [0.01, -0.02, 0.005], com_height_m: 0.05, aabb: [[-1.0; 3], [1.0; 3]], bound_radius: None };
+        let f = FrameMap {
+            object: None,
+            scale: 10.0,
+            offset_m: [0.01, -0.02, 0.005],
+            com_height_m: 0.05,
+            aabb: [[-1.0; 3], [1.0; 3]],
+            bound_radius: None,
+        };
         let p = [0.03, 0.04, -0.01];
         let q = f.nerf_to_object(f.object_to_nerf(p));
         assert!(p.iter().zip(q).all(|(a, b)| (a - b).abs() < 1e-15));
         let (lo, hi) = f.world_z_range();
-        assert!((lo - (-0.1 + 0.005 + 0.05)).abs() < 1e-12 && (hi - (0.1 + 0.005 + 0.05)).abs() < 1e-12);
+        assert!(
+            (lo - (-0.1 + 0.005 + 0.05)).abs() < 1e-12 && (hi - (0.1 + 0.005 + 0.05)).abs() < 1e-12
+        );
     }
 }

@@ -19,34 +19,64 @@ impl Dataset {
     /// `dir/transforms_<split>.json` and its images.
     pub fn load(dir: &Path, split: &str) -> Result<Dataset> {
         let path = dir.join(format!("transforms_{split}.json"));
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {} (is --data a NeRF dataset directory?)", path.display()))?;
-        let json: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))?;
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "reading {} (is --data a NeRF dataset directory?)",
+                path.display()
+            )
+        })?;
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not valid JSON", path.display()))?;
         let bad = |what: &str| anyhow!("{}: {what}", path.display());
-        let frames = json["frames"].as_array().ok_or_else(|| bad("no \"frames\" array"))?;
+        let frames = json["frames"]
+            .as_array()
+            .ok_or_else(|| bad("no \"frames\" array"))?;
         if frames.is_empty() {
             bail!(bad("\"frames\" is empty"));
         }
         let frame = match json.get("nerfpush_frame") {
-            Some(v) => serde_json::from_value(v.clone()).with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?,
+            Some(v) => serde_json::from_value(v.clone())
+                .with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?,
             None => FrameMap::nerf_synthetic(),
         };
-        frame.check().with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?;
+        frame
+            .check()
+            .with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?;
         let mut cameras = Vec::new();
         let mut images = Vec::new();
         for (i, f) in frames.iter().enumerate() {
-            let file = f["file_path"].as_str().ok_or_else(|| bad(&format!("frame {i} has no file_path")))?;
+            let file = f["file_path"]
+                .as_str()
+                .ok_or_else(|| bad(&format!("frame {i} has no file_path")))?;
             let mut img_path = dir.join(file);
             if img_path.extension().is_none() {
                 img_path.set_extension("png");
             }
-            let img = image::open(&img_path).with_context(|| format!("frame {i} of {}: reading image {}", path.display(), img_path.display()))?.to_rgba32f();
+            let img = image::open(&img_path)
+                .with_context(|| {
+                    format!(
+                        "frame {i} of {}: reading image {}",
+                        path.display(),
+                        img_path.display()
+                    )
+                })?
+                .to_rgba32f();
             let (w, h) = img.dimensions();
-            let m = f["transform_matrix"].as_array().filter(|r| r.len() >= 3).ok_or_else(|| bad(&format!("frame {i}: transform_matrix is not a 4x4 matrix")))?;
+            let m = f["transform_matrix"]
+                .as_array()
+                .filter(|r| r.len() >= 3)
+                .ok_or_else(|| bad(&format!("frame {i}: transform_matrix is not a 4x4 matrix")))?;
             let mut mat = Matrix4::identity();
             for (r, row) in m.iter().enumerate().take(4) {
-                let row = row.as_array().filter(|r| r.len() == 4).ok_or_else(|| bad(&format!("frame {i}: transform_matrix row {r} is not 4 numbers")))?;
+                let row = row.as_array().filter(|r| r.len() == 4).ok_or_else(|| {
+                    bad(&format!(
+                        "frame {i}: transform_matrix row {r} is not 4 numbers"
+                    ))
+                })?;
                 for (c, v) in row.iter().enumerate() {
-                    mat[(r, c)] = v.as_f64().filter(|v| v.is_finite()).ok_or_else(|| bad(&format!("frame {i}: transform_matrix has a non-number")))?;
+                    mat[(r, c)] = v.as_f64().filter(|v| v.is_finite()).ok_or_else(|| {
+                        bad(&format!("frame {i}: transform_matrix has a non-number"))
+                    })?;
                 }
             }
             let num = |k: &str| f.get(k).or_else(|| json.get(k)).and_then(|v| v.as_f64());
@@ -54,15 +84,29 @@ impl Dataset {
                 (Some(fx), _) => (fx, num("fl_y").unwrap_or(fx)),
                 (None, Some(a)) if a > 0.0 && a < std::f64::consts::PI => {
                     let fx = 0.5 * w as f64 / (0.5 * a).tan();
-                    (fx, num("camera_angle_y").map(|b| 0.5 * h as f64 / (0.5 * b).tan()).unwrap_or(fx))
+                    (
+                        fx,
+                        num("camera_angle_y")
+                            .map(|b| 0.5 * h as f64 / (0.5 * b).tan())
+                            .unwrap_or(fx),
+                    )
                 }
                 _ => bail!(bad("needs camera_angle_x (0..pi) or fl_x")),
             };
-            let (cx, cy) = (num("cx").unwrap_or(w as f64 / 2.0), num("cy").unwrap_or(h as f64 / 2.0));
+            let (cx, cy) = (
+                num("cx").unwrap_or(w as f64 / 2.0),
+                num("cy").unwrap_or(h as f64 / 2.0),
+            );
             cameras.push(Camera::from_matrix(&mat, w, h, fx, fy, cx, cy));
             images.push(img.pixels().map(|p| [p[0], p[1], p[2], p[3]]).collect());
         }
-        Ok(Dataset { dir: dir.to_path_buf(), split: split.to_string(), cameras, images, frame })
+        Ok(Dataset {
+            dir: dir.to_path_buf(),
+            split: split.to_string(),
+            cameras,
+            images,
+            frame,
+        })
     }
 
     pub fn pixel_count(&self) -> usize {

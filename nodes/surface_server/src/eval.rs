@@ -40,14 +40,25 @@ pub struct ExactSection {
 
 impl std::fmt::Debug for ExactSection {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "ExactSection {{ {} segments, {} of {} cells inside, {} on the outline }}", self.segments.len(), self.mask.iter().filter(|&&m| m).count(), self.mask.len(), self.outline.len())
+        write!(
+            f,
+            "ExactSection {{ {} segments, {} of {} cells inside, {} on the outline }}",
+            self.segments.len(),
+            self.mask.iter().filter(|&&m| m).count(),
+            self.mask.len(),
+            self.outline.len()
+        )
     }
 }
 
 fn point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
 }
 
@@ -68,12 +79,31 @@ fn densify(segs: &[[[f64; 2]; 2]], step: f64) -> Vec<[f64; 2]> {
 /// The largest distance from any of `points` to the nearest of `segs`, and the point it is reached at.
 fn directed_at(points: &[[f64; 2]], segs: &[[[f64; 2]; 2]]) -> (f64, [f64; 2]) {
     use rayon::prelude::*;
-    points.par_iter().map(|&p| (segs.iter().map(|s| point_segment(p, s[0], s[1])).fold(f64::INFINITY, f64::min), p)).reduce(|| (0.0, [f64::NAN; 2]), |a, b| if b.0 > a.0 { b } else { a })
+    points
+        .par_iter()
+        .map(|&p| {
+            (
+                segs.iter()
+                    .map(|s| point_segment(p, s[0], s[1]))
+                    .fold(f64::INFINITY, f64::min),
+                p,
+            )
+        })
+        .reduce(
+            || (0.0, [f64::NAN; 2]),
+            |a, b| if b.0 > a.0 { b } else { a },
+        )
 }
 
 /// Compare the NeRF's `slice` (its mask sigma > tau and its iso-lines `loops`, object frame) with the
 /// mesh (object frame) cut at the same height, `object_z` in the object frame.
-pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredMesh, object_z: f64) -> SliceMetrics {
+pub fn compare(
+    slice: &Slice,
+    tau: f64,
+    loops: &[Vec<[f64; 2]>],
+    mesh: &ColoredMesh,
+    object_z: f64,
+) -> SliceMetrics {
     use rayon::prelude::*;
     let segments = mesh.cross_section(object_z);
     let r = slice.res;
@@ -90,8 +120,12 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
     let outside = reachable_from_border(&exact_mask, r);
     // The exact outline: the segments with border-reachable outside next to them.
     let cell_of = |p: [f64; 2]| -> Option<usize> {
-        let (i, j) = (((p[0] - slice.x0) / slice.cell).floor(), ((p[1] - slice.y0) / slice.cell).floor());
-        (i >= 0.0 && j >= 0.0 && (i as usize) < r && (j as usize) < r).then(|| j as usize * r + i as usize)
+        let (i, j) = (
+            ((p[0] - slice.x0) / slice.cell).floor(),
+            ((p[1] - slice.y0) / slice.cell).floor(),
+        );
+        (i >= 0.0 && j >= 0.0 && (i as usize) < r && (j as usize) < r)
+            .then(|| j as usize * r + i as usize)
     };
     let outer_segs: Vec<[[f64; 2]; 2]> = exact
         .iter()
@@ -100,14 +134,18 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let l = (dx * dx + dy * dy).sqrt().max(1e-12);
             let n = [-dy / l * 0.75 * slice.cell, dx / l * 0.75 * slice.cell];
-            [1.0, -1.0].iter().any(|s| cell_of([m[0] + s * n[0], m[1] + s * n[1]]).is_none_or(|c| outside[c]))
+            [1.0, -1.0]
+                .iter()
+                .any(|s| cell_of([m[0] + s * n[0], m[1] + s * n[1]]).is_none_or(|c| outside[c]))
         })
         .copied()
         .collect();
     let largest: Option<&Vec<[f64; 2]>> = loops.first();
     let (mut oi, mut ou) = (0usize, 0usize);
     if let Some(lp) = largest {
-        let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len()).map(|k| [lp[k], lp[(k + 1) % lp.len()]]).collect();
+        let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len())
+            .map(|k| [lp[k], lp[(k + 1) % lp.len()]])
+            .collect();
         for k in 0..r * r {
             let c = slice.centre(k % r, k / r);
             let a = inside(&lsegs, c[0], c[1]);
@@ -119,8 +157,13 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
     let outer_iou = if ou == 0 { 0.0 } else { oi as f64 / ou as f64 };
     let (outer_hausdorff_mm, worst_outer_point) = match largest {
         Some(lp) if !outer_segs.is_empty() => {
-            let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len()).map(|k| [lp[k], lp[(k + 1) % lp.len()]]).collect();
-            let (a, b) = (directed_at(lp, &outer_segs), directed_at(&densify(&outer_segs, slice.cell / 4.0), &lsegs));
+            let lsegs: Vec<[[f64; 2]; 2]> = (0..lp.len())
+                .map(|k| [lp[k], lp[(k + 1) % lp.len()]])
+                .collect();
+            let (a, b) = (
+                directed_at(lp, &outer_segs),
+                directed_at(&densify(&outer_segs, slice.cell / 4.0), &lsegs),
+            );
             let worst = if a.0 >= b.0 { a } else { b };
             (1e3 * worst.0, worst.1)
         }
@@ -137,13 +180,27 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
             nerf_cells += a as usize;
         }
     }
-    let iou = if union == 0 { 1.0 } else { inter as f64 / union as f64 };
-    let nerf_segs: Vec<[[f64; 2]; 2]> = loops.iter().flat_map(|l| (0..l.len()).map(move |k| [l[k], l[(k + 1) % l.len()]])).collect();
-    let nerf_points: Vec<[f64; 2]> = loops.iter().flatten().copied().collect();
-    let ((a, worst_nerf_point), (b, worst_mesh_point)) = if exact.is_empty() || nerf_segs.is_empty() {
-        ((f64::INFINITY, [f64::NAN; 2]), (f64::INFINITY, [f64::NAN; 2]))
+    let iou = if union == 0 {
+        1.0
     } else {
-        (directed_at(&nerf_points, &exact), directed_at(&densify(&exact, slice.cell / 4.0), &nerf_segs))
+        inter as f64 / union as f64
+    };
+    let nerf_segs: Vec<[[f64; 2]; 2]> = loops
+        .iter()
+        .flat_map(|l| (0..l.len()).map(move |k| [l[k], l[(k + 1) % l.len()]]))
+        .collect();
+    let nerf_points: Vec<[f64; 2]> = loops.iter().flatten().copied().collect();
+    let ((a, worst_nerf_point), (b, worst_mesh_point)) = if exact.is_empty() || nerf_segs.is_empty()
+    {
+        (
+            (f64::INFINITY, [f64::NAN; 2]),
+            (f64::INFINITY, [f64::NAN; 2]),
+        )
+    } else {
+        (
+            directed_at(&nerf_points, &exact),
+            directed_at(&densify(&exact, slice.cell / 4.0), &nerf_segs),
+        )
     };
     SliceMetrics {
         iou,
@@ -157,7 +214,11 @@ pub fn compare(slice: &Slice, tau: f64, loops: &[Vec<[f64; 2]>], mesh: &ColoredM
         worst_nerf_point,
         worst_mesh_point,
         worst_outer_point,
-        exact: ExactSection { segments, mask: exact_mask, outline: exact },
+        exact: ExactSection {
+            segments,
+            mask: exact_mask,
+            outline: exact,
+        },
     }
 }
 
@@ -184,22 +245,39 @@ mod tests {
         let cell = 0.1 / res as f64;
         let sigma: Vec<f32> = (0..res * res)
             .map(|k| {
-                let (x, y) = (-0.05 + ((k % res) as f64 + 0.5) * cell, -0.05 + ((k / res) as f64 + 0.5) * cell);
+                let (x, y) = (
+                    -0.05 + ((k % res) as f64 + 0.5) * cell,
+                    -0.05 + ((k / res) as f64 + 0.5) * cell,
+                );
                 // A smooth ramp crossing tau = 1 exactly at |x|, |y| = 22 mm.
                 (1.0 + (0.022 - x.abs().max(y.abs())) * 1000.0) as f32
             })
             .collect();
-        let slice = Slice { z_m: 0.0, res, x0: -0.05, y0: -0.05, cell, sigma };
+        let slice = Slice {
+            z_m: 0.0,
+            res,
+            x0: -0.05,
+            y0: -0.05,
+            cell,
+            sigma,
+        };
         let s = extract(&slice, 1.0, 64).unwrap();
         let m = compare(&slice, 1.0, &s.loops, &mesh, 0.0);
         assert!((m.iou - (40.0f64 / 44.0).powi(2)).abs() < 0.01, "{m:?}");
         assert!((m.mesh_to_nerf_mm - 2.0).abs() < 0.1, "{m:?}");
         // Marching squares cuts the NeRF square's corners by up to half a cell (0.25 mm) diagonally.
-        assert!((m.nerf_to_mesh_mm - 2.0 * 2f64.sqrt()).abs() < 0.25, "{m:?}");
+        assert!(
+            (m.nerf_to_mesh_mm - 2.0 * 2f64.sqrt()).abs() < 0.25,
+            "{m:?}"
+        );
         assert!((m.hausdorff_mm - m.nerf_to_mesh_mm).abs() < 1e-12, "{m:?}");
         assert!((m.exact_area_m2 - 0.0016).abs() < 2e-5);
         // A solid box has no holes: the outer figures are the same.
-        assert!((m.outer_iou - m.iou).abs() < 0.01 && (m.outer_hausdorff_mm - m.hausdorff_mm).abs() < 0.05, "{m:?}");
+        assert!(
+            (m.outer_iou - m.iou).abs() < 0.01
+                && (m.outer_hausdorff_mm - m.hausdorff_mm).abs() < 0.05,
+            "{m:?}"
+        );
     }
 
     #[test]
@@ -213,16 +291,29 @@ mod tests {
         let cell = 0.1 / res as f64;
         let sigma: Vec<f32> = (0..res * res)
             .map(|k| {
-                let (x, y) = (-0.04 + ((k % res) as f64 + 0.5) * cell, -0.05 + ((k / res) as f64 + 0.5) * cell);
+                let (x, y) = (
+                    -0.04 + ((k % res) as f64 + 0.5) * cell,
+                    -0.05 + ((k / res) as f64 + 0.5) * cell,
+                );
                 // Crossing tau = 1 on the union's outline, x in [-0.02, 0.04], y in [-0.02, 0.02].
                 (1.0 + (0.03 - (x - 0.01).abs()).min(0.02 - y.abs()) * 1000.0) as f32
             })
             .collect();
-        let slice = Slice { z_m: 0.0, res, x0: -0.04, y0: -0.05, cell, sigma };
+        let slice = Slice {
+            z_m: 0.0,
+            res,
+            x0: -0.04,
+            y0: -0.05,
+            cell,
+            sigma,
+        };
         let s = extract(&slice, 1.0, 64).unwrap();
         let m = compare(&slice, 1.0, &s.loops, &mesh, 0.0);
         assert!(m.iou > 0.99, "{m:?}");
-        assert!(m.hausdorff_mm < 0.3, "the faces inside are 10 mm from the outline: {m:?}");
+        assert!(
+            m.hausdorff_mm < 0.3,
+            "the faces inside are 10 mm from the outline: {m:?}"
+        );
         assert!((m.exact_area_m2 - 0.0024).abs() < 2e-5, "{m:?}");
     }
 
@@ -238,16 +329,29 @@ mod tests {
         // The NeRF sees it from outside: a solid 40 mm square.
         let sigma: Vec<f32> = (0..res * res)
             .map(|k| {
-                let (x, y) = (-0.05 + ((k % res) as f64 + 0.5) * cell, -0.05 + ((k / res) as f64 + 0.5) * cell);
+                let (x, y) = (
+                    -0.05 + ((k % res) as f64 + 0.5) * cell,
+                    -0.05 + ((k / res) as f64 + 0.5) * cell,
+                );
                 (1.0 + (0.02 - x.abs().max(y.abs())) * 1000.0) as f32
             })
             .collect();
-        let slice = Slice { z_m: 0.0, res, x0: -0.05, y0: -0.05, cell, sigma };
+        let slice = Slice {
+            z_m: 0.0,
+            res,
+            x0: -0.05,
+            y0: -0.05,
+            cell,
+            sigma,
+        };
         let s = extract(&slice, 1.0, 64).unwrap();
         let m = compare(&slice, 1.0, &s.loops, &mesh, 0.0);
         assert!((m.exact_area_m2 - (0.0016 - 0.0009)).abs() < 2e-5, "{m:?}");
         assert!((m.iou - 0.7 / 1.6).abs() < 0.01, "{m:?}");
-        assert!((m.hausdorff_mm - 5.0).abs() < 0.1, "the inner walls are 5 mm inside the outline: {m:?}");
+        assert!(
+            (m.hausdorff_mm - 5.0).abs() < 0.1,
+            "the inner walls are 5 mm inside the outline: {m:?}"
+        );
         assert!(m.outer_iou > 0.99 && m.outer_hausdorff_mm < 0.3, "{m:?}");
     }
 }

@@ -109,24 +109,105 @@ fn span(rows: usize, cols: usize, rs: isize, cs: isize) -> usize {
 /// operand given by its row and column strides. Panics if an operand's slice is shorter than its
 /// shape and strides span.
 #[allow(clippy::too_many_arguments)]
-fn gemm_into(m: usize, n: usize, k: usize, dst: &mut [f32], dst_rs: usize, lhs: &[f32], lhs_rs: isize, lhs_cs: isize, rhs: &[f32], rhs_rs: isize, rhs_cs: isize, accumulate: bool) {
+fn gemm_into(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    dst_rs: usize,
+    lhs: &[f32],
+    lhs_rs: isize,
+    lhs_cs: isize,
+    rhs: &[f32],
+    rhs_rs: isize,
+    rhs_cs: isize,
+    accumulate: bool,
+) {
     // gemm reads and writes through raw pointers, unchecked: bound all three operands once per call.
-    assert!(dst.len() >= span(m, n, dst_rs as isize, 1), "gemm: dst of {} values for [{m}, {n}] at row stride {dst_rs}", dst.len());
-    assert!(lhs.len() >= span(m, k, lhs_rs, lhs_cs), "gemm: lhs of {} values for [{m}, {k}] at strides ({lhs_rs}, {lhs_cs})", lhs.len());
-    assert!(rhs.len() >= span(k, n, rhs_rs, rhs_cs), "gemm: rhs of {} values for [{k}, {n}] at strides ({rhs_rs}, {rhs_cs})", rhs.len());
+    assert!(
+        dst.len() >= span(m, n, dst_rs as isize, 1),
+        "gemm: dst of {} values for [{m}, {n}] at row stride {dst_rs}",
+        dst.len()
+    );
+    assert!(
+        lhs.len() >= span(m, k, lhs_rs, lhs_cs),
+        "gemm: lhs of {} values for [{m}, {k}] at strides ({lhs_rs}, {lhs_cs})",
+        lhs.len()
+    );
+    assert!(
+        rhs.len() >= span(k, n, rhs_rs, rhs_cs),
+        "gemm: rhs of {} values for [{k}, {n}] at strides ({rhs_rs}, {rhs_cs})",
+        rhs.len()
+    );
     // SAFETY: the asserts above keep every element the strides address inside its slice, and dst
     // does not alias lhs or rhs (it is a distinct &mut).
-    unsafe { gemm::gemm(m, n, k, dst.as_mut_ptr(), 1, dst_rs as isize, accumulate, lhs.as_ptr(), lhs_cs, lhs_rs, rhs.as_ptr(), rhs_cs, rhs_rs, 1.0, 1.0, false, false, false, gemm::Parallelism::None) }
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            dst_rs as isize,
+            accumulate,
+            lhs.as_ptr(),
+            lhs_cs,
+            lhs_rs,
+            rhs.as_ptr(),
+            rhs_cs,
+            rhs_rs,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        )
+    }
 }
 
 /// `c[m, n] = a[m, k] b[k, n]`, rows in parallel.
 fn mm(c: &mut [f32], a: &[f32], b: &[f32], k: usize, n: usize) {
-    c.par_chunks_mut(ROWS * n).zip(a.par_chunks(ROWS * k)).for_each(|(c, a)| gemm_into(a.len() / k, n, k, c, n, a, k as isize, 1, b, n as isize, 1, false));
+    c.par_chunks_mut(ROWS * n)
+        .zip(a.par_chunks(ROWS * k))
+        .for_each(|(c, a)| {
+            gemm_into(
+                a.len() / k,
+                n,
+                k,
+                c,
+                n,
+                a,
+                k as isize,
+                1,
+                b,
+                n as isize,
+                1,
+                false,
+            )
+        });
 }
 
 /// `c[m, n] = a[m, k] b^T` for `b` stored [n, k], rows in parallel.
 fn mm_nt(c: &mut [f32], a: &[f32], b: &[f32], k: usize, n: usize) {
-    c.par_chunks_mut(ROWS * n).zip(a.par_chunks(ROWS * k)).for_each(|(c, a)| gemm_into(a.len() / k, n, k, c, n, a, k as isize, 1, b, 1, k as isize, false));
+    c.par_chunks_mut(ROWS * n)
+        .zip(a.par_chunks(ROWS * k))
+        .for_each(|(c, a)| {
+            gemm_into(
+                a.len() / k,
+                n,
+                k,
+                c,
+                n,
+                a,
+                k as isize,
+                1,
+                b,
+                1,
+                k as isize,
+                false,
+            )
+        });
 }
 
 /// `c[m, n] = a^T b` for `a` stored [r, m] and `b` [r, n] (a weight's gradient: the sum over rows r),
@@ -134,16 +215,33 @@ fn mm_nt(c: &mut [f32], a: &[f32], b: &[f32], k: usize, n: usize) {
 fn mm_tn(c: &mut Vec<f32>, a: &[f32], b: &[f32], m: usize, n: usize) {
     let part = |(a, b): (&[f32], &[f32])| {
         let mut p = vec![0f32; m * n];
-        gemm_into(m, n, a.len() / m, &mut p, n, a, 1, m as isize, b, n as isize, 1, false);
+        gemm_into(
+            m,
+            n,
+            a.len() / m,
+            &mut p,
+            n,
+            a,
+            1,
+            m as isize,
+            b,
+            n as isize,
+            1,
+            false,
+        );
         p
     };
-    let sum = a.par_chunks(4 * ROWS * m).zip(b.par_chunks(4 * ROWS * n)).map(part).reduce(
-        || vec![0f32; m * n],
-        |mut x, y| {
-            x.iter_mut().zip(&y).for_each(|(x, y)| *x += y);
-            x
-        },
-    );
+    let sum = a
+        .par_chunks(4 * ROWS * m)
+        .zip(b.par_chunks(4 * ROWS * n))
+        .map(part)
+        .reduce(
+            || vec![0f32; m * n],
+            |mut x, y| {
+                x.iter_mut().zip(&y).for_each(|(x, y)| *x += y);
+                x
+            },
+        );
     *c = sum;
 }
 
@@ -152,25 +250,36 @@ const CHUNK: usize = 1 << 14;
 
 /// Backward through `out = input w` (`input` [rows, k], `w` [k, n]): the weight's gradient into
 /// `grad_w` and the input's into `d_in`.
-fn linear_back(grad_w: &mut Vec<f32>, d_in: &mut Vec<f32>, input: &[f32], d_out: &[f32], w: &[f32], k: usize, n: usize) {
+fn linear_back(
+    grad_w: &mut Vec<f32>,
+    d_in: &mut Vec<f32>,
+    input: &[f32],
+    d_out: &[f32],
+    w: &[f32],
+    k: usize,
+    n: usize,
+) {
     mm_tn(grad_w, input, d_out, k, n);
     let d = resize(d_in, input.len());
     mm_nt(d, d_out, w, n, k);
 }
 
 fn relu_in_place(v: &mut [f32]) {
-    v.par_chunks_mut(CHUNK).for_each(|c| c.iter_mut().for_each(|x| *x = x.max(0.0)));
+    v.par_chunks_mut(CHUNK)
+        .for_each(|c| c.iter_mut().for_each(|x| *x = x.max(0.0)));
 }
 
 /// `d *= (a > 0)`: the gradient through a ReLU whose output is `a`.
 fn relu_back(d: &mut [f32], a: &[f32]) {
-    d.par_chunks_mut(CHUNK).zip(a.par_chunks(CHUNK)).for_each(|(d, a)| {
-        d.iter_mut().zip(a).for_each(|(d, &a)| {
-            if a <= 0.0 {
-                *d = 0.0
-            }
-        })
-    });
+    d.par_chunks_mut(CHUNK)
+        .zip(a.par_chunks(CHUNK))
+        .for_each(|(d, a)| {
+            d.iter_mut().zip(a).for_each(|(d, &a)| {
+                if a <= 0.0 {
+                    *d = 0.0
+                }
+            })
+        });
 }
 
 /// The losses of one step, with the photometric MSE alone (for the PSNR) and the total.
@@ -203,15 +312,25 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     let bias = net.density_bias;
     let logit = |v: f32| (v + bias).clamp(-15.0, 15.0);
     let sigma = resize(&mut ws.sigma, n);
-    sigma.par_chunks_mut(CHUNK).zip(ws.head.par_chunks(CHUNK * g)).for_each(|(s, hd)| s.iter_mut().zip(hd.chunks(g)).for_each(|(s, hd)| *s = logit(hd[0]).exp()));
+    sigma
+        .par_chunks_mut(CHUNK)
+        .zip(ws.head.par_chunks(CHUNK * g))
+        .for_each(|(s, hd)| {
+            s.iter_mut()
+                .zip(hd.chunks(g))
+                .for_each(|(s, hd)| *s = logit(hd[0]).exp())
+        });
     // Colour MLP on [geo features, SH(direction)].
     let x = resize(&mut ws.x, n * gx);
-    x.par_chunks_mut(ROWS * gx).zip(ws.head.par_chunks(ROWS * g)).zip(batch.dirs.par_chunks(ROWS * 3)).for_each(|((x, hd), d)| {
-        for ((x, hd), d) in x.chunks_mut(gx).zip(hd.chunks(g)).zip(d.chunks(3)) {
-            x[..g].copy_from_slice(hd);
-            sh4([d[0], d[1], d[2]], &mut x[g..]);
-        }
-    });
+    x.par_chunks_mut(ROWS * gx)
+        .zip(ws.head.par_chunks(ROWS * g))
+        .zip(batch.dirs.par_chunks(ROWS * 3))
+        .for_each(|((x, hd), d)| {
+            for ((x, hd), d) in x.chunks_mut(gx).zip(hd.chunks(g)).zip(d.chunks(3)) {
+                x[..g].copy_from_slice(hd);
+                sh4([d[0], d[1], d[2]], &mut x[g..]);
+            }
+        });
     let a2 = resize(&mut ws.a2, n * h);
     mm(a2, &ws.x, net.c1, gx, h);
     relu_in_place(a2);
@@ -220,7 +339,10 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     relu_in_place(a3);
     let rgb = resize(&mut ws.rgb, n * 3);
     mm(rgb, &ws.a3, net.c3, h, 3);
-    rgb.par_chunks_mut(CHUNK).for_each(|c| c.iter_mut().for_each(|o| *o = 0.5 * ((0.5 * *o).tanh() + 1.0)));
+    rgb.par_chunks_mut(CHUNK).for_each(|c| {
+        c.iter_mut()
+            .for_each(|o| *o = 0.5 * ((0.5 * *o).tanh() + 1.0))
+    });
     let comp = batch.composite;
     let out = comp.forward_slice(&ws.sigma, &ws.rgb);
 
@@ -266,7 +388,12 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     }
     if w.haze > 0.0 {
         let scale = w.haze * w.haze_dt as f64;
-        total += scale * ws.sigma.iter().map(|&s| s.clamp(0.0, HAZE_SIGMA) as f64).sum::<f64>() / n as f64;
+        total += scale
+            * ws.sigma
+                .iter()
+                .map(|&s| s.clamp(0.0, HAZE_SIGMA) as f64)
+                .sum::<f64>()
+            / n as f64;
         let d = (scale / n as f64) as f32;
         d_sigma.iter_mut().zip(&ws.sigma).for_each(|(ds, &s)| {
             if s < HAZE_SIGMA {
@@ -277,12 +404,30 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
 
     // Colour MLP, backwards.
     let mut d_o = d_rgb;
-    d_o.par_chunks_mut(CHUNK).zip(ws.rgb.par_chunks(CHUNK)).for_each(|(d, c)| d.iter_mut().zip(c).for_each(|(d, &c)| *d *= c * (1.0 - c)));
+    d_o.par_chunks_mut(CHUNK)
+        .zip(ws.rgb.par_chunks(CHUNK))
+        .for_each(|(d, c)| d.iter_mut().zip(c).for_each(|(d, &c)| *d *= c * (1.0 - c)));
     linear_back(&mut ws.grads.c3, &mut ws.d_a3, &ws.a3, &d_o, net.c3, h, 3);
     relu_back(&mut ws.d_a3, &ws.a3);
-    linear_back(&mut ws.grads.c2, &mut ws.d_a2, &ws.a2, &ws.d_a3, net.c2, h, h);
+    linear_back(
+        &mut ws.grads.c2,
+        &mut ws.d_a2,
+        &ws.a2,
+        &ws.d_a3,
+        net.c2,
+        h,
+        h,
+    );
     relu_back(&mut ws.d_a2, &ws.a2);
-    linear_back(&mut ws.grads.c1, &mut ws.d_x, &ws.x, &ws.d_a2, net.c1, gx, h);
+    linear_back(
+        &mut ws.grads.c1,
+        &mut ws.d_x,
+        &ws.x,
+        &ws.d_a2,
+        net.c1,
+        gx,
+        h,
+    );
 
     // Density head: the colour MLP's share, sigma's logit, and the solid prior on the inside points.
     let d_head = resize(&mut ws.d_head, p * g);
@@ -306,9 +451,25 @@ pub fn train_step(net: &Net, batch: &Batch, w: LossWeights, ws: &mut Workspace) 
     if mi > 0 && w.solid > 0.0 {
         total += w.solid * solid / mi as f64;
     }
-    linear_back(&mut ws.grads.w2, &mut ws.d_a1, &ws.a1, &ws.d_head, net.w2, h, g);
+    linear_back(
+        &mut ws.grads.w2,
+        &mut ws.d_a1,
+        &ws.a1,
+        &ws.d_head,
+        net.w2,
+        h,
+        g,
+    );
     relu_back(&mut ws.d_a1, &ws.a1);
-    linear_back(&mut ws.grads.w1, &mut ws.d_enc, &ws.enc, &ws.d_a1, net.w1, e, h);
+    linear_back(
+        &mut ws.grads.w1,
+        &mut ws.d_enc,
+        &ws.enc,
+        &ws.d_a1,
+        net.w1,
+        e,
+        h,
+    );
     let table = resize(&mut ws.grads.table, net.table.len());
     table.fill(0.0);
     net.encoder.backward_into(&ws.all, &ws.d_enc, table);
@@ -326,8 +487,15 @@ mod tests {
         let (m, k, n) = (37, 5, 6);
         let a: Vec<f32> = (0..m * k).map(|i| (i % 11) as f32 * 0.5 - 2.0).collect();
         let b: Vec<f32> = (0..k * n).map(|i| 1.0 - (i % 7) as f32 * 0.25).collect();
-        let naive: Vec<f32> = (0..m * n).map(|ij| (0..k).map(|p| a[ij / n * k + p] * b[p * n + ij % n]).sum()).collect();
-        let close = |c: &[f32]| c.len() == naive.len() && c.iter().zip(&naive).all(|(x, y)| (x - y).abs() <= 1e-5 * (1.0 + y.abs()));
+        let naive: Vec<f32> = (0..m * n)
+            .map(|ij| (0..k).map(|p| a[ij / n * k + p] * b[p * n + ij % n]).sum())
+            .collect();
+        let close = |c: &[f32]| {
+            c.len() == naive.len()
+                && c.iter()
+                    .zip(&naive)
+                    .all(|(x, y)| (x - y).abs() <= 1e-5 * (1.0 + y.abs()))
+        };
         let mut c = vec![0f32; m * n];
         mm(&mut c, &a, &b, k, n);
         assert!(close(&c), "mm {c:?}");
@@ -340,9 +508,54 @@ mod tests {
         let mut c2 = Vec::new();
         mm_tn(&mut c2, &at, &b, m, n);
         assert!(close(&c2), "mm_tn {c2:?}");
-        let short_lhs = std::panic::catch_unwind(|| gemm_into(m, n, k, &mut vec![0f32; m * n], n, &a[..m * k - 1], k as isize, 1, &b, n as isize, 1, false));
-        let short_rhs = std::panic::catch_unwind(|| gemm_into(m, n, k, &mut vec![0f32; m * n], n, &a, k as isize, 1, &b[..k * n - 1], n as isize, 1, false));
-        let short_dst = std::panic::catch_unwind(|| gemm_into(m, n, k, &mut vec![0f32; m * n - 1], n, &a, k as isize, 1, &b, n as isize, 1, false));
+        let short_lhs = std::panic::catch_unwind(|| {
+            gemm_into(
+                m,
+                n,
+                k,
+                &mut vec![0f32; m * n],
+                n,
+                &a[..m * k - 1],
+                k as isize,
+                1,
+                &b,
+                n as isize,
+                1,
+                false,
+            )
+        });
+        let short_rhs = std::panic::catch_unwind(|| {
+            gemm_into(
+                m,
+                n,
+                k,
+                &mut vec![0f32; m * n],
+                n,
+                &a,
+                k as isize,
+                1,
+                &b[..k * n - 1],
+                n as isize,
+                1,
+                false,
+            )
+        });
+        let short_dst = std::panic::catch_unwind(|| {
+            gemm_into(
+                m,
+                n,
+                k,
+                &mut vec![0f32; m * n - 1],
+                n,
+                &a,
+                k as isize,
+                1,
+                &b,
+                n as isize,
+                1,
+                false,
+            )
+        });
         assert!(short_lhs.is_err() && short_rhs.is_err() && short_dst.is_err());
     }
 }

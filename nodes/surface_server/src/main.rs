@@ -13,7 +13,10 @@ use std::time::Duration;
 use surface_server::nerf::Nerf;
 
 #[derive(Parser, Debug)]
-#[command(name = "surface_server", about = "The object's surface at push height, from its NeRF")]
+#[command(
+    name = "surface_server",
+    about = "The object's surface at push height, from its NeRF"
+)]
 struct Args {
     /// Model directory written by `nerfpush nerf train`.
     #[arg(long)]
@@ -39,7 +42,11 @@ fn run(args: Args) -> Result<()> {
     let z = match args.z {
         Some(z) => z,
         None => {
-            let name = nerf.frame.object.clone().context("the model names no object: give --z")?;
+            let name = nerf
+                .frame
+                .object
+                .clone()
+                .context("the model names no object: give --z")?;
             assets::ObjectInfo::load(&assets::data_dir(), &name)?.slice_z_m
         }
     };
@@ -48,19 +55,36 @@ fn run(args: Args) -> Result<()> {
     let contour = node.publisher::<PolygonStamped>(SURFACE_CONTOUR)?;
     let server = node.server::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?;
 
-    let initial = GetSurfaceRequest { z, tau: args.tau, resolution: args.resolution, points: args.points };
+    let initial = GetSurfaceRequest {
+        z,
+        tau: args.tau,
+        resolution: args.resolution,
+        points: args.points,
+    };
     let first = surface_server::node::answer(&nerf, &initial, node.now());
     if first.success {
-        contour.publish(first.contour.clone()).map_err(|e| anyhow!("{e:?}"))?;
+        contour
+            .publish(first.contour.clone())
+            .map_err(|e| anyhow!("{e:?}"))?;
     } else {
         tracing::warn!("no contour at start: {}", first.message);
     }
-    tracing::info!("surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms", args.model.display(), sidecar.steps, first.message, first.elapsed_ms);
+    tracing::info!(
+        "surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms",
+        args.model.display(),
+        sidecar.steps,
+        first.message,
+        first.elapsed_ms
+    );
     while !stop.load(Ordering::Relaxed) {
         match server.receive_request() {
             Ok(Some((id, req))) => {
                 let resp = if let Err(e) = req.validate() {
-                    GetSurfaceResponse { success: false, message: format!("invalid request: {e}"), ..Default::default() }
+                    GetSurfaceResponse {
+                        success: false,
+                        message: format!("invalid request: {e}"),
+                        ..Default::default()
+                    }
                 } else {
                     surface_server::node::answer(&nerf, &req, node.now())
                 };

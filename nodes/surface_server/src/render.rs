@@ -26,7 +26,15 @@ pub struct RenderOptions {
 
 impl Default for RenderOptions {
     fn default() -> Self {
-        RenderOptions { train_views: 100, val_views: 10, test_views: 20, size: 256, camera_angle_x: 0.6911, camera_distance: 3.2, supersample: 3 }
+        RenderOptions {
+            train_views: 100,
+            val_views: 10,
+            test_views: 20,
+            size: 256,
+            camera_angle_x: 0.6911,
+            camera_distance: 3.2,
+            supersample: 3,
+        }
     }
 }
 
@@ -37,8 +45,20 @@ impl Default for RenderOptions {
 pub fn frame_for(mesh: &ColoredMesh, object: &str, com_height_m: f64) -> FrameMap {
     let (lo, hi) = mesh.bounds();
     let centre = nalgebra::center(&lo, &hi);
-    let radius = mesh.vertices.iter().map(|v| (v - centre).norm()).fold(0.0, f64::max).max(1e-6);
-    FrameMap { object: Some(object.to_string()), scale: 1.0 / radius, offset_m: [centre.x, centre.y, centre.z], com_height_m, aabb: [[-1.05; 3], [1.05; 3]], bound_radius: Some(1.0) }
+    let radius = mesh
+        .vertices
+        .iter()
+        .map(|v| (v - centre).norm())
+        .fold(0.0, f64::max)
+        .max(1e-6);
+    FrameMap {
+        object: Some(object.to_string()),
+        scale: 1.0 / radius,
+        offset_m: [centre.x, centre.y, centre.z],
+        com_height_m,
+        aabb: [[-1.05; 3], [1.05; 3]],
+        bound_radius: Some(1.0),
+    }
 }
 
 /// `n` directions spread evenly over the sphere (a Fibonacci lattice), rotated by `phase` turns.
@@ -71,7 +91,13 @@ pub fn render(mesh: &ColoredMesh, cam: &Camera, supersample: u32) -> image::Rgba
     let fill = Vector3::new(-0.5, -0.3, -0.4).normalize();
     for t in 0..mesh.triangles.len() {
         let p = mesh.triangle(t);
-        let Some(q) = p.iter().map(|v| big.project(v).filter(|q| q.2 > 1e-3)).collect::<Option<Vec<_>>>() else { continue };
+        let Some(q) = p
+            .iter()
+            .map(|v| big.project(v).filter(|q| q.2 > 1e-3))
+            .collect::<Option<Vec<_>>>()
+        else {
+            continue;
+        };
         let mut n = (p[1] - p[0]).cross(&(p[2] - p[0]));
         if n.norm() < 1e-18 {
             continue;
@@ -82,22 +108,48 @@ pub fn render(mesh: &ColoredMesh, cam: &Camera, supersample: u32) -> image::Rgba
         }
         let shade = (0.25 + 0.65 * n.dot(&key).max(0.0) + 0.25 * n.dot(&fill).max(0.0)) as f32;
         let base = mesh.colors[t];
-        let c = [(base[0] * shade).min(1.0), (base[1] * shade).min(1.0), (base[2] * shade).min(1.0)];
+        let c = [
+            (base[0] * shade).min(1.0),
+            (base[1] * shade).min(1.0),
+            (base[2] * shade).min(1.0),
+        ];
         let area = (q[1].0 - q[0].0) * (q[2].1 - q[0].1) - (q[1].1 - q[0].1) * (q[2].0 - q[0].0);
         if area.abs() < 1e-12 {
             continue;
         }
-        let x0 = q.iter().map(|v| v.0).fold(f64::INFINITY, f64::min).floor().max(0.0) as u32;
-        let x1 = q.iter().map(|v| v.0).fold(f64::NEG_INFINITY, f64::max).ceil().min(w as f64 - 1.0);
-        let y0 = q.iter().map(|v| v.1).fold(f64::INFINITY, f64::min).floor().max(0.0) as u32;
-        let y1 = q.iter().map(|v| v.1).fold(f64::NEG_INFINITY, f64::max).ceil().min(h as f64 - 1.0);
+        let x0 = q
+            .iter()
+            .map(|v| v.0)
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as u32;
+        let x1 = q
+            .iter()
+            .map(|v| v.0)
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .min(w as f64 - 1.0);
+        let y0 = q
+            .iter()
+            .map(|v| v.1)
+            .fold(f64::INFINITY, f64::min)
+            .floor()
+            .max(0.0) as u32;
+        let y1 = q
+            .iter()
+            .map(|v| v.1)
+            .fold(f64::NEG_INFINITY, f64::max)
+            .ceil()
+            .min(h as f64 - 1.0);
         if x1 < 0.0 || y1 < 0.0 {
             continue;
         }
         for y in y0..=(y1 as u32) {
             for x in x0..=(x1 as u32) {
                 let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-                let e = |a: usize, b: usize| (q[b].0 - q[a].0) * (py - q[a].1) - (q[b].1 - q[a].1) * (px - q[a].0);
+                let e = |a: usize, b: usize| {
+                    (q[b].0 - q[a].0) * (py - q[a].1) - (q[b].1 - q[a].1) * (px - q[a].0)
+                };
                 let (w0, w1, w2) = (e(1, 2) / area, e(2, 0) / area, e(0, 1) / area);
                 if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
                     continue;
@@ -131,7 +183,12 @@ pub fn render(mesh: &ColoredMesh, cam: &Camera, supersample: u32) -> image::Rgba
             }
             let px = if a > 0.0 {
                 let s = |v: f32| (linear_to_srgb(v / a) * 255.0).round() as u8;
-                [s(rgb[0]), s(rgb[1]), s(rgb[2]), (a / n * 255.0).round() as u8]
+                [
+                    s(rgb[0]),
+                    s(rgb[1]),
+                    s(rgb[2]),
+                    (a / n * 255.0).round() as u8,
+                ]
             } else {
                 [0, 0, 0, 0]
             };
@@ -168,7 +225,12 @@ struct TransformsJson<'a> {
 }
 
 /// Render the train, val and test splits of `mesh` (object frame) into `out`.
-pub fn write_dataset(mesh_object: &ColoredMesh, frame: &FrameMap, out: &Path, opt: &RenderOptions) -> Result<()> {
+pub fn write_dataset(
+    mesh_object: &ColoredMesh,
+    frame: &FrameMap,
+    out: &Path,
+    opt: &RenderOptions,
+) -> Result<()> {
     if opt.size < 8 || opt.size > 4096 {
         bail!("--size {} is out of range (8..4096)", opt.size);
     }
@@ -180,7 +242,11 @@ pub fn write_dataset(mesh_object: &ColoredMesh, frame: &FrameMap, out: &Path, op
         let p = frame.object_to_nerf([v.x, v.y, v.z]);
         *v = Point3::new(p[0], p[1], p[2]);
     }
-    for (split, n, phase) in [("train", opt.train_views, 0.0), ("val", opt.val_views, 0.37), ("test", opt.test_views, 0.71)] {
+    for (split, n, phase) in [
+        ("train", opt.train_views, 0.0),
+        ("val", opt.val_views, 0.37),
+        ("test", opt.test_views, 0.71),
+    ] {
         let dir = out.join(split);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut dirs = sphere_directions(n, phase);
@@ -194,11 +260,17 @@ pub fn write_dataset(mesh_object: &ColoredMesh, frame: &FrameMap, out: &Path, op
             .par_iter()
             .enumerate()
             .map(|(i, d)| -> Result<FrameJson> {
-                let cam = Camera::look_at(Point3::from(d * opt.camera_distance), Point3::origin(), opt.size, opt.camera_angle_x);
+                let cam = Camera::look_at(
+                    Point3::from(d * opt.camera_distance),
+                    Point3::origin(),
+                    opt.size,
+                    opt.camera_angle_x,
+                );
                 let img = render(&mesh, &cam, opt.supersample);
                 let name = format!("r_{i}");
                 let path = dir.join(format!("{name}.png"));
-                img.save(&path).with_context(|| format!("writing {}", path.display()))?;
+                img.save(&path)
+                    .with_context(|| format!("writing {}", path.display()))?;
                 let m = cam.matrix();
                 let mut tm = [[0.0; 4]; 4];
                 for (r, row) in tm.iter_mut().enumerate() {
@@ -206,12 +278,23 @@ pub fn write_dataset(mesh_object: &ColoredMesh, frame: &FrameMap, out: &Path, op
                         *v = m[(r, c)];
                     }
                 }
-                Ok(FrameJson { file_path: format!("./{split}/{name}"), rotation: 0.0, transform_matrix: tm })
+                Ok(FrameJson {
+                    file_path: format!("./{split}/{name}"),
+                    rotation: 0.0,
+                    transform_matrix: tm,
+                })
             })
             .collect::<Result<_>>()?;
-        let json = TransformsJson { camera_angle_x: opt.camera_angle_x, w: opt.size, h: opt.size, nerfpush_frame: frame, frames };
+        let json = TransformsJson {
+            camera_angle_x: opt.camera_angle_x,
+            w: opt.size,
+            h: opt.size,
+            nerfpush_frame: frame,
+            frames,
+        };
         let path = out.join(format!("transforms_{split}.json"));
-        std::fs::write(&path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }
@@ -224,7 +307,12 @@ mod tests {
     fn a_cube_seen_face_on_fills_the_expected_square() {
         // A 2-unit cube 4 units away along +y: it spans tan(half angle) = 1/3 of the half width.
         let mesh = ColoredMesh::cuboid([2.0, 2.0, 2.0], [0.5, 0.5, 0.5]);
-        let cam = Camera::look_at(Point3::new(0.0, -4.0, 0.0), Point3::origin(), 90, 2.0 * (0.5f64).atan());
+        let cam = Camera::look_at(
+            Point3::new(0.0, -4.0, 0.0),
+            Point3::origin(),
+            90,
+            2.0 * (0.5f64).atan(),
+        );
         // f = 45 / 0.5 = 90 px; the front face at depth 3 spans +-1 -> +-30 px.
         let img = render(&mesh, &cam, 2);
         let alpha: Vec<u8> = (0..90).map(|x| img.get_pixel(x, 45)[3]).collect();

@@ -17,16 +17,35 @@ fn a_small_cube_nerf_slices_like_the_mesh() {
     let data = dir.path().join("cube");
     let mesh = ColoredMesh::cuboid([SIDE; 3], [0.8, 0.3, 0.2]);
     let frame = render::frame_for(&mesh, "cube", COM);
-    let opt = RenderOptions { train_views: 60, val_views: 2, test_views: 3, size: 128, supersample: 2, ..Default::default() };
+    let opt = RenderOptions {
+        train_views: 60,
+        val_views: 2,
+        test_views: 3,
+        size: 128,
+        supersample: 2,
+        ..Default::default()
+    };
     render::write_dataset(&mesh, &frame, &data, &opt).unwrap();
     let train = Dataset::load(&data, "train").unwrap();
     assert_eq!(train.images.len(), 60);
-    assert_eq!(train.frame, frame, "the frame mapping travels with the data");
+    assert_eq!(
+        train.frame, frame,
+        "the frame mapping travels with the data"
+    );
 
     // Short for CI. The tau = 1 boundary lies a pixel or two outside the faces after a few hundred
     // steps, so the images are 128 px (at 64 px the IoU is about 0.84).
-    let model = ModelConfig { log2_table_size: 14, max_resolution: 256, ..Default::default() };
-    let settings = TrainConfig { steps: 600, max_seconds: 900.0, target_samples: 1 << 13, ..Default::default() };
+    let model = ModelConfig {
+        log2_table_size: 14,
+        max_resolution: 256,
+        ..Default::default()
+    };
+    let settings = TrainConfig {
+        steps: 600,
+        max_seconds: 900.0,
+        target_samples: 1 << 13,
+        ..Default::default()
+    };
     let (model, sidecar) = nerf::train(&train, model, settings, &Device::Cpu, |_| {}).unwrap();
     let first = sidecar.log.first().unwrap().loss;
     let last = sidecar.log.last().unwrap().loss;
@@ -37,7 +56,10 @@ fn a_small_cube_nerf_slices_like_the_mesh() {
     let slice = surface::slice(&model, z, 128).unwrap();
     let s = surface::extract(&slice, 1.0, 64).unwrap();
     let m = eval::compare(&slice, 1.0, &s.loops, &mesh, frame.world_z_to_object(z));
-    eprintln!("cube: {m:?}, extents {:?}, {} steps in {:.1} s", s.extents_m, sidecar.steps, sidecar.train_seconds);
+    eprintln!(
+        "cube: {m:?}, extents {:?}, {} steps in {:.1} s",
+        s.extents_m, sidecar.steps, sidecar.train_seconds
+    );
     // Measured: IoU 0.962 and Hausdorff 2.9 mm (before the alpha loss and silhouette rays, IoU 0.9
     // was the bar).
     assert!(m.iou >= 0.95, "IoU {}", m.iou);
@@ -55,38 +77,125 @@ fn a_small_cube_nerf_slices_like_the_mesh() {
     assert_eq!(model.density(&pts).unwrap(), back.density(&pts).unwrap());
 
     // The service logic: a good query, an empty one above the cube, and refused numbers.
-    let ok = node::answer(&back, &GetSurfaceRequest { z, tau: 1.0, resolution: 64, points: 32 }, Time::default());
+    let ok = node::answer(
+        &back,
+        &GetSurfaceRequest {
+            z,
+            tau: 1.0,
+            resolution: 64,
+            points: 32,
+        },
+        Time::default(),
+    );
     assert!(ok.success, "{}", ok.message);
     assert_eq!(ok.contour.polygon.points.len(), 32);
     assert_eq!(ok.contour.header.frame_id, "object");
-    assert!((ok.width_m - SIDE).abs() < 0.02 && (ok.r_g - (2.0 * SIDE * SIDE / 12.0).sqrt()).abs() < 0.01, "{ok:?}");
+    assert!(
+        (ok.width_m - SIDE).abs() < 0.02
+            && (ok.r_g - (2.0 * SIDE * SIDE / 12.0).sqrt()).abs() < 0.01,
+        "{ok:?}"
+    );
     let (_, top) = frame.world_z_range();
-    let above = node::answer(&back, &GetSurfaceRequest { z: top - 0.005, tau: 1.0, resolution: 64, points: 32 }, Time::default());
-    assert!(!above.success && above.message.contains("empty surface"), "{}", above.message);
+    let above = node::answer(
+        &back,
+        &GetSurfaceRequest {
+            z: top - 0.005,
+            tau: 1.0,
+            resolution: 64,
+            points: 32,
+        },
+        Time::default(),
+    );
+    assert!(
+        !above.success && above.message.contains("empty surface"),
+        "{}",
+        above.message
+    );
     for (req, what) in [
-        (GetSurfaceRequest { z: f64::NAN, tau: 1.0, resolution: 64, points: 32 }, "z"),
-        (GetSurfaceRequest { z: 5.0, tau: 1.0, resolution: 64, points: 32 }, "outside"),
-        (GetSurfaceRequest { z, tau: -1.0, resolution: 64, points: 32 }, "tau"),
-        (GetSurfaceRequest { z, tau: f64::INFINITY, resolution: 64, points: 32 }, "tau"),
-        (GetSurfaceRequest { z, tau: 1.0, resolution: 0, points: 32 }, "resolution"),
-        (GetSurfaceRequest { z, tau: 1.0, resolution: 64, points: 0 }, "points"),
+        (
+            GetSurfaceRequest {
+                z: f64::NAN,
+                tau: 1.0,
+                resolution: 64,
+                points: 32,
+            },
+            "z",
+        ),
+        (
+            GetSurfaceRequest {
+                z: 5.0,
+                tau: 1.0,
+                resolution: 64,
+                points: 32,
+            },
+            "outside",
+        ),
+        (
+            GetSurfaceRequest {
+                z,
+                tau: -1.0,
+                resolution: 64,
+                points: 32,
+            },
+            "tau",
+        ),
+        (
+            GetSurfaceRequest {
+                z,
+                tau: f64::INFINITY,
+                resolution: 64,
+                points: 32,
+            },
+            "tau",
+        ),
+        (
+            GetSurfaceRequest {
+                z,
+                tau: 1.0,
+                resolution: 0,
+                points: 32,
+            },
+            "resolution",
+        ),
+        (
+            GetSurfaceRequest {
+                z,
+                tau: 1.0,
+                resolution: 64,
+                points: 0,
+            },
+            "points",
+        ),
     ] {
         let r = node::answer(&back, &req, Time::default());
-        assert!(!r.success && r.message.contains(what), "{req:?}: {}", r.message);
+        assert!(
+            !r.success && r.message.contains(what),
+            "{req:?}: {}",
+            r.message
+        );
     }
 }
 
 #[test]
 fn missing_and_corrupt_inputs_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let err = format!("{:#}", Dataset::load(&dir.path().join("nowhere"), "train").err().unwrap());
+    let err = format!(
+        "{:#}",
+        Dataset::load(&dir.path().join("nowhere"), "train")
+            .err()
+            .unwrap()
+    );
     assert!(err.contains("transforms_train.json"), "{err}");
 
     std::fs::write(dir.path().join("transforms_train.json"), r#"{"camera_angle_x": 0.7, "frames": [{"file_path": "./train/r_0", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]}"#)
         .unwrap();
     let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
     assert!(err.contains("r_0.png"), "{err}");
-    std::fs::write(dir.path().join("transforms_train.json"), r#"{"frames": "no"}"#).unwrap();
+    std::fs::write(
+        dir.path().join("transforms_train.json"),
+        r#"{"frames": "no"}"#,
+    )
+    .unwrap();
     let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
     assert!(err.contains("frames"), "{err}");
     let frame = r#""nerfpush_frame": {"scale": 1.0, "offset_m": [0, 0, 0], "aabb": [[-1, -1, -1], [1, 1, 1]], "bound_radius": -1.0}"#;
@@ -96,15 +205,41 @@ fn missing_and_corrupt_inputs_name_the_file() {
     )
     .unwrap();
     let err = format!("{:#}", Dataset::load(dir.path(), "train").err().unwrap());
-    assert!(err.contains("transforms_train.json") && err.contains("bound_radius"), "{err}");
+    assert!(
+        err.contains("transforms_train.json") && err.contains("bound_radius"),
+        "{err}"
+    );
 
     // A model: the sidecar missing, then the weights corrupt, then a tensor of the wrong shape.
     let model_dir = dir.path().join("model");
     let err = format!("{:#}", Nerf::load(&model_dir, &Device::Cpu).err().unwrap());
     assert!(err.contains("model.json"), "{err}");
-    let small = NerfConfig { model: ModelConfig { log2_table_size: 10, levels: 4, max_resolution: 32, grid_resolution: 8, ..Default::default() }, ..Default::default() };
-    let nerf = Nerf::new(small.model.clone(), surface_server::camera::FrameMap::nerf_synthetic(), small.train.seed, &Device::Cpu).unwrap();
-    let sidecar = nerf::Sidecar { format: "nerfpush-ngp-1".into(), config: small.clone(), frame: nerf.frame.clone(), dataset: "x".into(), train_seconds: 0.0, steps: 0, log: vec![] };
+    let small = NerfConfig {
+        model: ModelConfig {
+            log2_table_size: 10,
+            levels: 4,
+            max_resolution: 32,
+            grid_resolution: 8,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let nerf = Nerf::new(
+        small.model.clone(),
+        surface_server::camera::FrameMap::nerf_synthetic(),
+        small.train.seed,
+        &Device::Cpu,
+    )
+    .unwrap();
+    let sidecar = nerf::Sidecar {
+        format: "nerfpush-ngp-1".into(),
+        config: small.clone(),
+        frame: nerf.frame.clone(),
+        dataset: "x".into(),
+        train_seconds: 0.0,
+        steps: 0,
+        log: vec![],
+    };
     nerf.save(&model_dir, &sidecar).unwrap();
     assert!(Nerf::load(&model_dir, &Device::Cpu).is_ok());
     let weights = model_dir.join("model.safetensors");
@@ -115,7 +250,11 @@ fn missing_and_corrupt_inputs_name_the_file() {
     let mut other = sidecar.clone();
     other.config.model.log2_table_size = 11;
     std::fs::write(&weights, &bytes).unwrap();
-    std::fs::write(model_dir.join("model.json"), serde_json::to_string(&other).unwrap()).unwrap();
+    std::fs::write(
+        model_dir.join("model.json"),
+        serde_json::to_string(&other).unwrap(),
+    )
+    .unwrap();
     let err = format!("{:#}", Nerf::load(&model_dir, &Device::Cpu).err().unwrap());
     assert!(err.contains("hash_table"), "{err}");
 }

@@ -39,7 +39,11 @@ impl BagMetadata {
     pub fn to_value(&self) -> Value {
         let ns = |v: i64| map(vec![("nanoseconds", v.into())]);
         let since = |v: i64| map(vec![("nanoseconds_since_epoch", v.into())]);
-        let start = if self.message_count == 0 { 0 } else { self.start_ns };
+        let start = if self.message_count == 0 {
+            0
+        } else {
+            self.start_ns
+        };
         let topics = self
             .topics
             .iter()
@@ -51,8 +55,14 @@ impl BagMetadata {
                             ("name", t.name.clone().into()),
                             ("type", t.type_name.clone().into()),
                             ("serialization_format", "cdr".into()),
-                            ("offered_qos_profiles", Value::Sequence(t.offered_qos.iter().map(qos_to_yaml).collect())),
-                            ("type_description_hash", t.type_description_hash.clone().into()),
+                            (
+                                "offered_qos_profiles",
+                                Value::Sequence(t.offered_qos.iter().map(qos_to_yaml).collect()),
+                            ),
+                            (
+                                "type_description_hash",
+                                t.type_description_hash.clone().into(),
+                            ),
                         ]),
                     ),
                     ("message_count", t.message_count.into()),
@@ -68,7 +78,10 @@ impl BagMetadata {
             ("topics_with_message_count", Value::Sequence(topics)),
             ("compression_format", "".into()),
             ("compression_mode", "".into()),
-            ("relative_file_paths", Value::Sequence(vec![self.file_name.clone().into()])),
+            (
+                "relative_file_paths",
+                Value::Sequence(vec![self.file_name.clone().into()]),
+            ),
             (
                 "files",
                 Value::Sequence(vec![map(vec![
@@ -90,6 +103,7 @@ impl BagMetadata {
 
     /// The text of `metadata.yaml`.
     pub fn yaml_file(&self) -> String {
-        serde_yaml::to_string(&map(vec![("rosbag2_bagfile_information", self.to_value())])).expect("metadata serializes")
+        serde_yaml::to_string(&map(vec![("rosbag2_bagfile_information", self.to_value())]))
+            .expect("metadata serializes")
     }
 }

@@ -14,11 +14,17 @@ pub enum BagError {
     #[error("{0} already exists (a bag is never written over; choose another -o)")]
     Exists(std::path::PathBuf),
     #[error("{path}: {source}")]
-    Io { path: std::path::PathBuf, source: std::io::Error },
+    Io {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: not an MCAP file (bad magic bytes)")]
     NotMcap { path: std::path::PathBuf },
     #[error("{path}: {message}")]
-    Corrupt { path: std::path::PathBuf, message: String },
+    Corrupt {
+        path: std::path::PathBuf,
+        message: String,
+    },
     #[error("{path}: no .mcap file in this bag directory")]
     NoMcap { path: std::path::PathBuf },
     #[error("mcap: {0}")]
@@ -33,17 +39,32 @@ pub fn reindex(dir: &std::path::Path) -> Result<(BagMetadata, bool), BagError> {
     let truncated = reader.truncated().is_some();
     let mcap_path = reader.mcap_path().to_path_buf();
     let tmp = mcap_path.with_extension("mcap.reindex");
-    let file_name = mcap_path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let file_name = mcap_path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     let mut writer = BagWriter::create_file(&tmp, dir, &file_name)?;
     let mut ids = std::collections::HashMap::new();
     for ch in reader.channels() {
-        ids.insert(ch.id, writer.add_channel_with_hash(&ch.topic, &ch.type_name, ch.schema.as_deref(), &ch.offered_qos, Some(&ch.type_hash))?);
+        ids.insert(
+            ch.id,
+            writer.add_channel_with_hash(
+                &ch.topic,
+                &ch.type_name,
+                ch.schema.as_deref(),
+                &ch.offered_qos,
+                Some(&ch.type_hash),
+            )?,
+        );
     }
     for m in reader.messages() {
         let id = ids[&m.channel_id];
         writer.write(id, m.log_time, m.publish_time, m.data)?;
     }
     let meta = writer.finish()?;
-    std::fs::rename(&tmp, &mcap_path).map_err(|source| BagError::Io { path: mcap_path.clone(), source })?;
+    std::fs::rename(&tmp, &mcap_path).map_err(|source| BagError::Io {
+        path: mcap_path.clone(),
+        source,
+    })?;
     Ok((meta, truncated))
 }

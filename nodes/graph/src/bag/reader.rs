@@ -54,33 +54,56 @@ fn find_mcap(path: &Path) -> Result<PathBuf, BagError> {
     }
     if let Ok(text) = std::fs::read_to_string(path.join("metadata.yaml")) {
         if let Ok(v) = serde_yaml::from_str::<serde_yaml::Value>(&text) {
-            let first = v["rosbag2_bagfile_information"]["relative_file_paths"][0].as_str().map(|s| path.join(s));
+            let first = v["rosbag2_bagfile_information"]["relative_file_paths"][0]
+                .as_str()
+                .map(|s| path.join(s));
             if let Some(p) = first.filter(|p| p.exists()) {
                 return Ok(p);
             }
         }
     }
     let mut found: Vec<PathBuf> = std::fs::read_dir(path)
-        .map_err(|source| BagError::Io { path: path.to_path_buf(), source })?
+        .map_err(|source| BagError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
         .collect();
     found.sort();
-    found.into_iter().next().ok_or_else(|| BagError::NoMcap { path: path.to_path_buf() })
+    found.into_iter().next().ok_or_else(|| BagError::NoMcap {
+        path: path.to_path_buf(),
+    })
 }
 
 impl BagReader {
     pub fn open(path: &Path) -> Result<BagReader, BagError> {
         let mcap_path = find_mcap(path)?;
-        let data = std::fs::read(&mcap_path).map_err(|source| BagError::Io { path: mcap_path.clone(), source })?;
+        let data = std::fs::read(&mcap_path).map_err(|source| BagError::Io {
+            path: mcap_path.clone(),
+            source,
+        })?;
         if data.len() < 8 || &data[..8] != mcap::MAGIC {
             return Err(BagError::NotMcap { path: mcap_path });
         }
         let has_summary = matches!(mcap::Summary::read(&data), Ok(Some(_)));
-        let mut reader = BagReader { mcap_path, profile: String::new(), channels: BTreeMap::new(), messages: Vec::new(), truncated: None, has_summary };
+        let mut reader = BagReader {
+            mcap_path,
+            profile: String::new(),
+            channels: BTreeMap::new(),
+            messages: Vec::new(),
+            truncated: None,
+            has_summary,
+        };
         let mut schemas: BTreeMap<u16, (String, Vec<u8>)> = BTreeMap::new();
-        let records = mcap::read::ChunkFlattener::new_with_options(&data, mcap::read::Options::IgnoreEndMagic.into())
-            .map_err(|e| BagError::Corrupt { path: reader.mcap_path.clone(), message: e.to_string() })?;
+        let records = mcap::read::ChunkFlattener::new_with_options(
+            &data,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )
+        .map_err(|e| BagError::Corrupt {
+            path: reader.mcap_path.clone(),
+            message: e.to_string(),
+        })?;
         for record in records {
             let record = match record {
                 Ok(r) => r,
@@ -96,25 +119,44 @@ impl BagReader {
                 }
                 Record::Channel(c) => {
                     let schema = schemas.get(&c.schema_id);
-                    let offered_qos = c.metadata.get("offered_qos_profiles").map(|s| qos_list_from_yaml(&serde_yaml::Value::String(s.clone()))).unwrap_or_default();
+                    let offered_qos = c
+                        .metadata
+                        .get("offered_qos_profiles")
+                        .map(|s| qos_list_from_yaml(&serde_yaml::Value::String(s.clone())))
+                        .unwrap_or_default();
                     reader.channels.entry(c.id).or_insert(ChannelInfo {
                         id: c.id,
                         topic: c.topic,
                         type_name: schema.map(|s| s.0.clone()).unwrap_or_default(),
-                        schema: schema.map(|s| String::from_utf8_lossy(&s.1).to_string()).filter(|s| !s.trim().is_empty()),
+                        schema: schema
+                            .map(|s| String::from_utf8_lossy(&s.1).to_string())
+                            .filter(|s| !s.trim().is_empty()),
                         message_encoding: c.message_encoding,
                         offered_qos,
-                        type_hash: c.metadata.get("topic_type_hash").cloned().unwrap_or_default(),
+                        type_hash: c
+                            .metadata
+                            .get("topic_type_hash")
+                            .cloned()
+                            .unwrap_or_default(),
                         message_count: 0,
                     });
                 }
                 Record::Message { header, data } => {
                     let Some(ch) = reader.channels.get_mut(&header.channel_id) else {
-                        reader.truncated = Some(format!("message on channel {} that was never defined", header.channel_id));
+                        reader.truncated = Some(format!(
+                            "message on channel {} that was never defined",
+                            header.channel_id
+                        ));
                         break;
                     };
                     ch.message_count += 1;
-                    reader.messages.push(Stored { channel_id: header.channel_id, sequence: header.sequence, log_time: header.log_time, publish_time: header.publish_time, data: data.into_owned() });
+                    reader.messages.push(Stored {
+                        channel_id: header.channel_id,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                        data: data.into_owned(),
+                    });
                 }
                 Record::DataEnd(_) => break,
                 _ => {}
@@ -155,11 +197,20 @@ impl BagReader {
 
     /// Messages in log-time order.
     pub fn messages(&self) -> impl Iterator<Item = BagMessage<'_>> {
-        self.messages.iter().map(|m| BagMessage { channel_id: m.channel_id, sequence: m.sequence, log_time: m.log_time as i64, publish_time: m.publish_time as i64, data: &m.data })
+        self.messages.iter().map(|m| BagMessage {
+            channel_id: m.channel_id,
+            sequence: m.sequence,
+            log_time: m.log_time as i64,
+            publish_time: m.publish_time as i64,
+            data: &m.data,
+        })
     }
 
     pub fn start_ns(&self) -> i64 {
-        self.messages.first().map(|m| m.log_time as i64).unwrap_or(0)
+        self.messages
+            .first()
+            .map(|m| m.log_time as i64)
+            .unwrap_or(0)
     }
 
     pub fn end_ns(&self) -> i64 {

@@ -31,7 +31,10 @@ pub struct BagWriter {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> BagError + '_ {
-    move |source| BagError::Io { path: path.to_path_buf(), source }
+    move |source| BagError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 impl BagWriter {
@@ -41,7 +44,10 @@ impl BagWriter {
             return Err(BagError::Exists(dir.to_path_buf()));
         }
         std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let name = dir.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_else(|| "bag".into());
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_else(|| "bag".into());
         let file_name = format!("{name}_0.mcap");
         let writer = Self::create_file(&dir.join(&file_name), dir, &file_name)?;
         writer.write_metadata_yaml()?;
@@ -50,9 +56,16 @@ impl BagWriter {
 
     /// Writes the MCAP at `path`; `file_name` is the name the bag's metadata gives it (reindex
     /// writes a temporary file that is renamed into place).
-    pub(crate) fn create_file(path: &Path, dir: &Path, file_name: &str) -> Result<BagWriter, BagError> {
+    pub(crate) fn create_file(
+        path: &Path,
+        dir: &Path,
+        file_name: &str,
+    ) -> Result<BagWriter, BagError> {
         let file = File::create(path).map_err(io(path))?;
-        let options = mcap::WriteOptions::new().profile("ros2").library(concat!("nerfpush-", env!("CARGO_PKG_VERSION"))).compression(None);
+        let options = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("nerfpush-", env!("CARGO_PKG_VERSION")))
+            .compression(None);
         let mcap = options.create(BufWriter::with_capacity(1 << 20, file))?;
         Ok(BagWriter {
             dir: dir.to_path_buf(),
@@ -74,41 +87,80 @@ impl BagWriter {
     /// Adds a topic; `schema` defaults to the full `ros2msg` text of a type nerfpush_msgs knows,
     /// and is empty for others (as rosbag2 does for a type it has no definition of). The type
     /// hash is nerfpush_msgs' `RIHS01_…` for a type it knows, else empty.
-    pub fn add_channel(&mut self, topic: &str, type_name: &str, schema: Option<&str>, offered_qos: &[QosProfile]) -> Result<usize, BagError> {
+    pub fn add_channel(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema: Option<&str>,
+        offered_qos: &[QosProfile],
+    ) -> Result<usize, BagError> {
         self.add_channel_with_hash(topic, type_name, schema, offered_qos, None)
     }
 
     /// [`add_channel`](Self::add_channel) with the topic's type hash given (reindex keeps the one
     /// a bag has); `None` or an empty one falls back to nerfpush_msgs' hash for the type.
-    pub fn add_channel_with_hash(&mut self, topic: &str, type_name: &str, schema: Option<&str>, offered_qos: &[QosProfile], type_hash: Option<&str>) -> Result<usize, BagError> {
+    pub fn add_channel_with_hash(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema: Option<&str>,
+        offered_qos: &[QosProfile],
+        type_hash: Option<&str>,
+    ) -> Result<usize, BagError> {
         let text = match schema {
             Some(s) => s.to_string(),
-            None => nerfpush_msgs::lookup(type_name).map(|t| nerfpush_msgs::schema::schema_text(&t)).unwrap_or_default(),
+            None => nerfpush_msgs::lookup(type_name)
+                .map(|t| nerfpush_msgs::schema::schema_text(&t))
+                .unwrap_or_default(),
         };
         let hash = match type_hash.filter(|h| !h.is_empty()) {
             Some(h) => h.to_string(),
-            None => nerfpush_msgs::type_hash::type_hash(type_name).unwrap_or_default().to_string(),
+            None => nerfpush_msgs::type_hash::type_hash(type_name)
+                .unwrap_or_default()
+                .to_string(),
         };
-        let schema_id = self.mcap.add_schema(type_name, "ros2msg", text.as_bytes())?;
+        let schema_id = self
+            .mcap
+            .add_schema(type_name, "ros2msg", text.as_bytes())?;
         // The channel metadata rosbag2's MCAP storage writes (Jazzy): QoS and type hash.
         let mut meta = BTreeMap::new();
-        meta.insert("offered_qos_profiles".to_string(), qos_list_string(offered_qos));
+        meta.insert(
+            "offered_qos_profiles".to_string(),
+            qos_list_string(offered_qos),
+        );
         meta.insert("topic_type_hash".to_string(), hash.clone());
         let mcap_id = self.mcap.add_channel(schema_id, topic, "cdr", &meta)?;
         self.channels.push(Channel {
             mcap_id,
-            info: TopicInfo { name: topic.into(), type_name: type_name.into(), offered_qos: offered_qos.to_vec(), type_description_hash: hash, message_count: 0 },
+            info: TopicInfo {
+                name: topic.into(),
+                type_name: type_name.into(),
+                offered_qos: offered_qos.to_vec(),
+                type_description_hash: hash,
+                message_count: 0,
+            },
             sequence: 0,
         });
         Ok(self.channels.len() - 1)
     }
 
     /// Writes one CDR payload (encapsulation header included). Times in ns since the epoch.
-    pub fn write(&mut self, channel: usize, log_time: i64, publish_time: i64, data: &[u8]) -> Result<(), BagError> {
+    pub fn write(
+        &mut self,
+        channel: usize,
+        log_time: i64,
+        publish_time: i64,
+        data: &[u8],
+    ) -> Result<(), BagError> {
         let ch = &mut self.channels[channel];
         ch.sequence = ch.sequence.wrapping_add(1);
         ch.info.message_count += 1;
-        let header = MessageHeader { channel_id: ch.mcap_id, sequence: ch.sequence, log_time: log_time.max(0) as u64, publish_time: publish_time.max(0) as u64 };
+        let header = MessageHeader {
+            channel_id: ch.mcap_id,
+            sequence: ch.sequence,
+            log_time: log_time.max(0) as u64,
+            publish_time: publish_time.max(0) as u64,
+        };
         self.mcap.write_to_known_channel(&header, data)?;
         self.count += 1;
         self.start_ns = self.start_ns.min(log_time);
@@ -155,7 +207,10 @@ impl BagWriter {
         let meta = self.metadata();
         let mut record = BTreeMap::new();
         record.insert("serialized_metadata".to_string(), meta.serialized());
-        self.mcap.write_metadata(&Metadata { name: "rosbag2".into(), metadata: record })?;
+        self.mcap.write_metadata(&Metadata {
+            name: "rosbag2".into(),
+            metadata: record,
+        })?;
         self.mcap.finish()?;
         self.write_metadata_yaml()?;
         Ok(meta)

@@ -8,7 +8,9 @@ use std::sync::OnceLock;
 pub struct Kill(pub Child);
 impl Drop for Kill {
     fn drop(&mut self) {
-        let _ = Command::new("kill").args(["-INT", &self.0.id().to_string()]).status();
+        let _ = Command::new("kill")
+            .args(["-INT", &self.0.id().to_string()])
+            .status();
         for _ in 0..100 {
             if let Ok(Some(_)) = self.0.try_wait() {
                 return;
@@ -25,7 +27,9 @@ pub fn root() -> PathBuf {
 }
 
 pub fn data() -> PathBuf {
-    std::env::var_os("NERFPUSH_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("data"))
+    std::env::var_os("NERFPUSH_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("data"))
 }
 
 pub fn nerfpush() -> PathBuf {
@@ -35,19 +39,41 @@ pub fn nerfpush() -> PathBuf {
 /// A node binary built beside `nerfpush` by `cargo build --bins` (tests/run does).
 pub fn bin(name: &str) -> PathBuf {
     let p = nerfpush().with_file_name(name);
-    assert!(p.exists(), "{} not built: cargo build --workspace --bins", p.display());
+    assert!(
+        p.exists(),
+        "{} not built: cargo build --workspace --bins",
+        p.display()
+    );
     p
 }
 
 /// `name ARGS` in ROS domain `domain`, as a user starts it.
 pub fn start(name: &str, args: &[&str], domain: u16) -> Kill {
-    Kill(Command::new(bin(name)).args(args).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).stdin(Stdio::null()).spawn().unwrap_or_else(|e| panic!("starting {name}: {e}")))
+    Kill(
+        Command::new(bin(name))
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("NERFPUSH_DATA", data())
+            .stdin(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {name}: {e}")),
+    )
 }
 
 /// `nerfpush ARGS`, its stdout; fails the test with its stderr if it fails.
 pub fn run(args: &[&str], domain: u16) -> String {
-    let out = Command::new(nerfpush()).args(args).env("ROS_DOMAIN_ID", domain.to_string()).env("NERFPUSH_DATA", data()).output().unwrap();
-    assert!(out.status.success(), "nerfpush {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(nerfpush())
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("NERFPUSH_DATA", data())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "nerfpush {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout).unwrap()
 }
 
@@ -56,11 +82,30 @@ pub fn run(args: &[&str], domain: u16) -> String {
 pub fn small_cube_nerf() -> &'static Path {
     static MODEL: OnceLock<PathBuf> = OnceLock::new();
     MODEL.get_or_init(|| {
-        let dir = nerfpush().parent().unwrap().parent().unwrap().join("test-fixtures/cube-nerf");
+        let dir = nerfpush()
+            .parent()
+            .unwrap()
+            .parent()
+            .unwrap()
+            .join("test-fixtures/cube-nerf");
         let (dataset, model) = (dir.join("dataset"), dir.join("model"));
         if !model.join("model.json").exists() {
             let _ = std::fs::remove_dir_all(&dir);
-            run(&["nerf", "render", "--object", "cube", "--out", dataset.to_str().unwrap(), "--views", "60", "--size", "128"], 0);
+            run(
+                &[
+                    "nerf",
+                    "render",
+                    "--object",
+                    "cube",
+                    "--out",
+                    dataset.to_str().unwrap(),
+                    "--views",
+                    "60",
+                    "--size",
+                    "128",
+                ],
+                0,
+            );
             let tmp = dir.join("model.partial");
             run(
                 &[

@@ -8,7 +8,8 @@ use rand::Rng;
 
 impl Nerf {
     pub(super) fn grid_threshold(&self) -> f32 {
-        let mean = self.grid.iter().map(|&v| v.min(1e6) as f64).sum::<f64>() / self.grid.len() as f64;
+        let mean =
+            self.grid.iter().map(|&v| v.min(1e6) as f64).sum::<f64>() / self.grid.len() as f64;
         (mean as f32).min(0.5)
     }
 
@@ -94,7 +95,9 @@ impl Nerf {
             }
             sizes.push(n);
         }
-        let Some(keep) = (0..sizes.len()).max_by_key(|&i| sizes[i]) else { return 0 };
+        let Some(keep) = (0..sizes.len()).max_by_key(|&i| sizes[i]) else {
+            return 0;
+        };
         let mut cleared = 0;
         for (c, v) in self.grid.iter_mut().enumerate() {
             if occupied[c] && label[c] != keep {
@@ -121,7 +124,14 @@ mod tests {
 
     #[test]
     fn floaters_apart_from_the_object_are_pruned() {
-        let config = ModelConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
+        let config = ModelConfig {
+            levels: 4,
+            log2_table_size: 10,
+            max_resolution: 32,
+            grid_resolution: 8,
+            hidden: 16,
+            ..Default::default()
+        };
         let mut nerf = Nerf::new(config, FrameMap::nerf_synthetic(), 0, &Device::Cpu).unwrap();
         let cell = |x: usize, y: usize, z: usize| x + 8 * (y + 8 * z);
         nerf.grid.iter_mut().for_each(|v| *v = 0.0);
@@ -134,15 +144,32 @@ mod tests {
         nerf.grid[cell(7, 0, 7)] = 50.0;
         nerf.grid[cell(7, 1, 7)] = 50.0;
         assert_eq!(nerf.prune_floaters(), 2);
-        assert_eq!((nerf.grid[cell(7, 0, 7)], nerf.grid[cell(7, 1, 7)]), (0.0, 0.0));
-        assert_eq!((nerf.grid[cell(3, 3, 3)], nerf.grid[cell(5, 5, 5)]), (50.0, 50.0));
+        assert_eq!(
+            (nerf.grid[cell(7, 0, 7)], nerf.grid[cell(7, 1, 7)]),
+            (0.0, 0.0)
+        );
+        assert_eq!(
+            (nerf.grid[cell(3, 3, 3)], nerf.grid[cell(5, 5, 5)]),
+            (50.0, 50.0)
+        );
         assert_eq!(nerf.prune_floaters(), 0);
     }
 
     #[test]
     fn space_outside_the_bound_sphere_stays_empty() {
-        let config = ModelConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
-        let frame = FrameMap { bound_radius: Some(1.0), aabb: [[-1.05; 3], [1.05; 3]], ..FrameMap::nerf_synthetic() };
+        let config = ModelConfig {
+            levels: 4,
+            log2_table_size: 10,
+            max_resolution: 32,
+            grid_resolution: 8,
+            hidden: 16,
+            ..Default::default()
+        };
+        let frame = FrameMap {
+            bound_radius: Some(1.0),
+            aabb: [[-1.05; 3], [1.05; 3]],
+            ..FrameMap::nerf_synthetic()
+        };
         let mut nerf = Nerf::new(config.clone(), frame, 0, &Device::Cpu).unwrap();
         let mut rng = rand::rngs::StdRng::seed_from_u64(1);
         nerf.update_grid(&mut rng).unwrap();
@@ -154,14 +181,23 @@ mod tests {
         // The cells cut by the sphere stay live, so nothing inside it is lost.
         let g = config.grid_resolution;
         let cut = (0..g * g * g).filter(|&c| !nerf.outside_bound[c]).count();
-        assert!(cut as f64 > (4.0 / 3.0 * std::f64::consts::PI) / 2.1f64.powi(3) * (g * g * g) as f64, "{cut}");
+        assert!(
+            cut as f64 > (4.0 / 3.0 * std::f64::consts::PI) / 2.1f64.powi(3) * (g * g * g) as f64,
+            "{cut}"
+        );
         // Without a bound, every cell is live.
         let free = Nerf::new(config.clone(), FrameMap::nerf_synthetic(), 0, &Device::Cpu).unwrap();
         assert!(free.outside_bound.iter().all(|&o| !o));
         // A bound that is no radius is refused.
         for r in [0.0, -1.0, f64::NAN] {
-            let bad = FrameMap { bound_radius: Some(r), ..FrameMap::nerf_synthetic() };
-            let err = Nerf::new(config.clone(), bad, 0, &Device::Cpu).err().expect("refused").to_string();
+            let bad = FrameMap {
+                bound_radius: Some(r),
+                ..FrameMap::nerf_synthetic()
+            };
+            let err = Nerf::new(config.clone(), bad, 0, &Device::Cpu)
+                .err()
+                .expect("refused")
+                .to_string();
             assert!(err.contains("bound_radius"), "{err}");
         }
     }

@@ -25,9 +25,21 @@ impl Nerf {
         ws: &mut fused::Workspace,
     ) -> Result<fused::StepLoss> {
         let (pos, inside) = (self.unit(pos), self.unit(inside));
-        let batch = fused::Batch { pos: &pos, dirs, composite, target, bg, alpha: alpha_gt, inside: &inside, photo };
+        let batch = fused::Batch {
+            pos: &pos,
+            dirs,
+            composite,
+            target,
+            bg,
+            alpha: alpha_gt,
+            inside: &inside,
+            photo,
+        };
         let guards: Vec<_> = self.vars().iter().map(|v| v.storage_and_layout()).collect();
-        let host: Vec<&[f32]> = guards.iter().map(|(s, l)| cpu_slice(s, l)).collect::<Result<_>>()?;
+        let host: Vec<&[f32]> = guards
+            .iter()
+            .map(|(s, l)| cpu_slice(s, l))
+            .collect::<Result<_>>()?;
         let encoder = self.encoder();
         let net = fused::Net {
             encoder: &encoder,
@@ -99,7 +111,8 @@ impl Nerf {
         if w.solid > 0.0 && !inside.is_empty() {
             // Solid objects: just behind where a ray turned opaque the density stays high, so the
             // inside, which no camera sees, slices as filled rather than as noise.
-            let logit = (self.density_head(inside)?.narrow(1, 0, 1)? + self.config.density_bias as f64)?;
+            let logit =
+                (self.density_head(inside)?.narrow(1, 0, 1)? + self.config.density_bias as f64)?;
             let short = (logit.neg()? + (SOLID_SIGMA.ln() as f64))?.relu()?;
             loss = (&loss + (short.sqr()?.mean_all()? * w.solid)?)?;
         }
@@ -118,7 +131,9 @@ mod tests {
     use std::sync::Arc;
 
     fn lcg(seed: &mut u64) -> f32 {
-        *seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        *seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
         ((*seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
     }
 
@@ -126,12 +141,30 @@ mod tests {
     /// loss term on, on a small network with a random hash table.
     #[test]
     fn the_fused_step_matches_candle_autograd() {
-        let config = ModelConfig { levels: 4, log2_table_size: 10, max_resolution: 64, hidden: 16, geo_features: 4, density_bias: 0.5, ..Default::default() };
+        let config = ModelConfig {
+            levels: 4,
+            log2_table_size: 10,
+            max_resolution: 64,
+            hidden: 16,
+            geo_features: 4,
+            density_bias: 0.5,
+            ..Default::default()
+        };
         let nerf = Nerf::new(config, FrameMap::nerf_synthetic(), 0, &Device::Cpu).unwrap();
-        let w = fused::LossWeights { alpha: 0.3, haze: 0.5, haze_dt: nerf.step_size(), solid: 0.2, photo: 0.7 };
+        let w = fused::LossWeights {
+            alpha: 0.3,
+            haze: 0.5,
+            haze_dt: nerf.step_size(),
+            solid: 0.2,
+            photo: 0.7,
+        };
         let mut seed = 7u64;
-        let table: Vec<f32> = (0..nerf.table.elem_count()).map(|_| lcg(&mut seed)).collect();
-        nerf.table.set(&Tensor::from_vec(table, nerf.table.shape(), &Device::Cpu).unwrap()).unwrap();
+        let table: Vec<f32> = (0..nerf.table.elem_count())
+            .map(|_| lcg(&mut seed))
+            .collect();
+        nerf.table
+            .set(&Tensor::from_vec(table, nerf.table.shape(), &Device::Cpu).unwrap())
+            .unwrap();
         // 12 rays of 1 to 9 samples each, in back-to-back ranges as march_until_opaque lays them out.
         let mut rays = Vec::new();
         let mut n = 0u32;
@@ -150,27 +183,64 @@ mod tests {
             })
             .collect();
         let deltas: Vec<f32> = (0..n).map(|_| 0.02 + 0.02 * lcg(&mut seed)).collect();
-        let composite = Composite { samples: Arc::new(RaySamples { rays, deltas }) };
+        let composite = Composite {
+            samples: Arc::new(RaySamples { rays, deltas }),
+        };
         let target: Vec<f32> = (0..36).map(|_| 0.5 + 0.5 * lcg(&mut seed)).collect();
         let bg: Vec<f32> = (0..36).map(|_| 0.5 + 0.5 * lcg(&mut seed)).collect();
         let alpha: Vec<f32> = (0..12).map(|k| [0.0, 1.0, 0.5][k % 3]).collect();
         let inside: Vec<f32> = (0..15).map(|_| lcg(&mut seed)).collect();
         let photo: Vec<f32> = (0..n).map(|_| 0.2 + 0.2 * lcg(&mut seed)).collect();
 
-        let (loss, mse) = nerf.graph_loss(&pos, &dirs, &composite, &target, &bg, &alpha, &inside, &photo, w).unwrap();
+        let (loss, mse) = nerf
+            .graph_loss(
+                &pos, &dirs, &composite, &target, &bg, &alpha, &inside, &photo, w,
+            )
+            .unwrap();
         let grads = loss.backward().unwrap();
         let mut ws = fused::Workspace::default();
-        let fused = nerf.fused_step(&pos, &dirs, &composite, &target, &bg, &alpha, &inside, &photo, w, &mut ws).unwrap();
+        let fused = nerf
+            .fused_step(
+                &pos, &dirs, &composite, &target, &bg, &alpha, &inside, &photo, w, &mut ws,
+            )
+            .unwrap();
         let total = loss.to_scalar::<f32>().unwrap() as f64;
-        assert!((fused.total - total).abs() <= 1e-5 * total.abs().max(1e-3), "loss {} vs {total}", fused.total);
-        assert!((fused.mse - mse).abs() <= 1e-6, "mse {} vs {mse}", fused.mse);
-        let ours = [&ws.grads.table, &ws.grads.w1, &ws.grads.w2, &ws.grads.c1, &ws.grads.c2, &ws.grads.c3];
+        assert!(
+            (fused.total - total).abs() <= 1e-5 * total.abs().max(1e-3),
+            "loss {} vs {total}",
+            fused.total
+        );
+        assert!(
+            (fused.mse - mse).abs() <= 1e-6,
+            "mse {} vs {mse}",
+            fused.mse
+        );
+        let ours = [
+            &ws.grads.table,
+            &ws.grads.w1,
+            &ws.grads.w2,
+            &ws.grads.c1,
+            &ws.grads.c2,
+            &ws.grads.c3,
+        ];
         for ((name, var), g) in Nerf::NAMES.iter().zip(nerf.vars()).zip(ours) {
-            let reference = grads.get(var).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            let reference = grads
+                .get(var)
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
             let scale = reference.iter().fold(0f32, |m, v| m.max(v.abs()));
             assert!(scale > 1e-6, "{name}: no gradient to compare");
-            let worst = reference.iter().zip(g.iter()).fold(0f32, |m, (a, b)| m.max((a - b).abs()));
-            assert!(worst <= 1e-4 * scale, "{name}: fused gradient off by {worst} (largest {scale})");
+            let worst = reference
+                .iter()
+                .zip(g.iter())
+                .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                worst <= 1e-4 * scale,
+                "{name}: fused gradient off by {worst} (largest {scale})"
+            );
         }
     }
 }

@@ -28,7 +28,12 @@ pub struct Opaque {
 }
 
 /// Ray-box intersection: the entry and exit distances, if any.
-pub fn ray_aabb(o: &Point3<f64>, d: &Vector3<f64>, lo: [f64; 3], hi: [f64; 3]) -> Option<(f64, f64)> {
+pub fn ray_aabb(
+    o: &Point3<f64>,
+    d: &Vector3<f64>,
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> Option<(f64, f64)> {
     let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
     for k in 0..3 {
         let inv = 1.0 / d[k];
@@ -44,7 +49,12 @@ impl Nerf {
     /// forward pass, and keep each ray's samples up to where its transmittance falls below `eps`: the
     /// samples behind an opaque surface carry no gradient and are never evaluated. Also returns, for
     /// each ray that became opaque, that sample and the ray's direction.
-    pub fn march_until_opaque(&self, rays: &[(Point3<f64>, Vector3<f64>)], jitter: Option<&mut rand::rngs::StdRng>, eps: f32) -> Result<(Marched, Vec<Opaque>)> {
+    pub fn march_until_opaque(
+        &self,
+        rays: &[(Point3<f64>, Vector3<f64>)],
+        jitter: Option<&mut rand::rngs::StdRng>,
+        eps: f32,
+    ) -> Result<(Marched, Vec<Opaque>)> {
         const ROUND: usize = 24;
         let dt = self.step_size() as f64;
         let thr = self.grid_threshold();
@@ -60,12 +70,28 @@ impl Nerf {
         let mut state: Vec<Ray> = rays
             .iter()
             .map(|(o, d)| match ray_aabb(o, d, lo, hi) {
-                Some((t0, t1)) => Ray { t: t0, t1, trans: 1.0, active: true, kept: Vec::new(), opaque: None },
-                None => Ray { t: 0.0, t1: 0.0, trans: 1.0, active: false, kept: Vec::new(), opaque: None },
+                Some((t0, t1)) => Ray {
+                    t: t0,
+                    t1,
+                    trans: 1.0,
+                    active: true,
+                    kept: Vec::new(),
+                    opaque: None,
+                },
+                None => Ray {
+                    t: 0.0,
+                    t1: 0.0,
+                    trans: 1.0,
+                    active: false,
+                    kept: Vec::new(),
+                    opaque: None,
+                },
             })
             .collect();
         match jitter {
-            Some(rng) => state.iter_mut().for_each(|r| r.t += rng.random::<f64>() * dt),
+            Some(rng) => state
+                .iter_mut()
+                .for_each(|r| r.t += rng.random::<f64>() * dt),
             None => state.iter_mut().for_each(|r| r.t += 0.5 * dt),
         }
         loop {
@@ -103,7 +129,11 @@ impl Nerf {
                         r.trans *= (-sigma[k] * dt as f32).exp();
                         if r.trans < eps {
                             r.active = false;
-                            r.opaque = Some(Opaque { at: *q, dir: [d.x as f32, d.y as f32, d.z as f32], ray: i });
+                            r.opaque = Some(Opaque {
+                                at: *q,
+                                dir: [d.x as f32, d.y as f32, d.z as f32],
+                                ray: i,
+                            });
                         }
                     }
                     k += 1;
@@ -111,13 +141,23 @@ impl Nerf {
             }
         }
         let total: usize = state.iter().map(|r| r.kept.len()).sum();
-        let mut m = Marched { pos: Vec::with_capacity(3 * total), dirs: Vec::with_capacity(3 * total), samples: RaySamples { rays: Vec::with_capacity(rays.len()), deltas: vec![dt as f32; total] } };
+        let mut m = Marched {
+            pos: Vec::with_capacity(3 * total),
+            dirs: Vec::with_capacity(3 * total),
+            samples: RaySamples {
+                rays: Vec::with_capacity(rays.len()),
+                deltas: vec![dt as f32; total],
+            },
+        };
         let mut opaque = Vec::new();
         for (r, (_, d)) in state.iter().zip(rays) {
-            m.samples.rays.push((m.pos.len() as u32 / 3, r.kept.len() as u32));
+            m.samples
+                .rays
+                .push((m.pos.len() as u32 / 3, r.kept.len() as u32));
             for q in &r.kept {
                 m.pos.extend_from_slice(q);
-                m.dirs.extend_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+                m.dirs
+                    .extend_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
             }
             opaque.extend(r.opaque);
         }
@@ -130,7 +170,10 @@ impl Nerf {
         for chunk in rays.chunks(1 << 13) {
             let (m, _) = self.march_until_opaque(chunk, None, 1e-4)?;
             let (sigma, rgb) = self.query(&m.pos, &m.dirs)?;
-            let comp = Composite { samples: Arc::new(m.samples) }.forward_slice(&sigma, &rgb);
+            let comp = Composite {
+                samples: Arc::new(m.samples),
+            }
+            .forward_slice(&sigma, &rgb);
             out.extend(comp.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]));
         }
         Ok(out)
@@ -138,7 +181,20 @@ impl Nerf {
 
     /// A whole image over a background colour.
     pub fn render_image(&self, cam: &Camera, background: [f32; 3]) -> Result<Vec<[f32; 3]>> {
-        let rays: Vec<_> = (0..cam.height).flat_map(|v| (0..cam.width).map(move |u| (u, v))).map(|(u, v)| (cam.origin, cam.ray_dir(u as f64 + 0.5, v as f64 + 0.5))).collect();
-        Ok(self.render_rays(&rays)?.into_iter().map(|c| [c[0] + (1.0 - c[3]) * background[0], c[1] + (1.0 - c[3]) * background[1], c[2] + (1.0 - c[3]) * background[2]]).collect())
+        let rays: Vec<_> = (0..cam.height)
+            .flat_map(|v| (0..cam.width).map(move |u| (u, v)))
+            .map(|(u, v)| (cam.origin, cam.ray_dir(u as f64 + 0.5, v as f64 + 0.5)))
+            .collect();
+        Ok(self
+            .render_rays(&rays)?
+            .into_iter()
+            .map(|c| {
+                [
+                    c[0] + (1.0 - c[3]) * background[0],
+                    c[1] + (1.0 - c[3]) * background[1],
+                    c[2] + (1.0 - c[3]) * background[2],
+                ]
+            })
+            .collect())
     }
 }

@@ -51,10 +51,19 @@ impl Default for ModelConfig {
 impl ModelConfig {
     pub fn validate(&self) -> Result<()> {
         let c = self;
-        if !(1..=32).contains(&c.levels) || !(1..=8).contains(&c.features_per_level) || !(8..=24).contains(&c.log2_table_size) {
+        if !(1..=32).contains(&c.levels)
+            || !(1..=8).contains(&c.features_per_level)
+            || !(8..=24).contains(&c.log2_table_size)
+        {
             bail!("config: levels 1..32, features_per_level 1..8 and log2_table_size 8..24 (got {}, {}, {})", c.levels, c.features_per_level, c.log2_table_size);
         }
-        if c.base_resolution < 2 || c.max_resolution < c.base_resolution || c.hidden == 0 || c.geo_features < 1 || c.grid_resolution < 4 || c.steps_per_diagonal < 8 {
+        if c.base_resolution < 2
+            || c.max_resolution < c.base_resolution
+            || c.hidden == 0
+            || c.geo_features < 1
+            || c.grid_resolution < 4
+            || c.steps_per_diagonal < 8
+        {
             bail!("config: resolutions, hidden width, geo features, grid resolution or steps out of range: {c:?}");
         }
         Ok(())
@@ -112,22 +121,39 @@ impl Nerf {
         frame.check()?;
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let t = 1usize << config.log2_table_size;
-        let lv = levels(config.levels, config.base_resolution, config.max_resolution, t);
+        let lv = levels(
+            config.levels,
+            config.base_resolution,
+            config.max_resolution,
+            t,
+        );
         let enc = config.levels * config.features_per_level;
         let (h, g) = (config.hidden, config.geo_features);
         let var = |data: Vec<f32>, shape: (usize, usize)| Var::from_vec(data, shape, device);
-        let table = var(uniform(&mut rng, config.levels * t * config.features_per_level, 1e-4), (config.levels * t, config.features_per_level))?;
+        let table = var(
+            uniform(
+                &mut rng,
+                config.levels * t * config.features_per_level,
+                1e-4,
+            ),
+            (config.levels * t, config.features_per_level),
+        )?;
         let kaiming = |fan_in: usize| (6.0 / fan_in as f32).sqrt();
         let dw1 = var(uniform(&mut rng, enc * h, kaiming(enc)), (enc, h))?;
         let dw2 = var(uniform(&mut rng, h * g, kaiming(h) * 0.5), (h, g))?;
-        let cw1 = var(uniform(&mut rng, (g + 16) * h, kaiming(g + 16)), (g + 16, h))?;
+        let cw1 = var(
+            uniform(&mut rng, (g + 16) * h, kaiming(g + 16)),
+            (g + 16, h),
+        )?;
         let cw2 = var(uniform(&mut rng, h * h, kaiming(h)), (h, h))?;
         let cw3 = var(uniform(&mut rng, h * 3, kaiming(h) * 0.5), (h, 3))?;
         let g = config.grid_resolution;
         let [lo, hi] = frame.aabb;
         let outside_bound: Vec<bool> = (0..g * g * g)
             .map(|c| {
-                let Some(r) = frame.bound_radius else { return false };
+                let Some(r) = frame.bound_radius else {
+                    return false;
+                };
                 let (mut d2, mut h2) = (0.0, 0.0);
                 for (k, i) in [c % g, c / g % g, c / (g * g)].into_iter().enumerate() {
                     let size = (hi[k] - lo[k]) / g as f64;
@@ -137,23 +163,58 @@ impl Nerf {
                 d2.sqrt() - h2.sqrt() > r
             })
             .collect();
-        let grid = outside_bound.iter().map(|&out| if out { 0.0 } else { f32::MAX }).collect();
-        Ok(Nerf { levels: Arc::new(lv), table, dw1, dw2, cw1, cw2, cw3, grid, outside_bound, frame, config, device: device.clone() })
+        let grid = outside_bound
+            .iter()
+            .map(|&out| if out { 0.0 } else { f32::MAX })
+            .collect();
+        Ok(Nerf {
+            levels: Arc::new(lv),
+            table,
+            dw1,
+            dw2,
+            cw1,
+            cw2,
+            cw3,
+            grid,
+            outside_bound,
+            frame,
+            config,
+            device: device.clone(),
+        })
     }
 
     pub(super) fn encoder(&self) -> HashEncode {
-        HashEncode { levels: self.levels.clone(), table_size: 1 << self.config.log2_table_size, features: self.config.features_per_level }
+        HashEncode {
+            levels: self.levels.clone(),
+            table_size: 1 << self.config.log2_table_size,
+            features: self.config.features_per_level,
+        }
     }
 
     pub(super) fn vars(&self) -> [&Var; 6] {
-        [&self.table, &self.dw1, &self.dw2, &self.cw1, &self.cw2, &self.cw3]
+        [
+            &self.table,
+            &self.dw1,
+            &self.dw2,
+            &self.cw1,
+            &self.cw2,
+            &self.cw3,
+        ]
     }
 
-    pub(super) const NAMES: [&'static str; 6] = ["hash_table", "density.w1", "density.w2", "color.w1", "color.w2", "color.w3"];
+    pub(super) const NAMES: [&'static str; 6] = [
+        "hash_table",
+        "density.w1",
+        "density.w2",
+        "color.w1",
+        "color.w2",
+        "color.w3",
+    ];
 
     pub fn step_size(&self) -> f32 {
         let [lo, hi] = self.frame.aabb;
-        let diag = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+        let diag =
+            ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
         (diag / self.config.steps_per_diagonal as f64) as f32
     }
 
@@ -176,21 +237,33 @@ impl Nerf {
         let n = pos.len() / 3;
         let p = Tensor::from_vec(self.unit(pos), (n, 3), &self.device)?;
         let enc = p.apply_op2(self.table.as_tensor(), self.encoder())?;
-        Ok(enc.matmul(self.dw1.as_tensor())?.relu()?.matmul(self.dw2.as_tensor())?)
+        Ok(enc
+            .matmul(self.dw1.as_tensor())?
+            .relu()?
+            .matmul(self.dw2.as_tensor())?)
     }
 
     pub(super) fn sigma_of(&self, head: &Tensor) -> Result<Tensor> {
         // exp, with the logit clamped so neither it nor its gradient overflows.
-        Ok((head.narrow(1, 0, 1)? + self.config.density_bias as f64)?.clamp(-15f32, 15f32)?.exp()?.squeeze(1)?)
+        Ok((head.narrow(1, 0, 1)? + self.config.density_bias as f64)?
+            .clamp(-15f32, 15f32)?
+            .exp()?
+            .squeeze(1)?)
     }
 
     pub(super) fn rgb_of(&self, head: &Tensor, dirs: &[f32]) -> Result<Tensor> {
         let n = dirs.len() / 3;
         let mut sh = vec![0f32; n * 16];
-        sh.par_chunks_mut(16).zip(dirs.par_chunks(3)).for_each(|(o, d)| sh4([d[0], d[1], d[2]], o));
+        sh.par_chunks_mut(16)
+            .zip(dirs.par_chunks(3))
+            .for_each(|(o, d)| sh4([d[0], d[1], d[2]], o));
         let sh = Tensor::from_vec(sh, (n, 16), &self.device)?;
         let x = Tensor::cat(&[head, &sh], 1)?;
-        let h = x.matmul(self.cw1.as_tensor())?.relu()?.matmul(self.cw2.as_tensor())?.relu()?;
+        let h = x
+            .matmul(self.cw1.as_tensor())?
+            .relu()?
+            .matmul(self.cw2.as_tensor())?
+            .relu()?;
         let logits = h.matmul(self.cw3.as_tensor())?;
         // sigmoid(x) = (tanh(x / 2) + 1) / 2
         Ok((((logits * 0.5)?.tanh()? + 1.0)? * 0.5)?)
@@ -200,7 +273,10 @@ impl Nerf {
     pub fn encode(&self, pos: &[f32]) -> Result<Vec<f32>> {
         let n = pos.len() / 3;
         let mut out = vec![0f32; n * self.config.levels * self.config.features_per_level];
-        with_host(&self.table, |table| self.encoder().forward_slice(&self.unit(pos), table, &mut out))?;
+        with_host(&self.table, |table| {
+            self.encoder()
+                .forward_slice(&self.unit(pos), table, &mut out)
+        })?;
         Ok(out)
     }
 
@@ -217,7 +293,13 @@ impl Nerf {
                 for chunk in pos.chunks(3 * (1 << 16)) {
                     enc.resize(chunk.len() / 3 * enc_dim, 0.0);
                     encoder.forward_slice(&self.unit(chunk), table, &mut enc);
-                    out.extend(crate::ops::density_mlp(&enc, enc_dim, w1, &w2, self.config.density_bias));
+                    out.extend(crate::ops::density_mlp(
+                        &enc,
+                        enc_dim,
+                        w1,
+                        &w2,
+                        self.config.density_bias,
+                    ));
                 }
             })
         })??;
@@ -229,8 +311,16 @@ impl Nerf {
     /// cells are evaluated.
     pub fn rendered_density(&self, pos: &[f32]) -> Result<Vec<f32>> {
         let thr = self.grid_threshold();
-        let occupied: Vec<usize> = (0..pos.len() / 3).filter(|&i| self.cell_of([pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]]).is_some_and(|c| self.grid[c] > thr)).collect();
-        let pts: Vec<f32> = occupied.iter().flat_map(|&i| [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]]).collect();
+        let occupied: Vec<usize> = (0..pos.len() / 3)
+            .filter(|&i| {
+                self.cell_of([pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]])
+                    .is_some_and(|c| self.grid[c] > thr)
+            })
+            .collect();
+        let pts: Vec<f32> = occupied
+            .iter()
+            .flat_map(|&i| [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]])
+            .collect();
         let sigma = self.density(&pts)?;
         let mut out = vec![0f32; pos.len() / 3];
         for (&i, s) in occupied.iter().zip(sigma) {
@@ -252,7 +342,10 @@ impl Nerf {
 }
 
 /// A contiguous f32 CPU tensor's values, from its storage guard.
-pub(super) fn cpu_slice<'a>(storage: &'a candle_core::Storage, layout: &candle_core::Layout) -> Result<&'a [f32]> {
+pub(super) fn cpu_slice<'a>(
+    storage: &'a candle_core::Storage,
+    layout: &candle_core::Layout,
+) -> Result<&'a [f32]> {
     match (storage, layout.contiguous_offsets()) {
         (candle_core::Storage::Cpu(cpu), Some((a, b))) => Ok(&cpu.as_slice::<f32>()?[a..b]),
         _ => bail!("the fused training step needs contiguous f32 tensors on the CPU"),
@@ -263,7 +356,9 @@ pub(super) fn cpu_slice<'a>(storage: &'a candle_core::Storage, layout: &candle_c
 pub(super) fn with_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     {
         let (storage, layout) = t.storage_and_layout();
-        if let (candle_core::Storage::Cpu(cpu), Some((a, b))) = (&*storage, layout.contiguous_offsets()) {
+        if let (candle_core::Storage::Cpu(cpu), Some((a, b))) =
+            (&*storage, layout.contiguous_offsets())
+        {
             return Ok(f(&cpu.as_slice::<f32>()?[a..b]));
         }
     }

@@ -11,11 +11,16 @@ const ADAM_EPS: f32 = 1e-15;
 
 /// One Adam update of parameters `p` with moments `m`, `v`, gradient `g` and bias corrections `c1`, `c2`.
 fn adam_update(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], lr: f32, c1: f32, c2: f32) {
-    p.par_iter_mut().zip(m.par_iter_mut()).zip(v.par_iter_mut()).zip(g.par_iter()).with_min_len(4096).for_each(|(((p, m), v), g)| {
-        *m = ADAM_B1 * *m + (1.0 - ADAM_B1) * g;
-        *v = ADAM_B2 * *v + (1.0 - ADAM_B2) * g * g;
-        *p -= lr * (*m / c1) / ((*v / c2).sqrt() + ADAM_EPS);
-    });
+    p.par_iter_mut()
+        .zip(m.par_iter_mut())
+        .zip(v.par_iter_mut())
+        .zip(g.par_iter())
+        .with_min_len(4096)
+        .for_each(|(((p, m), v), g)| {
+            *m = ADAM_B1 * *m + (1.0 - ADAM_B1) * g;
+            *v = ADAM_B2 * *v + (1.0 - ADAM_B2) * g * g;
+            *p -= lr * (*m / c1) / ((*v / c2).sqrt() + ADAM_EPS);
+        });
 }
 
 /// Adam with bias correction (Kingma and Ba); eps 1e-15 and betas (0.9, 0.99) as Instant-NGP uses.
@@ -27,7 +32,12 @@ pub(super) struct Adam {
 }
 
 impl Adam {
-    pub(super) fn step(&mut self, vars: &[&Var], grads: &candle_core::backprop::GradStore, lr: f64) -> Result<()> {
+    pub(super) fn step(
+        &mut self,
+        vars: &[&Var],
+        grads: &candle_core::backprop::GradStore,
+        lr: f64,
+    ) -> Result<()> {
         self.t += 1;
         let (c1, c2) = (1.0 - ADAM_B1.powi(self.t), 1.0 - ADAM_B2.powi(self.t));
         for (i, var) in vars.iter().enumerate() {
@@ -38,14 +48,27 @@ impl Adam {
                 self.m.push(vec![0.0; p.len()]);
                 self.v.push(vec![0.0; p.len()]);
             }
-            adam_update(&mut p, &mut self.m[i], &mut self.v[i], &g, lr as f32, c1, c2);
+            adam_update(
+                &mut p,
+                &mut self.m[i],
+                &mut self.v[i],
+                &g,
+                lr as f32,
+                c1,
+                c2,
+            );
             var.set(&Tensor::from_vec(p, var.shape(), var.device())?)?;
         }
         Ok(())
     }
 
     /// The same update on each parameter's storage in place, from gradients in host vectors.
-    pub(super) fn step_in_place(&mut self, vars: &[&Var], grads: [&[f32]; 6], lr: f64) -> Result<()> {
+    pub(super) fn step_in_place(
+        &mut self,
+        vars: &[&Var],
+        grads: [&[f32]; 6],
+        lr: f64,
+    ) -> Result<()> {
         self.t += 1;
         let (c1, c2) = (1.0 - ADAM_B1.powi(self.t), 1.0 - ADAM_B2.powi(self.t));
         for (i, (var, g)) in vars.iter().zip(grads).enumerate() {
@@ -53,7 +76,14 @@ impl Adam {
                 self.m.push(vec![0.0; g.len()]);
                 self.v.push(vec![0.0; g.len()]);
             }
-            let op = AdamInPlace { grad: g, m: std::cell::RefCell::new(&mut self.m[i]), v: std::cell::RefCell::new(&mut self.v[i]), lr: lr as f32, c1, c2 };
+            let op = AdamInPlace {
+                grad: g,
+                m: std::cell::RefCell::new(&mut self.m[i]),
+                v: std::cell::RefCell::new(&mut self.v[i]),
+                lr: lr as f32,
+                c1,
+                c2,
+            };
             var.inplace_op1(&op)?;
         }
         Ok(())
@@ -75,13 +105,29 @@ impl candle_core::InplaceOp1 for AdamInPlace<'_> {
         "adam"
     }
 
-    fn cpu_fwd(&self, storage: &mut candle_core::CpuStorage, layout: &candle_core::Layout) -> candle_core::Result<()> {
-        let candle_core::CpuStorage::F32(data) = storage else { return Err(candle_core::Error::Msg("adam: parameters must be f32".into())) };
-        let Some((a, b)) = layout.contiguous_offsets() else { return Err(candle_core::Error::Msg("adam: parameters must be contiguous".into())) };
+    fn cpu_fwd(
+        &self,
+        storage: &mut candle_core::CpuStorage,
+        layout: &candle_core::Layout,
+    ) -> candle_core::Result<()> {
+        let candle_core::CpuStorage::F32(data) = storage else {
+            return Err(candle_core::Error::Msg(
+                "adam: parameters must be f32".into(),
+            ));
+        };
+        let Some((a, b)) = layout.contiguous_offsets() else {
+            return Err(candle_core::Error::Msg(
+                "adam: parameters must be contiguous".into(),
+            ));
+        };
         let p = &mut data[a..b];
         let (mut m, mut v) = (self.m.borrow_mut(), self.v.borrow_mut());
         if p.len() != self.grad.len() || m.len() != p.len() {
-            return Err(candle_core::Error::Msg(format!("adam: {} parameters, {} gradients", p.len(), self.grad.len())));
+            return Err(candle_core::Error::Msg(format!(
+                "adam: {} parameters, {} gradients",
+                p.len(),
+                self.grad.len()
+            )));
         }
         adam_update(p, &mut m, &mut v, self.grad, self.lr, self.c1, self.c2);
         Ok(())

@@ -70,7 +70,18 @@ impl Default for FlatConfig {
 
 impl From<NerfConfig> for FlatConfig {
     fn from(c: NerfConfig) -> Self {
-        let ModelConfig { levels, features_per_level, log2_table_size, base_resolution, max_resolution, hidden, geo_features, grid_resolution, steps_per_diagonal, density_bias } = c.model;
+        let ModelConfig {
+            levels,
+            features_per_level,
+            log2_table_size,
+            base_resolution,
+            max_resolution,
+            hidden,
+            geo_features,
+            grid_resolution,
+            steps_per_diagonal,
+            density_bias,
+        } = c.model;
         let TrainConfig {
             target_samples,
             solid_prior_weight,
@@ -148,7 +159,18 @@ impl From<FlatConfig> for NerfConfig {
             seed,
         } = f;
         NerfConfig {
-            model: ModelConfig { levels, features_per_level, log2_table_size, base_resolution, max_resolution, hidden, geo_features, grid_resolution, steps_per_diagonal, density_bias },
+            model: ModelConfig {
+                levels,
+                features_per_level,
+                log2_table_size,
+                base_resolution,
+                max_resolution,
+                hidden,
+                geo_features,
+                grid_resolution,
+                steps_per_diagonal,
+                density_bias,
+            },
             train: TrainConfig {
                 target_samples,
                 solid_prior_weight,
@@ -185,43 +207,95 @@ pub struct Sidecar {
 
 impl Nerf {
     pub fn save(&self, dir: &Path, sidecar: &Sidecar) -> Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating model directory {}", dir.display()))?;
-        let mut tensors: Vec<(String, Tensor)> = Self::NAMES.iter().zip(self.vars()).map(|(n, v)| (n.to_string(), v.as_tensor().clone())).collect();
-        tensors.push(("occupancy_grid".into(), Tensor::from_vec(self.grid.clone(), self.grid.len(), &self.device)?));
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating model directory {}", dir.display()))?;
+        let mut tensors: Vec<(String, Tensor)> = Self::NAMES
+            .iter()
+            .zip(self.vars())
+            .map(|(n, v)| (n.to_string(), v.as_tensor().clone()))
+            .collect();
+        tensors.push((
+            "occupancy_grid".into(),
+            Tensor::from_vec(self.grid.clone(), self.grid.len(), &self.device)?,
+        ));
         let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
         let weights = dir.join(WEIGHTS_FILE);
-        candle_core::safetensors::save(&map, &weights).with_context(|| format!("writing {}", weights.display()))?;
+        candle_core::safetensors::save(&map, &weights)
+            .with_context(|| format!("writing {}", weights.display()))?;
         let side = dir.join(SIDECAR_FILE);
-        std::fs::write(&side, serde_json::to_string_pretty(sidecar)?).with_context(|| format!("writing {}", side.display()))?;
+        std::fs::write(&side, serde_json::to_string_pretty(sidecar)?)
+            .with_context(|| format!("writing {}", side.display()))?;
         Ok(())
     }
 
     pub fn load(dir: &Path, device: &Device) -> Result<(Nerf, Sidecar)> {
         let side_path = dir.join(SIDECAR_FILE);
-        let text = std::fs::read_to_string(&side_path).with_context(|| format!("reading {} (is --model a directory written by `nerfpush nerf train`?)", side_path.display()))?;
-        let sidecar: Sidecar = serde_json::from_str(&text).with_context(|| format!("{} is not a valid model sidecar", side_path.display()))?;
+        let text = std::fs::read_to_string(&side_path).with_context(|| {
+            format!(
+                "reading {} (is --model a directory written by `nerfpush nerf train`?)",
+                side_path.display()
+            )
+        })?;
+        let sidecar: Sidecar = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a valid model sidecar", side_path.display()))?;
         if sidecar.format != FORMAT {
-            bail!("{}: format {:?}, this build reads {FORMAT:?}", side_path.display(), sidecar.format);
+            bail!(
+                "{}: format {:?}, this build reads {FORMAT:?}",
+                side_path.display(),
+                sidecar.format
+            );
         }
         let config = &sidecar.config;
-        let mut nerf = config.validate().and_then(|()| Nerf::new(config.model.clone(), sidecar.frame.clone(), config.train.seed, device)).with_context(|| format!("in {}", side_path.display()))?;
+        let mut nerf = config
+            .validate()
+            .and_then(|()| {
+                Nerf::new(
+                    config.model.clone(),
+                    sidecar.frame.clone(),
+                    config.train.seed,
+                    device,
+                )
+            })
+            .with_context(|| format!("in {}", side_path.display()))?;
         let weights = dir.join(WEIGHTS_FILE);
-        let map = candle_core::safetensors::load(&weights, device).with_context(|| format!("reading weights {} (missing or corrupt)", weights.display()))?;
+        let map = candle_core::safetensors::load(&weights, device).with_context(|| {
+            format!("reading weights {} (missing or corrupt)", weights.display())
+        })?;
         for (name, var) in Self::NAMES.iter().zip(nerf.vars()) {
-            let t = map.get(*name).with_context(|| format!("{}: no tensor {name:?}", weights.display()))?;
+            let t = map
+                .get(*name)
+                .with_context(|| format!("{}: no tensor {name:?}", weights.display()))?;
             if t.dims() != var.dims() || t.dtype() != DType::F32 {
-                bail!("{}: tensor {name:?} is {:?} {:?}, the sidecar's config needs {:?} f32", weights.display(), t.dims(), t.dtype(), var.dims());
+                bail!(
+                    "{}: tensor {name:?} is {:?} {:?}, the sidecar's config needs {:?} f32",
+                    weights.display(),
+                    t.dims(),
+                    t.dtype(),
+                    var.dims()
+                );
             }
             let v = t.flatten_all()?.to_vec1::<f32>()?;
             if v.iter().any(|x| !x.is_finite()) {
-                bail!("{}: tensor {name:?} has non-finite values", weights.display());
+                bail!(
+                    "{}: tensor {name:?} has non-finite values",
+                    weights.display()
+                );
             }
             var.set(t)?;
         }
-        let grid = map.get("occupancy_grid").with_context(|| format!("{}: no occupancy_grid", weights.display()))?;
-        let grid = grid.to_vec1::<f32>().with_context(|| format!("{}: bad occupancy_grid", weights.display()))?;
+        let grid = map
+            .get("occupancy_grid")
+            .with_context(|| format!("{}: no occupancy_grid", weights.display()))?;
+        let grid = grid
+            .to_vec1::<f32>()
+            .with_context(|| format!("{}: bad occupancy_grid", weights.display()))?;
         if grid.len() != nerf.grid.len() {
-            bail!("{}: occupancy grid has {} cells, expected {}", weights.display(), grid.len(), nerf.grid.len());
+            bail!(
+                "{}: occupancy grid has {} cells, expected {}",
+                weights.display(),
+                grid.len(),
+                nerf.grid.len()
+            );
         }
         nerf.grid = grid;
         Ok((nerf, sidecar))
@@ -273,8 +347,22 @@ mod tests {
         assert_eq!(serde_json::to_string(&c).unwrap(), old);
         // Keys left out take the defaults; unknown keys are refused, as before.
         let partial: NerfConfig = serde_json::from_str(r#"{"levels": 8, "steps": 10}"#).unwrap();
-        assert_eq!(partial, NerfConfig { model: ModelConfig { levels: 8, ..Default::default() }, train: TrainConfig { steps: 10, ..Default::default() } });
-        let err = serde_json::from_str::<NerfConfig>(r#"{"levels": 8, "alpha_wieght": 0.1}"#).unwrap_err().to_string();
+        assert_eq!(
+            partial,
+            NerfConfig {
+                model: ModelConfig {
+                    levels: 8,
+                    ..Default::default()
+                },
+                train: TrainConfig {
+                    steps: 10,
+                    ..Default::default()
+                }
+            }
+        );
+        let err = serde_json::from_str::<NerfConfig>(r#"{"levels": 8, "alpha_wieght": 0.1}"#)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("alpha_wieght"), "{err}");
     }
 }

@@ -64,7 +64,13 @@ impl VisualHull {
                             let (i, n) = if axis == 0 { (x, w) } else { (y, h) };
                             let lo = i.saturating_sub(erode);
                             let hi = (i + erode).min(n - 1);
-                            mask[y * w + x] = (lo..=hi).all(|j| if axis == 0 { src[y * w + j] } else { src[j * w + x] });
+                            mask[y * w + x] = (lo..=hi).all(|j| {
+                                if axis == 0 {
+                                    src[y * w + j]
+                                } else {
+                                    src[j * w + x]
+                                }
+                            });
                         }
                     }
                 }
@@ -77,7 +83,11 @@ impl VisualHull {
     pub fn contains(&self, p: [f32; 3]) -> bool {
         let p = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
         self.views.iter().all(|(cam, mask)| match cam.project(&p) {
-            Some((u, v, _)) if u >= 0.0 && v >= 0.0 && u < cam.width as f64 && v < cam.height as f64 => mask[v as usize * cam.width as usize + u as usize],
+            Some((u, v, _))
+                if u >= 0.0 && v >= 0.0 && u < cam.width as f64 && v < cam.height as f64 =>
+            {
+                mask[v as usize * cam.width as usize + u as usize]
+            }
             _ => true,
         })
     }
@@ -122,18 +132,39 @@ impl DepthHull {
             }
             views.push((cam.clone(), stride, depth));
         }
-        Ok(DepthHull::from_depths(views, margin, nerf.frame.aabb, nerf.config.grid_resolution))
+        Ok(DepthHull::from_depths(
+            views,
+            margin,
+            nerf.frame.aabb,
+            nerf.config.grid_resolution,
+        ))
     }
 
     /// From depth maps (distance along each pixel's ray; infinite where the ray meets nothing), one
     /// per camera, each sampled every `stride` pixels; the cells to draw points from are those of a
     /// `g`^3 grid over `aabb`.
-    pub fn from_depths(views: Vec<(Camera, usize, Vec<f32>)>, margin: f32, aabb: [[f64; 3]; 2], g: usize) -> DepthHull {
+    pub fn from_depths(
+        views: Vec<(Camera, usize, Vec<f32>)>,
+        margin: f32,
+        aabb: [[f64; 3]; 2],
+        g: usize,
+    ) -> DepthHull {
         let [lo, hi] = aabb;
         let cell = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / g as f64) as f32);
-        let mut hull = DepthHull { views, margin, cells: Vec::new(), cell };
-        let corners: Vec<[f32; 3]> = (0..g * g * g).map(|i| [i % g, (i / g) % g, i / (g * g)]).map(|c| [0, 1, 2].map(|k| lo[k] as f32 + c[k] as f32 * cell[k])).collect();
-        hull.cells = corners.into_par_iter().filter(|c| hull.contains([0, 1, 2].map(|k| c[k] + 0.5 * cell[k]))).collect();
+        let mut hull = DepthHull {
+            views,
+            margin,
+            cells: Vec::new(),
+            cell,
+        };
+        let corners: Vec<[f32; 3]> = (0..g * g * g)
+            .map(|i| [i % g, (i / g) % g, i / (g * g)])
+            .map(|c| [0, 1, 2].map(|k| lo[k] as f32 + c[k] as f32 * cell[k]))
+            .collect();
+        hull.cells = corners
+            .into_par_iter()
+            .filter(|c| hull.contains([0, 1, 2].map(|k| c[k] + 0.5 * cell[k])))
+            .collect();
         hull
     }
 
@@ -155,14 +186,18 @@ impl DepthHull {
 
     pub fn contains(&self, p: [f32; 3]) -> bool {
         let q = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        self.views.iter().all(|(cam, stride, depth)| match cam.project(&q) {
-            Some((u, v, _)) if u >= 0.0 && v >= 0.0 && u < cam.width as f64 && v < cam.height as f64 => {
-                let ws = (cam.width as usize).div_ceil(*stride);
-                let d = depth[(v as usize / stride) * ws + u as usize / stride];
-                (q - cam.origin).norm() as f32 > d + self.margin
-            }
-            _ => true,
-        })
+        self.views
+            .iter()
+            .all(|(cam, stride, depth)| match cam.project(&q) {
+                Some((u, v, _))
+                    if u >= 0.0 && v >= 0.0 && u < cam.width as f64 && v < cam.height as f64 =>
+                {
+                    let ws = (cam.width as usize).div_ceil(*stride);
+                    let d = depth[(v as usize / stride) * ws + u as usize / stride];
+                    (q - cam.origin).norm() as f32 > d + self.margin
+                }
+                _ => true,
+            })
     }
 }
 
@@ -183,12 +218,21 @@ impl PhotoConsistency {
 
     pub fn new(data: &Dataset) -> PhotoConsistency {
         let centre = Point3::origin();
-        let dirs: Vec<Vector3<f64>> = data.cameras.iter().map(|c| (c.origin - centre).normalize()).collect();
+        let dirs: Vec<Vector3<f64>> = data
+            .cameras
+            .iter()
+            .map(|c| (c.origin - centre).normalize())
+            .collect();
         let neighbours = dirs
             .iter()
             .enumerate()
             .map(|(i, d)| {
-                let mut by: Vec<(f64, usize)> = dirs.iter().enumerate().filter(|&(j, _)| j != i).map(|(j, e)| (-d.dot(e), j)).collect();
+                let mut by: Vec<(f64, usize)> = dirs
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != i)
+                    .map(|(j, e)| (-d.dot(e), j))
+                    .collect();
                 by.sort_by(|a, b| a.0.total_cmp(&b.0));
                 by.iter().take(Self::VIEWS).map(|&(_, j)| j).collect()
             })
@@ -219,7 +263,8 @@ impl PhotoConsistency {
                                 }
                             }
                         }
-                        out[(y * w + x) as usize] = [acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n];
+                        out[(y * w + x) as usize] =
+                            [acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n];
                     }
                 }
                 out
@@ -240,8 +285,15 @@ impl PhotoConsistency {
         let w = cam.width as usize;
         let img = &self.images[view];
         let at = |xx: usize, yy: usize| img[yy * w + xx];
-        let (a, b, c, d) = (at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1));
-        Some(std::array::from_fn(|k| (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy))
+        let (a, b, c, d) = (
+            at(x0, y0),
+            at(x0 + 1, y0),
+            at(x0, y0 + 1),
+            at(x0 + 1, y0 + 1),
+        );
+        Some(std::array::from_fn(|k| {
+            (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy
+        }))
     }
 
     /// The cost of point `p` (NeRF frame) on a ray of view `view` whose pixel (blurred,
@@ -280,7 +332,14 @@ mod tests {
     #[test]
     fn the_visual_hull_holds_what_every_silhouette_covers() {
         let size = 64;
-        let eyes = [[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, -3.0, 0.0], [0.0, 0.01, 3.0], [0.0, 0.01, -3.0]];
+        let eyes = [
+            [3.0, 0.0, 0.0],
+            [-3.0, 0.0, 0.0],
+            [0.0, 3.0, 0.0],
+            [0.0, -3.0, 0.0],
+            [0.0, 0.01, 3.0],
+            [0.0, 0.01, -3.0],
+        ];
         let mut cameras = Vec::new();
         let mut images = Vec::new();
         for e in eyes {
@@ -297,12 +356,28 @@ mod tests {
             cameras.push(cam);
             images.push(img);
         }
-        let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
+        let data = Dataset {
+            dir: "x".into(),
+            split: "train".into(),
+            cameras,
+            images,
+            frame: FrameMap::nerf_synthetic(),
+        };
         let hull = VisualHull::new(&data, 0);
-        for p in [[0.0, 0.0, 0.0], [0.45, 0.0, 0.0], [0.0, -0.3, 0.3], [0.28, 0.28, 0.28]] {
+        for p in [
+            [0.0, 0.0, 0.0],
+            [0.45, 0.0, 0.0],
+            [0.0, -0.3, 0.3],
+            [0.28, 0.28, 0.28],
+        ] {
             assert!(hull.contains(p), "{p:?} is in the sphere");
         }
-        for p in [[0.6, 0.0, 0.0], [0.0, 0.0, -0.6], [0.45, 0.45, 0.0], [0.9, 0.9, 0.9]] {
+        for p in [
+            [0.6, 0.0, 0.0],
+            [0.0, 0.0, -0.6],
+            [0.45, 0.45, 0.0],
+            [0.9, 0.9, 0.9],
+        ] {
             assert!(!hull.contains(p), "{p:?} is outside a silhouette");
         }
         // Eroded by 2 px (about 0.07 units at this distance), it leaves out the sphere's rim.
@@ -316,7 +391,14 @@ mod tests {
     #[test]
     fn the_depth_hull_holds_what_no_view_sees() {
         let size = 64u32;
-        let eyes = [[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, -3.0, 0.0], [0.0, 0.01, 3.0], [0.0, 0.01, -3.0]];
+        let eyes = [
+            [3.0, 0.0, 0.0],
+            [-3.0, 0.0, 0.0],
+            [0.0, 3.0, 0.0],
+            [0.0, -3.0, 0.0],
+            [0.0, 0.01, 3.0],
+            [0.0, 0.01, -3.0],
+        ];
         let views: Vec<(Camera, usize, Vec<f32>)> = eyes
             .iter()
             .map(|e| {
@@ -344,17 +426,43 @@ mod tests {
             })
             .collect();
         let hull = DepthHull::from_depths(views, 0.02, [[-1.0; 3], [1.0; 3]], 16);
-        for p in [[0.0, 0.0, 0.0], [0.0, 0.3, 0.0], [-0.4, 0.0, 0.0], [0.0, -0.2, 0.35], [0.1, 0.0, 0.0]] {
-            assert!(hull.contains(p), "{p:?} is inside the sphere, behind every view's surface");
+        for p in [
+            [0.0, 0.0, 0.0],
+            [0.0, 0.3, 0.0],
+            [-0.4, 0.0, 0.0],
+            [0.0, -0.2, 0.35],
+            [0.1, 0.0, 0.0],
+        ] {
+            assert!(
+                hull.contains(p),
+                "{p:?} is inside the sphere, behind every view's surface"
+            );
         }
-        for p in [[0.6, 0.0, 0.0], [0.0, 0.0, -0.55], [0.4, 0.4, 0.0], [0.4, 0.0, 0.0], [0.3, 0.05, 0.0]] {
-            assert!(!hull.contains(p), "{p:?} is in front of a surface or in the pit");
+        for p in [
+            [0.6, 0.0, 0.0],
+            [0.0, 0.0, -0.55],
+            [0.4, 0.4, 0.0],
+            [0.4, 0.0, 0.0],
+            [0.3, 0.05, 0.0],
+        ] {
+            assert!(
+                !hull.contains(p),
+                "{p:?} is in front of a surface or in the pit"
+            );
         }
         // The cells it draws from lie within the sphere's bounds, and so do its points.
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let pts = hull.sample(&mut rng, 500);
-        assert!(pts.len() >= 3 * 200, "{} of 500 points drawn", pts.len() / 3);
-        assert!(pts.chunks(3).all(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() < 0.5), "a point outside the sphere");
+        assert!(
+            pts.len() >= 3 * 200,
+            "{} of 500 points drawn",
+            pts.len() / 3
+        );
+        assert!(
+            pts.chunks(3)
+                .all(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() < 0.5),
+            "a point outside the sphere"
+        );
     }
 
     /// A textured plane seen from five views 20 degrees apart: a point on it costs (nearly) nothing,
@@ -364,13 +472,26 @@ mod tests {
         let size = 64u32;
         let colour = |x: f64, y: f64| {
             let t = (8.0 * x).sin() * (8.0 * y).sin();
-            [(0.5 + 0.4 * t) as f32, (0.5 - 0.3 * t) as f32, 0.3, if x.abs() < 1.5 && y.abs() < 1.5 { 1.0 } else { 0.0 }]
+            [
+                (0.5 + 0.4 * t) as f32,
+                (0.5 - 0.3 * t) as f32,
+                0.3,
+                if x.abs() < 1.5 && y.abs() < 1.5 {
+                    1.0
+                } else {
+                    0.0
+                },
+            ]
         };
         let tilt = 20f64.to_radians();
         let eyes: Vec<Point3<f64>> = std::iter::once(Point3::new(0.01, 0.01, 3.0))
             .chain((0..4).map(|k| {
                 let b = k as f64 * std::f64::consts::FRAC_PI_2;
-                Point3::new(3.0 * tilt.sin() * b.cos(), 3.0 * tilt.sin() * b.sin(), 3.0 * tilt.cos())
+                Point3::new(
+                    3.0 * tilt.sin() * b.cos(),
+                    3.0 * tilt.sin() * b.sin(),
+                    3.0 * tilt.cos(),
+                )
             }))
             .collect();
         let mut cameras = Vec::new();
@@ -387,7 +508,13 @@ mod tests {
             cameras.push(cam);
             images.push(img);
         }
-        let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
+        let data = Dataset {
+            dir: "x".into(),
+            split: "train".into(),
+            cameras,
+            images,
+            frame: FrameMap::nerf_synthetic(),
+        };
         let pc = PhotoConsistency::new(&data);
         let cam = &data.cameras[0];
         let mut on = Vec::new();
@@ -405,6 +532,9 @@ mod tests {
         }
         let (on, off) = (on.iter().sum::<f32>() / 4.0, off.iter().sum::<f32>() / 4.0);
         assert!(on < 0.01, "cost on the surface {on}");
-        assert!(off > 5.0 * on && off > 0.004, "cost in front of it {off} (on it {on})");
+        assert!(
+            off > 5.0 * on && off > 0.004,
+            "cost in front of it {off} (on it {on})"
+        );
     }
 }

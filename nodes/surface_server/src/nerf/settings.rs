@@ -84,19 +84,33 @@ impl TrainConfig {
         if !(c.lr > 0.0 && c.lr.is_finite() && c.max_seconds > 0.0) {
             bail!("config: lr and max_seconds must be positive");
         }
-        for (name, w) in [("alpha_weight", c.alpha_weight), ("haze_weight", c.haze_weight), ("solid_prior_weight", c.solid_prior_weight), ("photo_weight", c.photo_weight)] {
+        for (name, w) in [
+            ("alpha_weight", c.alpha_weight),
+            ("haze_weight", c.haze_weight),
+            ("solid_prior_weight", c.solid_prior_weight),
+            ("photo_weight", c.photo_weight),
+        ] {
             if !(w >= 0.0 && w.is_finite()) {
                 bail!("config: {name} must be a finite weight >= 0 (got {w})");
             }
         }
         if !(c.solid_prior_max_depth >= 0.0 && c.solid_prior_max_depth.is_finite()) {
-            bail!("config: solid_prior_max_depth must be a finite depth >= 0 (got {})", c.solid_prior_max_depth);
+            bail!(
+                "config: solid_prior_max_depth must be a finite depth >= 0 (got {})",
+                c.solid_prior_max_depth
+            );
         }
         if !(0.0..=1.0).contains(&c.carve_fraction) {
-            bail!("config: carve_fraction must be in [0, 1] (got {})", c.carve_fraction);
+            bail!(
+                "config: carve_fraction must be in [0, 1] (got {})",
+                c.carve_fraction
+            );
         }
         if !(0.0..=1.0).contains(&c.edge_fraction) {
-            bail!("config: edge_fraction must be in [0, 1] (got {})", c.edge_fraction);
+            bail!(
+                "config: edge_fraction must be in [0, 1] (got {})",
+                c.edge_fraction
+            );
         }
         Ok(())
     }

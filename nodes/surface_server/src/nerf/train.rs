@@ -20,7 +20,13 @@ use std::sync::Arc;
 /// ray step the haze penalty scales by.
 fn loss_weights(settings: &TrainConfig, carving: bool, haze_dt: f32) -> LossWeights {
     let after_carving = |w: f64| if carving { 0.0 } else { w };
-    LossWeights { alpha: after_carving(settings.alpha_weight), haze: settings.haze_weight, haze_dt, solid: after_carving(settings.solid_prior_weight), photo: settings.photo_weight }
+    LossWeights {
+        alpha: after_carving(settings.alpha_weight),
+        haze: settings.haze_weight,
+        haze_dt,
+        solid: after_carving(settings.solid_prior_weight),
+        photo: settings.photo_weight,
+    }
 }
 
 pub fn psnr(mse: f64) -> f64 {
@@ -30,8 +36,19 @@ pub fn psnr(mse: f64) -> f64 {
 /// Train a model of architecture `model` on `data` with `settings`; `progress` is called after every
 /// step with the latest log entry. The sidecar records the settings the run used: those given, but
 /// with the alpha loss and the deep solid prior off for images without transparency.
-pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, device: &Device, mut progress: impl FnMut(&LogEntry)) -> Result<(Nerf, Sidecar)> {
-    if (settings.alpha_weight > 0.0 || settings.solid_prior_max_depth > 0.0) && data.images.iter().all(|img| img.iter().all(|p| p[3] >= 1.0)) {
+pub fn train(
+    data: &Dataset,
+    model: ModelConfig,
+    mut settings: TrainConfig,
+    device: &Device,
+    mut progress: impl FnMut(&LogEntry),
+) -> Result<(Nerf, Sidecar)> {
+    if (settings.alpha_weight > 0.0 || settings.solid_prior_max_depth > 0.0)
+        && data
+            .images
+            .iter()
+            .all(|img| img.iter().all(|p| p[3] >= 1.0))
+    {
         // RGB images (a user's capture): alpha 1 everywhere says nothing about where the object is,
         // and the silhouettes' visual hull would be the whole box.
         tracing::warn!("the training images have no transparency: the alpha loss and the deep solid prior are off for this run");
@@ -49,8 +66,13 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
     let mut n_rays = 1024usize;
     let sizes: Vec<usize> = data.images.iter().map(|i| i.len()).collect();
     let total: usize = sizes.iter().sum();
-    let edges = if settings.edge_fraction > 0.0 { silhouette_pixels(data) } else { Vec::new() };
-    let hull = (settings.solid_prior_max_depth > 0.0 && settings.carve_fraction == 0.0).then(|| VisualHull::new(data, EDGE_RADIUS as usize));
+    let edges = if settings.edge_fraction > 0.0 {
+        silhouette_pixels(data)
+    } else {
+        Vec::new()
+    };
+    let hull = (settings.solid_prior_max_depth > 0.0 && settings.carve_fraction == 0.0)
+        .then(|| VisualHull::new(data, EDGE_RADIUS as usize));
     let mut depth_hull: Option<DepthHull> = None;
     let mut carving = settings.carve_fraction > 0.0;
     let photo = (settings.photo_weight > 0.0).then(|| PhotoConsistency::new(data));
@@ -66,7 +88,8 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
             prof[0] += t.elapsed().as_secs_f64();
         }
         // The share of the run used: of the steps, or of the wall time when that ends the run first.
-        let used = (step as f64 / settings.steps as f64).max(started.elapsed().as_secs_f64() / settings.max_seconds);
+        let used = (step as f64 / settings.steps as f64)
+            .max(started.elapsed().as_secs_f64() / settings.max_seconds);
         if carving && used >= settings.carve_fraction {
             carving = false;
             let t = std::time::Instant::now();
@@ -96,7 +119,10 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
                 (img, k)
             };
             let cam = &data.cameras[img];
-            let (u, v) = ((k as u32 % cam.width) as f64 + rng.random::<f64>(), (k as u32 / cam.width) as f64 + rng.random::<f64>());
+            let (u, v) = (
+                (k as u32 % cam.width) as f64 + rng.random::<f64>(),
+                (k as u32 / cam.width) as f64 + rng.random::<f64>(),
+            );
             rays.push((cam.origin, cam.ray_dir(u, v)));
             let px = data.images[img][k];
             source.push((img, k));
@@ -143,7 +169,20 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
                     }
                     let (img, k) = source[ray];
                     let px = pc.pixel(img, k);
-                    samples.map(|s| pc.cost(data, img, px, [marched.pos[3 * s], marched.pos[3 * s + 1], marched.pos[3 * s + 2]])).collect()
+                    samples
+                        .map(|s| {
+                            pc.cost(
+                                data,
+                                img,
+                                px,
+                                [
+                                    marched.pos[3 * s],
+                                    marched.pos[3 * s + 1],
+                                    marched.pos[3 * s + 2],
+                                ],
+                            )
+                        })
+                        .collect()
                 })
                 .collect::<Vec<Vec<f32>>>()
                 .concat(),
@@ -153,7 +192,11 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
         let t_fwd = std::time::Instant::now();
         let m = marched.samples.deltas.len();
         // The learning-rate schedule counts the wall time too only with `time_schedule`.
-        let spent = if settings.time_schedule { used } else { step as f64 / settings.steps as f64 };
+        let spent = if settings.time_schedule {
+            used
+        } else {
+            step as f64 / settings.steps as f64
+        };
         let lr = settings.lr
             * if spent >= 0.9 {
                 0.1
@@ -165,19 +208,53 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
         let weights = loss_weights(&settings, carving, nerf.step_size());
         let loss = if m == 0 {
             // Every ray missed the occupied cells: the prediction is the background, exactly.
-            target.iter().zip(&bg).map(|(t, b)| ((t - b) as f64).powi(2)).sum::<f64>() / target.len() as f64
+            target
+                .iter()
+                .zip(&bg)
+                .map(|(t, b)| ((t - b) as f64).powi(2))
+                .sum::<f64>()
+                / target.len() as f64
         } else if device.is_cpu() {
-            let composite = Composite { samples: Arc::new(marched.samples) };
-            let step_loss = nerf.fused_step(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside, &photo_cost, weights, &mut workspace)?;
+            let composite = Composite {
+                samples: Arc::new(marched.samples),
+            };
+            let step_loss = nerf.fused_step(
+                &marched.pos,
+                &marched.dirs,
+                &composite,
+                &target,
+                &bg,
+                &alpha_gt,
+                &inside,
+                &photo_cost,
+                weights,
+                &mut workspace,
+            )?;
             prof[3] += t_fwd.elapsed().as_secs_f64();
             let t_adam = std::time::Instant::now();
             let g = &workspace.grads;
-            adam.step_in_place(&nerf.vars(), [&g.table, &g.w1, &g.w2, &g.c1, &g.c2, &g.c3], lr)?;
+            adam.step_in_place(
+                &nerf.vars(),
+                [&g.table, &g.w1, &g.w2, &g.c1, &g.c2, &g.c3],
+                lr,
+            )?;
             prof[5] += t_adam.elapsed().as_secs_f64();
             step_loss.mse
         } else {
-            let composite = Composite { samples: Arc::new(marched.samples) };
-            let (loss, mse) = nerf.graph_loss(&marched.pos, &marched.dirs, &composite, &target, &bg, &alpha_gt, &inside, &photo_cost, weights)?;
+            let composite = Composite {
+                samples: Arc::new(marched.samples),
+            };
+            let (loss, mse) = nerf.graph_loss(
+                &marched.pos,
+                &marched.dirs,
+                &composite,
+                &target,
+                &bg,
+                &alpha_gt,
+                &inside,
+                &photo_cost,
+                weights,
+            )?;
             prof[3] += t_fwd.elapsed().as_secs_f64();
             let t_bwd = std::time::Instant::now();
             let grads = loss.backward()?;
@@ -188,7 +265,14 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
             mse
         };
         step += 1;
-        let entry = LogEntry { step, seconds: started.elapsed().as_secs_f64(), loss, psnr_db: psnr(loss), rays: n_rays, samples: m };
+        let entry = LogEntry {
+            step,
+            seconds: started.elapsed().as_secs_f64(),
+            loss,
+            psnr_db: psnr(loss),
+            rays: n_rays,
+            samples: m,
+        };
         progress(&entry);
         if step % 50 == 0 || step == 1 {
             log.push(entry.clone());
@@ -218,7 +302,10 @@ pub fn train(data: &Dataset, model: ModelConfig, mut settings: TrainConfig, devi
     let train_seconds = started.elapsed().as_secs_f64();
     let sidecar = Sidecar {
         format: FORMAT.into(),
-        config: NerfConfig { model: nerf.config.clone(), train: settings },
+        config: NerfConfig {
+            model: nerf.config.clone(),
+            train: settings,
+        },
         frame: data.frame.clone(),
         dataset: data.dir.display().to_string(),
         train_seconds,
@@ -233,7 +320,16 @@ pub fn test_psnr(nerf: &Nerf, data: &Dataset) -> Result<(f64, Vec<f64>)> {
     let mut views = Vec::new();
     for (cam, img) in data.cameras.iter().zip(&data.images) {
         let pred = nerf.render_image(cam, [1.0; 3])?;
-        let mse = pred.iter().zip(img).map(|(p, t)| (0..3).map(|c| ((p[c] - (t[c] * t[3] + 1.0 - t[3])) as f64).powi(2)).sum::<f64>()).sum::<f64>() / (3 * pred.len()) as f64;
+        let mse = pred
+            .iter()
+            .zip(img)
+            .map(|(p, t)| {
+                (0..3)
+                    .map(|c| ((p[c] - (t[c] * t[3] + 1.0 - t[3])) as f64).powi(2))
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / (3 * pred.len()) as f64;
         views.push(psnr(mse));
     }
     let mean = views.iter().sum::<f64>() / views.len().max(1) as f64;
@@ -250,18 +346,34 @@ mod tests {
     /// while carving and the settings' own after it; the other terms are never touched.
     #[test]
     fn carving_turns_the_alpha_loss_and_the_solid_prior_off_and_nothing_else() {
-        let s = TrainConfig { alpha_weight: 0.3, solid_prior_weight: 0.2, haze_weight: 0.5, photo_weight: 0.7, carve_fraction: 0.5, ..Default::default() };
+        let s = TrainConfig {
+            alpha_weight: 0.3,
+            solid_prior_weight: 0.2,
+            haze_weight: 0.5,
+            photo_weight: 0.7,
+            carve_fraction: 0.5,
+            ..Default::default()
+        };
         let w = loss_weights(&s, true, 0.01);
-        assert_eq!((w.alpha, w.solid, w.haze, w.photo, w.haze_dt), (0.0, 0.0, 0.5, 0.7, 0.01));
+        assert_eq!(
+            (w.alpha, w.solid, w.haze, w.photo, w.haze_dt),
+            (0.0, 0.0, 0.5, 0.7, 0.01)
+        );
         let w = loss_weights(&s, false, 0.01);
-        assert_eq!((w.alpha, w.solid, w.haze, w.photo, w.haze_dt), (0.3, 0.2, 0.5, 0.7, 0.01));
+        assert_eq!(
+            (w.alpha, w.solid, w.haze, w.photo, w.haze_dt),
+            (0.3, 0.2, 0.5, 0.7, 0.01)
+        );
     }
 
     /// Training with the photo-consistency loss and a carving phase runs through the switch to the
     /// priors (the depth hull built from the NeRF itself) with a finite loss.
     #[test]
     fn carving_then_priors_trains() {
-        let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5], [-3.0, 0.3, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();
+        let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5], [-3.0, 0.3, 0.5]]
+            .iter()
+            .map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911))
+            .collect();
         // A disc of object in the middle of each view, over transparency.
         let images: Vec<Vec<[f32; 4]>> = (0..3)
             .map(|_| {
@@ -277,32 +389,102 @@ mod tests {
                     .collect()
             })
             .collect();
-        let data = Dataset { dir: "x".into(), split: "train".into(), cameras, images, frame: FrameMap::nerf_synthetic() };
-        let model = ModelConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
-        let settings = TrainConfig { steps: 6, target_samples: 1024, photo_weight: 1.0, carve_fraction: 0.5, ..Default::default() };
+        let data = Dataset {
+            dir: "x".into(),
+            split: "train".into(),
+            cameras,
+            images,
+            frame: FrameMap::nerf_synthetic(),
+        };
+        let model = ModelConfig {
+            levels: 4,
+            log2_table_size: 10,
+            max_resolution: 32,
+            grid_resolution: 8,
+            hidden: 16,
+            ..Default::default()
+        };
+        let settings = TrainConfig {
+            steps: 6,
+            target_samples: 1024,
+            photo_weight: 1.0,
+            carve_fraction: 0.5,
+            ..Default::default()
+        };
         let mut losses = Vec::new();
-        let (nerf, sidecar) = train(&data, model.clone(), settings.clone(), &Device::Cpu, |e| losses.push(e.loss)).unwrap();
+        let (nerf, sidecar) = train(&data, model.clone(), settings.clone(), &Device::Cpu, |e| {
+            losses.push(e.loss)
+        })
+        .unwrap();
         assert_eq!(sidecar.steps, 6);
         assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
-        assert_eq!((sidecar.config.train.photo_weight, sidecar.config.train.carve_fraction), (1.0, 0.5));
+        assert_eq!(
+            (
+                sidecar.config.train.photo_weight,
+                sidecar.config.train.carve_fraction
+            ),
+            (1.0, 0.5)
+        );
         // The run's settings and the model's architecture come back as given: carving changed neither.
-        assert_eq!((&sidecar.config.train, &sidecar.config.model, &nerf.config), (&settings, &model, &model));
+        assert_eq!(
+            (&sidecar.config.train, &sidecar.config.model, &nerf.config),
+            (&settings, &model, &model)
+        );
     }
 
     /// A capture without transparency trains without the alpha loss and the deep solid prior (its
     /// sidecar says so); one with transparent pixels keeps them.
     #[test]
     fn rgb_images_turn_the_alpha_loss_and_the_deep_prior_off() {
-        let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5]].iter().map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911)).collect();
-        let model = ModelConfig { levels: 4, log2_table_size: 10, max_resolution: 32, grid_resolution: 8, hidden: 16, ..Default::default() };
-        let config = TrainConfig { steps: 2, target_samples: 1024, ..Default::default() };
+        let cameras: Vec<Camera> = [[3.0, 0.0, 0.5], [0.0, 3.0, 0.5]]
+            .iter()
+            .map(|e| Camera::look_at(Point3::from(*e), Point3::origin(), 16, 0.6911))
+            .collect();
+        let model = ModelConfig {
+            levels: 4,
+            log2_table_size: 10,
+            max_resolution: 32,
+            grid_resolution: 8,
+            hidden: 16,
+            ..Default::default()
+        };
+        let config = TrainConfig {
+            steps: 2,
+            target_samples: 1024,
+            ..Default::default()
+        };
         let mut images = vec![vec![[0.5, 0.5, 0.5, 1.0]; 256]; 2];
-        let data = |images: Vec<Vec<[f32; 4]>>| Dataset { dir: "x".into(), split: "train".into(), cameras: cameras.clone(), images, frame: FrameMap::nerf_synthetic() };
-        let (_, rgb) = train(&data(images.clone()), model.clone(), config.clone(), &Device::Cpu, |_| {}).unwrap();
-        assert_eq!((rgb.config.train.alpha_weight, rgb.config.train.solid_prior_max_depth), (0.0, 0.0));
+        let data = |images: Vec<Vec<[f32; 4]>>| Dataset {
+            dir: "x".into(),
+            split: "train".into(),
+            cameras: cameras.clone(),
+            images,
+            frame: FrameMap::nerf_synthetic(),
+        };
+        let (_, rgb) = train(
+            &data(images.clone()),
+            model.clone(),
+            config.clone(),
+            &Device::Cpu,
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(
+            (
+                rgb.config.train.alpha_weight,
+                rgb.config.train.solid_prior_max_depth
+            ),
+            (0.0, 0.0)
+        );
         images[0][0][3] = 0.0;
         let (_, rgba) = train(&data(images), model, config.clone(), &Device::Cpu, |_| {}).unwrap();
-        assert_eq!((rgba.config.train.alpha_weight, rgba.config.train.solid_prior_max_depth), (config.alpha_weight, config.solid_prior_max_depth));
+        assert_eq!(
+            (
+                rgba.config.train.alpha_weight,
+                rgba.config.train.solid_prior_max_depth
+            ),
+            (config.alpha_weight, config.solid_prior_max_depth)
+        );
         assert!(config.alpha_weight > 0.0 && config.solid_prior_max_depth > 0.0);
     }
 }

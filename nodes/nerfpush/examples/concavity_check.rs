@@ -10,11 +10,11 @@
 //! 2. With TEST_VIEW, that test view's pixels where the point at which the NeRF's transmittance falls to
 //!    0.5 lies more than 3 mm in front of the mesh's first hit, and a PNG of that depth difference
 //!    (red: NeRF in front, blue: behind, 25 levels per mm; yellow: NeRF only, green: mesh only).
+use nerf::{dataset::Dataset, mesh::ColoredMesh, surface, Nerf};
 use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::TriMesh;
 use std::path::Path;
-use surface_server::{dataset::Dataset, mesh::ColoredMesh, nerf::Nerf, surface};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -1,19 +1,17 @@
-//! The multi-view photo-consistency cost (`surface_server::nerf::PhotoConsistency`) along the rays of
+//! The multi-view photo-consistency cost (`nerf::PhotoConsistency`) along the rays of
 //! one training view where a trained NeRF's surface lies more than 5 mm in front of the mesh (the
 //! clamp's lidded channels), averaged over those pixels, against the depth relative to the mesh's
 //! first hit: whether the images can tell the lid from the channel's floor, and by how much.
 //!
 //! `cargo run --release -p nerfpush --example photo_probe -- MODEL DATASET TRAIN_VIEW`
 //! (the object's mesh from the data directory, `$NERFPUSH_DATA` or `data/`)
+use nerf::dataset::Dataset;
+use nerf::mesh::ColoredMesh;
+use nerf::{Nerf, PhotoConsistency};
 use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::TriMesh;
 use std::path::Path;
-use surface_server::{
-    dataset::Dataset,
-    mesh::ColoredMesh,
-    nerf::{Nerf, PhotoConsistency},
-};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -3,12 +3,12 @@ use anyhow::{bail, Context, Result};
 use assets::ObjectInfo;
 use candle_core::Device;
 use clap::{Args, Subcommand};
+use nerf::mesh::ColoredMesh;
+use nerf::render::{self, RenderOptions};
+use nerf::{figures, surface};
+use nerf::{ModelConfig, Nerf, TrainConfig};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use surface_server::mesh::ColoredMesh;
-use surface_server::nerf::{self, ModelConfig, Nerf, TrainConfig};
-use surface_server::render::{self, RenderOptions};
-use surface_server::{figures, surface};
 
 #[derive(Subcommand, Debug)]
 pub enum NerfCommand {
@@ -187,7 +187,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
 }
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
-    let data = surface_server::dataset::Dataset::load(&a.data, "train")?;
+    let data = nerf::dataset::Dataset::load(&a.data, "train")?;
     let model = ModelConfig {
         log2_table_size: a.log2_table_size,
         max_resolution: a.max_resolution,
@@ -238,7 +238,7 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         ));
     })?;
     bar.finish();
-    let val = match surface_server::dataset::Dataset::load(&a.data, "val") {
+    let val = match nerf::dataset::Dataset::load(&a.data, "val") {
         Ok(v) => Some(nerf::test_psnr(&model, &v)?.0),
         Err(_) => None,
     };
@@ -286,7 +286,7 @@ fn default_z(model: &Nerf, data: &Path, z: Option<f64>, object: Option<&str>) ->
 fn eval_cmd(a: EvalArgs) -> Result<()> {
     let data_dir = a.data_dir.clone().unwrap_or_else(assets::data_dir);
     let (model, sidecar) = Nerf::load(&a.model, &Device::Cpu)?;
-    let test = surface_server::dataset::Dataset::load(&a.data, "test")?;
+    let test = nerf::dataset::Dataset::load(&a.data, "test")?;
     let t = Instant::now();
     let (psnr_db, views) = nerf::test_psnr(&model, &test)?;
     let render_s = t.elapsed().as_secs_f64();
@@ -297,7 +297,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         .context("the model names no object: give --object for the exact cross-section")?;
     let (_, mesh) = object_mesh(&data_dir, &name)?;
     let object_z = model.frame.world_z_to_object(z);
-    let metrics = surface_server::eval::compare(&slice, a.tau, &s.loops, &mesh, object_z);
+    let metrics = nerf::eval::compare(&slice, a.tau, &s.loops, &mesh, object_z);
     if let Some(png) = &a.png {
         figures::eval_figure(&slice, a.tau, &s, &metrics, png)?;
     }

@@ -45,7 +45,7 @@ impl Surface {
         use clap::Parser;
         let args = action_sampler::cli::Args::try_parse_from(argv)
             .map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
-        let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
+        let (nerf, _) = nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
             .map_err(|e| anyhow!("the NeRF model {}: {e:#}", nerf_model.display()))?;
         let (contour, overhang) = action_sampler::cli::fetch_surface(
             |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),

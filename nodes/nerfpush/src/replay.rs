@@ -269,7 +269,7 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
     if args.explore {
         bail!("action_sampler explored (random pushes of its own): only requests are replayed");
     }
-    let (nerf, _) = surface_server::nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
+    let (nerf, _) = nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
         .with_context(|| format!("the NeRF model {}", nerf_model.display()))?;
     let (contour, overhang) = action_sampler::cli::fetch_surface(
         |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),

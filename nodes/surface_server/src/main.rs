@@ -6,11 +6,11 @@ use clap::Parser;
 use graph::service::GET_SURFACE;
 use graph::topics::SURFACE_CONTOUR;
 use graph::{GraphNode, NodeConfig};
+use nerf::Nerf;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
-use surface_server::nerf::Nerf;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -1,6 +1,6 @@
 //! The `surface_server` node's logic, without DDS: a GetSurface request in, its response out.
-use crate::nerf::Nerf;
-use crate::surface;
+use nerf::surface;
+use nerf::Nerf;
 use nerfpush_msgs::{
     GetSurfaceRequest, GetSurfaceResponse, Header, Point32, Polygon, PolygonStamped, Time,
 };

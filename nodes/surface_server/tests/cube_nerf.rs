@@ -1,12 +1,13 @@
 //! End to end on a cube: render a dataset from the mesh, train a small NeRF briefly, and check the
 //! slice against the mesh's exact cross-section; then the model's round trip and the bad inputs.
 use candle_core::Device;
+use nerf::dataset::Dataset;
+use nerf::mesh::ColoredMesh;
+use nerf::render::{self, RenderOptions};
+use nerf::{eval, surface};
+use nerf::{ModelConfig, Nerf, NerfConfig, TrainConfig};
 use nerfpush_msgs::{GetSurfaceRequest, Time};
-use surface_server::dataset::Dataset;
-use surface_server::mesh::ColoredMesh;
-use surface_server::nerf::{self, ModelConfig, Nerf, NerfConfig, TrainConfig};
-use surface_server::render::{self, RenderOptions};
-use surface_server::{eval, node, surface};
+use surface_server::node;
 
 const SIDE: f64 = 0.1;
 const COM: f64 = 0.05;
@@ -226,7 +227,7 @@ fn missing_and_corrupt_inputs_name_the_file() {
     };
     let nerf = Nerf::new(
         small.model.clone(),
-        surface_server::camera::FrameMap::nerf_synthetic(),
+        nerf::camera::FrameMap::nerf_synthetic(),
         small.train.seed,
         &Device::Cpu,
     )

@@ -4,11 +4,11 @@
 use candle_core::Device;
 use graph::topics::SURFACE_CONTOUR;
 use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
+use nerf::camera::FrameMap;
+use nerf::{ModelConfig, Nerf, NerfConfig, Sidecar};
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
-use surface_server::camera::FrameMap;
-use surface_server::nerf::{ModelConfig, Nerf, NerfConfig, Sidecar};
 
 struct Kill(Child);
 impl Drop for Kill {

@@ -5,6 +5,7 @@
 //! of them.
 use crate::camera::FrameMap;
 use crate::ops::{levels, HashEncode, Level};
+use crate::sh::sh4;
 use anyhow::{bail, Result};
 use candle_core::{Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
@@ -12,7 +13,7 @@ use rayon::prelude::*;
 use std::sync::Arc;
 
 /// The network's architecture: what a model is, as opposed to how it was trained
-/// ([`TrainConfig`](super::TrainConfig)). Fixed when the model is made; nothing changes it after.
+/// ([`TrainConfig`](crate::TrainConfig)). Fixed when the model is made; nothing changes it after.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelConfig {
     pub levels: usize,
@@ -73,44 +74,22 @@ impl ModelConfig {
 pub struct Nerf {
     pub config: ModelConfig,
     pub frame: FrameMap,
-    pub(super) levels: Arc<Vec<Level>>,
-    pub(super) table: Var,
-    pub(super) dw1: Var,
-    pub(super) dw2: Var,
-    pub(super) cw1: Var,
-    pub(super) cw2: Var,
-    pub(super) cw3: Var,
+    pub(crate) levels: Arc<Vec<Level>>,
+    pub(crate) table: Var,
+    pub(crate) dw1: Var,
+    pub(crate) dw2: Var,
+    pub(crate) cw1: Var,
+    pub(crate) cw2: Var,
+    pub(crate) cw3: Var,
     /// Per cell, a decaying maximum of the density seen there; cells above the threshold are marched.
     pub grid: Vec<f32>,
     /// Cells wholly outside the frame's `bound_radius`: empty for good (0 in `grid`).
-    pub(super) outside_bound: Vec<bool>,
-    pub(super) device: Device,
+    pub(crate) outside_bound: Vec<bool>,
+    pub(crate) device: Device,
 }
 
 fn uniform(rng: &mut impl Rng, n: usize, a: f32) -> Vec<f32> {
     (0..n).map(|_| rng.random_range(-a..a)).collect()
-}
-
-/// Spherical harmonics of degree 4 (16 coefficients) of a unit direction, as Instant-NGP encodes it.
-pub fn sh4(d: [f32; 3], out: &mut [f32]) {
-    let [x, y, z] = d;
-    let (xy, yz, xz, x2, y2, z2) = (x * y, y * z, x * z, x * x, y * y, z * z);
-    out[0] = 0.282_094_8;
-    out[1] = -0.488_602_5 * y;
-    out[2] = 0.488_602_5 * z;
-    out[3] = -0.488_602_5 * x;
-    out[4] = 1.092_548_4 * xy;
-    out[5] = -1.092_548_4 * yz;
-    out[6] = 0.946_174_7 * z2 - 0.315_391_57;
-    out[7] = -1.092_548_4 * xz;
-    out[8] = 0.546_274_2 * (x2 - y2);
-    out[9] = 0.590_043_6 * y * (-3.0 * x2 + y2);
-    out[10] = 2.890_611_4 * xy * z;
-    out[11] = 0.457_045_8 * y * (1.0 - 5.0 * z2);
-    out[12] = 0.373_176_33 * z * (5.0 * z2 - 3.0);
-    out[13] = 0.457_045_8 * x * (1.0 - 5.0 * z2);
-    out[14] = 1.445_305_7 * z * (x2 - y2);
-    out[15] = 0.590_043_6 * x * (-x2 + 3.0 * y2);
 }
 
 impl Nerf {
@@ -183,7 +162,7 @@ impl Nerf {
         })
     }
 
-    pub(super) fn encoder(&self) -> HashEncode {
+    pub(crate) fn encoder(&self) -> HashEncode {
         HashEncode {
             levels: self.levels.clone(),
             table_size: 1 << self.config.log2_table_size,
@@ -191,7 +170,7 @@ impl Nerf {
         }
     }
 
-    pub(super) fn vars(&self) -> [&Var; 6] {
+    pub(crate) fn vars(&self) -> [&Var; 6] {
         [
             &self.table,
             &self.dw1,
@@ -202,7 +181,7 @@ impl Nerf {
         ]
     }
 
-    pub(super) const NAMES: [&'static str; 6] = [
+    pub(crate) const NAMES: [&'static str; 6] = [
         "hash_table",
         "density.w1",
         "density.w2",
@@ -219,7 +198,7 @@ impl Nerf {
     }
 
     /// NeRF-frame points to the unit cube the hash grid covers.
-    pub(super) fn unit(&self, p: &[f32]) -> Vec<f32> {
+    pub(crate) fn unit(&self, p: &[f32]) -> Vec<f32> {
         let [lo, hi] = self.frame.aabb;
         let lo = lo.map(|v| v as f32);
         let inv = [0, 1, 2].map(|k| (1.0 / (hi[k] - self.frame.aabb[0][k])) as f32);
@@ -233,7 +212,7 @@ impl Nerf {
     }
 
     /// Density MLP output [N, geo] for NeRF-frame points: column 0 is sigma's logit.
-    pub(super) fn density_head(&self, pos: &[f32]) -> Result<Tensor> {
+    pub(crate) fn density_head(&self, pos: &[f32]) -> Result<Tensor> {
         let n = pos.len() / 3;
         let p = Tensor::from_vec(self.unit(pos), (n, 3), &self.device)?;
         let enc = p.apply_op2(self.table.as_tensor(), self.encoder())?;
@@ -243,7 +222,7 @@ impl Nerf {
             .matmul(self.dw2.as_tensor())?)
     }
 
-    pub(super) fn sigma_of(&self, head: &Tensor) -> Result<Tensor> {
+    pub(crate) fn sigma_of(&self, head: &Tensor) -> Result<Tensor> {
         // exp, with the logit clamped so neither it nor its gradient overflows.
         Ok((head.narrow(1, 0, 1)? + self.config.density_bias as f64)?
             .clamp(-15f32, 15f32)?
@@ -251,7 +230,7 @@ impl Nerf {
             .squeeze(1)?)
     }
 
-    pub(super) fn rgb_of(&self, head: &Tensor, dirs: &[f32]) -> Result<Tensor> {
+    pub(crate) fn rgb_of(&self, head: &Tensor, dirs: &[f32]) -> Result<Tensor> {
         let n = dirs.len() / 3;
         let mut sh = vec![0f32; n * 16];
         sh.par_chunks_mut(16)
@@ -342,7 +321,7 @@ impl Nerf {
 }
 
 /// A contiguous f32 CPU tensor's values, from its storage guard.
-pub(super) fn cpu_slice<'a>(
+pub(crate) fn cpu_slice<'a>(
     storage: &'a candle_core::Storage,
     layout: &candle_core::Layout,
 ) -> Result<&'a [f32]> {
@@ -353,7 +332,7 @@ pub(super) fn cpu_slice<'a>(
 }
 
 /// Run `f` on a tensor's values, in place when it is a contiguous CPU tensor, else on a host copy.
-pub(super) fn with_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+pub(crate) fn with_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     {
         let (storage, layout) = t.storage_and_layout();
         if let (candle_core::Storage::Cpu(cpu), Some((a, b))) =

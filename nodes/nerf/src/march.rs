@@ -1,8 +1,8 @@
 //! Rays through the NeRF box: the ray/box intersection, marching through the occupied cells up to
 //! where each ray turns opaque (the samples training and rendering use, and where the rays stopped),
 //! and rendering rays and whole images by compositing those samples.
-use super::model::Nerf;
 use crate::camera::Camera;
+use crate::model::Nerf;
 use crate::ops::{Composite, RaySamples};
 use anyhow::Result;
 use nalgebra::{Point3, Vector3};

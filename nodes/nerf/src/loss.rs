@@ -1,8 +1,8 @@
 //! The training loss of one batch on a `Nerf`: as a candle graph for autograd (`graph_loss`, the
 //! reference, and the path for non-CPU devices) and through the fused, hand-differentiated step
 //! (`fused_step`, which calls `crate::fused`).
-use super::model::{cpu_slice, Nerf};
 use crate::fused::{self, HAZE_SIGMA, SOLID_SIGMA};
+use crate::model::{cpu_slice, Nerf};
 use crate::ops::Composite;
 use anyhow::Result;
 use candle_core::Tensor;
@@ -125,8 +125,8 @@ impl Nerf {
 mod tests {
     use super::*;
     use crate::camera::FrameMap;
-    use crate::nerf::ModelConfig;
     use crate::ops::RaySamples;
+    use crate::ModelConfig;
     use candle_core::Device;
     use std::sync::Arc;
 

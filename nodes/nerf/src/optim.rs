@@ -25,14 +25,14 @@ fn adam_update(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], lr: f32, 
 
 /// Adam with bias correction (Kingma and Ba); eps 1e-15 and betas (0.9, 0.99) as Instant-NGP uses.
 #[derive(Default)]
-pub(super) struct Adam {
+pub(crate) struct Adam {
     m: Vec<Vec<f32>>,
     v: Vec<Vec<f32>>,
     t: i32,
 }
 
 impl Adam {
-    pub(super) fn step(
+    pub(crate) fn step(
         &mut self,
         vars: &[&Var],
         grads: &candle_core::backprop::GradStore,
@@ -63,7 +63,7 @@ impl Adam {
     }
 
     /// The same update on each parameter's storage in place, from gradients in host vectors.
-    pub(super) fn step_in_place(
+    pub(crate) fn step_in_place(
         &mut self,
         vars: &[&Var],
         grads: [&[f32]; 6],

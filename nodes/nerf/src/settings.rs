@@ -19,7 +19,7 @@ pub struct TrainConfig {
     /// the inside of a solid filled deeper than the first point reaches, which long runs otherwise let
     /// drift below tau. 0 turns it off.
     ///
-    /// [`DepthHull`]: super::DepthHull
+    /// [`DepthHull`]: crate::DepthHull
     pub solid_prior_max_depth: f32,
     /// Weight of the L1 penalty on the optical depth of samples thinner than HAZE_SIGMA. 0 turns it off.
     pub haze_weight: f64,
@@ -28,7 +28,7 @@ pub struct TrainConfig {
     /// Weight of the multi-view photo-consistency cost ([`PhotoConsistency`]) composited along
     /// the rays of wholly covered pixels. 0 turns it off.
     ///
-    /// [`PhotoConsistency`]: super::PhotoConsistency
+    /// [`PhotoConsistency`]: crate::PhotoConsistency
     pub photo_weight: f64,
     /// Share of the run (of the steps, or of the wall time when that ends it first) before the alpha
     /// loss and the solid prior start, so that the colour and photo-consistency losses carve the
@@ -36,7 +36,7 @@ pub struct TrainConfig {
     /// depth maps hide from every view ([`DepthHull`]) rather than along the rays within the
     /// silhouettes' visual hull, which holds the concavities. 0: the priors from the start.
     ///
-    /// [`DepthHull`]: super::DepthHull
+    /// [`DepthHull`]: crate::DepthHull
     pub carve_fraction: f64,
     /// Share of each batch's rays drawn from pixels near a silhouette (alpha changes within
     /// EDGE_RADIUS pixels), where the object's outline is decided. 0: every pixel alike.
@@ -46,7 +46,7 @@ pub struct TrainConfig {
     /// After training, clear the occupied cells not connected to the largest group of them
     /// ([`Nerf::prune_floaters`]): right for one rigid object, wrong for a scene of several.
     ///
-    /// [`Nerf::prune_floaters`]: super::Nerf::prune_floaters
+    /// [`Nerf::prune_floaters`]: crate::Nerf::prune_floaters
     pub prune_floaters: bool,
     pub lr: f64,
     pub steps: usize,

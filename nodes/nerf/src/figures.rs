@@ -3,8 +3,8 @@
 //! cross-section with where the Hausdorff distances are reached (`nerfpush nerf eval --png`).
 use crate::camera::Camera;
 use crate::eval::SliceMetrics;
-use crate::nerf::Nerf;
 use crate::surface::{Slice, Surface};
+use crate::Nerf;
 use anyhow::{Context, Result};
 use nalgebra::Point3;
 use std::path::Path;

@@ -4,9 +4,9 @@
 //! allocating, page-faulting and mapping elementwise closures; tiny-cuda-nn fuses its MLPs for the
 //! same reason. The matrix products go through `gemm`, the kernel candle's CPU matmul uses.
 //! `Nerf::graph_loss` builds the same loss with candle ops and autograd; a test checks the two agree.
-//! It depends on the model alone (the view encoding, `nerf::model::sh4`); the training loop depends on it.
-use crate::nerf::model::sh4;
+//! It depends on the encodings alone (`ops`, `sh`), not on the model; the training loop depends on it.
 use crate::ops::{Composite, HashEncode};
+use crate::sh::sh4;
 use rayon::prelude::*;
 
 /// The network's parameters, row-major: `w1` [E, H], `w2` [H, G], `c1` [G + 16, H], `c2` [H, H],

@@ -2,18 +2,18 @@
 //! of the density seen there. Marching skips the cells below its threshold, the surface query counts
 //! their density as 0, training re-estimates it, and after training the cells apart from the object
 //! (floaters) are cleared.
-use super::model::Nerf;
+use crate::model::Nerf;
 use anyhow::Result;
 use rand::Rng;
 
 impl Nerf {
-    pub(super) fn grid_threshold(&self) -> f32 {
+    pub(crate) fn grid_threshold(&self) -> f32 {
         let mean =
             self.grid.iter().map(|&v| v.min(1e6) as f64).sum::<f64>() / self.grid.len() as f64;
         (mean as f32).min(0.5)
     }
 
-    pub(super) fn cell_of(&self, p: [f32; 3]) -> Option<usize> {
+    pub(crate) fn cell_of(&self, p: [f32; 3]) -> Option<usize> {
         let [lo, hi] = self.frame.aabb;
         let g = self.config.grid_resolution;
         let mut idx = [0usize; 3];
@@ -30,7 +30,7 @@ impl Nerf {
     /// Re-estimate the occupancy grid: the density at a random point of every cell, against the old
     /// value decayed. Instant-NGP decays by 0.95 over tens of thousands of steps; our runs are a few
     /// thousand steps, so the memory is shorter (0.8 per update, one update every 16 steps).
-    pub(super) fn update_grid(&mut self, rng: &mut rand::rngs::StdRng) -> Result<()> {
+    pub(crate) fn update_grid(&mut self, rng: &mut rand::rngs::StdRng) -> Result<()> {
         let g = self.config.grid_resolution;
         let [lo, hi] = self.frame.aabb;
         let mut pts = Vec::with_capacity(3 * g * g * g);
@@ -118,7 +118,7 @@ impl Nerf {
 mod tests {
     use super::*;
     use crate::camera::FrameMap;
-    use crate::nerf::ModelConfig;
+    use crate::ModelConfig;
     use candle_core::Device;
     use rand::SeedableRng;
 

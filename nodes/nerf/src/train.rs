@@ -1,14 +1,14 @@
 //! The training loop: rays through random pixels (more of them near the silhouettes), marched through
 //! the occupied cells, the priors' points, the loss and its gradients (fused on the CPU, autograd
 //! elsewhere), Adam and the learning-rate schedule; the log it keeps; and PSNR on test views.
-use super::model::{ModelConfig, Nerf};
-use super::optim::Adam;
-use super::persist::{NerfConfig, Sidecar, FORMAT};
-use super::priors::{silhouette_pixels, DepthHull, PhotoConsistency, VisualHull, EDGE_RADIUS};
-use super::settings::{LogEntry, TrainConfig};
 use crate::dataset::Dataset;
 use crate::fused::{self, LossWeights};
+use crate::model::{ModelConfig, Nerf};
 use crate::ops::Composite;
+use crate::optim::Adam;
+use crate::persist::{NerfConfig, Sidecar, FORMAT};
+use crate::priors::{silhouette_pixels, DepthHull, PhotoConsistency, VisualHull, EDGE_RADIUS};
+use crate::settings::{LogEntry, TrainConfig};
 use anyhow::Result;
 use candle_core::Device;
 use rand::{Rng, SeedableRng};

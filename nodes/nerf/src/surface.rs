@@ -2,7 +2,7 @@
 //! (x, y) at fixed z moved into the NeRF frame, the density there, the mask sigma > tau, its largest
 //! contour by sub-pixel marching squares, and points resampled uniformly along it by arc length. The
 //! plane geometry (areas, resampling, connected components) is `planar`'s.
-use crate::nerf::Nerf;
+use crate::Nerf;
 use anyhow::Result;
 use planar::grid::components;
 use planar::polygon::{centroid, extents, radius_of_gyration, resample, signed_area};
@@ -393,7 +393,7 @@ mod tests {
     #[test]
     fn query_checks_then_slices_then_extracts() {
         use crate::camera::FrameMap;
-        use crate::nerf::ModelConfig;
+        use crate::ModelConfig;
         let config = ModelConfig {
             log2_table_size: 10,
             levels: 4,

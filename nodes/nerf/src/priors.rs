@@ -2,9 +2,9 @@
 //! pixels around each silhouette (drawn more often), the silhouettes' visual hull, the space the
 //! NeRF's own depth maps hide from every view (`DepthHull`), and the multi-view photo-consistency
 //! cost of points along the rays.
-use super::model::Nerf;
 use crate::camera::Camera;
 use crate::dataset::Dataset;
+use crate::model::Nerf;
 use anyhow::Result;
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
@@ -102,7 +102,7 @@ pub struct DepthHull {
     views: Vec<(Camera, usize, Vec<f32>)>,
     margin: f32,
     /// The lower corners of the occupancy-grid cells whose centre the hull holds, and their size.
-    pub(super) cells: Vec<[f32; 3]>,
+    pub(crate) cells: Vec<[f32; 3]>,
     cell: [f32; 3],
 }
 

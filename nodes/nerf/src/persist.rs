@@ -1,9 +1,9 @@
 //! A model directory: the weights and occupancy grid as safetensors (`WEIGHTS_FILE`) and the JSON
 //! sidecar (`SIDECAR_FILE`: format, configuration, frame mapping, training log); saving and loading
 //! them, with the checks that name the file at fault.
-use super::model::{ModelConfig, Nerf};
-use super::settings::{LogEntry, TrainConfig};
 use crate::camera::FrameMap;
+use crate::model::{ModelConfig, Nerf};
+use crate::settings::{LogEntry, TrainConfig};
 use anyhow::{bail, Context, Result};
 use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
@@ -11,7 +11,7 @@ use std::path::Path;
 
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 pub const SIDECAR_FILE: &str = "model.json";
-pub(super) const FORMAT: &str = "nerfpush-ngp-1";
+pub(crate) const FORMAT: &str = "nerfpush-ngp-1";
 
 /// Everything the sidecar records of how a model was made: its architecture and the settings of the
 /// run that trained it. In `model.json` the two are one flat object (`FlatConfig`), the layout the

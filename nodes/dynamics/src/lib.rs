@@ -1,10 +1,11 @@
 //! dynamics: the report's learned single-step SE(2) push dynamics (Sec. III-C). It owns the
 //! transitions read from bags ([`data`]), the absolute and residual models and their files
-//! ([`model`]), training with candle ([`train`]), fast batched prediction ([`predictor`]), the
-//! losses and open-loop errors ([`eval`]), the loss-curve PNG ([`figure`]) and the dynamics
-//! node's logic ([`node`]).
+//! ([`model`]), the training settings ([`config`]), training with candle ([`train`]), fast
+//! batched prediction ([`predictor`]), the losses and open-loop errors ([`eval`]), the loss-curve
+//! PNG ([`figure`]) and the dynamics node's logic ([`node`]).
 #[cfg(target_arch = "x86_64")]
 pub mod avx512;
+pub mod config;
 pub mod data;
 pub mod eval;
 pub mod figure;
@@ -13,9 +14,9 @@ pub mod node;
 pub mod predictor;
 pub mod train;
 
+pub use config::TrainConfig;
 pub use model::{Architecture, ModelKind};
 pub use predictor::Predictor;
-pub use train::TrainConfig;
 
 use anyhow::{anyhow, Context, Result};
 use std::path::{Path, PathBuf};

@@ -141,7 +141,7 @@ pub struct Sidecar {
     pub normalisation: Normalisation,
     /// The loss's weight of the squared angle error: sqrt((w^2 + l^2) / 12) of the contour.
     pub r_g: f64,
-    pub train: crate::train::TrainConfig,
+    pub train: crate::config::TrainConfig,
     pub data: crate::data::DataSummary,
     pub train_transitions: usize,
     pub val_transitions: usize,

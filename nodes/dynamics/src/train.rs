@@ -1,6 +1,7 @@
 //! Training with candle (the report: Adam, learning rate 1e-3, 1000 epochs, the SE(2) loss
 //! dx^2 + dy^2 + r_g dtheta^2): weights drawn from a seeded generator, mini-batches in a seeded
 //! order, and after every epoch the loss over the whole training and validation sets.
+use crate::config::TrainConfig;
 use crate::data::Transition;
 use crate::model::{Architecture, Epoch, ModelKind, Normalisation, Weights};
 use anyhow::{anyhow, Result};
@@ -8,33 +9,7 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, ParamsAdamW};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
-use serde::{Deserialize, Serialize};
 use std::time::Instant;
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainConfig {
-    pub epochs: usize,
-    pub learning_rate: f64,
-    pub batch_size: usize,
-    /// Share of the trajectories held out for validation.
-    pub val_fraction: f64,
-    pub seed: u64,
-    pub hidden: Vec<usize>,
-}
-
-impl Default for TrainConfig {
-    fn default() -> Self {
-        TrainConfig {
-            epochs: 1000,
-            learning_rate: 1e-3,
-            batch_size: 128,
-            val_fraction: 0.2,
-            seed: 1,
-            hidden: vec![100, 100, 100],
-        }
-    }
-}
 
 /// Features and targets of a set, normalised.
 pub struct Set {

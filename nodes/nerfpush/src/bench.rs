@@ -9,6 +9,8 @@ use ros2_client::qos::History;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::procs::sibling_binary;
+
 const PING: &str = "/nerfpush/bench/ping";
 const PONG: &str = "/nerfpush/bench/pong";
 
@@ -413,20 +415,6 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
     let d = std::env::temp_dir().join(format!("nerfpush-bench-{}", std::process::id()));
     std::fs::create_dir_all(&d)?;
     Ok(d)
-}
-
-/// A binary built beside this one (`panda_sim`, `surface_server`, ...).
-pub fn sibling_binary(name: &str) -> Result<std::path::PathBuf> {
-    let exe = std::env::current_exe()?;
-    let path = exe.with_file_name(name);
-    if !path.exists() {
-        return Err(anyhow!(
-            "{} not found beside {} (cargo build --bins)",
-            path.display(),
-            exe.display()
-        ));
-    }
-    Ok(path)
 }
 
 fn soak(

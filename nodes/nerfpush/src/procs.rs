@@ -40,7 +40,7 @@ impl Procs {
         args: &[String],
         env: &[(String, String)],
     ) -> Result<()> {
-        let exe = crate::bench::sibling_binary(binary)?;
+        let exe = sibling_binary(binary)?;
         let mut cmd = Command::new(&exe);
         cmd.args(args)
             .stdin(Stdio::null())
@@ -130,4 +130,18 @@ impl Drop for Procs {
     fn drop(&mut self) {
         let _ = self.stop_all(Duration::from_secs(5));
     }
+}
+
+/// A binary built beside this one (`panda_sim`, `surface_server`, ...).
+pub fn sibling_binary(name: &str) -> Result<std::path::PathBuf> {
+    let exe = std::env::current_exe()?;
+    let path = exe.with_file_name(name);
+    if !path.exists() {
+        return Err(anyhow!(
+            "{} not found beside {} (cargo build --bins)",
+            path.display(),
+            exe.display()
+        ));
+    }
+    Ok(path)
 }

@@ -1,7 +1,7 @@
 //! `nerfpush eval --png`: per object the success rate with its 95 % interval, each planner's
 //! evaluation side by side (learned beside oracle) and the report's own figure marked where it
 //! has one; below, per object, the failed trials' final poses against their goals.
-use crate::eval::{wilson_95, EvalReport, PoseJson};
+use crate::eval_report::{wilson_95, EvalReport, PoseJson};
 use crate::figure::{Axes, Canvas, BLACK, BLUE, GREEN, GREY, ORANGE};
 use image::{Rgb, RgbImage};
 use planar::OBJECT_WORKSPACE;
@@ -285,7 +285,7 @@ fn diamond(c: &mut Canvas, (x, y): (f32, f32), r: f32, colour: Rgb<u8>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{ObjectReport, Trial};
+    use crate::eval_report::{ObjectReport, Trial};
 
     fn report(planner: &str, successes: usize) -> EvalReport {
         let pose = |x, y, theta| PoseJson { x, y, theta };

@@ -7,6 +7,7 @@ pub mod dynamics;
 pub mod episode;
 pub mod eval;
 pub mod eval_figure;
+pub mod eval_report;
 pub mod figure;
 pub mod launch;
 pub mod msgs;

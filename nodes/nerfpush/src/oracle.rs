@@ -13,7 +13,7 @@
 //! thing is that copy of the simulator's state; the candidates are drawn from a generator seeded
 //! by (seed, object, trial) and tried side by side (rayon), the first of the lowest cost kept, so a
 //! trial gives the same pushes on every run, in every job and on any number of cores.
-use crate::eval::{seed_of, Failure, PoseJson, PushRecord, Trial};
+use crate::eval_report::{seed_of, Failure, PoseJson, PushRecord, Trial};
 use action_sampler::{plan, Overhang, PlanParams};
 use anyhow::{anyhow, Result};
 use mppi::episode::EpisodeConfig;

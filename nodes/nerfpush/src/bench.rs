@@ -9,7 +9,7 @@ use ros2_client::qos::History;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::procs::sibling_binary;
+use orchestra::procs::sibling_binary;
 
 const PING: &str = "/nerfpush/bench/ping";
 const PONG: &str = "/nerfpush/bench/pong";
@@ -123,7 +123,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
             json,
         } => soak(pushes, max_gap, reset_probability, seed, json),
         BenchCommand::Dynamics { model, runs, json } => {
-            crate::bench_models::dynamics(&model, runs, json)
+            orchestra::bench_models::dynamics(&model, runs, json)
         }
         BenchCommand::Mppi {
             model,
@@ -131,7 +131,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
             horizon,
             runs,
             json,
-        } => crate::bench_models::mppi(&model, samples, horizon, runs, json),
+        } => orchestra::bench_models::mppi(&model, samples, horizon, runs, json),
     }
 }
 
@@ -424,7 +424,7 @@ fn soak(
     seed: u64,
     json: bool,
 ) -> Result<()> {
-    let opts = crate::soak::SoakOptions {
+    let opts = orchestra::soak::SoakOptions {
         pushes,
         max_gap_s,
         reset_probability,
@@ -433,7 +433,7 @@ fn soak(
         data: assets::data_dir(),
         domain: None,
     };
-    let r = crate::soak::run(&opts)?;
+    let r = orchestra::soak::run(&opts)?;
     let gaps = &r.gaps_s;
     let (gap_total, gap_max) = (
         gaps.iter().sum::<f64>(),

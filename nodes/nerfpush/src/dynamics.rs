@@ -1,8 +1,8 @@
 //! `nerfpush dynamics train` and `nerfpush dynamics table` (the report's Table I).
-use crate::stages::{self, StageOptions};
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use dynamics::{FitReport, ModelKind, TrainConfig};
+use orchestra::stages::{self, StageOptions};
 use std::path::PathBuf;
 
 #[derive(Subcommand, Debug)]

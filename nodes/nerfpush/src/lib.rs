@@ -1,22 +1,9 @@
-//! The `nerfpush` command line's subcommands, shared by the `nerfpush` and `recorder` binaries.
+//! The `nerfpush` command line's subcommands, shared by the `nerfpush` and `recorder` binaries;
+//! the orchestration they drive is the `orchestra` library's.
 pub mod bench;
-pub mod bench_models;
 pub mod cli_bag;
-pub mod collect;
 pub mod dynamics;
-pub mod episode;
-pub mod eval;
-pub mod eval_figure;
-pub mod eval_report;
-pub mod figure;
-pub mod launch;
 pub mod msgs;
 pub mod nerf;
-pub mod oracle;
-pub mod procs;
-pub mod replay;
-pub mod report;
 pub mod sim;
-pub mod soak;
-pub mod stages;
 pub mod topic;

@@ -3,9 +3,8 @@
 //! inspection, topic tools, interface hashes and benchmarks.
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use nerfpush::{
-    bench, cli_bag, collect, dynamics, episode, launch, msgs, nerf, replay, sim, topic,
-};
+use nerfpush::{bench, cli_bag, dynamics, msgs, nerf, sim, topic};
+use orchestra::{collect, episode, launch, replay};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -74,10 +73,10 @@ enum Command {
     /// write the run's bag and report.
     Run(episode::RunArgs),
     /// Seeded random starts and goals per object: success rate, pushes, final errors.
-    Eval(nerfpush::eval::EvalArgs),
+    Eval(orchestra::eval::EvalArgs),
     /// Draw `nerfpush eval --png`'s figure from evaluations' JSON files (those of one planner
     /// merged, the later file's object winning).
-    EvalFigure(nerfpush::eval_figure::FigureArgs),
+    EvalFigure(orchestra::eval_figure::FigureArgs),
     /// Feed a node's recorded inputs through its library and check its outputs against the
     /// recording (mppi, action_sampler, dynamics).
     ReplayCheck(replay::ReplayArgs),
@@ -132,8 +131,8 @@ fn main() -> ExitCode {
         Command::Dynamics { command } => dynamics::run(command),
         Command::Launch(a) => launch::launch(a),
         Command::Run(a) => episode::run(a),
-        Command::Eval(a) => nerfpush::eval::eval(a),
-        Command::EvalFigure(a) => nerfpush::eval_figure::run(a),
+        Command::Eval(a) => orchestra::eval::eval(a),
+        Command::EvalFigure(a) => orchestra::eval_figure::run(a),
         Command::ReplayCheck(a) => replay::run(a),
     };
     match result {

@@ -2,7 +2,7 @@
 //! near goal, each push starting where the last ended, and the same trial gives the same pushes
 //! whatever world ran before it.
 mod common;
-use nerfpush::oracle::{trial, Surface};
+use orchestra::oracle::{trial, Surface};
 use panda_sim::world::{World, WorldConfig};
 use planar::Pose2;
 

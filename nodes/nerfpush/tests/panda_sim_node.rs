@@ -259,7 +259,7 @@ fn the_node_and_sim_push_agree_with_and_without_an_idle_gap() {
 #[test]
 fn soak_every_push_is_answered_once_and_agrees_with_the_world() {
     let lease = graph::DomainLease::for_test();
-    let opts = nerfpush::soak::SoakOptions {
+    let opts = orchestra::soak::SoakOptions {
         pushes: 10,
         max_gap_s: 3.0,
         reset_probability: 0.3,
@@ -268,7 +268,7 @@ fn soak_every_push_is_answered_once_and_agrees_with_the_world() {
         data: data(),
         domain: Some(lease.id()),
     };
-    let r = nerfpush::soak::run(&opts).unwrap();
+    let r = orchestra::soak::run(&opts).unwrap();
     eprintln!("{}", serde_json::to_string(&r).unwrap());
     assert!(r.problems.is_empty(), "{:#?}", r.problems);
     assert_eq!((r.answered, r.duplicate_answers), (10, 0));

@@ -20,6 +20,7 @@ pub use predictor::Predictor;
 
 use anyhow::{anyhow, Context, Result};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 /// What training a model gave.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -48,12 +49,25 @@ pub fn fit(
     out: &Path,
     progress: impl FnMut(&model::Epoch),
 ) -> Result<FitReport> {
+    fit_until(bags, kind, cfg, r_g, out, &AtomicBool::new(false), progress)
+}
+
+/// [`fit`], stopped with an error (and nothing written) once `stop` is set (a Ctrl-C's flag).
+pub fn fit_until(
+    bags: &[PathBuf],
+    kind: ModelKind,
+    cfg: &TrainConfig,
+    r_g: Option<f64>,
+    out: &Path,
+    stop: &AtomicBool,
+    progress: impl FnMut(&model::Epoch),
+) -> Result<FitReport> {
     let (transitions, summary) = data::load(bags)?;
     let r_g = r_g.or(summary.r_g).ok_or_else(|| {
         anyhow!("the bags hold no /surface/contour to take r_g from; give it (--r-g)")
     })?;
     let (train_set, val_set) = data::split(&transitions, cfg.val_fraction, cfg.seed);
-    let trained = train::train(kind, &train_set, &val_set, r_g, cfg, progress)?;
+    let trained = train::train_until(kind, &train_set, &val_set, r_g, cfg, stop, progress)?;
     let last = *trained.curve.last().ok_or_else(|| anyhow!("no epochs"))?;
     let sidecar = model::Sidecar {
         format: model::FORMAT.into(),

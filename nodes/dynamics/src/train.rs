@@ -9,6 +9,7 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, ParamsAdamW};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Features and targets of a set, normalised.
@@ -161,6 +162,27 @@ pub fn train(
     val: &[Transition],
     r_g: f64,
     cfg: &TrainConfig,
+    progress: impl FnMut(&Epoch),
+) -> Result<Trained> {
+    train_until(
+        kind,
+        train,
+        val,
+        r_g,
+        cfg,
+        &AtomicBool::new(false),
+        progress,
+    )
+}
+
+/// [`train()`], stopped with an error between two epochs once `stop` is set (a Ctrl-C's flag).
+pub fn train_until(
+    kind: ModelKind,
+    train: &[Transition],
+    val: &[Transition],
+    r_g: f64,
+    cfg: &TrainConfig,
+    stop: &AtomicBool,
     mut progress: impl FnMut(&Epoch),
 ) -> Result<Trained> {
     if train.is_empty() {
@@ -205,6 +227,9 @@ pub fn train(
     let mut curve = Vec::with_capacity(cfg.epochs);
     let t0 = Instant::now();
     for epoch in 1..=cfg.epochs {
+        if stop.load(Ordering::Relaxed) {
+            return Err(anyhow!("training interrupted after {} epochs", epoch - 1));
+        }
         order.shuffle(&mut rng);
         for batch in order.chunks(cfg.batch_size.max(1)) {
             let idx = Tensor::from_slice(batch, batch.len(), &dev)?;

@@ -41,4 +41,4 @@ pub use model::{ModelConfig, Nerf};
 pub use persist::{NerfConfig, Sidecar, SIDECAR_FILE, WEIGHTS_FILE};
 pub use priors::{silhouette_pixels, DepthHull, PhotoConsistency, VisualHull, EDGE_RADIUS};
 pub use settings::{LogEntry, TrainConfig};
-pub use train::{psnr, test_psnr, train};
+pub use train::{psnr, test_psnr, train, train_until};

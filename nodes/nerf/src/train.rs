@@ -9,10 +9,11 @@ use crate::optim::Adam;
 use crate::persist::{NerfConfig, Sidecar, FORMAT};
 use crate::priors::{silhouette_pixels, DepthHull, PhotoConsistency, VisualHull, EDGE_RADIUS};
 use crate::settings::{LogEntry, TrainConfig};
-use anyhow::Result;
+use anyhow::{bail, Result};
 use candle_core::Device;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// The loss terms' weights for one step: the settings' own, but with the alpha loss and the solid
@@ -39,8 +40,27 @@ pub fn psnr(mse: f64) -> f64 {
 pub fn train(
     data: &Dataset,
     model: ModelConfig,
+    settings: TrainConfig,
+    device: &Device,
+    progress: impl FnMut(&LogEntry),
+) -> Result<(Nerf, Sidecar)> {
+    train_until(
+        data,
+        model,
+        settings,
+        device,
+        &AtomicBool::new(false),
+        progress,
+    )
+}
+
+/// [`train`], stopped with an error between two steps once `stop` is set (a Ctrl-C's flag).
+pub fn train_until(
+    data: &Dataset,
+    model: ModelConfig,
     mut settings: TrainConfig,
     device: &Device,
+    stop: &AtomicBool,
     mut progress: impl FnMut(&LogEntry),
 ) -> Result<(Nerf, Sidecar)> {
     if (settings.alpha_weight > 0.0 || settings.solid_prior_max_depth > 0.0)
@@ -82,6 +102,9 @@ pub fn train(
     // backward), autograd's backward, Adam.
     let mut prof = [0f64; 6];
     while step < settings.steps && started.elapsed().as_secs_f64() < settings.max_seconds {
+        if stop.load(Ordering::Relaxed) {
+            bail!("training interrupted after {step} steps");
+        }
         if step % 16 == 0 {
             let t = std::time::Instant::now();
             nerf.update_grid(&mut rng)?;

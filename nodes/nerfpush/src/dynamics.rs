@@ -1,5 +1,5 @@
 //! `nerfpush dynamics train` and `nerfpush dynamics table` (the report's Table I).
-use anyhow::{bail, Result};
+use anyhow::{anyhow, Result};
 use clap::{Args, Subcommand};
 use dynamics::{FitReport, ModelKind, TrainConfig};
 use orchestra::stages::{self, StageOptions};
@@ -24,16 +24,16 @@ pub struct TrainArgs {
     /// The model directory to write.
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = TrainConfig::default().epochs)]
     pub epochs: usize,
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = TrainConfig::default().learning_rate)]
     pub learning_rate: f64,
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = TrainConfig::default().batch_size)]
     pub batch_size: usize,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = TrainConfig::default().seed)]
     pub seed: u64,
     /// Hidden layer widths.
-    #[arg(long, value_delimiter = ',', default_value = "100,100,100")]
+    #[arg(long, value_delimiter = ',', default_values_t = TrainConfig::default().hidden)]
     pub hidden: Vec<usize>,
     /// r_g of the loss (default: from the bags' /surface/contour).
     #[arg(long)]
@@ -47,14 +47,14 @@ pub struct TableArgs {
     #[arg(long, value_delimiter = ',', default_value = "cube,clamp,link6,link7")]
     pub objects: Vec<String>,
     /// Pushes to collect per object when its data is missing.
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = StageOptions::default().pushes)]
     pub pushes: usize,
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = StageOptions::default().workers)]
     pub workers: usize,
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = StageOptions::default().epochs)]
     pub epochs: usize,
     /// NeRF training time when an object's NeRF is missing (s).
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = StageOptions::default().nerf_seconds)]
     pub nerf_seconds: f64,
     #[arg(long)]
     pub json: bool,
@@ -85,12 +85,6 @@ pub fn run(command: DynamicsCommand) -> Result<()> {
 }
 
 fn train(a: TrainArgs) -> Result<()> {
-    if a.out.join("model.json").exists() {
-        bail!(
-            "{} holds a model already; choose another --out",
-            a.out.display()
-        );
-    }
     let cfg = TrainConfig {
         epochs: a.epochs,
         learning_rate: a.learning_rate,
@@ -99,19 +93,8 @@ fn train(a: TrainArgs) -> Result<()> {
         hidden: a.hidden.clone(),
         ..TrainConfig::default()
     };
-    let bar = indicatif::ProgressBar::new(cfg.epochs as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "train {prefix} {bar:40} epoch {pos}/{len} {msg} ({elapsed_precise})",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    bar.set_prefix(a.model.to_string());
-    let r = dynamics::fit(&a.bags, a.model, &cfg, a.r_g, &a.out, |e| {
-        bar.set_position(e.epoch as u64);
-        bar.set_message(format!("train {:.3e} val {:.3e}", e.train_loss, e.val_loss));
-    })?;
-    bar.finish_and_clear();
+    let stop = graph::process::stop_flag()?;
+    let r = stages::train_dynamics(&a.bags, a.model, &cfg, a.r_g, &a.out, &stop)?;
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
@@ -143,8 +126,10 @@ fn row(
     object: &str,
     kind: &str,
     opts: &StageOptions,
+    stop: &std::sync::atomic::AtomicBool,
 ) -> Result<serde_json::Value> {
-    let dir = stages::dynamics(data, object, kind, opts)?;
+    let model: ModelKind = kind.parse().map_err(|e: String| anyhow!(e))?;
+    let dir = stages::dynamics(data, object, model, opts, stop)?;
     let (mut p, side) = dynamics::Predictor::load(&dir)?;
     let last = side.curve.last().copied();
     let bags: Vec<PathBuf> = side.data.bags.iter().map(PathBuf::from).collect();
@@ -183,11 +168,12 @@ fn table(a: TableArgs) -> Result<()> {
         epochs: a.epochs,
         ..StageOptions::default()
     };
+    let stop = graph::process::stop_flag()?;
     let mut objects = serde_json::Map::new();
     for o in &a.objects {
         let mut m = serde_json::Map::new();
         for kind in ["absolute", "residual"] {
-            m.insert(kind.into(), row(&data, o, kind, &opts)?);
+            m.insert(kind.into(), row(&data, o, kind, &opts, &stop)?);
         }
         objects.insert(o.clone(), m.into());
     }

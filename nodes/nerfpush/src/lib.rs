@@ -2,6 +2,7 @@
 //! the orchestration they drive is the `orchestra` library's.
 pub mod bench;
 pub mod cli_bag;
+pub mod collect;
 pub mod dynamics;
 pub mod msgs;
 pub mod nerf;

@@ -3,8 +3,8 @@
 //! inspection, topic tools, interface hashes and benchmarks.
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use nerfpush::{bench, cli_bag, dynamics, msgs, nerf, sim, topic};
-use orchestra::{collect, episode, launch, replay};
+use nerfpush::{bench, cli_bag, collect, dynamics, msgs, nerf, sim, topic};
+use orchestra::{episode, launch, replay};
 use std::process::ExitCode;
 
 #[derive(Parser)]

@@ -3,10 +3,10 @@ use anyhow::{bail, Context, Result};
 use assets::ObjectInfo;
 use candle_core::Device;
 use clap::{Args, Subcommand};
-use nerf::mesh::ColoredMesh;
-use nerf::render::{self, RenderOptions};
+use nerf::render::RenderOptions;
 use nerf::{figures, surface};
 use nerf::{ModelConfig, Nerf, TrainConfig};
+use orchestra::stages;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -27,7 +27,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Training views (validation and test views are 10 and 20).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = RenderOptions::default().train_views)]
     pub views: usize,
     /// Image width and height in pixels.
     #[arg(long, default_value_t = RenderOptions::default().size)]
@@ -44,22 +44,22 @@ pub struct TrainArgs {
     /// Model directory to write (model.safetensors + model.json).
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = TrainConfig::default().steps)]
     pub steps: usize,
     /// Stop training at this wall time (s).
-    #[arg(long, default_value_t = 300.0)]
+    #[arg(long, default_value_t = TrainConfig::default().max_seconds)]
     pub max_seconds: f64,
     /// log2 of the hash table size per level.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = ModelConfig::default().log2_table_size)]
     pub log2_table_size: u32,
     /// Finest hash-grid resolution (cells per side of the NeRF box); the 16 levels grow
     /// geometrically from 16 to it.
     #[arg(long, default_value_t = ModelConfig::default().max_resolution)]
     pub max_resolution: u32,
     /// Samples per step (after dropping those behind opaque surfaces).
-    #[arg(long, default_value_t = 1 << 15)]
+    #[arg(long, default_value_t = TrainConfig::default().target_samples)]
     pub samples: usize,
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = TrainConfig::default().seed)]
     pub seed: u64,
     /// Added to sigma's logit at the start (sigma starts at e^bias everywhere).
     #[arg(long, default_value_t = ModelConfig::default().density_bias, allow_hyphen_values = true)]
@@ -154,40 +154,17 @@ pub fn run(cmd: NerfCommand) -> Result<()> {
     }
 }
 
-/// The object's visual mesh (object frame) and its info, from the assets' URDF.
-pub fn object_mesh(data: &Path, name: &str) -> Result<(ObjectInfo, ColoredMesh)> {
-    let info = ObjectInfo::load(data, name)?;
-    let mesh = ColoredMesh::from_urdf_visuals(&info.urdf_path(data))?;
-    Ok((info, mesh))
-}
-
 fn render_cmd(a: RenderArgs) -> Result<()> {
     let data = a.data_dir.unwrap_or_else(assets::data_dir);
-    let (info, mesh) = object_mesh(&data, &a.object)?;
-    let frame = render::frame_for(&mesh, &info.name, info.com_height_m);
     let opt = RenderOptions {
         train_views: a.views,
         size: a.size,
         ..Default::default()
     };
-    let t = Instant::now();
-    render::write_dataset(&mesh, &frame, &a.out, &opt)?;
-    eprintln!(
-        "rendered {} ({} triangles): {} + {} + {} views of {} px in {:.1} s into {}",
-        a.object,
-        mesh.triangles.len(),
-        opt.train_views,
-        opt.val_views,
-        opt.test_views,
-        opt.size,
-        t.elapsed().as_secs_f64(),
-        a.out.display()
-    );
-    Ok(())
+    stages::render_dataset(&data, &a.object, &a.out, &opt)
 }
 
 fn train_cmd(a: TrainArgs) -> Result<()> {
-    let data = nerf::dataset::Dataset::load(&a.data, "train")?;
     let model = ModelConfig {
         log2_table_size: a.log2_table_size,
         max_resolution: a.max_resolution,
@@ -210,56 +187,16 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
         solid_prior_weight: a.solid_prior,
         ..Default::default()
     };
-    eprintln!(
-        "training on {} images ({} pixels) from {}",
-        data.images.len(),
-        data.pixel_count(),
-        a.data.display()
-    );
-    let bar = indicatif::ProgressBar::new(settings.steps as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
-    let mut smooth = None::<f64>;
-    let (model, sidecar) = nerf::train(&data, model, settings, &Device::Cpu, |e| {
-        let s = smooth.map_or(e.loss, |s| 0.95 * s + 0.05 * e.loss);
-        smooth = Some(s);
-        bar.set_position(e.step as u64);
-        bar.set_message(format!(
-            "loss {:.5} psnr {:.2} dB, {} rays, {} samples",
-            s,
-            nerf::psnr(s),
-            e.rays,
-            e.samples
-        ));
-    })?;
-    bar.finish();
-    let val = match nerf::dataset::Dataset::load(&a.data, "val") {
-        Ok(v) => Some(nerf::test_psnr(&model, &v)?.0),
-        Err(_) => None,
-    };
-    let final_psnr = val.unwrap_or_else(|| nerf::psnr(smooth.unwrap_or(1.0)));
-    model.save(&a.out, &sidecar)?;
-    let out = serde_json::json!({
-        "model": a.out,
-        "train_seconds": sidecar.train_seconds,
-        "steps": sidecar.steps,
-        "final_psnr_db": final_psnr,
-        "psnr_split": if val.is_some() { "val" } else { "train batches" },
-        "occupied_fraction": model.occupied_fraction(),
-    });
+    let stop = graph::process::stop_flag()?;
+    let r = stages::train_nerf(&a.data, &a.out, model, settings, &stop)?;
     if a.json {
-        println!("{out}");
+        println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
             "trained {} steps in {:.1} s, PSNR {:.2} dB; model in {}",
-            sidecar.steps,
-            sidecar.train_seconds,
-            final_psnr,
+            r.steps,
+            r.train_seconds,
+            r.final_psnr_db,
             a.out.display()
         );
     }
@@ -295,7 +232,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
         surface::query(&model, z, a.tau, a.res, 64).map_err(|e| anyhow::anyhow!("{e}"))?;
     let name = model_object(&model, a.object.as_deref())
         .context("the model names no object: give --object for the exact cross-section")?;
-    let (_, mesh) = object_mesh(&data_dir, &name)?;
+    let (_, mesh) = stages::object_mesh(&data_dir, &name)?;
     let object_z = model.frame.world_z_to_object(z);
     let metrics = nerf::eval::compare(&slice, a.tau, &s.loops, &mesh, object_z);
     if let Some(png) = &a.png {

@@ -1,11 +1,10 @@
-//! `nerfpush collect`: the report's random push trajectories through real nodes. Each of W
+//! The report's random push trajectories (`nerfpush collect`) through real nodes. Each of W
 //! workers is its own ROS domain with a surface_server (the object's NeRF), a panda_sim, an
 //! action_sampler in explore mode and a recorder writing `BAG/worker_<k>/`; training reads the
 //! worker bags together. Stopping (the push count reached, Ctrl-C, or a node dying) turns
 //! exploring off, lets the last results arrive, and closes every bag cleanly.
 use crate::procs::Procs;
 use anyhow::{anyhow, bail, Context, Result};
-use clap::Args;
 use graph::service::{ParamValue, ParameterClient};
 use graph::topics::PUSH_RESULT;
 use graph::{DdsSettings, GraphNode, NodeConfig, TypedSubscription};
@@ -16,34 +15,41 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-#[derive(Args, Debug, Clone)]
-pub struct CollectArgs {
-    #[arg(long)]
+/// What to collect: `object`'s pushes into the new bag directory `out`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollectConfig {
     pub object: String,
     /// Pushes to carry out (refusals do not count).
-    #[arg(long)]
     pub pushes: usize,
-    #[arg(long, default_value_t = 10)]
+    /// Pushes per random trajectory (the object is reset between them).
     pub trajectory_length: u32,
-    #[arg(long, default_value_t = 2)]
     pub workers: usize,
     /// The bag directory to create (one bag per worker inside); it must not exist.
-    #[arg(long)]
     pub out: PathBuf,
     /// The object's NeRF (default: data/nerf/<object>/model).
-    #[arg(long)]
     pub model: Option<PathBuf>,
-    #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The sampler's check of the finger's descent against the NeRF.
-    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub squeeze_check: bool,
     /// Worker k runs in ROS domain base + k (default: ROS_DOMAIN_ID + 1).
-    #[arg(long)]
     pub domain_base: Option<u16>,
-    /// One JSON object on stdout.
-    #[arg(long)]
-    pub json: bool,
+}
+
+impl Default for CollectConfig {
+    /// The report's collection: 5,000 pushes in trajectories of 10, on two workers.
+    fn default() -> Self {
+        CollectConfig {
+            object: String::new(),
+            pushes: 5000,
+            trajectory_length: 10,
+            workers: 2,
+            out: PathBuf::new(),
+            model: None,
+            seed: 1,
+            squeeze_check: true,
+            domain_base: None,
+        }
+    }
 }
 
 /// What a collection did.
@@ -87,7 +93,7 @@ fn remote_readers(node: &GraphNode, topic: &str) -> usize {
         .count()
 }
 
-pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<CollectReport> {
+pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Result<CollectReport> {
     if a.pushes == 0 || a.workers == 0 {
         bail!("--pushes and --workers must be at least 1");
     }
@@ -325,27 +331,4 @@ pub fn collect(a: &CollectArgs, stop: &std::sync::atomic::AtomicBool) -> Result<
         ));
     }
     Ok(report)
-}
-
-pub fn run(a: CollectArgs) -> Result<()> {
-    let stop = graph::process::stop_flag()?;
-    let r = collect(&a, &stop)?;
-    if a.json {
-        println!("{}", serde_json::to_string(&r)?);
-    } else {
-        println!(
-            "{}: {} pushes in {:.1} s ({:.1} pushes/s, {} workers); outcomes {:?}; squeeze rate {:.2} % (check {}), tipped {:.2} %; bags in {}",
-            r.object,
-            r.pushes,
-            r.wall_s,
-            r.pushes_per_s,
-            r.workers,
-            r.outcomes,
-            100.0 * r.squeeze_rate,
-            if r.squeeze_check { "on" } else { "off" },
-            100.0 * r.tilt_rate,
-            a.out.display()
-        );
-    }
-    Ok(())
 }

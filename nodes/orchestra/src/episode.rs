@@ -49,9 +49,9 @@ pub struct RunLaunch {
     pub start: String,
     #[arg(long, default_value_t = 0.0)]
     pub real_time_factor: f64,
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = crate::stages::StageOptions::default().nerf_seconds)]
     pub nerf_seconds: f64,
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = crate::stages::StageOptions::default().pushes)]
     pub pushes: usize,
     /// Use this NeRF model instead of the cached stage's: DIR for every object, or
     /// OBJECT=DIR[,OBJECT=DIR...] for some.
@@ -154,7 +154,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let t0 = Instant::now();
     let stop = graph::process::stop_flag()?;
     let name = run_name(&format!("run_{}", a.object));
-    let (desc, vars, bag) = prepare(&a.launch.for_object(&a.object)?, &name)?;
+    let (desc, vars, bag) = prepare(&a.launch.for_object(&a.object)?, &name, &stop)?;
     let prepared_s = t0.elapsed().as_secs_f64();
     let mut g = Graph::start(&desc, &vars, bag.clone(), &stop)?;
     let client: Client = g.node.action_client(PUSH_TO_GOAL)?;

@@ -145,7 +145,7 @@ impl Job {
         domain: Option<u16>,
         stop: &AtomicBool,
     ) -> Result<Job> {
-        let (desc, vars, bag) = prepare(&launch.for_object(object)?, name)?;
+        let (desc, vars, bag) = prepare(&launch.for_object(object)?, name, stop)?;
         let mut g = Graph::start_on(&desc, &vars, bag, stop, domain)?;
         let client: Client = g.node.action_client(PUSH_TO_GOAL)?;
         let params = ParameterClient::new(&mut g.node, "/panda_sim")?;
@@ -384,6 +384,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         let (desc, vars, _) = prepare(
             &a.launch.for_object(object)?,
             &run_name(&format!("eval_{object}")),
+            &stop,
         )?;
         let oracle = match a.planner {
             Planner::Learned => None,

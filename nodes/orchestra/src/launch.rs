@@ -311,10 +311,10 @@ pub struct LaunchArgs {
     #[arg(long, default_value_t = 0.0)]
     pub real_time_factor: f64,
     /// NeRF training time when the object's NeRF is missing (s).
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = crate::stages::StageOptions::default().nerf_seconds)]
     pub nerf_seconds: f64,
     /// Pushes to collect when the object's push data is missing.
-    #[arg(long, default_value_t = 5000)]
+    #[arg(long, default_value_t = crate::stages::StageOptions::default().pushes)]
     pub pushes: usize,
     /// Use this NeRF model instead of the cached stage's.
     #[arg(long)]
@@ -328,6 +328,7 @@ pub struct LaunchArgs {
 pub fn prepare(
     a: &LaunchArgs,
     run: &str,
+    stop: &std::sync::atomic::AtomicBool,
 ) -> Result<(LaunchDescription, BTreeMap<String, String>, PathBuf)> {
     let data = assets::data_dir();
     stages::assets(&data)?;
@@ -339,11 +340,11 @@ pub fn prepare(
     };
     let nerf = match &a.nerf_model {
         Some(m) => m.clone(),
-        None => stages::nerf(&data, &a.object, &opts)?,
+        None => stages::nerf(&data, &a.object, &opts, stop)?,
     };
     let model = match &a.dynamics_model {
         Some(m) => m.clone(),
-        None => stages::dynamics(&data, &a.object, "absolute", &opts)?,
+        None => stages::dynamics(&data, &a.object, dynamics::ModelKind::Absolute, &opts, stop)?,
     };
     let desc_path = a.config.clone().unwrap_or_else(default_description);
     let desc = LaunchDescription::load(&desc_path)
@@ -385,7 +386,7 @@ pub fn run_name(prefix: &str) -> String {
 
 pub fn launch(a: LaunchArgs) -> Result<()> {
     let stop = graph::process::stop_flag()?;
-    let (desc, vars, bag) = prepare(&a, &run_name(&format!("launch_{}", a.object)))?;
+    let (desc, vars, bag) = prepare(&a, &run_name(&format!("launch_{}", a.object)), &stop)?;
     let mut g = Graph::start(&desc, &vars, bag.clone(), &stop)?;
     eprintln!(
         "launch: the graph is up, recording to {}; Ctrl-C stops it",

@@ -1,10 +1,21 @@
 //! The pipeline's stages, each cached under the data directory and made only when missing:
 //! assets, the object's renders and NeRF (`nerf/<object>/`), its push data
-//! (`dynamics/<object>/pushes/`) and its dynamics models (`dynamics/<object>/<kind>/`). A stage is
-//! made by running this program's own subcommand, as a user would, so its progress shows.
+//! (`dynamics/<object>/pushes/`) and its dynamics models (`dynamics/<object>/<kind>/`). A stage
+//! is made in this process by the same functions the subcommands call (`nerf render`, `nerf
+//! train`, `collect`, `dynamics train`), with typed settings, its progress on stderr; Ctrl-C
+//! (the caller's stop flag) stops it between two steps, and a stopped stage writes nothing it
+//! would later take for done.
+use crate::collect::{collect, CollectConfig};
 use anyhow::{bail, Context, Result};
+use assets::ObjectInfo;
+use candle_core::Device;
+use dynamics::{FitReport, ModelKind};
+use nerf::mesh::ColoredMesh;
+use nerf::render::{self, RenderOptions};
+use nerf::{ModelConfig, TrainConfig};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 /// How the stages are made when missing.
 #[derive(Debug, Clone)]
@@ -17,43 +28,21 @@ pub struct StageOptions {
     pub epochs: usize,
 }
 
+/// A stage's NeRF training runs on its wall-time budget: this many steps is more than fit in it.
+pub const NERF_STAGE_STEPS: usize = 100_000;
+
 impl Default for StageOptions {
+    /// Two minutes of NeRF training, the collection's and the dynamics training's own defaults.
     fn default() -> Self {
+        let collect = CollectConfig::default();
         StageOptions {
             nerf_seconds: 120.0,
-            pushes: 5000,
-            workers: 2,
-            trajectory_length: 10,
-            epochs: 1000,
+            pushes: collect.pushes,
+            workers: collect.workers,
+            trajectory_length: collect.trajectory_length,
+            epochs: dynamics::TrainConfig::default().epochs,
         }
     }
-}
-
-/// `nerfpush ARGS` as a child; its stdout goes to our stderr with its progress, so a stage never
-/// writes into the `--json` output of the command that needed it.
-fn nerfpush(args: &[&str]) -> Result<()> {
-    // This very executable. On Linux by /proc/self/exe, which still runs it when its file was
-    // replaced meanwhile: `cargo build` during an hour of stages left `current_exe()` naming
-    // "nerfpush (deleted)", and the next stage failed to start.
-    let proc_exe = Path::new("/proc/self/exe");
-    let exe = if proc_exe.exists() {
-        proc_exe.to_path_buf()
-    } else {
-        std::env::current_exe()?
-    };
-    let status = Command::new(&exe)
-        .args(args)
-        .stdout(std::io::stderr())
-        .status()
-        .with_context(|| format!("running {} {}", exe.display(), args.join(" ")))?;
-    if !status.success() {
-        bail!("nerfpush {} failed ({status})", args.join(" "));
-    }
-    Ok(())
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap_or_default()
 }
 
 /// `nerfpush assets` (a no-op when installed).
@@ -61,8 +50,137 @@ pub fn assets(data: &Path) -> Result<()> {
     assets::install(data).map(|_| ())
 }
 
+/// The object's visual mesh (object frame) and its info, from the assets' URDF.
+pub fn object_mesh(data: &Path, name: &str) -> Result<(ObjectInfo, ColoredMesh)> {
+    let info = ObjectInfo::load(data, name)?;
+    let mesh = ColoredMesh::from_urdf_visuals(&info.urdf_path(data))?;
+    Ok((info, mesh))
+}
+
+/// Renders `object`'s posed views into the dataset directory `out` (`nerfpush nerf render`).
+pub fn render_dataset(data: &Path, object: &str, out: &Path, opt: &RenderOptions) -> Result<()> {
+    let (info, mesh) = object_mesh(data, object)?;
+    let frame = render::frame_for(&mesh, &info.name, info.com_height_m);
+    let t = Instant::now();
+    render::write_dataset(&mesh, &frame, out, opt)?;
+    eprintln!(
+        "rendered {} ({} triangles): {} + {} + {} views of {} px in {:.1} s into {}",
+        object,
+        mesh.triangles.len(),
+        opt.train_views,
+        opt.val_views,
+        opt.test_views,
+        opt.size,
+        t.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// What a NeRF training gave (`nerfpush nerf train --json`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct NerfTrainReport {
+    pub final_psnr_db: f64,
+    pub model: PathBuf,
+    pub occupied_fraction: f64,
+    /// "val" when the dataset has a validation split, else "train batches".
+    pub psnr_split: &'static str,
+    pub steps: usize,
+    pub train_seconds: f64,
+}
+
+/// Trains a NeRF on the dataset directory `dataset` and writes the model directory `out`, with a
+/// progress bar on stderr (`nerfpush nerf train`).
+pub fn train_nerf(
+    dataset: &Path,
+    out: &Path,
+    model: ModelConfig,
+    settings: TrainConfig,
+    stop: &AtomicBool,
+) -> Result<NerfTrainReport> {
+    let data = nerf::dataset::Dataset::load(dataset, "train")?;
+    eprintln!(
+        "training on {} images ({} pixels) from {}",
+        data.images.len(),
+        data.pixel_count(),
+        dataset.display()
+    );
+    let bar = indicatif::ProgressBar::new(settings.steps as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    let mut smooth = None::<f64>;
+    let (model, sidecar) = nerf::train_until(&data, model, settings, &Device::Cpu, stop, |e| {
+        let s = smooth.map_or(e.loss, |s| 0.95 * s + 0.05 * e.loss);
+        smooth = Some(s);
+        bar.set_position(e.step as u64);
+        bar.set_message(format!(
+            "loss {:.5} psnr {:.2} dB, {} rays, {} samples",
+            s,
+            nerf::psnr(s),
+            e.rays,
+            e.samples
+        ));
+    })?;
+    bar.finish();
+    let val = match nerf::dataset::Dataset::load(dataset, "val") {
+        Ok(v) => Some(nerf::test_psnr(&model, &v)?.0),
+        Err(_) => None,
+    };
+    let final_psnr_db = val.unwrap_or_else(|| nerf::psnr(smooth.unwrap_or(1.0)));
+    model.save(out, &sidecar)?;
+    Ok(NerfTrainReport {
+        final_psnr_db,
+        model: out.to_path_buf(),
+        occupied_fraction: model.occupied_fraction(),
+        psnr_split: if val.is_some() {
+            "val"
+        } else {
+            "train batches"
+        },
+        steps: sidecar.steps,
+        train_seconds: sidecar.train_seconds,
+    })
+}
+
+/// Trains a dynamics model of `kind` on push bags into `out`, with a progress bar on stderr
+/// (`nerfpush dynamics train`).
+pub fn train_dynamics(
+    bags: &[PathBuf],
+    kind: ModelKind,
+    cfg: &dynamics::TrainConfig,
+    r_g: Option<f64>,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<FitReport> {
+    if out.join("model.json").exists() {
+        bail!(
+            "{} holds a model already; choose another --out",
+            out.display()
+        );
+    }
+    let bar = indicatif::ProgressBar::new(cfg.epochs as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "train {prefix} {bar:40} epoch {pos}/{len} {msg} ({elapsed_precise})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_prefix(kind.to_string());
+    let r = dynamics::fit_until(bags, kind, cfg, r_g, out, stop, |e| {
+        bar.set_position(e.epoch as u64);
+        bar.set_message(format!("train {:.3e} val {:.3e}", e.train_loss, e.val_loss));
+    })?;
+    bar.finish_and_clear();
+    Ok(r)
+}
+
 /// The object's NeRF model directory, rendered and trained if missing.
-pub fn nerf(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf> {
+pub fn nerf(data: &Path, object: &str, opts: &StageOptions, stop: &AtomicBool) -> Result<PathBuf> {
     let dir = data.join("nerf").join(object);
     let (dataset, model) = (dir.join("dataset"), dir.join("model"));
     if !dataset.join("transforms_train.json").exists() {
@@ -70,7 +188,7 @@ pub fn nerf(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf> {
             "stage: rendering {object}'s dataset into {}",
             dataset.display()
         );
-        nerfpush(&["nerf", "render", "--object", object, "--out", s(&dataset)])?;
+        render_dataset(data, object, &dataset, &RenderOptions::default())?;
     }
     if !model.join("model.json").exists() {
         eprintln!(
@@ -78,30 +196,29 @@ pub fn nerf(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf> {
             opts.nerf_seconds,
             model.display()
         );
-        nerfpush(&[
-            "nerf",
-            "train",
-            "--data",
-            s(&dataset),
-            "--out",
-            s(&model),
-            "--steps",
-            "100000",
-            "--max-seconds",
-            &opts.nerf_seconds.to_string(),
-        ])?;
+        let settings = TrainConfig {
+            steps: NERF_STAGE_STEPS,
+            max_seconds: opts.nerf_seconds,
+            ..TrainConfig::default()
+        };
+        train_nerf(&dataset, &model, ModelConfig::default(), settings, stop)?;
     }
     Ok(model)
 }
 
 /// The object's push data (a directory of worker bags), collected if missing.
-pub fn pushes(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf> {
+pub fn pushes(
+    data: &Path,
+    object: &str,
+    opts: &StageOptions,
+    stop: &AtomicBool,
+) -> Result<PathBuf> {
     let dir = data.join("dynamics").join(object).join("pushes");
     let done = dir.join(".complete");
     if done.exists() {
         return Ok(dir);
     }
-    let model = nerf(data, object, opts)?;
+    let model = nerf(data, object, opts, stop)?;
     if dir.exists() {
         // A collection that did not finish: its bags are kept aside, not mixed in.
         let aside = dir.with_extension(format!("incomplete-{}", std::process::id()));
@@ -116,47 +233,48 @@ pub fn pushes(data: &Path, object: &str, opts: &StageOptions) -> Result<PathBuf>
         opts.pushes,
         dir.display()
     );
-    nerfpush(&[
-        "collect",
-        "--object",
-        object,
-        "--pushes",
-        &opts.pushes.to_string(),
-        "--workers",
-        &opts.workers.to_string(),
-        "--trajectory-length",
-        &opts.trajectory_length.to_string(),
-        "--model",
-        s(&model),
-        "--out",
-        s(&dir),
-    ])?;
+    let cfg = CollectConfig {
+        object: object.to_string(),
+        pushes: opts.pushes,
+        workers: opts.workers,
+        trajectory_length: opts.trajectory_length,
+        model: Some(model),
+        out: dir.clone(),
+        ..CollectConfig::default()
+    };
+    let r = collect(&cfg, stop)?;
+    if stop.load(Ordering::Relaxed) {
+        bail!(
+            "collection interrupted after {} pushes; its bags in {} are set aside next time",
+            r.pushes,
+            dir.display()
+        );
+    }
     std::fs::write(&done, format!("{} pushes\n", opts.pushes))?;
     Ok(dir)
 }
 
-/// The object's dynamics model of `kind` ("absolute" or "residual"), trained if missing.
-pub fn dynamics(data: &Path, object: &str, kind: &str, opts: &StageOptions) -> Result<PathBuf> {
-    let out = data.join("dynamics").join(object).join(kind);
+/// The object's dynamics model of `kind`, trained if missing.
+pub fn dynamics(
+    data: &Path,
+    object: &str,
+    kind: ModelKind,
+    opts: &StageOptions,
+    stop: &AtomicBool,
+) -> Result<PathBuf> {
+    let out = data.join("dynamics").join(object).join(kind.to_string());
     if out.join("model.json").exists() {
         return Ok(out);
     }
-    let bags = pushes(data, object, opts)?;
+    let bags = pushes(data, object, opts, stop)?;
     eprintln!(
         "stage: training {object}'s {kind} model into {}",
         out.display()
     );
-    nerfpush(&[
-        "dynamics",
-        "train",
-        "--bag",
-        s(&bags),
-        "--model",
-        kind,
-        "--out",
-        s(&out),
-        "--epochs",
-        &opts.epochs.to_string(),
-    ])?;
+    let cfg = dynamics::TrainConfig {
+        epochs: opts.epochs,
+        ..dynamics::TrainConfig::default()
+    };
+    train_dynamics(&[bags], kind, &cfg, None, &out, stop)?;
     Ok(out)
 }

@@ -6,7 +6,7 @@ use crate::controller::{Model, Mppi};
 use nerfpush_msgs::{
     ControllerStatus, Header, PushCommand, PushResult, PushToGoalFeedback, PushToGoalResult, Time,
 };
-use planar::{Pose2, PushAction, OBJECT_WORKSPACE, TABLE};
+use planar::{Pose2, PushAction};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,27 +62,9 @@ struct Episode {
     pose: Option<Pose2>,
 }
 
-/// Refuses a goal that is not finite, off the table or outside the object workspace.
+/// Refuses a goal that is not where an object can rest ([`planar::check_placement`]).
 pub fn check_goal(goal: &Pose2) -> Result<(), String> {
-    if !goal.is_finite() {
-        return Err(format!(
-            "the goal ({}, {}, {}) has a number that is not finite",
-            goal.x, goal.y, goal.theta
-        ));
-    }
-    if !TABLE.contains(goal.x, goal.y) {
-        return Err(format!(
-            "the goal ({:.3}, {:.3}) is off the table",
-            goal.x, goal.y
-        ));
-    }
-    if !OBJECT_WORKSPACE.contains(goal.x, goal.y) {
-        return Err(format!(
-            "the goal ({:.3}, {:.3}) is out of reach: outside the workspace {OBJECT_WORKSPACE}",
-            goal.x, goal.y
-        ));
-    }
-    Ok(())
+    planar::check_placement(goal).map_err(|e| format!("the goal {e}"))
 }
 
 pub struct Controller {

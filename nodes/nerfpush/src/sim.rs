@@ -57,30 +57,12 @@ pub struct PushArgs {
     pub json: bool,
 }
 
-fn parse_numbers<const N: usize>(s: &str) -> Result<[f64; N], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
-        .collect::<Result<_, _>>()?;
-    v.try_into()
-        .map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
-}
-
 fn parse_triple(s: &str) -> Result<[f64; 3], String> {
-    parse_numbers::<3>(s)
+    planar::parse_numbers::<3>(s)
 }
 
 fn parse_pair(s: &str) -> Result<[f64; 2], String> {
-    parse_numbers::<2>(s)
-}
-
-/// A start pose must be numbers on the table.
-fn check_start(p: [f64; 3]) -> Result<()> {
-    let t = planar::TABLE;
-    if p.iter().any(|v| !v.is_finite()) || !t.contains(p[0], p[1]) {
-        anyhow::bail!("--start {},{},{}: the object must start on the table (x in [{}, {}] m, y in [{}, {}] m, finite theta)", p[0], p[1], p[2], t.x[0], t.x[1], t.y[0], t.y[1]);
-    }
-    Ok(())
+    planar::parse_numbers::<2>(s)
 }
 
 pub fn load_world(object: &str) -> Result<World> {
@@ -100,7 +82,8 @@ fn outcome_name(r: &PushReport) -> &'static str {
 pub fn run(command: SimCommand) -> Result<()> {
     match command {
         SimCommand::Push(a) => {
-            check_start(a.start)?;
+            planar::check_placement(&planar::Pose2::from_array(a.start))
+                .map_err(|e| anyhow::anyhow!("--start {e}"))?;
             let mut world = load_world(&a.object)?;
             let push_z = a.z.unwrap_or(world.object_push_z());
             world.reset_object(a.start[0], a.start[1], a.start[2]);
@@ -170,7 +153,8 @@ pub fn run(command: SimCommand) -> Result<()> {
             Ok(())
         }
         SimCommand::Snapshot(a) => {
-            check_start(a.start)?;
+            planar::check_placement(&planar::Pose2::from_array(a.start))
+                .map_err(|e| anyhow::anyhow!("--start {e}"))?;
             let mut world = load_world(&a.object)?;
             world.reset_object(a.start[0], a.start[1], a.start[2]);
             for _ in 0..60 {

@@ -11,18 +11,6 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-fn parse_pose(s: &str) -> Result<Pose2> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("{s:?} is not x,y,theta"))?;
-    let [x, y, t]: [f64; 3] = v
-        .try_into()
-        .map_err(|_| anyhow!("{s:?} is not three numbers x,y,theta"))?;
-    Ok(Pose2::new(x, y, t))
-}
-
 #[derive(Args, Debug)]
 pub struct RunArgs {
     #[arg(long)]
@@ -149,7 +137,7 @@ fn push_to(
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
-    let goal = parse_pose(&a.goal)?;
+    let goal: Pose2 = a.goal.parse().map_err(|e| anyhow!("--goal {e}"))?;
     mppi::episode::check_goal(&goal).map_err(|e| anyhow!("--goal: {e}"))?;
     let t0 = Instant::now();
     let stop = graph::process::stop_flag()?;

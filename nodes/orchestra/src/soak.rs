@@ -11,7 +11,7 @@ use graph::service::{ParamValue, ParameterClient};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT};
 use graph::{DdsSettings, GraphNode, NodeConfig, TypedSubscription};
 use nerfpush_msgs::{Point, Pose2D, PushCommand, PushResult};
-use panda_sim::push::{self, PushParams, PushSpec};
+use panda_sim::push::{self, PushParams};
 use panda_sim::world::{World, WorldConfig};
 use planar::Pose2;
 use rand::{Rng, SeedableRng};
@@ -148,13 +148,7 @@ impl Headless {
 
     fn push(&mut self, cmd: &PushCommand) -> push::PushReport {
         push::settle(&mut self.world, push::MAX_SETTLE_S, &mut |_| {});
-        let spec = PushSpec {
-            contact: [cmd.contact_point.x, cmd.contact_point.y],
-            direction: cmd.direction,
-            length: cmd.length_m,
-            push_z: self.world.object_push_z(),
-            descent_offset: cmd.descent_offset_m,
-        };
+        let spec = panda_sim::node::spec_of(cmd, self.world.object_push_z());
         push::execute(&mut self.world, &spec, &PushParams::default(), &mut |_| {})
     }
 }

@@ -42,16 +42,6 @@ struct Args {
     tf_hz: f64,
 }
 
-fn parse_pose(s: &str) -> Result<[f64; 3]> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .context("--start takes x,y,theta")?;
-    v.try_into()
-        .map_err(|_| anyhow::anyhow!("--start takes three numbers x,y,theta"))
-}
-
 struct Pubs {
     clock: ros2_client::Publisher<Clock>,
     joints: ros2_client::Publisher<JointState>,
@@ -107,7 +97,11 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(args: Args) -> Result<()> {
-    let start = parse_pose(&args.start)?;
+    let start = args
+        .start
+        .parse::<planar::Pose2>()
+        .map_err(|e| anyhow::anyhow!("--start: {e}"))?
+        .to_array();
     panda_sim::node::check_object_pose(start).map_err(|e| anyhow::anyhow!("--start: {e}"))?;
     let data = assets::data_dir();
     let cfg = WorldConfig::from_assets(&data, &args.object)?;

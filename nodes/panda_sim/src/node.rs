@@ -222,26 +222,10 @@ pub fn transforms(world: &World, stamp: Time) -> TFMessage {
     TFMessage { transforms }
 }
 
-/// Refuses an object pose (a reset or a start) that is not finite, off the table, or outside the
-/// object workspace, with the reason.
+/// Refuses an object pose (a reset or a start) that is not where an object can rest
+/// ([`planar::check_placement`]), with the reason.
 pub fn check_object_pose(p: [f64; 3]) -> Result<(), String> {
-    use planar::{OBJECT_WORKSPACE, TABLE};
-    if p.iter().any(|v| !v.is_finite()) {
-        return Err(format!(
-            "object pose [{}, {}, {}] has a number that is not finite",
-            p[0], p[1], p[2]
-        ));
-    }
-    if !TABLE.contains(p[0], p[1]) {
-        return Err(format!("object pose ({}, {}) is off the table", p[0], p[1]));
-    }
-    if !OBJECT_WORKSPACE.contains(p[0], p[1]) {
-        return Err(format!(
-            "object pose ({}, {}) is outside the object workspace {OBJECT_WORKSPACE}",
-            p[0], p[1]
-        ));
-    }
-    Ok(())
+    planar::check_placement(&planar::Pose2::from_array(p)).map_err(|e| format!("object pose {e}"))
 }
 
 /// The push a command asks for; a contact point at z <= 0 means "at the object's push height"

@@ -66,6 +66,52 @@ pub const TABLE: Workspace = Workspace {
     y: [-1.0, 1.0],
 };
 
+/// Why a pose cannot be where an object rests: its Display is "(x, y) is ...", so a caller names
+/// the pose ("the goal", "object pose") in front of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlacementError {
+    NotFinite(Pose2),
+    OffTable(Pose2),
+    /// On the table but outside [`OBJECT_WORKSPACE`]: the arm cannot push it there.
+    OutOfReach(Pose2),
+}
+
+impl std::fmt::Display for PlacementError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlacementError::NotFinite(p) => write!(
+                f,
+                "({}, {}, {}) has a number that is not finite",
+                p.x, p.y, p.theta
+            ),
+            PlacementError::OffTable(p) => {
+                write!(f, "({:.3}, {:.3}) is off the table {TABLE}", p.x, p.y)
+            }
+            PlacementError::OutOfReach(p) => write!(
+                f,
+                "({:.3}, {:.3}) is out of reach: outside the object workspace {OBJECT_WORKSPACE}",
+                p.x, p.y
+            ),
+        }
+    }
+}
+
+impl std::error::Error for PlacementError {}
+
+/// The one rule for an object's pose (a start, a reset, a goal): finite, on the table, and
+/// inside the object workspace.
+pub fn check_placement(p: &Pose2) -> Result<(), PlacementError> {
+    if !p.is_finite() {
+        Err(PlacementError::NotFinite(*p))
+    } else if !TABLE.contains(p.x, p.y) {
+        Err(PlacementError::OffTable(*p))
+    } else if !OBJECT_WORKSPACE.contains(p.x, p.y) {
+        Err(PlacementError::OutOfReach(*p))
+    } else {
+        Ok(())
+    }
+}
+
 /// phi in [-pi, pi]: the direction, in the object frame, from the centre of mass to the contact.
 pub const PHI_RANGE: [f64; 2] = [-PI, PI];
 /// theta in [-pi/2, pi/2]: the push direction from the line contact -> centre of mass.
@@ -232,6 +278,26 @@ mod msgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn placements_are_finite_on_the_table_and_in_reach() {
+        assert_eq!(check_placement(&Pose2::new(0.5, 0.0, 3.0)), Ok(()));
+        let nan = Pose2::new(f64::NAN, 0.0, 0.0);
+        assert!(matches!(
+            check_placement(&nan),
+            Err(PlacementError::NotFinite(_))
+        ));
+        let theta = Pose2::new(0.5, 0.0, f64::INFINITY);
+        assert_eq!(
+            check_placement(&theta),
+            Err(PlacementError::NotFinite(theta))
+        );
+        let off = check_placement(&Pose2::new(5.0, 0.0, 0.0)).unwrap_err();
+        assert!(off.to_string().contains("off the table"), "{off}");
+        let far = check_placement(&Pose2::new(0.1, 0.0, 0.0)).unwrap_err();
+        assert!(matches!(far, PlacementError::OutOfReach(_)));
+        assert!(far.to_string().contains("out of reach"), "{far}");
+    }
 
     fn square() -> Contour {
         // A 10 cm square, 8 points a side.

@@ -16,11 +16,11 @@ pub mod pusher;
 pub mod segments;
 
 pub use action::{
-    ActionError, GroundedPush, PushAction, Workspace, ARM_REACH_M, CONTACT_WORKSPACE,
-    MAX_PUSH_LENGTH_M, OBJECT_WORKSPACE, TABLE,
+    check_placement, ActionError, GroundedPush, PlacementError, PushAction, Workspace, ARM_REACH_M,
+    CONTACT_WORKSPACE, MAX_PUSH_LENGTH_M, OBJECT_WORKSPACE, TABLE,
 };
 pub use hull::convex_hull;
 pub use loss::{se2_loss, se2_loss_mean};
 pub use polygon::Contour;
-pub use pose::{wrap_angle, Pose2};
+pub use pose::{parse_numbers, wrap_angle, Pose2};
 pub use pusher::{Pusher, PusherBox, PANDA_HAND};

@@ -166,9 +166,43 @@ mod msgs {
     }
 }
 
+/// `N` comma-separated numbers ("0.5,0,0"), the command lines' way of writing a pose or a point.
+pub fn parse_numbers<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    v.try_into()
+        .map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
+}
+
+impl std::str::FromStr for Pose2 {
+    type Err = String;
+
+    /// "x,y,theta" (m, m, rad).
+    fn from_str(s: &str) -> Result<Pose2, String> {
+        parse_numbers::<3>(s)
+            .map(Pose2::from_array)
+            .map_err(|e| format!("{s:?} is not x,y,theta: {e}"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn poses_parse_from_three_numbers_and_say_why_not() {
+        assert_eq!(
+            "0.5, -0.1,1".parse::<Pose2>(),
+            Ok(Pose2::new(0.5, -0.1, 1.0))
+        );
+        let two = "0.5,0".parse::<Pose2>().unwrap_err();
+        assert!(two.contains("expected 3") && two.contains("got 2"), "{two}");
+        let word = "0.5,x,0".parse::<Pose2>().unwrap_err();
+        assert!(word.contains("\"x\""), "{word}");
+        assert_eq!(parse_numbers::<2>("1,2"), Ok([1.0, 2.0]));
+    }
 
     fn close(a: Pose2, b: Pose2) -> bool {
         (a.x - b.x).abs() < 1e-12

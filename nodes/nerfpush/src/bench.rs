@@ -2,11 +2,12 @@
 //! throughput). Each starts its peer as a second process, as the graph's nodes are.
 use anyhow::{anyhow, Context, Result};
 use clap::Subcommand;
+use graph::process::ChildGuard;
 use graph::record::{RecordOptions, Recorder};
 use graph::{GraphNode, NodeConfig};
 use nerfpush_msgs::{Header, JointState, Pose, Pose2D, PoseStamped, Quaternion};
 use ros2_client::qos::History;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use orchestra::procs::sibling_binary;
@@ -139,16 +140,7 @@ fn qos() -> ros2_client::QosProfile {
     graph::qos::default_qos().history(History::KeepLast { depth: 100 })
 }
 
-struct KillOnDrop(Child);
-
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn_self(args: &[&str]) -> Result<KillOnDrop> {
+fn spawn_self(args: &[&str]) -> Result<ChildGuard> {
     let exe = std::env::current_exe()?;
     let child = Command::new(exe)
         .args(args)
@@ -156,7 +148,7 @@ fn spawn_self(args: &[&str]) -> Result<KillOnDrop> {
         .stdin(Stdio::null())
         .spawn()
         .context("starting the peer process")?;
-    Ok(KillOnDrop(child))
+    Ok(ChildGuard::new(child))
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -344,7 +336,7 @@ fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Resul
             first = Some(Instant::now());
         }
         written += n as u64;
-        if let Some(status) = peer.0.try_wait()? {
+        if let Some(status) = peer.try_wait()? {
             if !status.success() {
                 return Err(anyhow!("the load process failed: {status}"));
             }
@@ -364,7 +356,7 @@ fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Resul
     }
     let elapsed = first.map_or(0.0, |f| f.elapsed().as_secs_f64());
     let mut out = String::new();
-    std::io::Read::read_to_string(peer.0.stdout.as_mut().unwrap(), &mut out)?;
+    std::io::Read::read_to_string(peer.stdout.as_mut().unwrap(), &mut out)?;
     let sent: serde_json::Value =
         serde_json::from_str(out.trim()).context("reading the load process's counts")?;
     let meta = recorder.finish()?;

@@ -1,20 +1,13 @@
 //! The panda_sim node as a user drives it, over DDS, with idle time between pushes; and against
 //! `nerfpush sim push`, which runs the same push headless.
+use graph::process::ChildGuard;
 use graph::service::{ParamValue, ParameterClient};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT};
 use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig, TypedSubscription};
 use nerfpush_msgs::{Point, Pose2D, PushCommand, PushResult};
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::Duration;
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn data() -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -35,7 +28,7 @@ fn panda_sim_bin() -> PathBuf {
 }
 
 struct Sim {
-    _process: Kill,
+    _process: ChildGuard,
     node: GraphNode,
     cmds: ros2_client::Publisher<PushCommand>,
     results: TypedSubscription<PushResult>,
@@ -47,7 +40,7 @@ struct Sim {
 fn start(start: &str) -> Sim {
     let lease = graph::DomainLease::for_test();
     let domain = lease.id();
-    let process = Kill(
+    let process = ChildGuard::new(
         Command::new(panda_sim_bin())
             .args([
                 "--object",

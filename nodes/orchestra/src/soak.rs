@@ -7,6 +7,7 @@
 //! world before each push and reset, so idle time changes nothing). `tests/run` runs a short
 //! soak, `nerfpush bench soak` a long one.
 use anyhow::{anyhow, bail, Context, Result};
+use graph::process::ChildGuard;
 use graph::service::{ParamValue, ParameterClient};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT};
 use graph::{DdsSettings, GraphNode, NodeConfig, TypedSubscription};
@@ -17,7 +18,7 @@ use planar::Pose2;
 use rand::{Rng, SeedableRng};
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
@@ -61,14 +62,6 @@ pub struct SoakReport {
 
 /// The cube's half size: contacts are planned on its faces.
 const CUBE_HALF_M: f64 = 0.05;
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn position_error(a: &Pose2D, b: &Pose2D) -> f64 {
     (a.x - b.x).hypot(a.y - b.y)
@@ -166,7 +159,7 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
     if let Some(d) = opts.domain {
         settings.domain_id = d;
     }
-    let _sim = Kill(
+    let _sim = ChildGuard::new(
         Command::new(&opts.panda_sim)
             .args(["--object", "cube", "--real-time-factor", "0"])
             .env("ROS_DOMAIN_ID", settings.domain_id.to_string())

@@ -1,18 +1,11 @@
 //! The panda_sim binary on DDS: driven with PushCommand, answered with PushResult.
+use graph::process::ChildGuard;
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT};
 use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
 use nerfpush_msgs::{Point, Pose2D, PushCommand, PushResult};
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::Duration;
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn data() -> PathBuf {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -34,7 +27,7 @@ fn command(id: u64, x: f64) -> PushCommand {
 
 /// A panda_sim process on its own domain, and a driver node with the push topics.
 struct Sim {
-    _process: Kill,
+    _process: ChildGuard,
     _node: GraphNode,
     cmds: ros2_client::Publisher<PushCommand>,
     results: graph::TypedSubscription<PushResult>,
@@ -47,7 +40,7 @@ struct Sim {
 fn start(object: &str) -> Sim {
     let lease = graph::DomainLease::for_test();
     let domain = lease.id();
-    let process = Kill(
+    let process = ChildGuard::new(
         Command::new(env!("CARGO_BIN_EXE_panda_sim"))
             .args(["--object", object, "--real-time-factor", "0"])
             .env("ROS_DOMAIN_ID", domain.to_string())

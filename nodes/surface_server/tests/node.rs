@@ -2,21 +2,14 @@
 //! latched. The model is an untrained one, whose density starts at e^bias everywhere (the whole NeRF
 //! box is "inside"), so the contour is known: the box's (x, y) window.
 use candle_core::Device;
+use graph::process::ChildGuard;
 use graph::topics::SURFACE_CONTOUR;
 use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
 use nerf::camera::FrameMap;
 use nerf::{ModelConfig, Nerf, NerfConfig, Sidecar};
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-struct Kill(Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 #[test]
 fn node_answers_get_surface_and_latches_the_contour() {
@@ -60,7 +53,7 @@ fn node_answers_get_surface_and_latches_the_contour() {
 
     let lease = graph::DomainLease::for_test();
     let domain = lease.id();
-    let _server = Kill(
+    let _server = ChildGuard::new(
         Command::new(env!("CARGO_BIN_EXE_surface_server"))
             .args([
                 "--model",

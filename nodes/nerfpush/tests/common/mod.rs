@@ -1,26 +1,10 @@
 //! What the graph tests share: the binaries beside `nerfpush`, the data directory, processes that
 //! die with the test, unique domains, and a small cube NeRF trained once per test run.
 #![allow(dead_code)]
+use graph::process::ChildGuard;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::OnceLock;
-
-pub struct Kill(pub Child);
-impl Drop for Kill {
-    fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-INT", &self.0.id().to_string()])
-            .status();
-        for _ in 0..100 {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -48,8 +32,8 @@ pub fn bin(name: &str) -> PathBuf {
 }
 
 /// `name ARGS` in ROS domain `domain`, as a user starts it.
-pub fn start(name: &str, args: &[&str], domain: u16) -> Kill {
-    Kill(
+pub fn start(name: &str, args: &[&str], domain: u16) -> ChildGuard {
+    ChildGuard::interrupt_first(
         Command::new(bin(name))
             .args(args)
             .env("ROS_DOMAIN_ID", domain.to_string())
@@ -57,6 +41,7 @@ pub fn start(name: &str, args: &[&str], domain: u16) -> Kill {
             .stdin(Stdio::null())
             .spawn()
             .unwrap_or_else(|e| panic!("starting {name}: {e}")),
+        std::time::Duration::from_secs(2),
     )
 }
 

@@ -7,19 +7,23 @@ use anyhow::{anyhow, Result};
 use clap::Parser;
 use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
-use graph::{GraphNode, NodeConfig};
+use graph::{GraphNode, NodeConfig, Parameters};
 use nerfpush_msgs::{
     GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushResult, Validate,
 };
 use planar::Pose2;
 use ros2_client::ParameterValue;
 use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
     graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
+}
+
+/// A read-only parameter that takes any value of its declared type.
+fn any_value(_: &ParameterValue) -> Result<(), String> {
+    Ok(())
 }
 
 fn run(args: Args) -> Result<()> {
@@ -30,44 +34,40 @@ fn run(args: Args) -> Result<()> {
         ));
     }
     let stop = graph::process::stop_flag()?;
-    let explore_set: Arc<Mutex<Option<bool>>> = Arc::new(Mutex::new(None));
-    let explore_in = Arc::clone(&explore_set);
-    // ros2-client runs the set action for each declared value as the node is created; the
-    // read-only parameters refuse changes only after that.
-    let created = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let created_in = Arc::clone(&created);
-    let mut node = GraphNode::with_options(
-        "action_sampler",
-        &NodeConfig::default(),
-        ros2_client::NodeOptions::new()
-            .declare_parameter("explore", ParameterValue::Boolean(args.explore))
-            .declare_parameter("push_z_m", ParameterValue::Double(args.push_z))
-            .declare_parameter("squeeze_check", ParameterValue::Boolean(args.squeeze_check))
-            .declare_parameter("seed", ParameterValue::Integer(args.seed as i64))
-            .declare_parameter(
-                "trajectory_length",
-                ParameterValue::Integer(args.trajectory_length as i64),
-            )
-            .parameter_set_action(Box::new(move |name, value| match (name, value) {
-                ("explore", ParameterValue::Boolean(b)) => {
-                    *explore_in.lock().unwrap() = Some(*b);
-                    Ok(())
-                }
-                ("explore", _) => Err("explore takes a boolean".into()),
-                ("push_z_m", ParameterValue::Double(z)) if !(0.001..=0.5).contains(z) => Err(
-                    format!("push_z_m {z} m is not a push height in [0.001, 0.5]"),
-                ),
-                ("push_z_m" | "squeeze_check" | "seed" | "trajectory_length", _)
-                    if created_in.load(Ordering::Relaxed) =>
-                {
-                    Err(format!("{name} is read-only: set it on the command line"))
-                }
+    let parameters = Parameters::new()
+        .settable(
+            "explore",
+            ParameterValue::Boolean(args.explore),
+            |v: &ParameterValue| match v {
+                ParameterValue::Boolean(b) => Ok(*b),
+                _ => Err("explore takes a boolean".to_string()),
+            },
+        )
+        .read_only(
+            "push_z_m",
+            ParameterValue::Double(args.push_z),
+            |v: &ParameterValue| match v {
+                ParameterValue::Double(z) if !(0.001..=0.5).contains(z) => Err(format!(
+                    "push_z_m {z} m is not a push height in [0.001, 0.5]"
+                )),
                 _ => Ok(()),
-            })),
-    )?;
-    // The declared value ran the set action already.
-    explore_set.lock().unwrap().take();
-    created.store(true, Ordering::Relaxed);
+            },
+        )
+        .read_only(
+            "squeeze_check",
+            ParameterValue::Boolean(args.squeeze_check),
+            any_value,
+        )
+        .read_only("seed", ParameterValue::Integer(args.seed as i64), any_value)
+        .read_only(
+            "trajectory_length",
+            ParameterValue::Integer(args.trajectory_length as i64),
+            any_value,
+        );
+    let (mut node, changes) =
+        GraphNode::with_parameters("action_sampler", &NodeConfig::default(), parameters)?;
+    // A command-line explore is the starting value, read below, not a change to make.
+    changes.take::<bool>("explore");
     // The node runs with its parameters: a --ros-args -p or params file wins over the flags.
     let (seed, length) = (
         node.parameter::<i64>("seed")?,
@@ -123,7 +123,7 @@ fn run(args: Args) -> Result<()> {
                 }
             }
         }
-        if let Some(on) = explore_set.lock().unwrap().take() {
+        if let Some(on) = changes.take::<bool>("explore") {
             tracing::info!("explore {}", if on { "on" } else { "off" });
             sampler.set_explore(on);
         }

@@ -6,14 +6,13 @@ use clap::Parser;
 use dynamics::node::{Args, Models};
 use graph::qos::default_qos;
 use graph::service::PREDICT_BATCH;
-use graph::{GraphNode, NodeConfig};
+use graph::{GraphNode, NodeConfig, Parameters};
 use nerfpush_msgs::{
     PredictBatchEvent, PredictBatchRequest, PredictBatchResponse, ServiceEventInfo,
 };
 use ros2_client::ParameterValue;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 fn main() -> std::process::ExitCode {
@@ -28,39 +27,23 @@ fn load(dirs: &[PathBuf]) -> Result<Models> {
 fn run(args: Args) -> Result<()> {
     let mut models = load(&args.models)?;
     let stop = graph::process::stop_flag()?;
-    let pending: Arc<Mutex<Option<Models>>> = Arc::new(Mutex::new(None));
-    let pending_in = Arc::clone(&pending);
     let dirs: Vec<String> = args
         .models
         .iter()
         .map(|p| p.display().to_string())
         .collect();
-    let mut node = GraphNode::with_options(
-        "dynamics",
-        &NodeConfig::default(),
-        ros2_client::NodeOptions::new()
-            .declare_parameter("models", ParameterValue::StringArray(dirs))
-            .parameter_set_action(Box::new(move |name, value| {
-                if name != "models" {
-                    return Ok(());
-                }
-                let ParameterValue::StringArray(v) = value else {
-                    return Err("models takes a list of model directories".into());
-                };
-                if v.is_empty() {
-                    return Err("models needs at least one model directory".into());
-                }
-                let loaded = load(&v.iter().map(PathBuf::from).collect::<Vec<_>>())
-                    .map_err(|e| format!("{e:#}"))?;
-                *pending_in.lock().unwrap() = Some(loaded);
-                Ok(())
-            })),
-    )?;
-    // The declared value ran the set action once: those models are loaded already (a value from
-    // --ros-args is loaded and waits to replace them).
-    if !node.overridden("models") {
-        pending.lock().unwrap().take();
-    }
+    let parameters =
+        Parameters::new().settable("models", ParameterValue::StringArray(dirs), |value| {
+            let ParameterValue::StringArray(v) = value else {
+                return Err("models takes a list of model directories".to_string());
+            };
+            if v.is_empty() {
+                return Err("models needs at least one model directory".into());
+            }
+            load(&v.iter().map(PathBuf::from).collect::<Vec<_>>()).map_err(|e| format!("{e:#}"))
+        });
+    let (mut node, changes) =
+        GraphNode::with_parameters("dynamics", &NodeConfig::default(), parameters)?;
     let server = node.server::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH)?;
     let events = match args.service_events {
         true => Some(node.publisher_on::<PredictBatchEvent>(
@@ -71,7 +54,7 @@ fn run(args: Args) -> Result<()> {
     };
     tracing::info!("dynamics ready: {} model(s)", models.models.len());
     while !stop.load(Ordering::Relaxed) {
-        if let Some(m) = pending.lock().unwrap().take() {
+        if let Some(m) = changes.take::<Models>("models") {
             tracing::info!("models reloaded");
             models = m;
         }

@@ -3,6 +3,7 @@
 //! `use_sim_time` is set, and the process's `--ros-args` applied (name, namespace, remapped
 //! names, parameter values), as rcl applies them to a ROS 2 node.
 use crate::context::DdsSettings;
+use crate::parameters::{Changes, Parameters, Phase, PhaseHandle};
 use crate::ros_args::{NameKind, RosArgs};
 use crate::topics::TopicSpec;
 use anyhow::{anyhow, bail, Context as _, Result};
@@ -90,6 +91,43 @@ impl GraphNode {
         options: NodeOptions,
         ros_args: &RosArgs,
     ) -> Result<GraphNode> {
+        Self::build(context, name, config, options, ros_args, None)
+    }
+
+    /// Like [`Self::new`], with the node's own parameters ([`Parameters`]): the changes the
+    /// node's loop takes come back beside the node, the command line's values among them.
+    pub fn with_parameters(
+        name: &str,
+        config: &NodeConfig,
+        parameters: Parameters,
+    ) -> Result<(GraphNode, Changes)> {
+        let context = DdsSettings::from_env()?.context()?;
+        Self::with_parameters_on(context, name, config, parameters, crate::ros_args::global())
+    }
+
+    /// [`Self::with_parameters`] on `context`, with these ROS arguments rather than the
+    /// process's.
+    pub fn with_parameters_on(
+        context: Context,
+        name: &str,
+        config: &NodeConfig,
+        parameters: Parameters,
+        ros_args: &RosArgs,
+    ) -> Result<(GraphNode, Changes)> {
+        let (options, phase, changes) = parameters.into_options(NodeOptions::new());
+        let node = Self::build(context, name, config, options, ros_args, Some(&phase))?;
+        phase.set(Phase::Running);
+        Ok((node, changes))
+    }
+
+    fn build(
+        context: Context,
+        name: &str,
+        config: &NodeConfig,
+        options: NodeOptions,
+        ros_args: &RosArgs,
+        phase: Option<&PhaseHandle>,
+    ) -> Result<GraphNode> {
         let (namespace, name) = ros_args.node_identity("/", name);
         let options = options
             .enable_rosout(ros_args.rosout_logs())
@@ -99,6 +137,9 @@ impl GraphNode {
         let mut node = context
             .new_node(node_name, options)
             .map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
+        if let Some(p) = phase {
+            p.set(Phase::CommandLine);
+        }
         let overridden = apply_overrides(&node, ros_args)?;
         let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
         let keep = context.clone();

@@ -6,7 +6,7 @@ use graph::topics::{
     CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION,
     TF, TF_STATIC,
 };
-use graph::{GraphNode, NodeConfig};
+use graph::{GraphNode, NodeConfig, Parameters};
 use nerfpush_msgs::{
     Clock, JointState, Pose2D, PoseStamped, PushCommand, PushResult, StringMsg, TFMessage,
 };
@@ -14,7 +14,6 @@ use panda_sim::node::{NodeState, Rates};
 use panda_sim::world::{World, WorldConfig};
 use ros2_client::ParameterValue;
 use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 #[derive(Parser, Debug)]
@@ -109,38 +108,22 @@ fn run(args: Args) -> Result<()> {
     world.reset_object(start[0], start[1], start[2]);
 
     let stop = graph::process::stop_flag()?;
-    // `ros2 param set /panda_sim object_reset_pose "[x, y, theta]"` puts the object back.
-    let reset: Arc<Mutex<Option<[f64; 3]>>> = Arc::new(Mutex::new(None));
-    let reset_in = Arc::clone(&reset);
-    let mut node = GraphNode::with_options(
-        "panda_sim",
-        &NodeConfig::default(),
-        ros2_client::NodeOptions::new()
-            .declare_parameter(
-                "object_reset_pose",
-                ParameterValue::DoubleArray(start.to_vec()),
-            )
-            .parameter_set_action(Box::new(move |name, value| {
-                if name != "object_reset_pose" {
-                    return Ok(());
-                }
-                match value {
-                    ParameterValue::DoubleArray(v) if v.len() == 3 => {
-                        let p = [v[0], v[1], v[2]];
-                        panda_sim::node::check_object_pose(p)?;
-                        *reset_in.lock().unwrap() = Some(p);
-                        Ok(())
-                    }
-                    _ => Err("object_reset_pose takes three numbers [x, y, theta]".into()),
-                }
-            })),
-    )?;
-    // ros2-client runs the set action once for each declared value as the node is created; the
-    // object is at `start` already, and a second reset would settle and drop it again. A value
-    // from --ros-args is a reset to carry out.
-    if !node.overridden("object_reset_pose") {
-        reset.lock().unwrap().take();
-    }
+    // `ros2 param set /panda_sim object_reset_pose "[x, y, theta]"` puts the object back; so
+    // does a value from --ros-args (the declared one is `start`, where the object is already).
+    let parameters = Parameters::new().settable(
+        "object_reset_pose",
+        ParameterValue::DoubleArray(start.to_vec()),
+        |value| match value {
+            ParameterValue::DoubleArray(v) if v.len() == 3 => {
+                let p = [v[0], v[1], v[2]];
+                panda_sim::node::check_object_pose(p)?;
+                Ok(p)
+            }
+            _ => Err("object_reset_pose takes three numbers [x, y, theta]".to_string()),
+        },
+    );
+    let (mut node, changes) =
+        GraphNode::with_parameters("panda_sim", &NodeConfig::default(), parameters)?;
     let pubs = Pubs {
         clock: node.publisher(CLOCK)?,
         joints: node.publisher(JOINT_STATES)?,
@@ -188,7 +171,7 @@ fn run(args: Args) -> Result<()> {
     while !stop.load(Ordering::Relaxed) {
         let command = commands.try_take();
         // A reset that came before the command is carried out first.
-        let pending_reset = reset.lock().unwrap().take();
+        let pending_reset = changes.take::<[f64; 3]>("object_reset_pose");
         if let Some(p) = pending_reset {
             // A reset starts the world anew (the arm at its ready pose, the object at p) and lets
             // it come to rest before anything is published, so the first pose after a reset is

@@ -9,6 +9,7 @@ find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PushAction.msg"
+  "msg/PushRequest.msg"
   "msg/PushCommand.msg"
   "msg/PushResult.msg"
   "msg/ControllerStatus.msg"

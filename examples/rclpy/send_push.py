@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""One push of the report's action space, grounded by action_sampler: a PushCommand with only the
-action and the object's current pose on /push/request, then its /push/result.
+"""One push of the report's action space, grounded by action_sampler: a PushRequest (the action and
+the object's current pose) on /push/request, then its /push/result.
 
     python examples/rclpy/send_push.py PHI THETA LENGTH_FRACTION [--json]
 
@@ -19,7 +19,7 @@ import rclpy
 from geometry_msgs.msg import Pose2D
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from nerfpush_msgs.msg import PushCommand, PushResult
+from nerfpush_msgs.msg import PushRequest, PushResult
 
 OUTCOMES = {getattr(PushResult, n): n[len('OUTCOME_'):] for n in dir(PushResult) if n.startswith('OUTCOME_')}
 
@@ -39,7 +39,7 @@ def main(argv=None):
     poses, results = deque(maxlen=1), []
     node.create_subscription(Pose2D, '/object/pose2d', lambda m: poses.append(m), qos)
     node.create_subscription(PushResult, '/push/result', lambda m: results.append(m), qos)
-    pub = node.create_publisher(PushCommand, '/push/request', qos)
+    pub = node.create_publisher(PushRequest, '/push/request', qos)
     try:
         deadline = time.monotonic() + args.timeout
         while (not poses or pub.get_subscription_count() == 0) and time.monotonic() < deadline:
@@ -47,7 +47,7 @@ def main(argv=None):
         if not poses or pub.get_subscription_count() == 0:
             print('no /object/pose2d, or nothing subscribes to /push/request (are panda_sim and action_sampler running?)', file=sys.stderr)
             return 2
-        cmd = PushCommand(push_id=random.getrandbits(63), source='rclpy')
+        cmd = PushRequest(push_id=random.getrandbits(63), source='rclpy')
         cmd.action.phi, cmd.action.theta, cmd.action.length_fraction = args.phi, args.theta, args.length_fraction
         cmd.object_pose = poses[-1]
         pub.publish(cmd)

@@ -250,6 +250,34 @@ ros_message! {
 }
 
 ros_message! {
+    /// nerfpush_msgs/msg/PushRequest: a push in the action space, for action_sampler to ground.
+    PushRequest = "nerfpush_msgs/msg/PushRequest", "msg/PushRequest.msg", deps [Header, PushAction, Pose2D] {
+        header: Header,
+        push_id: u64,
+        source: String,
+        action: PushAction,
+        object_pose: Pose2D,
+        trajectory_id: u64,
+    }
+}
+
+impl PushRequest {
+    /// The command this request asks for, not grounded yet: its contact and length are empty
+    /// (what a refusal of the request echoes in its PushResult).
+    pub fn ungrounded(&self) -> PushCommand {
+        PushCommand {
+            header: self.header.clone(),
+            push_id: self.push_id,
+            source: self.source.clone(),
+            action: self.action.clone(),
+            object_pose: self.object_pose.clone(),
+            trajectory_id: self.trajectory_id,
+            ..Default::default()
+        }
+    }
+}
+
+ros_message! {
     /// nerfpush_msgs/msg/PushCommand: one push for panda_sim.
     PushCommand = "nerfpush_msgs/msg/PushCommand", "msg/PushCommand.msg", deps [Header, PushAction, Point, Pose2D] {
         header: Header,
@@ -441,6 +469,7 @@ pub(crate) fn registry() -> Vec<TypeInfo> {
         ServiceEventInfo::type_info(),
         UUID::type_info(),
         PushAction::type_info(),
+        PushRequest::type_info(),
         PushCommand::type_info(),
         PushResult::type_info(),
         ControllerStatus::type_info(),

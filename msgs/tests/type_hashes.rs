@@ -40,7 +40,7 @@ fn every_type_hash_equals_rosidls() {
         wrong.join("\n")
     );
     // The message types, the two services and the action with everything derived from them.
-    assert_eq!(golden.len(), 45);
+    assert_eq!(golden.len(), 46);
 }
 
 #[test]
@@ -65,6 +65,7 @@ fn the_graphs_types_are_all_covered() {
         "tf2_msgs/msg/TFMessage",
         "rosgraph_msgs/msg/Clock",
         "nerfpush_msgs/msg/PushAction",
+        "nerfpush_msgs/msg/PushRequest",
         "nerfpush_msgs/msg/PushCommand",
         "nerfpush_msgs/msg/PushResult",
         "nerfpush_msgs/msg/ControllerStatus",

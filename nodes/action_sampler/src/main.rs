@@ -9,7 +9,7 @@ use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
 use graph::{GraphNode, NodeConfig, Parameters};
 use nerfpush_msgs::{
-    GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushResult, Validate,
+    GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushRequest, PushResult, Validate,
 };
 use planar::Pose2;
 use ros2_client::ParameterValue;
@@ -84,7 +84,7 @@ fn run(args: Args) -> Result<()> {
     };
     let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
     let results_out = node.publisher::<PushResult>(PUSH_RESULT)?;
-    let requests = node.subscription::<PushCommand>(PUSH_REQUEST)?;
+    let requests = node.subscription::<PushRequest>(PUSH_REQUEST)?;
     let results = node.subscription::<PushResult>(PUSH_RESULT)?;
     let poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
     let surface = node.client::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?;
@@ -135,7 +135,7 @@ fn run(args: Args) -> Result<()> {
                 Ok(()) => sampler.on_request(&req, node.now()),
                 Err(e) => {
                     // Echoed without its bad numbers, which every subscriber would drop.
-                    let mut clean = req.clone();
+                    let mut clean = req.ungrounded();
                     clean.zero_non_finite();
                     let pose = Pose2::from(&clean.object_pose);
                     Output::Refusal(action_sampler::node::refusal(

@@ -3,7 +3,7 @@
 use crate::descent::Overhang;
 use crate::explore::{Explorer, Step};
 use crate::plan::{command, plan, PlanParams};
-use nerfpush_msgs::{Header, PushCommand, PushResult, Time};
+use nerfpush_msgs::{Header, PushCommand, PushRequest, PushResult, Time};
 use planar::{Contour, Pose2, PushAction};
 use std::collections::VecDeque;
 
@@ -190,11 +190,11 @@ impl Sampler {
     }
 
     /// A `/push/request`: its action and planned-from pose, grounded into a command or refused.
-    pub fn on_request(&mut self, req: &PushCommand, stamp: Time) -> Output {
+    pub fn on_request(&mut self, req: &PushRequest, stamp: Time) -> Output {
         let pose = Pose2::from(&req.object_pose);
         let action = PushAction::from(&req.action);
         if self.explorer.is_some() {
-            return self.refuse(req.clone(), &pose, "action_sampler is exploring (parameter explore is true); requests wait until it is off".into(), stamp);
+            return self.refuse(req.ungrounded(), &pose, "action_sampler is exploring (parameter explore is true); requests wait until it is off".into(), stamp);
         }
         if let Some(now) = self.pose {
             if now.distance(&pose) > self.cfg.stale_position_m
@@ -203,7 +203,7 @@ impl Sampler {
                 let reason = format!("the request was planned from ({:.3}, {:.3}, {:.3}) but the object is at ({:.3}, {:.3}, {:.3}): stale", pose.x, pose.y, pose.theta, now.x, now.y, now.theta);
                 // The refusal reports where the object is: the requester plans its next push
                 // from there.
-                return self.refuse(req.clone(), &now, reason, stamp);
+                return self.refuse(req.ungrounded(), &now, reason, stamp);
             }
         }
         let source = if req.source.is_empty() {
@@ -351,8 +351,8 @@ mod tests {
         s
     }
 
-    fn request(id: u64, action: PushAction, pose: Pose2) -> PushCommand {
-        PushCommand {
+    fn request(id: u64, action: PushAction, pose: Pose2) -> PushRequest {
+        PushRequest {
             push_id: id,
             source: "mppi".into(),
             action: action.into(),

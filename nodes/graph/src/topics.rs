@@ -46,7 +46,7 @@ pub const OBJECT_POSE: TopicSpec = topic("/object/pose", "geometry_msgs/msg/Pose
 pub const OBJECT_POSE2D: TopicSpec = topic("/object/pose2d", "geometry_msgs/msg/Pose2D");
 pub const SURFACE_CONTOUR: TopicSpec =
     latched("/surface/contour", "geometry_msgs/msg/PolygonStamped");
-pub const PUSH_REQUEST: TopicSpec = topic("/push/request", "nerfpush_msgs/msg/PushCommand");
+pub const PUSH_REQUEST: TopicSpec = topic("/push/request", "nerfpush_msgs/msg/PushRequest");
 pub const PUSH_COMMAND: TopicSpec = topic("/push/command", "nerfpush_msgs/msg/PushCommand");
 pub const PUSH_RESULT: TopicSpec = topic("/push/result", "nerfpush_msgs/msg/PushResult");
 /// What RViz's 2D Goal Pose tool publishes: frame `world`, the planar yaw is the goal's theta.

@@ -4,7 +4,7 @@
 //! (succeeded), when the push budget is spent (failed), or when it is canceled or replaced.
 use crate::controller::{Model, Mppi};
 use nerfpush_msgs::{
-    ControllerStatus, Header, PushCommand, PushResult, PushToGoalFeedback, PushToGoalResult, Time,
+    ControllerStatus, Header, PushRequest, PushResult, PushToGoalFeedback, PushToGoalResult, Time,
 };
 use planar::{Pose2, PushAction};
 use serde::{Deserialize, Serialize};
@@ -41,7 +41,7 @@ pub enum Source {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
     /// On `/push/request`.
-    Request(PushCommand),
+    Request(PushRequest),
     /// On `/mppi/status`.
     Status(ControllerStatus),
     /// The action's feedback.
@@ -322,14 +322,13 @@ impl Controller {
                 self.next_push_id += 1;
                 let e = self.episode.as_mut().unwrap();
                 e.waiting = Some(id);
-                let req = PushCommand {
+                let req = PushRequest {
                     header: Header::new(stamp, "world"),
                     push_id: id,
                     source: "mppi".into(),
                     action: plan.action.into(),
                     object_pose: pose.into(),
                     trajectory_id: e.id,
-                    ..Default::default()
                 };
                 vec![Output::Request(req)]
             }
@@ -371,7 +370,7 @@ mod tests {
         }
     }
 
-    fn result_of(req: &PushCommand, outcome: u8) -> PushResult {
+    fn result_of(req: &PushRequest, outcome: u8) -> PushResult {
         let mut next = [Pose2::IDENTITY];
         Law.step(
             &[Pose2::from(&req.object_pose)],
@@ -386,7 +385,7 @@ mod tests {
         };
         PushResult {
             push_id: req.push_id,
-            command: req.clone(),
+            command: req.ungrounded(),
             pose_before: req.object_pose.clone(),
             pose_after: after.into(),
             outcome,

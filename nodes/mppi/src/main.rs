@@ -13,7 +13,7 @@ use mppi::episode::check_goal;
 use mppi::remote::RemoteModel;
 use mppi::{Controller, EpisodeConfig, Model, Mppi, Output, Source};
 use nerfpush_msgs::{
-    ControllerStatus, PolygonStamped, Pose2D, PoseStamped, PushCommand, PushResult,
+    ControllerStatus, PolygonStamped, Pose2D, PoseStamped, PushRequest, PushResult,
     PushToGoalFeedback, PushToGoalGoal, PushToGoalResult,
 };
 use planar::Pose2;
@@ -59,7 +59,7 @@ fn run(args: Args) -> Result<()> {
     let poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
     let contours = node.subscription::<PolygonStamped>(SURFACE_CONTOUR)?;
     let results = node.subscription::<PushResult>(PUSH_RESULT)?;
-    let requests = node.publisher::<PushCommand>(PUSH_REQUEST)?;
+    let requests = node.publisher::<PushRequest>(PUSH_REQUEST)?;
     let status = node.publisher::<ControllerStatus>(MPPI_STATUS)?;
     let mut action =
         node.action_server::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(PUSH_TO_GOAL)?;

@@ -69,7 +69,7 @@ macro_rules! with_type {
         use nerfpush_msgs::*;
         with_type!(@each $name, $M, $body, [Time, Duration, Header, StringMsg, Point, Point32, Vector3, Quaternion, Pose, Pose2D,
             PoseStamped, Polygon, PolygonStamped, Transform, TransformStamped, JointState, TFMessage, Clock, PushAction,
-            PushCommand, PushResult, ControllerStatus])
+            PushRequest, PushCommand, PushResult, ControllerStatus])
     }};
     (@each $name:expr, $M:ident, $body:expr, [$($T:ident),*]) => {{
         let name = nerfpush_msgs::schema::normalize_type_name($name, "");

@@ -7,7 +7,7 @@ use graph::service::PREDICT_BATCH;
 use graph::topics::{OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT};
 use graph::{DdsSettings, DiscoveryRange, GraphNode, NodeConfig};
 use nerfpush_msgs::{
-    Pose2D, PredictBatchRequest, PredictBatchResponse, PushAction, PushCommand, PushResult,
+    Pose2D, PredictBatchRequest, PredictBatchResponse, PushAction, PushRequest, PushResult,
 };
 use std::time::{Duration, Instant};
 
@@ -38,7 +38,7 @@ fn the_sampler_grounds_requests_on_the_nerf_and_refuses_bad_ones() {
     let _srv = start("surface_server", &["--model", model.to_str().unwrap()], d);
     let _smp = start("action_sampler", &["--push-z", "0.05"], d);
     let mut n = node(d, "test_planner");
-    let requests = n.publisher::<PushCommand>(PUSH_REQUEST).unwrap();
+    let requests = n.publisher::<PushRequest>(PUSH_REQUEST).unwrap();
     let mut results = n.subscription::<PushResult>(PUSH_RESULT).unwrap();
     let mut poses = n.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
     let (pose, _) = poses
@@ -50,7 +50,7 @@ fn the_sampler_grounds_requests_on_the_nerf_and_refuses_bad_ones() {
         1,
         Duration::from_secs(30)
     ));
-    let request = |id: u64, action: PushAction, pose: &Pose2D| PushCommand {
+    let request = |id: u64, action: PushAction, pose: &Pose2D| PushRequest {
         push_id: id,
         source: "test".into(),
         action,

@@ -17,8 +17,8 @@ use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, ValueEnum};
 use graph::bag::BagReader;
 use nerfpush_msgs::{
-    cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushResult,
-    RosMessage, Time,
+    cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushRequest,
+    PushResult, RosMessage, Time,
 };
 use planar::{Pose2, PushAction};
 use serde::Deserialize;
@@ -197,7 +197,7 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
         .filter(|(_, s)| s.episode_id > 0)
         .map(|(_, s)| (s.episode_id, Pose2::from(&s.goal)))
         .collect();
-    let requests: Vec<(i64, PushCommand)> = read::<PushCommand>(&r, "/push/request")?
+    let requests: Vec<(i64, PushRequest)> = read::<PushRequest>(&r, "/push/request")?
         .into_iter()
         .filter(|(_, c)| c.source == "mppi")
         .collect();
@@ -217,7 +217,7 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
         .collect();
     let mut report = Report::new("mppi");
     let mut episode = None;
-    let mut last: Option<&PushCommand> = None;
+    let mut last: Option<&PushRequest> = None;
     for (t, req) in &requests {
         while next_contour < contours.len() && contours[next_contour].0 <= *t {
             planner.set_contour(Some(
@@ -279,7 +279,7 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
     sampler.set_surface(contour, Some(overhang));
     let r = BagReader::open(bag)?;
     let poses = read::<Pose2D>(&r, "/object/pose2d")?;
-    let requests = read::<PushCommand>(&r, "/push/request")?;
+    let requests = read::<PushRequest>(&r, "/push/request")?;
     let commands: HashMap<u64, PushCommand> = read::<PushCommand>(&r, "/push/command")?
         .into_iter()
         .map(|(_, c)| (c.push_id, c))

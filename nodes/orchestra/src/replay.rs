@@ -105,6 +105,15 @@ fn read<M: RosMessage + for<'de> Deserialize<'de>>(
         .filter(|c| c.topic == topic && c.type_name == M::TYPE_NAME)
         .map(|c| c.id)
         .collect();
+    if ids.is_empty() {
+        if let Some(c) = r.channels().find(|c| c.topic == topic) {
+            bail!(
+                "{topic} is {} in the bag, not {} (a bag recorded by an older nerfpush?)",
+                c.type_name,
+                M::TYPE_NAME
+            );
+        }
+    }
     let mut out = Vec::new();
     for m in r.messages().filter(|m| ids.contains(&m.channel_id)) {
         out.push((

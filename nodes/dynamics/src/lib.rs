@@ -2,7 +2,7 @@
 //! transitions read from bags ([`data`]), the absolute and residual models and their files
 //! ([`model`]), the training settings ([`config`]), training with candle ([`train`]), fast
 //! batched prediction ([`predictor`]), the losses and open-loop errors ([`eval`]), the loss-curve
-//! PNG ([`figure`]) and the dynamics node's logic ([`node`]).
+//! PNG ([`figure`]), the dynamics node's logic ([`node`]) and the node on DDS ([`server`]).
 #[cfg(target_arch = "x86_64")]
 pub mod avx512;
 pub mod config;
@@ -12,6 +12,7 @@ pub mod figure;
 pub mod model;
 pub mod node;
 pub mod predictor;
+pub mod server;
 pub mod train;
 
 pub use config::TrainConfig;

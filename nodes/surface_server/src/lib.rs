@@ -1,3 +1,5 @@
 //! The `surface_server` node over the `nerf` library: `node` answers a GetSurface request from a
-//! loaded NeRF (no DDS), `main` wires it to `/surface/get_surface` and `/surface/contour`.
+//! loaded NeRF (no DDS), `server` puts it on `/surface/get_surface` and `/surface/contour`, and
+//! `main` wires them.
 pub mod node;
+pub mod server;

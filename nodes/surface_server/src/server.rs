@@ -1,0 +1,126 @@
+//! The surface_server node on DDS: its command line, the contour at its own height latched on
+//! `/surface/contour`, and `/surface/get_surface` answered at any height.
+use crate::node::answer;
+use anyhow::{anyhow, Context, Result};
+use clap::Parser;
+use graph::service::GET_SURFACE;
+use graph::topics::SURFACE_CONTOUR;
+use graph::GraphNode;
+use nerf::Nerf;
+use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
+use ros2_client::service::Server;
+use ros2_client::Publisher;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "surface_server",
+    about = "The object's surface at push height, from its NeRF"
+)]
+pub struct Args {
+    /// Model directory written by `nerfpush nerf train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// World height of the contour published at start (default: the object's slice_z_m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub z: Option<f64>,
+    #[arg(long, default_value_t = 1.0)]
+    pub tau: f64,
+    #[arg(long, default_value_t = 256)]
+    pub resolution: u32,
+    #[arg(long, default_value_t = 64)]
+    pub points: u32,
+}
+
+impl Args {
+    /// The node's own height: `--z`, or the slice height of the object the model names.
+    pub fn height(&self, nerf: &Nerf) -> Result<f64> {
+        match self.z {
+            Some(z) => Ok(z),
+            None => {
+                let name = nerf
+                    .frame
+                    .object
+                    .clone()
+                    .context("the model names no object: give --z")?;
+                Ok(assets::ObjectInfo::load(&assets::data_dir(), &name)?.slice_z_m)
+            }
+        }
+    }
+}
+
+pub struct SurfaceServer {
+    nerf: Nerf,
+    /// The query at the node's height, as the command line gave it.
+    own: GetSurfaceRequest,
+    contour: Publisher<PolygonStamped>,
+    server: Server<GetSurfaceRequest, GetSurfaceResponse>,
+}
+
+impl SurfaceServer {
+    pub fn new(node: &mut GraphNode, nerf: Nerf, own: GetSurfaceRequest) -> Result<SurfaceServer> {
+        Ok(SurfaceServer {
+            nerf,
+            own,
+            contour: node.publisher::<PolygonStamped>(SURFACE_CONTOUR)?,
+            server: node.server::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?,
+        })
+    }
+
+    /// Publishes the contour at the node's height (latched); the answer, or why there is none.
+    pub fn publish_own(&self, node: &GraphNode) -> Result<GetSurfaceResponse> {
+        let first = answer(&self.nerf, &self.own, node.now());
+        if first.success {
+            self.contour
+                .publish(first.contour.clone())
+                .map_err(|e| anyhow!("{e:?}"))?;
+        } else {
+            tracing::warn!("no contour at start: {}", first.message);
+        }
+        Ok(first)
+    }
+
+    /// Answers requests until `stop`.
+    pub fn serve(&self, node: &GraphNode, stop: &AtomicBool) -> Result<()> {
+        while !stop.load(Ordering::Relaxed) {
+            match self.server.receive_request() {
+                Ok(Some((id, req))) => {
+                    let resp = if let Err(e) = req.validate() {
+                        GetSurfaceResponse {
+                            success: false,
+                            message: format!("invalid request: {e}"),
+                            ..Default::default()
+                        }
+                    } else {
+                        answer(&self.nerf, &req, node.now())
+                    };
+                    tracing::info!(
+                        "get_surface z={} tau={} res={} points={}: {} ({}) in {:.1} ms",
+                        req.z,
+                        req.tau,
+                        req.resolution,
+                        req.points,
+                        if resp.success { "ok" } else { "refused" },
+                        resp.message,
+                        resp.elapsed_ms
+                    );
+                    // /surface/contour is the contour at this node's height: a query there (at
+                    // another resolution or point count) updates it; a query at another height
+                    // does not, so every reader of the topic sees the object at the same height.
+                    if resp.success && req.z == self.own.z {
+                        let _ = self.contour.publish(resp.contour.clone());
+                    }
+                    if let Err(e) = self.server.send_response(id, resp) {
+                        tracing::warn!("sending the response: {e:?}");
+                    }
+                }
+                Ok(None) => std::thread::sleep(Duration::from_millis(2)),
+                // A request that does not decode is logged and dropped; the node keeps serving.
+                Err(e) => tracing::warn!("bad request on /surface/get_surface: {e:?}"),
+            }
+        }
+        Ok(())
+    }
+}

@@ -138,7 +138,9 @@ def test_logs_reach_rosout(procs, ros):
     warned = lambda: [m for m in logs if m.name == 'action_sampler' and m.level == Log.WARN and 'no surface yet' in m.msg]
     assert ros.spin_until(lambda: ready() and warned(), 60), [(m.name, m.level, m.msg) for m in logs]
     m = ready()[0]
-    assert m.level == Log.INFO and m.file.endswith('main.rs') and m.line > 0
+    # The record names where the line was logged: panda_sim's node module, a line in it.
+    assert m.level == Log.INFO and m.file == 'nodes/panda_sim/src/server.rs' and m.line > 0, m
+    assert m.function == 'panda_sim::server', m
     assert abs(m.stamp.sec - time.time()) < 60, 'logs are stamped with the system clock'
 
 

@@ -2,13 +2,14 @@
 //! the random (phi, theta, l) of data collection and its trajectories ([`explore`]), the
 //! grounding of an action into a push command ([`plan`]), the check of the finger's descent
 //! against the NeRF's slices above push height ([`descent`], beyond the report), and the node's
-//! logic ([`node`]); `main.rs` only moves messages. It knows the object only through
+//! logic ([`node`]), and the node on DDS ([`server`]; `main.rs` parses and runs it). It knows the object only through
 //! surface_server: no mesh is read here.
 pub mod cli;
 pub mod descent;
 pub mod explore;
 pub mod node;
 pub mod plan;
+pub mod server;
 
 pub use descent::{DescentCheck, Overhang, Slice};
 pub use node::{Output, Sampler, SamplerConfig};

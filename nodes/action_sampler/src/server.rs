@@ -1,0 +1,198 @@
+//! The action_sampler node on DDS: its parameters (`explore` settable, the others read-only),
+//! the surface fetched from surface_server, `/push/request`s grounded into `/push/command`s or
+//! refused on `/push/result`, and in explore mode its own random pushes, resets through
+//! panda_sim's parameters between trajectories.
+use crate::cli::{fetch_surface, Args};
+use crate::{Output, Sampler};
+use anyhow::{anyhow, Result};
+use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
+use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
+use graph::{GraphNode, NodeConfig, Parameters};
+use nerfpush_msgs::{
+    GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushRequest, PushResult, Validate,
+};
+use planar::Pose2;
+use ros2_client::ParameterValue;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// A read-only parameter that takes any value of its declared type.
+fn any_value(_: &ParameterValue) -> Result<(), String> {
+    Ok(())
+}
+
+/// Runs the node until `stop` (SIGINT/SIGTERM).
+pub fn run(args: Args) -> Result<()> {
+    if !args.push_z.is_finite() || !(0.001..=0.5).contains(&args.push_z) {
+        return Err(anyhow!(
+            "--push-z {} m is not a push height in [0.001, 0.5]",
+            args.push_z
+        ));
+    }
+    let stop = graph::process::stop_flag()?;
+    let parameters = Parameters::new()
+        .settable(
+            "explore",
+            ParameterValue::Boolean(args.explore),
+            |v: &ParameterValue| match v {
+                ParameterValue::Boolean(b) => Ok(*b),
+                _ => Err("explore takes a boolean".to_string()),
+            },
+        )
+        .read_only(
+            "push_z_m",
+            ParameterValue::Double(args.push_z),
+            |v: &ParameterValue| match v {
+                ParameterValue::Double(z) if !(0.001..=0.5).contains(z) => Err(format!(
+                    "push_z_m {z} m is not a push height in [0.001, 0.5]"
+                )),
+                _ => Ok(()),
+            },
+        )
+        .read_only(
+            "squeeze_check",
+            ParameterValue::Boolean(args.squeeze_check),
+            any_value,
+        )
+        .read_only("seed", ParameterValue::Integer(args.seed as i64), any_value)
+        .read_only(
+            "trajectory_length",
+            ParameterValue::Integer(args.trajectory_length as i64),
+            any_value,
+        );
+    let (mut node, changes) =
+        GraphNode::with_parameters("action_sampler", &NodeConfig::default(), parameters)?;
+    // A command-line explore is the starting value, read below, not a change to make.
+    changes.take::<bool>("explore");
+    // The node runs with its parameters: a --ros-args -p or params file wins over the flags.
+    let (seed, length) = (
+        node.parameter::<i64>("seed")?,
+        node.parameter::<i64>("trajectory_length")?,
+    );
+    let args = Args {
+        explore: node.parameter("explore")?,
+        push_z: node.parameter("push_z_m")?,
+        squeeze_check: node.parameter("squeeze_check")?,
+        seed: u64::try_from(seed).map_err(|_| anyhow!("seed {seed} is negative"))?,
+        trajectory_length: u32::try_from(length)
+            .map_err(|_| anyhow!("trajectory_length {length} is not a count"))?,
+        ..args
+    };
+    let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
+    let results_out = node.publisher::<PushResult>(PUSH_RESULT)?;
+    let requests = node.subscription::<PushRequest>(PUSH_REQUEST)?;
+    let results = node.subscription::<PushResult>(PUSH_RESULT)?;
+    let poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
+    let surface = node.client::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?;
+    let params = ParameterClient::new(&mut node, &args.sim_node)?;
+
+    let mut sampler = Sampler::new(args.sampler_config());
+    let mut next_fetch = Instant::now();
+    tracing::info!(
+        "action_sampler ready: push height {} m, squeeze check {}, explore {}",
+        args.push_z,
+        args.squeeze_check,
+        args.explore
+    );
+
+    while !stop.load(Ordering::Relaxed) {
+        let mut outputs = std::collections::VecDeque::new();
+        if !sampler.has_surface() && Instant::now() >= next_fetch {
+            match fetch_surface(
+                |req| surface.call(&node, req, Duration::from_secs(10)),
+                &args,
+            ) {
+                Ok((contour, overhang)) => {
+                    let e = contour.extents();
+                    tracing::info!(
+                        "contour: {} points, {:.3} x {:.3} m; {} slices above push height",
+                        contour.len(),
+                        e[0],
+                        e[1],
+                        overhang.slices.len()
+                    );
+                    sampler.set_surface(contour, Some(overhang));
+                }
+                Err(e) => {
+                    tracing::warn!("no surface yet: {e:#}; asking again in 2 s");
+                    next_fetch = Instant::now() + Duration::from_secs(2);
+                }
+            }
+        }
+        if let Some(on) = changes.take::<bool>("explore") {
+            tracing::info!("explore {}", if on { "on" } else { "off" });
+            sampler.set_explore(on);
+        }
+        while let Some((p, _)) = poses.try_take() {
+            sampler.set_pose(Pose2::from(&p));
+        }
+        while let Some((req, _, check)) = requests.try_take_checked() {
+            let out = match check {
+                Ok(()) => sampler.on_request(&req, node.now()),
+                Err(e) => {
+                    // Echoed without its bad numbers, which every subscriber would drop.
+                    let mut clean = req.ungrounded();
+                    clean.zero_non_finite();
+                    let pose = Pose2::from(&clean.object_pose);
+                    Output::Refusal(crate::node::refusal(
+                        clean,
+                        &pose,
+                        format!("invalid request: {e}"),
+                        node.now(),
+                    ))
+                }
+            };
+            outputs.push_back(out);
+        }
+        while let Some((r, _)) = results.try_take() {
+            outputs.extend(sampler.on_result(&r, node.now()));
+        }
+        outputs.extend(sampler.tick(node.now()));
+        while let Some(o) = outputs.pop_front() {
+            match o {
+                Output::Command(c) => {
+                    tracing::debug!(
+                        "push {}: contact ({:.3}, {:.3}), direction {:.3}, length {:.3}, descent offset {:.3}",
+                        c.push_id,
+                        c.contact_point.x,
+                        c.contact_point.y,
+                        c.direction,
+                        c.length_m,
+                        c.descent_offset_m
+                    );
+                    commands
+                        .publish(c)
+                        .map_err(|e| anyhow!("publishing a command: {e:?}"))?;
+                }
+                Output::Refusal(r) => {
+                    tracing::info!("push {} refused: {}", r.push_id, r.reason);
+                    results_out
+                        .publish(r)
+                        .map_err(|e| anyhow!("publishing a refusal: {e:?}"))?;
+                }
+                Output::Reset {
+                    pose,
+                    trajectory_id,
+                } => {
+                    let v = ParamValue::DoubleArray(vec![pose.x, pose.y, pose.theta]);
+                    match params.set(&node, "object_reset_pose", &v, Duration::from_secs(20)) {
+                        Ok(Ok(())) => tracing::info!(
+                            "trajectory {trajectory_id} starts at ({:.3}, {:.3}, {:.3})",
+                            pose.x,
+                            pose.y,
+                            pose.theta
+                        ),
+                        Ok(Err(reason)) => tracing::warn!(
+                            "{} refused the reset to {pose:?}: {reason}",
+                            args.sim_node
+                        ),
+                        Err(e) => tracing::warn!("resetting the object: {e:#}"),
+                    }
+                    outputs.extend(sampler.reset_done(pose, node.now()));
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
+}

@@ -1,5 +1,5 @@
 //! `nerfpush dynamics train` and `nerfpush dynamics table` (the report's Table I).
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use dynamics::{FitReport, ModelKind, TrainConfig};
 use orchestra::stages::{self, StageOptions};
@@ -60,23 +60,6 @@ pub struct TableArgs {
     pub json: bool,
 }
 
-/// The report's Table I (train, validation loss after 1000 epochs).
-pub const REPORT_TABLE: &[(&str, &str, f64, f64)] = &[
-    ("link7", "absolute", 0.000457, 0.000804),
-    ("link7", "residual", 0.000478, 0.000838),
-    ("link6", "absolute", 0.001572, 0.002055),
-    ("link6", "residual", 0.001309, 0.002684),
-    ("cube", "absolute", 0.000834, 0.001564),
-    ("cube", "residual", 0.000741, 0.001718),
-];
-
-fn report_row(object: &str, kind: &str) -> Option<(f64, f64)> {
-    REPORT_TABLE
-        .iter()
-        .find(|r| r.0 == object && r.1 == kind)
-        .map(|r| (r.2, r.3))
-}
-
 pub fn run(command: DynamicsCommand) -> Result<()> {
     match command {
         DynamicsCommand::Train(a) => train(a),
@@ -120,47 +103,7 @@ fn print_fit(r: &FitReport) {
     );
 }
 
-/// One row of the table, read back from the model's sidecar and evaluated on its data.
-fn row(
-    data: &std::path::Path,
-    object: &str,
-    kind: &str,
-    opts: &StageOptions,
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<serde_json::Value> {
-    let model: ModelKind = kind.parse().map_err(|e: String| anyhow!(e))?;
-    let dir = stages::dynamics(data, object, model, opts, stop)?;
-    let (mut p, side) = dynamics::Predictor::load(&dir)?;
-    let last = side.curve.last().copied();
-    let bags: Vec<PathBuf> = side.data.bags.iter().map(PathBuf::from).collect();
-    let (ts, _) = dynamics::data::load(&bags)?;
-    let (_, val) = dynamics::data::split(&ts, side.train.val_fraction, side.train.seed);
-    let ol = dynamics::eval::open_loop(&mut p, &val, 5);
-    let mut v = serde_json::json!({
-        "train_loss": last.map(|e| e.train_loss),
-        "val_loss": last.map(|e| e.val_loss),
-        "open_loop_pos_mm": ol.pos_mm_mean,
-        "open_loop_ang_deg": ol.ang_deg_mean,
-        "open_loop_pos_mm_median": ol.pos_mm_median,
-        "open_loop_ang_deg_median": ol.ang_deg_median,
-        "open_loop_runs": ol.windows,
-        "epochs": side.curve.len(),
-        "train_transitions": side.train_transitions,
-        "val_transitions": side.val_transitions,
-        "train_seconds": side.train_seconds,
-        "r_g": side.r_g,
-        "model": dir,
-    });
-    if let Some((t, va)) = report_row(object, kind) {
-        v["report_train_loss"] = t.into();
-        v["report_val_loss"] = va.into();
-    }
-    Ok(v)
-}
-
 fn table(a: TableArgs) -> Result<()> {
-    let data = assets::data_dir();
-    stages::assets(&data)?;
     let opts = StageOptions {
         nerf_seconds: a.nerf_seconds,
         pushes: a.pushes,
@@ -169,17 +112,9 @@ fn table(a: TableArgs) -> Result<()> {
         ..StageOptions::default()
     };
     let stop = graph::process::stop_flag()?;
-    let mut objects = serde_json::Map::new();
-    for o in &a.objects {
-        let mut m = serde_json::Map::new();
-        for kind in ["absolute", "residual"] {
-            m.insert(kind.into(), row(&data, o, kind, &opts, &stop)?);
-        }
-        objects.insert(o.clone(), m.into());
-    }
-    let out = serde_json::json!({ "objects": objects });
+    let t = orchestra::table::table(&a.objects, &opts, &stop)?;
     if a.json {
-        println!("{out}");
+        println!("{}", serde_json::to_string(&t)?);
         return Ok(());
     }
     println!(
@@ -193,19 +128,17 @@ fn table(a: TableArgs) -> Result<()> {
         "5-push mm",
         "5-push deg"
     );
-    for (o, m) in objects {
-        for kind in ["absolute", "residual"] {
-            let r = &m[kind];
-            let f = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.6}"));
-            let g = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6}"));
+    for (o, m) in &t.objects {
+        for (kind, r) in m {
             println!(
-                "{o:8} {kind:9} {:>11} {:>11} {:>13} {:>13} {:>9} {:>9}",
-                f("train_loss"),
-                f("val_loss"),
-                f("report_train_loss"),
-                f("report_val_loss"),
-                g("open_loop_pos_mm"),
-                g("open_loop_ang_deg")
+                "{o:8} {kind:9} {:>11} {:>11} {:>13} {:>13} {:>9.1} {:>9.1}",
+                f(r.train_loss),
+                f(r.val_loss),
+                f(r.report_train_loss),
+                f(r.report_val_loss),
+                r.open_loop_pos_mm,
+                r.open_loop_ang_deg
             );
         }
     }

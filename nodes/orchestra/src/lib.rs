@@ -4,7 +4,8 @@
 //! (`soak`), the main job's episode and its report and figure (`episode`, `report`, `figure`),
 //! the evaluation (`eval` runs it, `eval_report` is its data, `oracle` the privileged planner,
 //! `eval_figure` its figure), the checks that replay a bag through the nodes' libraries
-//! (`replay`), and the dynamics server benchmark's graph (`bench_models`).
+//! (`replay`), the report's Table I for our objects (`table`), and the dynamics server
+//! benchmark's graph (`bench_models`).
 pub mod bench_models;
 pub mod collect;
 pub mod episode;
@@ -19,3 +20,4 @@ pub mod replay;
 pub mod report;
 pub mod soak;
 pub mod stages;
+pub mod table;

@@ -1,11 +1,11 @@
 //! `nerfpush nerf render|train|eval` and `nerfpush surface`: the object's NeRF and its surface.
-use anyhow::{bail, Context, Result};
-use assets::ObjectInfo;
+use anyhow::{bail, Result};
 use candle_core::Device;
 use clap::{Args, Subcommand};
 use nerf::render::RenderOptions;
 use nerf::{figures, surface};
 use nerf::{ModelConfig, Nerf, TrainConfig};
+use orchestra::nerf_eval::{self, NerfEvalConfig};
 use orchestra::stages;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -203,74 +203,30 @@ fn train_cmd(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// The object a model is of, for defaults that need its info.
-fn model_object(model: &Nerf, explicit: Option<&str>) -> Option<String> {
-    explicit
-        .map(str::to_string)
-        .or_else(|| model.frame.object.clone())
-}
-
-fn default_z(model: &Nerf, data: &Path, z: Option<f64>, object: Option<&str>) -> Result<f64> {
-    if let Some(z) = z {
-        return Ok(z);
-    }
-    match model_object(model, object) {
-        Some(name) => Ok(ObjectInfo::load(data, &name)?.slice_z_m),
-        None => bail!("the model names no object: give --z"),
-    }
-}
-
 fn eval_cmd(a: EvalArgs) -> Result<()> {
-    let data_dir = a.data_dir.clone().unwrap_or_else(assets::data_dir);
-    let (model, sidecar) = Nerf::load(&a.model, &Device::Cpu)?;
-    let test = nerf::dataset::Dataset::load(&a.data, "test")?;
-    let t = Instant::now();
-    let (psnr_db, views) = nerf::test_psnr(&model, &test)?;
-    let render_s = t.elapsed().as_secs_f64();
-    let z = default_z(&model, &data_dir, a.z, a.object.as_deref())?;
-    let (slice, s) =
-        surface::query(&model, z, a.tau, a.res, 64).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let name = model_object(&model, a.object.as_deref())
-        .context("the model names no object: give --object for the exact cross-section")?;
-    let (_, mesh) = stages::object_mesh(&data_dir, &name)?;
-    let object_z = model.frame.world_z_to_object(z);
-    let metrics = nerf::eval::compare(&slice, a.tau, &s.loops, &mesh, object_z);
-    if let Some(png) = &a.png {
-        figures::eval_figure(&slice, a.tau, &s, &metrics, png)?;
-    }
-    let out = serde_json::json!({
-        "object": name,
-        "psnr_db": psnr_db,
-        "psnr_views_db": views,
-        "iou": metrics.iou,
-        "hausdorff_mm": metrics.hausdorff_mm,
-        "nerf_to_mesh_mm": metrics.nerf_to_mesh_mm,
-        "outer_iou": metrics.outer_iou,
-        "outer_hausdorff_mm": metrics.outer_hausdorff_mm,
-        "exact_area_m2": metrics.exact_area_m2,
-        "nerf_area_m2": metrics.nerf_area_m2,
-        "mesh_to_nerf_mm": metrics.mesh_to_nerf_mm,
-        "worst_nerf_point_m": metrics.worst_nerf_point,
-        "worst_mesh_point_m": metrics.worst_mesh_point,
-        "worst_outer_point_m": metrics.worst_outer_point,
-        "z_m": z,
-        "tau": a.tau,
-        "res": a.res,
-        "train_seconds": sidecar.train_seconds,
-        "steps": sidecar.steps,
-        "test_views": test.images.len(),
-        "render_seconds": render_s,
-    });
+    let r = nerf_eval::evaluate(&NerfEvalConfig {
+        model: a.model,
+        dataset: a.data,
+        z: a.z,
+        tau: a.tau,
+        res: a.res,
+        object: a.object,
+        data_dir: a.data_dir.unwrap_or_else(assets::data_dir),
+        png: a.png,
+    })?;
     if a.json {
-        println!("{out}");
+        println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
-            "{name}: test PSNR {psnr_db:.2} dB over {} views; at z = {z:.4} m IoU {:.4}, Hausdorff {:.2} mm; outer contour IoU {:.4}, Hausdorff {:.2} mm",
-            test.images.len(),
-            metrics.iou,
-            metrics.hausdorff_mm,
-            metrics.outer_iou,
-            metrics.outer_hausdorff_mm
+            "{}: test PSNR {:.2} dB over {} views; at z = {:.4} m IoU {:.4}, Hausdorff {:.2} mm; outer contour IoU {:.4}, Hausdorff {:.2} mm",
+            r.object,
+            r.psnr_db,
+            r.test_views,
+            r.z_m,
+            r.iou,
+            r.hausdorff_mm,
+            r.outer_iou,
+            r.outer_hausdorff_mm
         );
     }
     Ok(())
@@ -279,7 +235,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
 pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
     let data_dir = a.data_dir.clone().unwrap_or_else(assets::data_dir);
     let (model, _) = Nerf::load(&a.model, &Device::Cpu)?;
-    let z = default_z(&model, &data_dir, a.z, None)?;
+    let z = nerf_eval::slice_height(&model, &data_dir, a.z, None)?;
     let t = Instant::now();
     let (slice, s) =
         surface::query(&model, z, a.tau, a.res, a.points).map_err(|e| anyhow::anyhow!("{e}"))?;

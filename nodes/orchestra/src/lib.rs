@@ -3,9 +3,9 @@
 //! pipeline's cached stages (`stages`), random-push collection (`collect`), the panda_sim soak
 //! (`soak`), the main job's episode and its report and figure (`episode`, `report`, `figure`),
 //! the evaluation (`eval` runs it, `eval_report` is its data, `oracle` the privileged planner,
-//! `eval_figure` its figure), the checks that replay a bag through the nodes' libraries
-//! (`replay`), the report's Table I for our objects (`table`), and the dynamics server
-//! benchmark's graph (`bench_models`).
+//! `eval_figure` its figure), a NeRF model against its object (`nerf_eval`), the report's
+//! Table I for our objects (`table`), the checks that replay a bag through the nodes' libraries
+//! (`replay`), and the dynamics server benchmark's graph (`bench_models`).
 pub mod bench_models;
 pub mod collect;
 pub mod episode;
@@ -14,6 +14,7 @@ pub mod eval_figure;
 pub mod eval_report;
 pub mod figure;
 pub mod launch;
+pub mod nerf_eval;
 pub mod oracle;
 pub mod procs;
 pub mod replay;

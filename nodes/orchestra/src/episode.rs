@@ -1,13 +1,12 @@
 //! `nerfpush run` (the main job: every stage made or reused, the graph launched, one goal pushed
 //! to, the run's bag and a report), and the seeded starts and goals `nerfpush eval` draws.
-use crate::launch::{prepare, run_name, Graph, LaunchArgs};
+use crate::launch::{prepare, run_name, Graph, LaunchOptions};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use graph::action::{GoalClient, PUSH_TO_GOAL};
 use nerfpush_msgs::{ControllerStatus, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
 use planar::{Pose2, OBJECT_WORKSPACE};
 use rand::Rng;
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -21,70 +20,9 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 30)]
     pub max_pushes: u32,
     #[command(flatten)]
-    pub launch: RunLaunch,
+    pub launch: LaunchOptions,
     #[arg(long)]
     pub json: bool,
-}
-
-/// The launch options `run` and `eval` share (the object comes separately).
-#[derive(Args, Debug, Clone)]
-pub struct RunLaunch {
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    #[arg(long, default_value = "bags")]
-    pub bag_dir: PathBuf,
-    #[arg(long, default_value = "0.5,0,0", allow_hyphen_values = true)]
-    pub start: String,
-    #[arg(long, default_value_t = 0.0)]
-    pub real_time_factor: f64,
-    #[arg(long, default_value_t = crate::stages::StageOptions::default().nerf_seconds)]
-    pub nerf_seconds: f64,
-    #[arg(long, default_value_t = crate::stages::StageOptions::default().pushes)]
-    pub pushes: usize,
-    /// Use this NeRF model instead of the cached stage's: DIR for every object, or
-    /// OBJECT=DIR[,OBJECT=DIR...] for some.
-    #[arg(long)]
-    pub nerf_model: Option<String>,
-    /// Use this dynamics model instead of the cached stage's: DIR, or OBJECT=DIR[,...].
-    #[arg(long)]
-    pub dynamics_model: Option<String>,
-}
-
-/// The model of `object` in a `--nerf-model`/`--dynamics-model` value: DIR (every object's), or
-/// a list OBJECT=DIR,OBJECT=DIR (objects not named use the cached stage).
-pub fn model_for(spec: &Option<String>, object: &str, flag: &str) -> Result<Option<PathBuf>> {
-    let Some(spec) = spec else { return Ok(None) };
-    fn named(s: &str) -> Option<(&str, &str)> {
-        s.split_once('=')
-            .filter(|(o, _)| !o.is_empty() && !o.contains('/'))
-    }
-    if named(spec).is_none() {
-        return Ok(Some(PathBuf::from(spec)));
-    }
-    for part in spec.split(',') {
-        let (o, dir) =
-            named(part).ok_or_else(|| anyhow!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))?;
-        if o == object {
-            return Ok(Some(PathBuf::from(dir)));
-        }
-    }
-    Ok(None)
-}
-
-impl RunLaunch {
-    pub fn for_object(&self, object: &str) -> Result<LaunchArgs> {
-        Ok(LaunchArgs {
-            object: object.to_string(),
-            config: self.config.clone(),
-            bag_dir: self.bag_dir.clone(),
-            start: self.start.clone(),
-            real_time_factor: self.real_time_factor,
-            nerf_seconds: self.nerf_seconds,
-            pushes: self.pushes,
-            nerf_model: model_for(&self.nerf_model, object, "--nerf-model")?,
-            dynamics_model: model_for(&self.dynamics_model, object, "--dynamics-model")?,
-        })
-    }
 }
 
 pub type Client = GoalClient<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>;
@@ -142,7 +80,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let t0 = Instant::now();
     let stop = graph::process::stop_flag()?;
     let name = run_name(&format!("run_{}", a.object));
-    let (desc, vars, bag) = prepare(&a.launch.for_object(&a.object)?, &name, &stop)?;
+    let (desc, vars, bag) = prepare(&a.launch.for_object(&a.object), &name, &stop)?;
     let prepared_s = t0.elapsed().as_secs_f64();
     let mut g = Graph::start(&desc, &vars, bag.clone(), &stop)?;
     let client: Client = g.node.action_client(PUSH_TO_GOAL)?;

@@ -11,8 +11,9 @@
 //! dies mid-evaluation leaves the trials finished so far. `--planner oracle` runs the same trials
 //! with the oracle of [`crate::oracle`] in process instead of the graph, and `--png` draws the
 //! figure of [`crate::eval_figure`].
-use crate::episode::{Client, RunLaunch};
+use crate::episode::Client;
 use crate::eval_report::{trial_spec, EvalReport, Failure, ObjectReport, PushRecord, Trial};
+use crate::launch::LaunchOptions;
 use crate::launch::{prepare, run_name, Graph, LaunchDescription};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
@@ -67,7 +68,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = crate::oracle::DEFAULT_CANDIDATES)]
     pub candidates: usize,
     #[command(flatten)]
-    pub launch: RunLaunch,
+    pub launch: LaunchOptions,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -139,13 +140,13 @@ struct Job {
 
 impl Job {
     fn start(
-        launch: &RunLaunch,
+        launch: &LaunchOptions,
         object: &str,
         name: &str,
         domain: Option<u16>,
         stop: &AtomicBool,
     ) -> Result<Job> {
-        let (desc, vars, bag) = prepare(&launch.for_object(object)?, name, stop)?;
+        let (desc, vars, bag) = prepare(&launch.for_object(object), name, stop)?;
         let mut g = Graph::start_on(&desc, &vars, bag, stop, domain)?;
         let client: Client = g.node.action_client(PUSH_TO_GOAL)?;
         let params = ParameterClient::new(&mut g.node, "/panda_sim")?;
@@ -382,7 +383,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         // The stages first, once, so the jobs do not make them side by side (an object without
         // one gets it as `run` makes it).
         let (desc, vars, _) = prepare(
-            &a.launch.for_object(object)?,
+            &a.launch.for_object(object),
             &run_name(&format!("eval_{object}")),
             &stop,
         )?;

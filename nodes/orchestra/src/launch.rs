@@ -294,10 +294,9 @@ impl Graph {
     }
 }
 
+/// The launch options `launch`, `run` and `eval` share (the object comes separately).
 #[derive(Args, Debug, Clone)]
-pub struct LaunchArgs {
-    #[arg(long)]
-    pub object: String,
+pub struct LaunchOptions {
     /// The launch description (default: launch_scripts/graph.yaml).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -316,12 +315,53 @@ pub struct LaunchArgs {
     /// Pushes to collect when the object's push data is missing.
     #[arg(long, default_value_t = crate::stages::StageOptions::default().pushes)]
     pub pushes: usize,
-    /// Use this NeRF model instead of the cached stage's.
+    /// Use this NeRF model instead of the cached stage's: DIR for every object, or
+    /// OBJECT=DIR[,OBJECT=DIR...] for some.
     #[arg(long)]
-    pub nerf_model: Option<PathBuf>,
-    /// Use this dynamics model instead of the cached stage's.
+    pub nerf_model: Option<String>,
+    /// Use this dynamics model instead of the cached stage's: DIR, or OBJECT=DIR[,...].
     #[arg(long)]
-    pub dynamics_model: Option<PathBuf>,
+    pub dynamics_model: Option<String>,
+}
+
+impl LaunchOptions {
+    /// These options for `object`.
+    pub fn for_object(&self, object: &str) -> LaunchArgs {
+        LaunchArgs {
+            object: object.to_string(),
+            options: self.clone(),
+        }
+    }
+}
+
+/// `nerfpush launch`: an object and the launch options.
+#[derive(Args, Debug, Clone)]
+pub struct LaunchArgs {
+    #[arg(long)]
+    pub object: String,
+    #[command(flatten)]
+    pub options: LaunchOptions,
+}
+
+/// The model of `object` in a `--nerf-model`/`--dynamics-model` value: DIR (every object's), or
+/// a list OBJECT=DIR,OBJECT=DIR (objects not named use the cached stage).
+pub fn model_for(spec: &Option<String>, object: &str, flag: &str) -> Result<Option<PathBuf>> {
+    let Some(spec) = spec else { return Ok(None) };
+    fn named(s: &str) -> Option<(&str, &str)> {
+        s.split_once('=')
+            .filter(|(o, _)| !o.is_empty() && !o.contains('/'))
+    }
+    if named(spec).is_none() {
+        return Ok(Some(PathBuf::from(spec)));
+    }
+    for part in spec.split(',') {
+        let (o, dir) =
+            named(part).ok_or_else(|| anyhow!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))?;
+        if o == object {
+            return Ok(Some(PathBuf::from(dir)));
+        }
+    }
+    Ok(None)
 }
 
 /// The stages the graph needs (made if missing) and the description's variables.
@@ -333,27 +373,28 @@ pub fn prepare(
     let data = assets::data_dir();
     stages::assets(&data)?;
     let info = assets::ObjectInfo::load(&data, &a.object)?;
+    let o = &a.options;
     let opts = StageOptions {
-        nerf_seconds: a.nerf_seconds,
-        pushes: a.pushes,
+        nerf_seconds: o.nerf_seconds,
+        pushes: o.pushes,
         ..StageOptions::default()
     };
-    let nerf = match &a.nerf_model {
-        Some(m) => m.clone(),
+    let nerf = match model_for(&o.nerf_model, &a.object, "--nerf-model")? {
+        Some(m) => m,
         None => stages::nerf(&data, &a.object, &opts, stop)?,
     };
-    let model = match &a.dynamics_model {
-        Some(m) => m.clone(),
+    let model = match model_for(&o.dynamics_model, &a.object, "--dynamics-model")? {
+        Some(m) => m,
         None => stages::dynamics(&data, &a.object, dynamics::ModelKind::Absolute, &opts, stop)?,
     };
-    let desc_path = a.config.clone().unwrap_or_else(default_description);
+    let desc_path = o.config.clone().unwrap_or_else(default_description);
     let desc = LaunchDescription::load(&desc_path)
         .with_context(|| format!("the launch description {}", desc_path.display()))?;
-    let bag = a.bag_dir.join(run);
+    let bag = o.bag_dir.join(run);
     if bag.exists() {
         bail!("{} exists", bag.display());
     }
-    std::fs::create_dir_all(&a.bag_dir)?;
+    std::fs::create_dir_all(&o.bag_dir)?;
     let abs = |p: &Path| {
         std::fs::canonicalize(p)
             .unwrap_or_else(|_| p.to_path_buf())
@@ -362,12 +403,12 @@ pub fn prepare(
     };
     let vars: BTreeMap<String, String> = [
         ("object", a.object.clone()),
-        ("start", a.start.clone()),
+        ("start", o.start.clone()),
         ("nerf_model", abs(&nerf)),
         ("dynamics_model", abs(&model)),
         ("push_z", info.push_z_m.to_string()),
         ("bag", bag.display().to_string()),
-        ("real_time_factor", a.real_time_factor.to_string()),
+        ("real_time_factor", o.real_time_factor.to_string()),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))

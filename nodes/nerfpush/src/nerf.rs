@@ -235,7 +235,7 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
 pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
     let data_dir = a.data_dir.clone().unwrap_or_else(assets::data_dir);
     let (model, _) = Nerf::load(&a.model, &Device::Cpu)?;
-    let z = nerf_eval::slice_height(&model, &data_dir, a.z, None)?;
+    let z = surface_server::server::slice_height(&model, &data_dir, a.z, None)?;
     let t = Instant::now();
     let (slice, s) =
         surface::query(&model, z, a.tau, a.res, a.points).map_err(|e| anyhow::anyhow!("{e}"))?;

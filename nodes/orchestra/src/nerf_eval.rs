@@ -1,35 +1,19 @@
 //! `nerfpush nerf eval`: a NeRF model against its object, the test views' PSNR and, at a world
 //! height, the density slice's contour against the mesh's exact cross-section.
 use crate::stages::object_mesh;
-use anyhow::{anyhow, bail, Context, Result};
-use assets::ObjectInfo;
+use anyhow::{anyhow, Context, Result};
 use candle_core::Device;
 use nerf::{figures, surface, Nerf};
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
+use surface_server::server::slice_height;
 
 /// The object a model is of: `explicit`, or the one it was trained on.
 pub fn model_object(model: &Nerf, explicit: Option<&str>) -> Option<String> {
     explicit
         .map(str::to_string)
         .or_else(|| model.frame.object.clone())
-}
-
-/// The slice height: `z`, or the slice height of the model's object.
-pub fn slice_height(
-    model: &Nerf,
-    data: &Path,
-    z: Option<f64>,
-    object: Option<&str>,
-) -> Result<f64> {
-    if let Some(z) = z {
-        return Ok(z);
-    }
-    match model_object(model, object) {
-        Some(name) => Ok(ObjectInfo::load(data, &name)?.slice_z_m),
-        None => bail!("the model names no object: give --z"),
-    }
 }
 
 /// What to evaluate.

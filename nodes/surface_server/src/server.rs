@@ -10,7 +10,7 @@ use nerf::Nerf;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
 use ros2_client::service::Server;
 use ros2_client::Publisher;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -37,18 +37,21 @@ pub struct Args {
 impl Args {
     /// The node's own height: `--z`, or the slice height of the object the model names.
     pub fn height(&self, nerf: &Nerf) -> Result<f64> {
-        match self.z {
-            Some(z) => Ok(z),
-            None => {
-                let name = nerf
-                    .frame
-                    .object
-                    .clone()
-                    .context("the model names no object: give --z")?;
-                Ok(assets::ObjectInfo::load(&assets::data_dir(), &name)?.slice_z_m)
-            }
-        }
+        slice_height(nerf, &assets::data_dir(), self.z, None)
     }
+}
+
+/// A slice height: `z`, or the slice height (`slice_z_m` in `data`) of `object`, by default the
+/// object the model was trained on.
+pub fn slice_height(nerf: &Nerf, data: &Path, z: Option<f64>, object: Option<&str>) -> Result<f64> {
+    if let Some(z) = z {
+        return Ok(z);
+    }
+    let name = object
+        .map(str::to_string)
+        .or_else(|| nerf.frame.object.clone())
+        .context("the model names no object: give --z")?;
+    Ok(assets::ObjectInfo::load(data, &name)?.slice_z_m)
 }
 
 pub struct SurfaceServer {

@@ -28,6 +28,14 @@ pub fn exit_code(result: Result<()>) -> std::process::ExitCode {
     }
 }
 
+/// Sends SIGINT to `child` (a node's Ctrl-C), by kill(1) rather than libc: no unsafe for one
+/// signal to our own child.
+pub fn interrupt(child: &Child) {
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+}
+
 /// A child process that does not outlive its guard: on drop it gets SIGINT and `grace` to exit
 /// (a node's clean shutdown: its bag closed, its DDS endpoints disposed), then SIGKILL.
 /// `ChildGuard::new` kills at once.
@@ -68,10 +76,7 @@ impl std::ops::DerefMut for ChildGuard {
 impl Drop for ChildGuard {
     fn drop(&mut self) {
         if !self.grace.is_zero() && matches!(self.child.try_wait(), Ok(None)) {
-            // kill(1) rather than libc: no unsafe for one signal to our own child.
-            let _ = Command::new("kill")
-                .args(["-INT", &self.child.id().to_string()])
-                .status();
+            interrupt(&self.child);
             let until = Instant::now() + self.grace;
             while Instant::now() < until {
                 if let Ok(Some(_)) = self.child.try_wait() {

@@ -84,10 +84,7 @@ impl Procs {
             .iter_mut()
             .filter(|p| p.name.starts_with(prefix) && p.exited.is_none())
         {
-            // kill(1) rather than libc: no unsafe for one signal to our own child.
-            let _ = Command::new("kill")
-                .args(["-INT", &p.child.id().to_string()])
-                .status();
+            graph::process::interrupt(&p.child);
         }
         let deadline = Instant::now() + timeout;
         for p in self

@@ -7,13 +7,12 @@ use crate::{Output, Sampler};
 use anyhow::{anyhow, Result};
 use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
-use graph::{GraphNode, NodeConfig, Parameters};
+use graph::{GraphNode, Next, NodeConfig, Parameters, WaitSet};
 use nerfpush_msgs::{
     GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushRequest, PushResult, Validate,
 };
 use planar::Pose2;
 use ros2_client::ParameterValue;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// A read-only parameter that takes any value of its declared type.
@@ -80,9 +79,14 @@ pub fn run(args: Args) -> Result<()> {
     };
     let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
     let results_out = node.publisher::<PushResult>(PUSH_RESULT)?;
-    let requests = node.subscription::<PushRequest>(PUSH_REQUEST)?;
-    let results = node.subscription::<PushResult>(PUSH_RESULT)?;
-    let poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
+    let mut requests = node.subscription::<PushRequest>(PUSH_REQUEST)?;
+    let mut results = node.subscription::<PushResult>(PUSH_RESULT)?;
+    let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
+    let mut set = WaitSet::new()?;
+    set.add(&mut requests)?
+        .add(&mut results)?
+        .add(&mut poses)?
+        .add_changes(&changes);
     let surface = node.client::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?;
     let params = ParameterClient::new(&mut node, &args.sim_node)?;
 
@@ -95,7 +99,7 @@ pub fn run(args: Args) -> Result<()> {
         args.explore
     );
 
-    while !stop.load(Ordering::Relaxed) {
+    graph::spin(&mut set, &stop, || {
         let mut outputs = std::collections::VecDeque::new();
         if !sampler.has_surface() && Instant::now() >= next_fetch {
             match fetch_surface(
@@ -148,6 +152,7 @@ pub fn run(args: Args) -> Result<()> {
             outputs.extend(sampler.on_result(&r, node.now()));
         }
         outputs.extend(sampler.tick(node.now()));
+        let worked = !outputs.is_empty();
         while let Some(o) = outputs.pop_front() {
             match o {
                 Output::Command(c) => {
@@ -192,7 +197,11 @@ pub fn run(args: Args) -> Result<()> {
                 }
             }
         }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    Ok(())
+        Ok(match (worked, sampler.has_surface()) {
+            // What it sent may have been answered already, or the explorer has more to do.
+            (true, _) => Next::Within(Duration::ZERO),
+            (false, true) => Next::OnInput,
+            (false, false) => Next::Within(next_fetch.saturating_duration_since(Instant::now())),
+        })
+    })
 }

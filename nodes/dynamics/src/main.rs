@@ -16,7 +16,7 @@ fn run(args: Args) -> Result<()> {
     let stop = graph::process::stop_flag()?;
     let (mut node, changes) =
         GraphNode::with_parameters("dynamics", &NodeConfig::default(), parameters(&args.models))?;
-    let server = PredictServer::new(&mut node, args.service_events)?;
+    let mut server = PredictServer::new(&mut node, args.service_events)?;
     tracing::info!("dynamics ready: {} model(s)", models.models.len());
     server.serve(&node, models, &changes, &stop)
 }

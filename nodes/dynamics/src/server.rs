@@ -5,14 +5,14 @@ use crate::node::Models;
 use anyhow::Result;
 use graph::qos::default_qos;
 use graph::service::PREDICT_BATCH;
-use graph::{Changes, GraphNode, Parameters};
+use graph::{Changes, GraphNode, Next, Parameters, WaitSet};
 use nerfpush_msgs::{
     PredictBatchEvent, PredictBatchRequest, PredictBatchResponse, ServiceEventInfo,
 };
 use ros2_client::service::Server;
 use ros2_client::{ParameterValue, Publisher};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 /// The node's parameter `models`, declared with the directories it started with.
@@ -51,13 +51,15 @@ impl PredictServer {
     /// Answers requests with `models` until `stop`, taking a new `models` value from `changes`
     /// between two requests.
     pub fn serve(
-        &self,
+        &mut self,
         node: &GraphNode,
         mut models: Models,
         changes: &Changes,
         stop: &AtomicBool,
     ) -> Result<()> {
-        while !stop.load(Ordering::Relaxed) {
+        let mut set = WaitSet::new()?;
+        set.add(&mut self.server)?.add_changes(changes);
+        graph::spin(&mut set, stop, || {
             if let Some(m) = changes.take::<Models>("models") {
                 tracing::info!("models reloaded");
                 models = m;
@@ -97,11 +99,12 @@ impl PredictServer {
                         }
                     }
                 }
-                Ok(None) => std::thread::sleep(Duration::from_micros(200)),
+                Ok(None) => return Ok(Next::OnInput),
                 // A request that does not decode is logged and dropped; the node keeps serving.
                 Err(e) => tracing::warn!("bad request on /dynamics/predict: {e:?}"),
             }
-        }
-        Ok(())
+            // Another request may be there already.
+            Ok(Next::Within(Duration::ZERO))
+        })
     }
 }

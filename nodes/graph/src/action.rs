@@ -203,6 +203,14 @@ impl<
         &self.name
     }
 
+    /// Wakes `set` when a client sends a goal, a cancel request or a result request.
+    pub fn add_to(&mut self, set: &mut crate::WaitSet) -> Result<()> {
+        set.add(self.inner.goal_server())?;
+        set.add(self.inner.cancel_server())?;
+        set.add(self.inner.result_server())?;
+        Ok(())
+    }
+
     /// The status of a goal this server knows.
     pub fn status(&self, id: &GoalId) -> Option<GoalStatusEnum> {
         self.goals.get(id).map(|g| g.status)

@@ -1,6 +1,7 @@
 //! The runtime every nerfpush node stands on: the DDS context (localhost by default), the
-//! topic/QoS table, typed publish/subscribe, sim time, config loading, tracing, and rosbag2
-//! MCAP bags with the recorder and player built on them.
+//! topic/QoS table, typed publish/subscribe, sim time, config loading, tracing, parameters,
+//! services and actions, a wait set and spin loop that wake on input,
+//! and rosbag2 MCAP bags with the recorder and player built on them.
 pub mod action;
 pub mod bag;
 pub mod config;
@@ -17,8 +18,10 @@ pub mod record;
 pub mod ros_args;
 pub mod service;
 pub mod topics;
+pub mod wait;
 
 pub use context::{DdsSettings, DiscoveryRange};
 pub use domains::DomainLease;
 pub use node::{GraphNode, NodeConfig, TypedSubscription};
 pub use parameters::{Changes, Parameters};
+pub use wait::{spin, Next, WaitSet};

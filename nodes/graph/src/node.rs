@@ -362,22 +362,24 @@ fn check_type<M: RosMessage>(spec: TopicSpec) -> Result<()> {
 pub struct TypedSubscription<M: RosMessage> {
     inner: Subscription<M>,
     topic: String,
-    poll: Poll,
-    events: Events,
+    /// [`Self::recv_timeout`]'s own poll, made on its first call; `None` once the subscription
+    /// is in a [`crate::WaitSet`] (a reader registers with one poll at a time).
+    waiting: Waiting,
     dropped: AtomicU64,
 }
 
+enum Waiting {
+    NotYet,
+    Own(Poll, Events),
+    InSet,
+}
+
 impl<M: RosMessage> TypedSubscription<M> {
-    fn new(mut inner: Subscription<M>, topic: &str) -> Result<Self> {
-        let poll = Poll::new().context("creating a poll")?;
-        poll.registry()
-            .register(&mut inner, Token(0), Interest::READABLE)
-            .context("registering a subscription")?;
+    fn new(inner: Subscription<M>, topic: &str) -> Result<Self> {
         Ok(TypedSubscription {
             inner,
             topic: topic.to_string(),
-            poll,
-            events: Events::with_capacity(4),
+            waiting: Waiting::NotYet,
             dropped: AtomicU64::new(0),
         })
     }
@@ -446,11 +448,60 @@ impl<M: RosMessage> TypedSubscription<M> {
             if left.is_zero() {
                 return None;
             }
-            // Edge-triggered: wake on new data, or re-check at least every 50 ms.
-            let _ = self
-                .poll
-                .poll(&mut self.events, Some(left.min(Duration::from_millis(50))));
+            let wait = left.min(Duration::from_millis(50));
+            if matches!(self.waiting, Waiting::NotYet) {
+                self.waiting = match Poll::new().and_then(|poll| {
+                    poll.registry()
+                        .register(&mut self.inner, Token(0), Interest::READABLE)?;
+                    Ok(poll)
+                }) {
+                    Ok(poll) => Waiting::Own(poll, Events::with_capacity(4)),
+                    Err(e) => {
+                        tracing::warn!(topic = %self.topic, "no poll for the subscription: {e}");
+                        Waiting::InSet
+                    }
+                };
+            }
+            match &mut self.waiting {
+                // Edge-triggered: wake on new data, or re-check at least every 50 ms.
+                Waiting::Own(poll, events) => {
+                    let _ = poll.poll(events, Some(wait));
+                }
+                // Its news wakes the set, not this call: look again every millisecond.
+                Waiting::NotYet | Waiting::InSet => {
+                    std::thread::sleep(wait.min(Duration::from_millis(1)))
+                }
+            }
         }
+    }
+}
+
+/// A subscription in a [`crate::WaitSet`] wakes it on new samples.
+impl<M: RosMessage> rustdds::mio1::event::Source for TypedSubscription<M> {
+    fn register(
+        &mut self,
+        registry: &rustdds::mio1::Registry,
+        token: Token,
+        interests: Interest,
+    ) -> std::io::Result<()> {
+        if let Waiting::Own(poll, _) = &self.waiting {
+            poll.registry().deregister(&mut self.inner)?;
+        }
+        self.waiting = Waiting::InSet;
+        self.inner.register(registry, token, interests)
+    }
+
+    fn reregister(
+        &mut self,
+        registry: &rustdds::mio1::Registry,
+        token: Token,
+        interests: Interest,
+    ) -> std::io::Result<()> {
+        self.inner.reregister(registry, token, interests)
+    }
+
+    fn deregister(&mut self, registry: &rustdds::mio1::Registry) -> std::io::Result<()> {
+        self.inner.deregister(registry)
     }
 }
 

@@ -7,6 +7,7 @@
 //! `--ros-args` value is set right after (a change like a later one, delivered). Accepted
 //! changes wait in [`Changes`] for the node's loop, the latest per parameter.
 use ros2_client::{NodeOptions, ParameterValue};
+use rustdds::mio1::Waker;
 use std::any::Any;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -96,7 +97,7 @@ impl Parameters {
                 }
                 Phase::CommandLine | Phase::Running => {
                     let t = (e.accept)(value)?;
-                    changes_in.0.lock().unwrap().insert(name.to_string(), t);
+                    changes_in.put(name, t);
                     Ok(())
                 }
             }
@@ -130,15 +131,31 @@ impl PhaseHandle {
     }
 }
 
-/// Accepted parameter changes not yet taken by the node's loop, the latest per parameter.
+/// Accepted parameter changes not yet taken by the node's loop, the latest per parameter; a
+/// [`crate::wait::WaitSet`] they are added to wakes on each.
 #[derive(Clone, Default)]
-pub struct Changes(Arc<Mutex<BTreeMap<String, Box<dyn Any + Send>>>>);
+pub struct Changes {
+    values: Arc<Mutex<BTreeMap<String, Box<dyn Any + Send>>>>,
+    waker: Arc<Mutex<Option<Arc<Waker>>>>,
+}
 
 impl Changes {
+    fn put(&self, name: &str, value: Box<dyn Any + Send>) {
+        self.values.lock().unwrap().insert(name.to_string(), value);
+        if let Some(w) = self.waker.lock().unwrap().as_ref() {
+            let _ = w.wake();
+        }
+    }
+
+    /// Wakes `waker` on every accepted change from now on.
+    pub(crate) fn wake(&self, waker: Arc<Waker>) {
+        *self.waker.lock().unwrap() = Some(waker);
+    }
+
     /// The latest accepted value of `name` since the last take, as its `accept` made it. `None`
     /// when there is none (or when `T` is not what `accept` makes).
     pub fn take<T: 'static>(&self, name: &str) -> Option<T> {
-        let v = self.0.lock().unwrap().remove(name)?;
+        let v = self.values.lock().unwrap().remove(name)?;
         v.downcast::<T>().ok().map(|b| *b)
     }
 }

@@ -4,12 +4,14 @@
 use crate::node::GraphNode;
 use crate::qos::default_qos;
 use crate::ros_args::NameKind;
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use futures::FutureExt;
 use nerfpush_msgs::RosMessage;
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{Client, Message, Name, Server, ServiceMapping, ServiceTypeName};
+use rustdds::mio1::{Events, Interest, Poll, Token};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// A service of the graph: its name and its type (`pkg/srv/T`).
@@ -90,6 +92,8 @@ fn check_types<Req: RosMessage + Message, Resp: RosMessage + Message>(
 pub struct ServiceClient<Req: Message, Resp: Message> {
     inner: Client<Req, Resp>,
     name: String,
+    /// Wakes a call when a response arrives.
+    responses: Mutex<(Poll, Events)>,
 }
 
 impl GraphNode {
@@ -110,7 +114,7 @@ impl GraphNode {
     ) -> Result<ServiceClient<Req, Resp>> {
         let qos = default_qos();
         let resolved = self.resolve(name, NameKind::Service)?;
-        let inner = self
+        let mut inner = self
             .node
             .create_client::<Req, Resp>(
                 mapping_from_env(),
@@ -120,9 +124,14 @@ impl GraphNode {
                 qos,
             )
             .map_err(|e| anyhow!("creating a client of {name}: {e:?}"))?;
+        let poll = Poll::new().context("creating a poll")?;
+        poll.registry()
+            .register(&mut inner, Token(0), Interest::READABLE)
+            .context("registering a service client")?;
         Ok(ServiceClient {
             inner,
             name: name.to_string(),
+            responses: Mutex::new((poll, Events::with_capacity(4))),
         })
     }
 
@@ -153,6 +162,14 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
 
     pub fn inner(&self) -> &Client<Req, Resp> {
         &self.inner
+    }
+
+    /// Blocks until a response may have arrived (edge-triggered: `receive_response` drains) or
+    /// `timeout` passes.
+    fn wait_response(&self, timeout: Duration) {
+        let mut guard = self.responses.lock().unwrap();
+        let (poll, events) = &mut *guard;
+        let _ = poll.poll(events, Some(timeout));
     }
 
     /// Waits until a server of the service is matched (its request reader and response writer
@@ -192,7 +209,9 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                     Ok(Some((rid, resp))) if sent.contains(&rid) => return Ok(resp),
                     // A response to an earlier call that timed out: not ours.
                     Ok(Some(_)) => continue,
-                    Ok(None) => std::thread::sleep(Duration::from_millis(1)),
+                    Ok(None) => {
+                        self.wait_response(resend.saturating_duration_since(Instant::now()))
+                    }
                     Err(e) => bail!("a malformed response from {}: {e:?}", self.name),
                 }
             }
@@ -266,7 +285,15 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                             *resend = now + *patience;
                         }
                     }
-                    std::thread::sleep(Duration::from_micros(200));
+                    let next = pending
+                        .iter()
+                        .enumerate()
+                        .filter(|(k, _)| out[*k].is_none())
+                        .map(|(_, (_, resend, _))| *resend)
+                        .min()
+                        .unwrap_or(deadline)
+                        .min(deadline);
+                    self.wait_response(next.saturating_duration_since(Instant::now()));
                 }
                 Err(e) => bail!("a malformed response from {}: {e:?}", self.name),
             }

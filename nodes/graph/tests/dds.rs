@@ -42,6 +42,44 @@ fn typed_pose2d_goes_between_two_contexts() {
 }
 
 #[test]
+fn a_wait_set_wakes_on_a_sample_and_sleeps_without_one() {
+    let (_domain, s) = settings();
+    let mut a = GraphNode::with_context(s.context().unwrap(), "test_waker", &NodeConfig::default())
+        .unwrap();
+    let mut b =
+        GraphNode::with_context(s.context().unwrap(), "test_waiter", &NodeConfig::default())
+            .unwrap();
+    let publisher = a.publisher::<Pose2D>(OBJECT_POSE2D).unwrap();
+    let mut sub = b.subscription::<Pose2D>(OBJECT_POSE2D).unwrap();
+    let mut set = graph::WaitSet::new().unwrap();
+    set.add(&mut sub).unwrap();
+    assert!(
+        wait_for_subscribers(&a, &publisher, 1, Duration::from_secs(20)),
+        "no match within 20 s"
+    );
+    while sub.try_take().is_some() {}
+    assert!(
+        !set.wait(Duration::from_millis(50)),
+        "woke with nothing to take"
+    );
+    for k in 0..3 {
+        publisher.publish(Pose2D::new(0.5, 0.1, k as f64)).unwrap();
+        // Each sample wakes the set (within the 5 s given, not on the 100 ms stop check).
+        let t0 = Instant::now();
+        let mut got = None;
+        while got.is_none() && t0.elapsed() < Duration::from_secs(5) {
+            set.wait(Duration::from_secs(5));
+            got = sub.try_take();
+        }
+        assert_eq!(got.map(|(m, _)| m.theta), Some(k as f64), "sample {k}");
+    }
+    // A subscription in a set still serves a blocking receive.
+    publisher.publish(Pose2D::new(0.5, 0.1, 9.0)).unwrap();
+    let (m, _) = sub.recv_timeout(Duration::from_secs(5)).expect("no sample");
+    assert_eq!(m.theta, 9.0);
+}
+
+#[test]
 fn wrong_type_for_a_table_topic_is_refused() {
     let (_domain, s) = settings();
     let mut a = GraphNode::with_context(s.context().unwrap(), "test_wrong", &NodeConfig::default())

@@ -86,3 +86,29 @@ fn node_err(args: &[&str]) -> String {
         Err(e) => format!("{e:#}"),
     }
 }
+
+#[test]
+fn an_accepted_change_wakes_a_wait_set_and_a_refused_one_does_not() {
+    let (_lease, node, changes) = node(&[]).unwrap();
+    let mut set = graph::WaitSet::new().unwrap();
+    set.add_changes(&changes);
+    assert!(
+        !set.wait(std::time::Duration::from_millis(50)),
+        "woke with nothing to do"
+    );
+    let _ = node
+        .node
+        .set_parameter("gain", ParameterValue::Double(-1.0));
+    assert!(
+        !set.wait(std::time::Duration::from_millis(50)),
+        "a refused set woke it"
+    );
+    node.node
+        .set_parameter("gain", ParameterValue::Double(2.0))
+        .unwrap();
+    assert!(
+        set.wait(std::time::Duration::from_millis(50)),
+        "the change did not wake it"
+    );
+    assert_eq!(changes.take::<f64>("gain"), Some(20.0));
+}

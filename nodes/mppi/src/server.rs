@@ -10,14 +10,13 @@ use graph::action::{ActionRequest, GoalEnd, PUSH_TO_GOAL};
 use graph::topics::{
     GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT, SURFACE_CONTOUR,
 };
-use graph::{GraphNode, NodeConfig};
+use graph::{GraphNode, Next, NodeConfig, WaitSet};
 use nerfpush_msgs::{
     ControllerStatus, PolygonStamped, Pose2D, PoseStamped, PushRequest, PushResult,
     PushToGoalFeedback, PushToGoalGoal, PushToGoalResult,
 };
 use planar::Pose2;
 use std::collections::HashMap;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 fn goal_of(msg: &PoseStamped) -> Result<Pose2, String> {
@@ -50,14 +49,20 @@ pub fn run(args: Args) -> Result<()> {
     }
     let stop = graph::process::stop_flag()?;
     let mut node = GraphNode::new("mppi", &NodeConfig::default())?;
-    let goals = node.subscription::<PoseStamped>(GOAL_POSE)?;
-    let poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
-    let contours = node.subscription::<PolygonStamped>(SURFACE_CONTOUR)?;
-    let results = node.subscription::<PushResult>(PUSH_RESULT)?;
+    let mut goals = node.subscription::<PoseStamped>(GOAL_POSE)?;
+    let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
+    let mut contours = node.subscription::<PolygonStamped>(SURFACE_CONTOUR)?;
+    let mut results = node.subscription::<PushResult>(PUSH_RESULT)?;
     let requests = node.publisher::<PushRequest>(PUSH_REQUEST)?;
     let status = node.publisher::<ControllerStatus>(MPPI_STATUS)?;
     let mut action =
         node.action_server::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(PUSH_TO_GOAL)?;
+    let mut set = WaitSet::new()?;
+    set.add(&mut goals)?
+        .add(&mut poses)?
+        .add(&mut contours)?
+        .add(&mut results)?;
+    action.add_to(&mut set)?;
     let predict = if args.remote.is_some() {
         Some(crate::remote::client(&mut node)?)
     } else {
@@ -75,7 +80,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut action_goals: HashMap<[u8; 16], ros2_client::action::GoalId> = HashMap::new();
     let mut last_status = Instant::now() - Duration::from_secs(10);
 
-    while !stop.load(Ordering::Relaxed) {
+    graph::spin(&mut set, &stop, || {
         let mut model: Box<dyn Model + '_> = match (&mut local, &predict) {
             (Some(p), _) => Box::new(LocalRef(p)),
             (None, Some(c)) => Box::new(RemoteModel {
@@ -201,6 +206,7 @@ pub fn run(args: Args) -> Result<()> {
             out.extend(controller.on_result(&r, model.as_mut(), node.now()));
         }
         drop(model);
+        let worked = !out.is_empty();
         for o in out {
             match o {
                 Output::Request(r) => requests
@@ -240,9 +246,12 @@ pub fn run(args: Args) -> Result<()> {
             let _ = status.publish(controller.status(node.now()));
             last_status = Instant::now();
         }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    Ok(())
+        Ok(match worked {
+            // What it sent may have been answered already.
+            true => Next::Within(Duration::ZERO),
+            false => Next::Within(Duration::from_secs(1).saturating_sub(last_status.elapsed())),
+        })
+    })
 }
 
 /// The in-process predictor behind a `&mut`, so the loop can box either path.

@@ -9,7 +9,7 @@ use graph::topics::{
     CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION,
     TF, TF_STATIC,
 };
-use graph::{GraphNode, NodeConfig, Parameters};
+use graph::{GraphNode, NodeConfig, Parameters, WaitSet};
 use nerfpush_msgs::{
     Clock, JointState, Pose2D, PoseStamped, PushCommand, PushResult, StringMsg, TFMessage,
 };
@@ -145,7 +145,9 @@ pub fn run(args: Args) -> Result<()> {
         .publish(StringMsg { data: urdf })
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let results = node.publisher::<PushResult>(PUSH_RESULT)?;
-    let commands = node.subscription::<PushCommand>(PUSH_COMMAND)?;
+    let mut commands = node.subscription::<PushCommand>(PUSH_COMMAND)?;
+    let mut set = WaitSet::new()?;
+    set.add(&mut commands)?.add_changes(&changes);
     let mut state = NodeState::new(
         Rates {
             clock_hz: args.clock_hz,
@@ -213,10 +215,17 @@ pub fn run(args: Args) -> Result<()> {
             (wall0, sim0) = (Instant::now(), world.time());
             continue;
         }
+        // Idle time always runs at the real-time factor (1 when pushes run flat out); a command or
+        // a reset that comes while the next step is not yet due wakes the node at once.
+        let idle_rtf = if rtf > 0.0 { rtf } else { 1.0 };
+        let due = wall0 + Duration::from_secs_f64((world.time() - sim0) / idle_rtf);
+        let now = Instant::now();
+        if now < due {
+            set.wait(due - now);
+            continue;
+        }
         world.idle_step();
         publish_due(&mut state, &world, &pubs);
-        // Idle time always runs at the real-time factor (1 when pushes run flat out).
-        pace(&world, wall0, sim0, if rtf > 0.0 { rtf } else { 1.0 });
     }
     Ok(())
 }

@@ -24,7 +24,7 @@ fn run(args: Args) -> Result<()> {
         resolution: args.resolution,
         points: args.points,
     };
-    let server = SurfaceServer::new(&mut node, nerf, own)?;
+    let mut server = SurfaceServer::new(&mut node, nerf, own)?;
     let first = server.publish_own(&node)?;
     tracing::info!(
         "surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms",

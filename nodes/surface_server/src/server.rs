@@ -5,13 +5,13 @@ use anyhow::{anyhow, Context, Result};
 use clap::Parser;
 use graph::service::GET_SURFACE;
 use graph::topics::SURFACE_CONTOUR;
-use graph::GraphNode;
+use graph::{GraphNode, Next, WaitSet};
 use nerf::Nerf;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
 use ros2_client::service::Server;
 use ros2_client::Publisher;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 #[derive(Parser, Debug)]
@@ -86,8 +86,10 @@ impl SurfaceServer {
     }
 
     /// Answers requests until `stop`.
-    pub fn serve(&self, node: &GraphNode, stop: &AtomicBool) -> Result<()> {
-        while !stop.load(Ordering::Relaxed) {
+    pub fn serve(&mut self, node: &GraphNode, stop: &AtomicBool) -> Result<()> {
+        let mut set = WaitSet::new()?;
+        set.add(&mut self.server)?;
+        graph::spin(&mut set, stop, || {
             match self.server.receive_request() {
                 Ok(Some((id, req))) => {
                     let resp = if let Err(e) = req.validate() {
@@ -119,11 +121,12 @@ impl SurfaceServer {
                         tracing::warn!("sending the response: {e:?}");
                     }
                 }
-                Ok(None) => std::thread::sleep(Duration::from_millis(2)),
+                Ok(None) => return Ok(Next::OnInput),
                 // A request that does not decode is logged and dropped; the node keeps serving.
                 Err(e) => tracing::warn!("bad request on /surface/get_surface: {e:?}"),
             }
-        }
-        Ok(())
+            // Another request may be there already.
+            Ok(Next::Within(Duration::ZERO))
+        })
     }
 }

@@ -1,7 +1,7 @@
 //! The runtime every nerfpush node stands on: the DDS context (localhost by default), the
 //! topic/QoS table, typed publish/subscribe, sim time, config loading, tracing, parameters,
-//! services and actions, a wait set and spin loop that wake on input,
-//! and rosbag2 MCAP bags with the recorder and player built on them.
+//! services and actions, a wait set and spin loop that wake on input, the topic tools
+//! (`tools`), and rosbag2 MCAP bags with the recorder and player built on them.
 pub mod action;
 pub mod bag;
 pub mod config;
@@ -17,6 +17,7 @@ pub mod raw;
 pub mod record;
 pub mod ros_args;
 pub mod service;
+pub mod tools;
 pub mod topics;
 pub mod wait;
 

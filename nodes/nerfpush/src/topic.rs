@@ -3,12 +3,9 @@
 use anyhow::{anyhow, Context, Result};
 use clap::Subcommand;
 use graph::qos::default_qos;
-use graph::topics::{ros_topic_name, ros_type_name};
-use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::RosMessage;
+use graph::tools;
 use ros2_client::QosProfile;
-use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[derive(Subcommand, Debug)]
 pub enum TopicCommand {
@@ -94,7 +91,16 @@ pub fn run(command: TopicCommand) -> Result<()> {
         } => {
             let json: serde_json::Value =
                 serde_json::from_str(&value).context("the message is not JSON")?;
-            with_type!(&type_name, M => publish::<M>(&node_name, &topic, json, rate, times, (wait_matching, subscribers), stamp, &stop))
+            let opts = tools::PublishOptions {
+                rate,
+                times,
+                wait_s: wait_matching,
+                subscribers,
+                stamp,
+            };
+            let sent = with_type!(&type_name, M => tools::publish::<M>(&node_name, &topic, json, &opts, &stop))?;
+            eprintln!("published {sent} messages on {topic}");
+            Ok(())
         }
         TopicCommand::Echo {
             topic,
@@ -116,128 +122,22 @@ pub fn run(command: TopicCommand) -> Result<()> {
             } else {
                 default_qos()
             };
-            with_type!(&type_name, M => echo::<M>(&node_name, &topic, qos, count, timeout, &stop))
+            let print = |m: &serde_json::Value| -> Result<()> {
+                println!("{}", serde_json::to_string(m)?);
+                Ok(())
+            };
+            let heard = with_type!(&type_name, M => tools::echo::<M>(&node_name, &topic, qos, (count, timeout), &stop, &mut |m: &M| print(&serde_json::to_value(m)?)))?;
+            eprintln!(
+                "received {} valid messages on {topic}, dropped {} invalid",
+                heard.received, heard.dropped
+            );
+            Ok(())
         }
         TopicCommand::List { wait } => {
-            let node = GraphNode::new("topic_list", &NodeConfig::default())?;
-            std::thread::sleep(Duration::from_secs_f64(wait.max(0.0)));
-            let mut seen: Vec<(String, String)> = node
-                .context
-                .discovered_topics()
-                .into_iter()
-                .filter_map(|t| {
-                    Some((
-                        ros_topic_name(&t.name)?,
-                        ros_type_name(&t.type_name).unwrap_or(t.type_name),
-                    ))
-                })
-                .collect();
-            seen.sort();
-            seen.dedup();
-            for (name, ty) in seen {
+            for (name, ty) in tools::list(Duration::from_secs_f64(wait.max(0.0)))? {
                 println!("{name} [{ty}]");
             }
             Ok(())
         }
     }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn publish<M: RosMessage>(
-    node_name: &str,
-    topic: &str,
-    given: serde_json::Value,
-    rate: f64,
-    times: u64,
-    (wait, subscribers): (f64, usize),
-    stamp: bool,
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<()> {
-    // Missing fields, at any depth, take the .msg defaults, as `ros2 topic pub` does.
-    let mut json = serde_json::to_value(M::default())?;
-    merge(&mut json, given);
-    let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
-    let qos = graph::topics::lookup(topic)
-        .filter(|t| t.type_name == M::TYPE_NAME)
-        .map_or_else(default_qos, |t| t.qos());
-    let publisher = node.publisher_on::<M>(topic, qos)?;
-    if wait > 0.0
-        && !graph::node::wait_for_subscribers(
-            &node,
-            &publisher,
-            subscribers.max(1),
-            Duration::from_secs_f64(wait),
-        )
-    {
-        tracing::warn!(
-            "fewer than {subscribers} subscriber(s) on {topic} after {wait} s; publishing anyway"
-        );
-    }
-    let period = Duration::from_secs_f64(1.0 / rate.max(1e-3));
-    let mut sent = 0u64;
-    let mut next = Instant::now();
-    while !stop.load(Ordering::Relaxed) && (times == 0 || sent < times) {
-        let mut value = json.clone();
-        if stamp {
-            if let Some(h) = value.get_mut("header") {
-                h["stamp"] = serde_json::to_value(node.now())?;
-            }
-        }
-        let msg: M = serde_json::from_value(value)
-            .with_context(|| format!("the JSON is not a {}", M::TYPE_NAME))?;
-        publisher
-            .publish(msg)
-            .map_err(|e| anyhow!("publish on {topic}: {e:?}"))?;
-        sent += 1;
-        next += period;
-        std::thread::sleep(next.saturating_duration_since(Instant::now()));
-    }
-    // Let reliable delivery finish before the participant goes away.
-    std::thread::sleep(Duration::from_millis(300));
-    eprintln!("published {sent} messages on {topic}");
-    Ok(())
-}
-
-fn merge(base: &mut serde_json::Value, given: serde_json::Value) {
-    match (base, given) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(g)) => {
-            for (k, v) in g {
-                match b.get_mut(&k) {
-                    Some(slot) => merge(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
-    }
-}
-
-fn echo<M: RosMessage>(
-    node_name: &str,
-    topic: &str,
-    qos: QosProfile,
-    count: Option<u64>,
-    timeout: Option<f64>,
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<()> {
-    let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
-    let mut sub = node.subscription_on::<M>(topic, qos)?;
-    let deadline = timeout.map(|t| Instant::now() + Duration::from_secs_f64(t));
-    let mut received = 0u64;
-    while !stop.load(Ordering::Relaxed)
-        && count.is_none_or(|c| received < c)
-        && deadline.is_none_or(|d| Instant::now() < d)
-    {
-        if let Some((msg, _)) = sub.recv_timeout(Duration::from_millis(100)) {
-            println!("{}", serde_json::to_string(&msg)?);
-            received += 1;
-        }
-    }
-    eprintln!(
-        "received {received} valid messages on {topic}, dropped {} invalid",
-        sub.dropped()
-    );
-    Ok(())
 }

@@ -1,10 +1,9 @@
 //! `nerfpush sim push` and `nerfpush bench sim`: the panda_sim world headless, without DDS.
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use panda_sim::push::{self, PushParams, PushReport, PushSpec};
-use panda_sim::snapshot;
-use panda_sim::world::{World, WorldConfig};
-use std::time::Instant;
+use panda_sim::headless;
+use panda_sim::push::PushSpec;
+use planar::Pose2;
 
 #[derive(Subcommand, Debug)]
 pub enum SimCommand {
@@ -65,74 +64,38 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     planar::parse_numbers::<2>(s)
 }
 
-pub fn load_world(object: &str) -> Result<World> {
-    let data = assets::data_dir();
-    let cfg = WorldConfig::from_assets(&data, object)?;
-    Ok(World::new(&cfg)?)
-}
-
-fn pose_json(p: planar::Pose2) -> serde_json::Value {
+fn pose_json(p: Pose2) -> serde_json::Value {
     serde_json::json!({"x": p.x, "y": p.y, "theta": p.theta})
 }
 
-fn outcome_name(r: &PushReport) -> &'static str {
-    r.outcome.name()
-}
-
 pub fn run(command: SimCommand) -> Result<()> {
+    let data = assets::data_dir();
     match command {
         SimCommand::Push(a) => {
-            planar::check_placement(&planar::Pose2::from_array(a.start))
-                .map_err(|e| anyhow::anyhow!("--start {e}"))?;
-            let mut world = load_world(&a.object)?;
-            let push_z = a.z.unwrap_or(world.object_push_z());
-            world.reset_object(a.start[0], a.start[1], a.start[2]);
-            // The push starts from a world at rest, as the panda_sim node's pushes do: the
-            // two give the same poses for the same start and command.
-            if !push::settle(&mut world, push::MAX_SETTLE_S, &mut |_| {}) {
-                anyhow::bail!(
-                    "the world did not come to rest within {} s of the reset",
-                    push::MAX_SETTLE_S
-                );
-            }
             let spec = PushSpec {
                 contact: a.contact,
                 direction: a.direction,
                 length: a.length,
-                push_z,
+                push_z: a.z.unwrap_or(f64::NAN),
                 descent_offset: a.descent_offset,
             };
-            let mut tip_path = Vec::new();
-            let record = a.png.is_some();
-            let t0 = Instant::now();
-            let r = push::execute(&mut world, &spec, &PushParams::default(), &mut |w| {
-                if record {
-                    let t = w.tip_position();
-                    tip_path.push([t[0], t[1]]);
-                }
-            });
-            let wall = t0.elapsed().as_secs_f64();
-            if let Some(png) = &a.png {
-                let overlay = snapshot::Overlay {
-                    object_before: Some(r.before),
-                    tip_path,
-                };
-                snapshot::write_png(&world, &overlay, png).map_err(anyhow::Error::msg)?;
-            }
-            let out = serde_json::json!({
-                "object": a.object,
-                "before": pose_json(r.before),
-                "after": pose_json(r.after),
-                "outcome": outcome_name(&r),
-                "reason": r.reason,
-                "contact": r.contact,
-                "squeezed": r.squeezed,
-                "pushed_length_m": r.pushed_length_m,
-                "sim_duration_s": r.sim_duration_s,
-                "max_tracking_error_m": r.max_tracking_error_m,
-                "wall_s": wall,
-            });
+            let start = Pose2::from_array(a.start);
+            let p = headless::push_from_rest(&data, &a.object, start, spec, a.png.as_deref())?;
+            let r = &p.report;
             if a.json {
+                let out = serde_json::json!({
+                    "object": a.object,
+                    "before": pose_json(r.before),
+                    "after": pose_json(r.after),
+                    "outcome": r.outcome.name(),
+                    "reason": r.reason,
+                    "contact": r.contact,
+                    "squeezed": r.squeezed,
+                    "pushed_length_m": r.pushed_length_m,
+                    "sim_duration_s": r.sim_duration_s,
+                    "max_tracking_error_m": r.max_tracking_error_m,
+                    "wall_s": p.wall_s,
+                });
                 println!("{out}");
             } else {
                 println!(
@@ -144,93 +107,31 @@ pub fn run(command: SimCommand) -> Result<()> {
                     r.after.x,
                     r.after.y,
                     r.after.theta,
-                    outcome_name(&r),
+                    r.outcome.name(),
                     if r.reason.is_empty() { String::new() } else { format!(" ({})", r.reason) },
                     r.sim_duration_s,
-                    wall
+                    p.wall_s
                 );
             }
             Ok(())
         }
         SimCommand::Snapshot(a) => {
-            planar::check_placement(&planar::Pose2::from_array(a.start))
-                .map_err(|e| anyhow::anyhow!("--start {e}"))?;
-            let mut world = load_world(&a.object)?;
-            world.reset_object(a.start[0], a.start[1], a.start[2]);
-            for _ in 0..60 {
-                world.step();
-            }
-            snapshot::write_png(&world, &snapshot::Overlay::default(), &a.png)
-                .map_err(anyhow::Error::msg)?;
+            headless::picture(&data, &a.object, Pose2::from_array(a.start), &a.png)?;
             println!("{}", a.png.display());
             Ok(())
         }
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-/// Steps per second over `n` steps, the median of `runs` runs.
-fn steps_per_s(world: &mut World, n: usize, runs: usize) -> f64 {
-    median(
-        (0..runs)
-            .map(|_| {
-                let t0 = Instant::now();
-                for _ in 0..n {
-                    world.step();
-                }
-                n as f64 / t0.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
-}
-
-/// `bench sim`: stepping with the arm holding still (medians of 5 runs of 5000 steps), and the
-/// standard 5 cm cube push (median of 5), on one thread.
+/// `bench sim`: stepping with the arm holding still, and the standard 5 cm cube push.
 pub fn bench(json: bool) -> Result<()> {
-    let mut world = load_world("cube")?;
-    for _ in 0..200 {
-        world.step();
-    }
-    let steps_per_s_asleep = steps_per_s(&mut world, 5000, 5);
-    // Resting bodies go to sleep in rapier; the awake figure keeps every body simulated, as a
-    // scene that is about to move is. That is the figure to compare with PyBullet's.
-    world.never_sleep();
-    let steps_per_s_awake = steps_per_s(&mut world, 5000, 5);
-    let mut walls = Vec::new();
-    let mut last = None;
-    for _ in 0..5 {
-        let mut w = load_world("cube")?;
-        let spec = PushSpec {
-            contact: [0.45, 0.0],
-            direction: 0.0,
-            length: 0.05,
-            push_z: 0.05,
-            descent_offset: 0.0,
-        };
-        let t = Instant::now();
-        let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |_| {});
-        walls.push(t.elapsed().as_secs_f64());
-        last = Some(r);
-    }
-    let r = last.unwrap();
-    let push_wall_s = median(walls);
-    let rtf = r.sim_duration_s / push_wall_s;
+    let b = headless::bench(&assets::data_dir())?;
     if json {
-        println!(
-            "{}",
-            serde_json::json!({"steps_per_s": steps_per_s_awake, "steps_per_s_asleep": steps_per_s_asleep, "push_wall_s": push_wall_s, "real_time_factor": rtf,
-                "push_sim_s": r.sim_duration_s, "push_moved_m": r.after.x - r.before.x, "push_tracking_error_m": r.max_tracking_error_m,
-                "dt_s": world.dt() as f32})
-        );
+        println!("{}", serde_json::to_string(&b)?);
     } else {
         println!(
-            "holding still: {steps_per_s_awake:.0} steps/s ({steps_per_s_asleep:.0} once the bodies sleep); 5 cm cube push: {push_wall_s:.3} s wall for {:.2} s simulated ({rtf:.1}x real time), moved {:.4} m",
-            r.sim_duration_s,
-            r.after.x - r.before.x
+            "holding still: {:.0} steps/s ({:.0} once the bodies sleep); 5 cm cube push: {:.3} s wall for {:.2} s simulated ({:.1}x real time), moved {:.4} m",
+            b.steps_per_s, b.steps_per_s_asleep, b.push_wall_s, b.push_sim_s, b.real_time_factor, b.push_moved_m
         );
     }
     Ok(())

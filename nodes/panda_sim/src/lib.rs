@@ -1,9 +1,11 @@
 //! panda_sim: the Franka Panda and one object on a table. This crate owns the arm's kinematics
 //! (forward kinematics from the URDF chain, damped-least-squares IK for the finger tip), the
-//! rapier3d world (table, arm, object), quasi-static pushes, what the `panda_sim` node
+//! rapier3d world (table, arm, object), quasi-static pushes, the world without DDS (`headless`:
+//! one push from rest, a picture, the speed benchmark), what the `panda_sim` node
 //! publishes (`node`, no DDS), and the node on DDS (`server`; its binary, `main.rs`, only parses
 //! and runs it).
 pub mod description;
+pub mod headless;
 pub mod kinematics;
 pub mod lump;
 pub mod node;

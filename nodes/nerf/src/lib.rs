@@ -10,12 +10,13 @@
 //! (silhouettes, hulls, photo-consistency), `loss` (the training loss, autograd and fused), `optim`
 //! (Adam), `settings` (how a model is trained, `TrainConfig`, and the log a run keeps), `train`
 //! (the loop), `persist` (the model directory), `surface` (the density slice at a world height and
-//! its largest contour), `eval` (the slice against the mesh's exact cross-section) and `figures`
-//! (their PNGs). The types a caller needs are re-exported here.
+//! its largest contour), `eval` (the slice against the mesh's exact cross-section), `figures`
+//! (their PNGs) and `bench` (density and surface-query throughput). The types a caller needs are re-exported here.
 //!
 //! A model's architecture and its training settings are apart: training reads the settings and
 //! computes each step's loss weights from them (the carving schedule included); it never edits the
 //! model's configuration.
+pub mod bench;
 pub mod camera;
 pub mod dataset;
 pub mod eval;

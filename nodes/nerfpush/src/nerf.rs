@@ -1,14 +1,12 @@
 //! `nerfpush nerf render|train|eval` and `nerfpush surface`: the object's NeRF and its surface.
-use anyhow::{bail, Result};
+use anyhow::Result;
 use candle_core::Device;
 use clap::{Args, Subcommand};
 use nerf::render::RenderOptions;
-use nerf::{figures, surface};
 use nerf::{ModelConfig, Nerf, TrainConfig};
 use orchestra::nerf_eval::{self, NerfEvalConfig};
 use orchestra::stages;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 #[derive(Subcommand, Debug)]
 pub enum NerfCommand {
@@ -234,34 +232,28 @@ fn eval_cmd(a: EvalArgs) -> Result<()> {
 
 pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
     let data_dir = a.data_dir.clone().unwrap_or_else(assets::data_dir);
-    let (model, _) = Nerf::load(&a.model, &Device::Cpu)?;
-    let z = surface_server::server::slice_height(&model, &data_dir, a.z, None)?;
-    let t = Instant::now();
-    let (slice, s) =
-        surface::query(&model, z, a.tau, a.res, a.points).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let elapsed_ms = t.elapsed().as_secs_f64() * 1e3;
-    if let Some(png) = &a.png {
-        figures::fig2(&model, &slice, &s, png)?;
-    }
+    let s = surface_server::query::surface_of(
+        &a.model,
+        &data_dir,
+        a.z,
+        a.tau,
+        a.res,
+        a.points,
+        a.png.as_deref(),
+    )?;
     if a.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "z_m": z, "tau": a.tau, "points": s.points, "extents_m": s.extents_m, "r_g": s.r_g,
-                "components": s.components, "elapsed_ms": elapsed_ms, "area_m2": s.area_m2,
-                "centroid_m": s.centroid_m, "resolution": a.res,
-            })
-        );
+        println!("{}", serde_json::to_string(&s)?);
     } else {
         println!(
-            "z = {z:.4} m, tau {}: {} points, extents {:.4} x {:.4} m, r_g {:.4} m, {} component(s), {:.1} ms",
-            a.tau,
+            "z = {:.4} m, tau {}: {} points, extents {:.4} x {:.4} m, r_g {:.4} m, {} component(s), {:.1} ms",
+            s.z_m,
+            s.tau,
             s.points.len(),
             s.extents_m[0],
             s.extents_m[1],
             s.r_g,
             s.components,
-            elapsed_ms
+            s.elapsed_ms
         );
     }
     Ok(())
@@ -270,56 +262,12 @@ pub fn surface_cmd(a: SurfaceArgs) -> Result<()> {
 /// `nerfpush bench nerf`: hash-encoding and density throughput on random points of the NeRF box, and
 /// the wall time of a 256 x 256 surface query (check, slice, contour), medians of repeated runs.
 pub fn bench(model_dir: &Path, points: usize, json: bool) -> Result<()> {
-    use rand::{Rng, SeedableRng};
     let (model, _) = Nerf::load(model_dir, &Device::Cpu)?;
-    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
-    let [lo, hi] = model.frame.aabb;
-    let pts: Vec<f32> = (0..points)
-        .flat_map(|_| {
-            (0..3)
-                .map(|k| rng.random_range(lo[k]..hi[k]) as f32)
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let time = |f: &mut dyn FnMut() -> Result<()>| -> Result<f64> {
-        f()?;
-        let mut v = Vec::new();
-        for _ in 0..5 {
-            let t = Instant::now();
-            f()?;
-            v.push(t.elapsed().as_secs_f64());
-        }
-        Ok(median(v))
-    };
-    let enc_s = time(&mut || model.encode(&pts).map(|_| ()))?;
-    let dens_s = time(&mut || model.density(&pts).map(|_| ()))?;
-    let z = model.frame.com_height_m;
-    let mut surf = Vec::new();
-    for _ in 0..11 {
-        let t = Instant::now();
-        let s = surface::query(&model, z, 1.0, 256, 64);
-        surf.push(t.elapsed().as_secs_f64() * 1e3);
-        // A slice with nothing above tau still times the query; a refused one times nothing.
-        if let Err(e @ surface::SurfaceError::Invalid(_)) = &s {
-            bail!("the benchmark's query at z = {z} m: {e}");
-        }
-        std::hint::black_box(s.ok());
-    }
-    let out = serde_json::json!({
-        "points": points,
-        "threads": rayon::current_num_threads(),
-        "hash_encode_points_per_s": points as f64 / enc_s,
-        "density_points_per_s": points as f64 / dens_s,
-        "get_surface_256_ms": median(surf),
-    });
+    let out = nerf::bench::run(&model, points)?;
     if json {
-        println!("{out}");
+        println!("{}", serde_json::to_string(&out)?);
     } else {
-        println!("{out:#}");
+        println!("{}", serde_json::to_string_pretty(&out)?);
     }
     Ok(())
 }

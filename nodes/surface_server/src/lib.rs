@@ -1,5 +1,6 @@
 //! The `surface_server` node over the `nerf` library: `node` answers a GetSurface request from a
-//! loaded NeRF (no DDS), `server` puts it on `/surface/get_surface` and `/surface/contour`, and
-//! `main` wires them.
+//! loaded NeRF (no DDS), `server` puts it on `/surface/get_surface` and `/surface/contour`,
+//! `query` is one query of a saved model without DDS (`nerfpush surface`), and `main` wires them.
 pub mod node;
+pub mod query;
 pub mod server;

@@ -1,19 +1,10 @@
 //! `nerfpush bench latency|record`: figures for the foundation (DDS round trip, recorder
 //! throughput). Each starts its peer as a second process, as the graph's nodes are.
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
 use clap::Subcommand;
-use graph::process::ChildGuard;
-use graph::record::{RecordOptions, Recorder};
-use graph::{GraphNode, NodeConfig};
-use nerfpush_msgs::{Header, JointState, Pose, Pose2D, PoseStamped, Quaternion};
-use ros2_client::qos::History;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-
+use orchestra::bench_dds;
 use orchestra::procs::sibling_binary;
-
-const PING: &str = "/nerfpush/bench/ping";
-const PONG: &str = "/nerfpush/bench/pong";
+use std::process::Command;
 
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
@@ -103,7 +94,7 @@ pub enum BenchCommand {
 pub fn run(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Latency { count, json } => latency(count, json),
-        BenchCommand::Echo { count } => echo(count),
+        BenchCommand::Echo { count } => bench_dds::echo(count),
         BenchCommand::Sim { json } => crate::sim::bench(json),
         BenchCommand::Nerf {
             model,
@@ -124,7 +115,17 @@ pub fn run(command: BenchCommand) -> Result<()> {
             json,
         } => soak(pushes, max_gap, reset_probability, seed, json),
         BenchCommand::Dynamics { model, runs, json } => {
-            orchestra::bench_models::dynamics(&model, runs, json)
+            let b = orchestra::bench_models::dynamics(&model, runs)?;
+            if json {
+                println!("{}", serde_json::to_string(&b)?);
+            } else {
+                println!(
+                    "{} model, hidden {:?}: 10,000 predictions in process {:.3} ms (p10 {:.3}, p90 {:.3}); /dynamics/predict round trip for 1,000: {:.3} ms (p10 {:.3}, p90 {:.3}); medians of {runs}",
+                    b.kind, b.hidden, b.predict_10000_ms, b.predict_10000_ms_p10, b.predict_10000_ms_p90,
+                    b.service_1000_ms, b.service_1000_ms_p10, b.service_1000_ms_p90
+                );
+            }
+            Ok(())
         }
         BenchCommand::Mppi {
             model,
@@ -132,281 +133,69 @@ pub fn run(command: BenchCommand) -> Result<()> {
             horizon,
             runs,
             json,
-        } => orchestra::bench_models::mppi(&model, samples, horizon, runs, json),
+        } => {
+            let b = orchestra::bench_models::mppi(&model, samples, horizon, runs)?;
+            if json {
+                println!("{}", serde_json::to_string(&b)?);
+            } else {
+                println!(
+                    "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}: in process {:.3} ms (p10 {:.3}, p90 {:.3}); through /dynamics/predict {:.3} ms (p10 {:.3}, p90 {:.3})",
+                    b.kind, b.hidden, b.step_ms, b.step_ms_p10, b.step_ms_p90,
+                    b.graph_step_ms, b.graph_step_ms_p10, b.graph_step_ms_p90
+                );
+            }
+            Ok(())
+        }
     }
 }
 
-fn qos() -> ros2_client::QosProfile {
-    graph::qos::default_qos().history(History::KeepLast { depth: 100 })
-}
-
-fn spawn_self(args: &[&str]) -> Result<ChildGuard> {
-    let exe = std::env::current_exe()?;
-    let child = Command::new(exe)
-        .args(args)
-        .stdout(Stdio::piped())
-        .stdin(Stdio::null())
-        .spawn()
-        .context("starting the peer process")?;
-    Ok(ChildGuard::new(child))
-}
-
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() as f64 - 1.0) * p).round() as usize]
+/// This binary's hidden peer command (`bench echo|load ...`), started as a second process.
+fn peer(args: &[String]) -> Result<Command> {
+    let mut c = Command::new(std::env::current_exe()?);
+    c.arg("bench").args(args);
+    Ok(c)
 }
 
 fn latency(count: usize, json: bool) -> Result<()> {
-    let warmup = 200;
-    let _peer = spawn_self(&["bench", "echo", "--count", &(count + warmup).to_string()])?;
-    let mut node = GraphNode::new("bench_latency", &NodeConfig::default())?;
-    let ping = node.publisher_on::<Pose2D>(PING, qos())?;
-    let mut pong = node.subscription_on::<Pose2D>(PONG, qos())?;
-    if !graph::node::wait_for_subscribers(&node, &ping, 1, Duration::from_secs(20)) {
-        return Err(anyhow!("the echo process did not subscribe within 20 s"));
-    }
-    // Until the peer's publisher is matched too, pings may go unanswered: retry the first one.
-    let mut answered = false;
-    for _ in 0..100 {
-        ping.publish(Pose2D::new(-1.0, 0.0, 0.0))
-            .map_err(|e| anyhow!("{e:?}"))?;
-        if pong.recv_timeout(Duration::from_millis(200)).is_some() {
-            answered = true;
-            break;
-        }
-    }
-    if !answered {
-        return Err(anyhow!("the echo process never answered"));
-    }
-    while pong.try_take().is_some() {}
-    let mut rtts = Vec::with_capacity(count);
-    for i in 0..(count + warmup) {
-        let t0 = Instant::now();
-        ping.publish(Pose2D::new(i as f64, 0.0, 0.0))
-            .map_err(|e| anyhow!("{e:?}"))?;
-        loop {
-            let (m, _) = pong
-                .recv_timeout(Duration::from_secs(2))
-                .ok_or_else(|| anyhow!("pong {i} lost"))?;
-            if m.x == i as f64 {
-                break;
-            }
-        }
-        if i >= warmup {
-            rtts.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-    }
-    rtts.sort_by(f64::total_cmp);
-    let (p50, p99, max) = (
-        percentile(&rtts, 0.5),
-        percentile(&rtts, 0.99),
-        *rtts.last().unwrap(),
-    );
-    let mean = rtts.iter().sum::<f64>() / rtts.len() as f64;
+    let echo = peer(&[
+        "echo".into(),
+        "--count".into(),
+        (count + bench_dds::WARMUP).to_string(),
+    ])?;
+    let r = bench_dds::latency(count, echo)?;
     if json {
-        println!(
-            "{}",
-            serde_json::json!({"samples": rtts.len(), "rtt_p50_ms": p50, "rtt_p99_ms": p99, "rtt_mean_ms": mean, "rtt_max_ms": max})
-        );
+        println!("{}", serde_json::to_string(&r)?);
     } else {
-        println!("round trip of a Pose2D between two processes, {} samples: p50 {p50:.3} ms, p99 {p99:.3} ms, mean {mean:.3} ms, max {max:.3} ms", rtts.len());
+        println!(
+            "round trip of a Pose2D between two processes, {} samples: p50 {:.3} ms, p99 {:.3} ms, mean {:.3} ms, max {:.3} ms",
+            r.samples, r.rtt_p50_ms, r.rtt_p99_ms, r.rtt_mean_ms, r.rtt_max_ms
+        );
     }
     Ok(())
 }
 
-fn echo(count: usize) -> Result<()> {
-    let mut node = GraphNode::new("bench_echo", &NodeConfig::default())?;
-    let mut ping = node.subscription_on::<Pose2D>(PING, qos())?;
-    let pong = node.publisher_on::<Pose2D>(PONG, qos())?;
-    let mut n = 0;
-    let deadline = Instant::now() + Duration::from_secs(300);
-    while n < count && Instant::now() < deadline {
-        if let Some((m, _)) = ping.recv_timeout(Duration::from_millis(100)) {
-            // x < 0 marks the start-up probes, which do not count.
-            let real = m.x >= 0.0;
-            pong.publish(m).map_err(|e| anyhow!("{e:?}"))?;
-            if real {
-                n += 1;
-            }
-        }
-    }
-    Ok(())
-}
-
-const JOINTS: [&str; 9] = [
-    "panda_joint1",
-    "panda_joint2",
-    "panda_joint3",
-    "panda_joint4",
-    "panda_joint5",
-    "panda_joint6",
-    "panda_joint7",
-    "panda_finger_joint1",
-    "panda_finger_joint2",
-];
-
-/// Publishes the load and prints `{"joint_states": n, "pose": n, "burst": n}` when done.
+/// Prints what it sent as one JSON line, for `bench record` to read.
 fn load(seconds: f64) -> Result<()> {
-    let mut node = GraphNode::new("bench_load", &NodeConfig::default())?;
-    let deep = graph::qos::default_qos().history(History::KeepLast { depth: 1000 });
-    let js = node.publisher_on::<JointState>("/joint_states", deep.clone())?;
-    let pose = node.publisher_on::<PoseStamped>("/object/pose", deep.clone())?;
-    let burst = node.publisher_on::<Pose2D>("/bench/burst", deep)?;
-    // Wait for the recorder to match all three.
-    let t0 = Instant::now();
-    while [
-        js.get_subscription_count(&node.node),
-        pose.get_subscription_count(&node.node),
-        burst.get_subscription_count(&node.node),
-    ]
-    .contains(&0)
-    {
-        if t0.elapsed() > Duration::from_secs(20) {
-            return Err(anyhow!("recorder did not subscribe within 20 s"));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let start = Instant::now();
-    let (mut n_js, mut n_pose, mut n_burst) = (0u64, 0u64, 0u64);
-    let total = Duration::from_secs_f64(seconds);
-    let mut tick = 0u64;
-    while start.elapsed() < total {
-        // 1 ms ticks: a JointState each tick, a PoseStamped every 10th, and during the first
-        // half of every second 20 Pose2D a tick (20k msg/s).
-        let stamp = node.now();
-        let t = tick as f64 * 1e-3;
-        js.publish(JointState {
-            header: Header::new(stamp.clone(), ""),
-            name: JOINTS.iter().map(|s| s.to_string()).collect(),
-            position: (0..9).map(|j| (t + j as f64).sin()).collect(),
-            velocity: vec![0.0; 9],
-            effort: vec![0.0; 9],
-        })
-        .map_err(|e| anyhow!("{e:?}"))?;
-        n_js += 1;
-        if tick.is_multiple_of(10) {
-            pose.publish(PoseStamped {
-                header: Header::new(stamp, "world"),
-                pose: Pose {
-                    orientation: Quaternion::from_yaw(t),
-                    ..Default::default()
-                },
-            })
-            .map_err(|e| anyhow!("{e:?}"))?;
-            n_pose += 1;
-        }
-        if tick % 1000 < 500 {
-            for k in 0..20 {
-                burst
-                    .publish(Pose2D::new(n_burst as f64, k as f64, t))
-                    .map_err(|e| anyhow!("{e:?}"))?;
-                n_burst += 1;
-            }
-        }
-        tick += 1;
-        let next = start + Duration::from_micros(tick * 1000);
-        std::thread::sleep(next.saturating_duration_since(Instant::now()));
-    }
-    std::thread::sleep(Duration::from_millis(500));
-    println!(
-        "{}",
-        serde_json::json!({"joint_states": n_js, "pose": n_pose, "burst": n_burst, "seconds": start.elapsed().as_secs_f64()})
-    );
+    let sent = bench_dds::load(seconds)?;
+    println!("{}", serde_json::to_string(&sent)?);
     Ok(())
 }
 
 fn record(seconds: f64, output: Option<std::path::PathBuf>, json: bool) -> Result<()> {
-    let tmp = tempfile_dir()?;
-    let keep = output.is_some();
-    let dir = output.unwrap_or_else(|| tmp.join("bench_record"));
-    let node = GraphNode::new("recorder", &NodeConfig::default())?;
-    let topics = vec![
-        "/joint_states".to_string(),
-        "/object/pose".to_string(),
-        "/bench/burst".to_string(),
-    ];
-    let mut recorder = Recorder::new(node, &dir, RecordOptions { topics, all: false })?;
-    let mut peer = spawn_self(&["bench", "load", "--seconds", &seconds.to_string()])?;
-    let t0 = Instant::now();
-    let mut first: Option<Instant> = None;
-    let mut written = 0u64;
-    loop {
-        let n = recorder.spin_once()?;
-        if n > 0 && first.is_none() {
-            first = Some(Instant::now());
-        }
-        written += n as u64;
-        if let Some(status) = peer.try_wait()? {
-            if !status.success() {
-                return Err(anyhow!("the load process failed: {status}"));
-            }
-            break;
-        }
-        if t0.elapsed() > Duration::from_secs_f64(seconds + 60.0) {
-            return Err(anyhow!("the load process did not finish"));
-        }
-        if n == 0 {
-            std::thread::sleep(Duration::from_micros(200));
-        }
-    }
-    // Drain what is still in flight.
-    let drain = Instant::now();
-    while drain.elapsed() < Duration::from_millis(500) {
-        written += recorder.spin_once()? as u64;
-    }
-    let elapsed = first.map_or(0.0, |f| f.elapsed().as_secs_f64());
-    let mut out = String::new();
-    std::io::Read::read_to_string(peer.stdout.as_mut().unwrap(), &mut out)?;
-    let sent: serde_json::Value =
-        serde_json::from_str(out.trim()).context("reading the load process's counts")?;
-    let meta = recorder.finish()?;
-    let count = |topic: &str| {
-        meta.topics
-            .iter()
-            .find(|t| t.name == topic)
-            .map_or(0, |t| t.message_count)
-    };
-    let size = std::fs::read_dir(&dir)?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
-        .map(|e| e.metadata().map(|m| m.len()).unwrap_or(0))
-        .sum::<u64>();
-    let rows = [
-        ("/joint_states", "joint_states"),
-        ("/object/pose", "pose"),
-        ("/bench/burst", "burst"),
-    ];
-    let mut dropped = 0i64;
-    let mut per_topic = serde_json::Map::new();
-    for (topic, key) in rows {
-        let s = sent[key].as_u64().unwrap_or(0);
-        let r = count(topic);
-        dropped += s as i64 - r as i64;
-        per_topic.insert(topic.into(), serde_json::json!({"sent": s, "recorded": r}));
-    }
-    let mb_s = size as f64 / 1e6 / elapsed.max(1e-9);
-    let msg_s = written as f64 / elapsed.max(1e-9);
+    let load = peer(&["load".into(), "--seconds".into(), seconds.to_string()])?;
+    let r = bench_dds::record(seconds, output, load)?;
     if json {
-        println!(
-            "{}",
-            serde_json::json!({"topics": per_topic, "dropped": dropped, "bag_bytes": size, "seconds": elapsed, "mb_per_s": mb_s, "msgs_per_s": msg_s, "bag": dir})
-        );
+        println!("{}", serde_json::to_string(&r)?);
     } else {
-        println!("recorded {written} messages in {elapsed:.2} s: {msg_s:.0} msg/s, {mb_s:.2} MB/s, dropped {dropped}");
-        for (t, v) in per_topic {
-            println!("  {t}: sent {} recorded {}", v["sent"], v["recorded"]);
+        println!(
+            "recorded {} messages in {:.2} s: {:.0} msg/s, {:.2} MB/s, dropped {}",
+            r.written, r.seconds, r.msgs_per_s, r.mb_per_s, r.dropped
+        );
+        for (t, c) in &r.topics {
+            println!("  {t}: sent {} recorded {}", c.sent, c.recorded);
         }
-    }
-    if !keep {
-        let _ = std::fs::remove_dir_all(&tmp);
     }
     Ok(())
-}
-
-fn tempfile_dir() -> Result<std::path::PathBuf> {
-    let d = std::env::temp_dir().join(format!("nerfpush-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&d)?;
-    Ok(d)
 }
 
 fn soak(

@@ -10,7 +10,8 @@ use mppi::{Mppi, MppiConfig};
 use nerfpush_msgs::{Pose2D, PredictBatchRequest, PredictBatchResponse};
 use planar::{Pose2, PushAction};
 use rand::{Rng, SeedableRng};
-use std::path::Path;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
@@ -72,7 +73,24 @@ fn serve(
     Ok((procs, node, client))
 }
 
-pub fn dynamics(model: &Path, runs: usize, json: bool) -> Result<()> {
+/// `bench dynamics`: medians and p10/p90 (ms) of `runs` runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct DynamicsBench {
+    pub model: PathBuf,
+    pub kind: String,
+    pub hidden: Vec<usize>,
+    /// 10,000 predictions in process.
+    pub predict_10000_ms: f64,
+    pub predict_10000_ms_p10: f64,
+    pub predict_10000_ms_p90: f64,
+    /// The `/dynamics/predict` round trip for 1,000 states.
+    pub service_1000_ms: f64,
+    pub service_1000_ms_p10: f64,
+    pub service_1000_ms_p90: f64,
+    pub runs: usize,
+}
+
+pub fn dynamics(model: &Path, runs: usize) -> Result<DynamicsBench> {
     let (mut p, side) = dynamics::Predictor::load(model)?;
     let (states, actions) = random_batch(10_000, 2);
     let mut next = vec![Pose2::IDENTITY; states.len()];
@@ -102,19 +120,38 @@ pub fn dynamics(model: &Path, runs: usize, json: bool) -> Result<()> {
     drop(procs);
     let (l50, l10, l90) = percentiles(local);
     let (r50, r10, r90) = percentiles(remote);
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({"model": model, "kind": side.architecture.kind.to_string(), "hidden": side.architecture.hidden, "predict_10000_ms": l50, "predict_10000_ms_p10": l10, "predict_10000_ms_p90": l90,
-                "service_1000_ms": r50, "service_1000_ms_p10": r10, "service_1000_ms_p90": r90, "runs": runs})
-        );
-    } else {
-        println!("{} model, hidden {:?}: 10,000 predictions in process {l50:.3} ms (p10 {l10:.3}, p90 {l90:.3}); /dynamics/predict round trip for 1,000: {r50:.3} ms (p10 {r10:.3}, p90 {r90:.3}); medians of {runs}", side.architecture.kind, side.architecture.hidden);
-    }
-    Ok(())
+    Ok(DynamicsBench {
+        model: model.to_path_buf(),
+        kind: side.architecture.kind.to_string(),
+        hidden: side.architecture.hidden.clone(),
+        predict_10000_ms: l50,
+        predict_10000_ms_p10: l10,
+        predict_10000_ms_p90: l90,
+        service_1000_ms: r50,
+        service_1000_ms_p10: r10,
+        service_1000_ms_p90: r90,
+        runs,
+    })
 }
 
-pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize, json: bool) -> Result<()> {
+/// `bench mppi`: one update, medians and p10/p90 (ms), in process and over the graph.
+#[derive(Debug, Clone, Serialize)]
+pub struct MppiBench {
+    pub model: PathBuf,
+    pub kind: String,
+    pub hidden: Vec<usize>,
+    pub samples: usize,
+    pub horizon: usize,
+    pub step_ms: f64,
+    pub step_ms_p10: f64,
+    pub step_ms_p90: f64,
+    /// Rolled out through `/dynamics/predict`.
+    pub graph_step_ms: f64,
+    pub graph_step_ms_p10: f64,
+    pub graph_step_ms_p90: f64,
+}
+
+pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize) -> Result<MppiBench> {
     let (mut p, side) = dynamics::Predictor::load(model)?;
     let cfg = MppiConfig {
         samples,
@@ -148,17 +185,17 @@ pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize, json: boo
     drop(procs);
     let (l50, l10, l90) = percentiles(local);
     let (r50, r10, r90) = percentiles(remote);
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({"model": model, "kind": side.architecture.kind.to_string(), "hidden": side.architecture.hidden, "samples": samples, "horizon": horizon,
-                "step_ms": l50, "step_ms_p10": l10, "step_ms_p90": l90, "graph_step_ms": r50, "graph_step_ms_p10": r10, "graph_step_ms_p90": r90})
-        );
-    } else {
-        println!(
-            "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}: in process {l50:.3} ms (p10 {l10:.3}, p90 {l90:.3}); through /dynamics/predict {r50:.3} ms (p10 {r10:.3}, p90 {r90:.3})",
-            side.architecture.kind, side.architecture.hidden
-        );
-    }
-    Ok(())
+    Ok(MppiBench {
+        model: model.to_path_buf(),
+        kind: side.architecture.kind.to_string(),
+        hidden: side.architecture.hidden.clone(),
+        samples,
+        horizon,
+        step_ms: l50,
+        step_ms_p10: l10,
+        step_ms_p90: l90,
+        graph_step_ms: r50,
+        graph_step_ms_p10: r10,
+        graph_step_ms_p90: r90,
+    })
 }

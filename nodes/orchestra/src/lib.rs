@@ -5,7 +5,9 @@
 //! the evaluation (`eval` runs it, `eval_report` is its data, `oracle` the privileged planner,
 //! `eval_figure` its figure), a NeRF model against its object (`nerf_eval`), the report's
 //! Table I for our objects (`table`), the checks that replay a bag through the nodes' libraries
-//! (`replay`), and the dynamics server benchmark's graph (`bench_models`).
+//! (`replay`), and the benchmarks' graphs: the dynamics server and MPPI (`bench_models`), a DDS
+//! round trip and the recorder under load (`bench_dds`).
+pub mod bench_dds;
 pub mod bench_models;
 pub mod collect;
 pub mod episode;

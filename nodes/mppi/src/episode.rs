@@ -30,6 +30,45 @@ impl Default for EpisodeConfig {
     }
 }
 
+impl EpisodeConfig {
+    /// Whether an episode at `pose` after `pushes` pushes and `refusals` refusals in a row ends
+    /// here: SUCCEEDED within the tolerances, FAILED at the push budget or the refusal limit, with
+    /// the reason; `None` while it goes on. The controller and the oracle planner both end their
+    /// episodes by it.
+    pub fn verdict(
+        &self,
+        pose: &Pose2,
+        goal: &Pose2,
+        pushes: u32,
+        refusals: u32,
+    ) -> Option<(u8, String)> {
+        if pose.distance(goal) <= self.position_tolerance_m
+            && pose.angle_distance(goal) <= self.angle_tolerance_rad
+        {
+            let reason = format!(
+                "within {} m and {} rad after {pushes} pushes",
+                self.position_tolerance_m, self.angle_tolerance_rad
+            );
+            return Some((ControllerStatus::SUCCEEDED, reason));
+        }
+        if pushes >= self.max_pushes {
+            let reason = format!(
+                "not within tolerance after {pushes} pushes ({:.3} m, {:.3} rad away)",
+                pose.distance(goal),
+                pose.angle_distance(goal)
+            );
+            return Some((ControllerStatus::FAILED, reason));
+        }
+        if refusals >= self.max_refusals {
+            return Some((
+                ControllerStatus::FAILED,
+                format!("{refusals} pushes in a row were refused"),
+            ));
+        }
+        None
+    }
+}
+
 /// Where a goal came from: `/goal_pose`, or the action (its goal id's bytes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Source {
@@ -293,27 +332,8 @@ impl Controller {
         let Some(pose) = e.pose else {
             return Vec::new();
         };
-        if pose.distance(&e.goal) <= e.cfg.position_tolerance_m
-            && pose.angle_distance(&e.goal) <= e.cfg.angle_tolerance_rad
-        {
-            let reason = format!(
-                "within {} m and {} rad after {} pushes",
-                e.cfg.position_tolerance_m, e.cfg.angle_tolerance_rad, e.pushes_used
-            );
-            return self.finish(ControllerStatus::SUCCEEDED, reason, stamp);
-        }
-        if e.pushes_used >= e.cfg.max_pushes {
-            let reason = format!(
-                "not within tolerance after {} pushes ({:.3} m, {:.3} rad away)",
-                e.pushes_used,
-                pose.distance(&e.goal),
-                pose.angle_distance(&e.goal)
-            );
-            return self.finish(ControllerStatus::FAILED, reason, stamp);
-        }
-        if e.refusals >= e.cfg.max_refusals {
-            let reason = format!("{} pushes in a row were refused", e.refusals);
-            return self.finish(ControllerStatus::FAILED, reason, stamp);
+        if let Some((state, reason)) = e.cfg.verdict(&pose, &e.goal, e.pushes_used, e.refusals) {
+            return self.finish(state, reason, stamp);
         }
         let goal = e.goal;
         match self.mppi.command(model, &pose, &goal) {

@@ -151,32 +151,9 @@ pub fn trial(
     let mut log: Vec<PushRecord> = Vec::new();
     let (state, reason) = loop {
         let pose = world.object_pose2d();
-        if pose.distance(&goal) <= episode.position_tolerance_m
-            && pose.angle_distance(&goal) <= episode.angle_tolerance_rad
-        {
-            break (
-                ControllerStatus::SUCCEEDED,
-                format!(
-                    "within {} m and {} rad after {pushes} pushes",
-                    episode.position_tolerance_m, episode.angle_tolerance_rad
-                ),
-            );
-        }
-        if pushes >= episode.max_pushes {
-            break (
-                ControllerStatus::FAILED,
-                format!(
-                    "not within tolerance after {pushes} pushes ({:.3} m, {:.3} rad away)",
-                    pose.distance(&goal),
-                    pose.angle_distance(&goal)
-                ),
-            );
-        }
-        if refusals >= episode.max_refusals {
-            break (
-                ControllerStatus::FAILED,
-                format!("{refusals} pushes in a row were refused"),
-            );
+        // The episode ends where the mppi node's would.
+        if let Some(end) = episode.verdict(&pose, &goal, pushes, refusals) {
+            break end;
         }
         // panda_sim settles the world before every push; a settled world stays as it is.
         push::settle(world, push::MAX_SETTLE_S, &mut |_| {});

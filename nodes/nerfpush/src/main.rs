@@ -113,6 +113,30 @@ fn run_assets(data_dir: Option<std::path::PathBuf>, json: bool) -> Result<()> {
     Ok(())
 }
 
+fn run_replay_check(a: replay::ReplayArgs) -> Result<()> {
+    let report = replay::check(&a)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{}: {} outputs replayed, {} differ from the recording (largest difference {:.3e})",
+            report.node, report.checked, report.mismatches, report.max_abs_diff
+        );
+        for m in &report.first {
+            println!("  {m}");
+        }
+    }
+    if report.mismatches > 0 {
+        anyhow::bail!(
+            "{} of {} replayed outputs of {} differ from the recording",
+            report.mismatches,
+            report.checked,
+            report.node
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     graph::logging::init();
     let cli = Cli::parse();
@@ -133,7 +157,7 @@ fn main() -> ExitCode {
         Command::Run(a) => episode::run(a),
         Command::Eval(a) => orchestra::eval::eval(a),
         Command::EvalFigure(a) => orchestra::eval_figure::run(a),
-        Command::ReplayCheck(a) => replay::run(a),
+        Command::ReplayCheck(a) => run_replay_check(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

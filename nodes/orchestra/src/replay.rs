@@ -3,9 +3,11 @@
 //! from the run's `launch.json` (written by `nerfpush launch`/`run`/`eval` beside the bag) or
 //! after `--`, so the replay runs with the settings the node ran with.
 //!
-//! - mppi: every `/push/request` it sent is planned again, in order, from the pose the request was
-//!   planned from and its episode's goal (`/mppi/status`), with the node's seed and model; MPPI is
-//!   seeded, so the actions must be equal (to 1e-9).
+//! - mppi: the node's own `Controller` (its seed, model and settings) is driven with the recorded
+//!   inputs: each episode's goal and budget (`/mppi/status`), the first pose it planned from, the
+//!   recorded `/push/result` of each push and the `/surface/contour`s; every `/push/request` it
+//!   makes must be the recorded one, action and planned-from pose (to 1e-9; MPPI is seeded), and
+//!   where it ends an episode the node did not, that is a mismatch.
 //! - action_sampler: every `/push/request` is grounded again on the NeRF's slices (computed in
 //!   process from the model surface_server served, with the requests action_sampler sends it)
 //!   and the object's recorded poses; the `/push/command` (or the refusal on `/push/result`)
@@ -16,6 +18,7 @@
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, ValueEnum};
 use graph::bag::BagReader;
+use mppi::Source;
 use nerfpush_msgs::{
     cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushRequest,
     PushResult, RosMessage, Time,
@@ -174,10 +177,6 @@ impl Report {
     }
 }
 
-fn action_vec(a: &PushAction) -> [f64; 3] {
-    [a.phi, a.theta, a.length_fraction]
-}
-
 fn command_vec(c: &PushCommand) -> Vec<f64> {
     vec![
         c.contact_point.x,
@@ -201,10 +200,11 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
         None => bail!("mppi ran with --remote: replay it with the model the dynamics node served, `-- --model DIR` and its other arguments"),
     };
     let r = BagReader::open(bag)?;
-    let goals: HashMap<u64, Pose2> = read::<ControllerStatus>(&r, "/mppi/status")?
+    // Each episode's goal and push budget, from its statuses.
+    let episodes: HashMap<u64, (Pose2, u32)> = read::<ControllerStatus>(&r, "/mppi/status")?
         .into_iter()
         .filter(|(_, s)| s.episode_id > 0)
-        .map(|(_, s)| (s.episode_id, Pose2::from(&s.goal)))
+        .map(|(_, s)| (s.episode_id, (Pose2::from(&s.goal), s.max_pushes)))
         .collect();
     let requests: Vec<(i64, PushRequest)> = read::<PushRequest>(&r, "/push/request")?
         .into_iter()
@@ -213,61 +213,118 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
     if requests.is_empty() {
         bail!("{} has no /push/request from mppi", bag.display());
     }
-    let mut planner = mppi::Mppi::new(resolved.mppi);
     // The node takes each /surface/contour as it comes (the latched one as it starts, then any
     // republished at the same height with more points): before each request, the ones recorded
     // before it.
     let contours = read::<PolygonStamped>(&r, "/surface/contour")?;
     let mut next_contour = 0;
-    // How each request ended: refused (by the sampler or the simulator) or carried out.
-    let refused: HashMap<u64, bool> = read::<PushResult>(&r, "/push/result")?
+    // How each request ended (refused by the sampler or the simulator, or carried out): the
+    // controller is told, as the node was.
+    let results: HashMap<u64, PushResult> = read::<PushResult>(&r, "/push/result")?
         .into_iter()
-        .map(|(_, p)| (p.push_id, p.outcome == PushResult::OUTCOME_REFUSED))
+        .map(|(_, p)| (p.push_id, p))
         .collect();
+    // The node's own controller, fed the recorded goals, first poses and results: what it
+    // requests next must be what the node requested.
+    let mut controller = mppi::Controller::new(mppi::Mppi::new(resolved.mppi), resolved.episode);
     let mut report = Report::new("mppi");
     let mut episode = None;
-    let mut last: Option<&PushRequest> = None;
-    for (t, req) in &requests {
+    let mut pending: Result<PushRequest, String> = Err(String::new());
+    for (i, (t, req)) in requests.iter().enumerate() {
         while next_contour < contours.len() && contours[next_contour].0 <= *t {
-            planner.set_contour(Some(
+            controller.mppi.set_contour(Some(
                 &planar::Contour::try_from(&contours[next_contour].1.polygon)
                     .map_err(|e| anyhow!("/surface/contour: {e}"))?,
             ));
             next_contour += 1;
         }
-        let goal = *goals.get(&req.trajectory_id).ok_or_else(|| {
-            anyhow!(
-                "push {}: no /mppi/status of its episode {}",
-                req.push_id,
-                req.trajectory_id
-            )
-        })?;
+        let what = format!("push {} (episode {})", req.push_id, req.trajectory_id);
         if episode != Some(req.trajectory_id) {
-            planner.reset(&goal);
+            let (goal, max_pushes) = *episodes.get(&req.trajectory_id).ok_or_else(|| {
+                anyhow!(
+                    "push {}: no /mppi/status of its episode {}",
+                    req.push_id,
+                    req.trajectory_id
+                )
+            })?;
+            let limits = mppi::EpisodeConfig {
+                max_pushes,
+                position_tolerance_m: 0.0,
+                angle_tolerance_rad: 0.0,
+                ..Default::default()
+            };
+            let stamp = Time::default();
+            let started = controller.start(goal, limits, Source::Topic, model.as_mut(), stamp);
+            // The episode's first push is planned from the first pose heard after the goal (a
+            // refused goal ends the episode at once).
+            pending = match request_in(started) {
+                Ok(r) => Ok(r),
+                Err(ended) if !ended.is_empty() => Err(ended),
+                Err(_) => {
+                    let heard = Pose2::from(&req.object_pose);
+                    request_in(controller.on_pose(heard, model.as_mut(), Time::default()))
+                }
+            };
             episode = Some(req.trajectory_id);
-        } else if let Some(prev) = last {
-            // The controller tells MPPI how the last push ended before it plans the next.
-            match refused.get(&prev.push_id) {
-                Some(true) => planner.refused(PushAction::from(&prev.action)),
-                Some(false) => planner.moved(),
-                None => bail!(
-                    "push {}: the recording has no /push/result for it",
-                    prev.push_id
-                ),
-            }
         }
-        last = Some(req);
-        let plan = planner
-            .command(model.as_mut(), &Pose2::from(&req.object_pose), &goal)
-            .map_err(|e| anyhow!("push {}: planning failed: {e}", req.push_id))?;
-        report.compare(
-            &format!("push {} (episode {})", req.push_id, req.trajectory_id),
-            &action_vec(&PushAction::from(&req.action)),
-            &action_vec(&plan.action),
-            1e-9,
-        );
+        let mine = match std::mem::replace(&mut pending, Err(String::new())) {
+            Ok(mine) => mine,
+            Err(why) => {
+                report.mismatch(format!("{what}: the replayed controller sent none ({why})"));
+                continue;
+            }
+        };
+        report.compare(&what, &request_vec(req), &request_vec(&mine), 1e-9);
+        let Some(result) = results.get(&req.push_id) else {
+            if i + 1 == requests.len() {
+                break;
+            }
+            bail!(
+                "push {}: the recording has no /push/result for it",
+                req.push_id
+            );
+        };
+        // Answered under the replayed controller's own push id.
+        let result = PushResult {
+            push_id: mine.push_id,
+            ..result.clone()
+        };
+        pending = request_in(controller.on_result(&result, model.as_mut(), Time::default()));
     }
     Ok(report)
+}
+
+/// The request among a controller's outputs, or why there is none (an episode's end, in its
+/// status's words; empty when it waits).
+fn request_in(outputs: Vec<mppi::Output>) -> Result<PushRequest, String> {
+    let mut ended = String::new();
+    for o in outputs {
+        match o {
+            mppi::Output::Request(r) => return Ok(r),
+            mppi::Output::Finished(_, r) => {
+                ended = format!(
+                    "its episode ended {}: {}",
+                    ControllerStatus::state_name(r.state),
+                    r.reason
+                )
+            }
+            _ => {}
+        }
+    }
+    Err(ended)
+}
+
+/// What a request asks for: the action and the pose it was planned from.
+fn request_vec(r: &PushRequest) -> Vec<f64> {
+    let a = PushAction::from(&r.action);
+    vec![
+        a.phi,
+        a.theta,
+        a.length_fraction,
+        r.object_pose.x,
+        r.object_pose.y,
+        r.object_pose.theta,
+    ]
 }
 
 /// action_sampler: every request grounded again on the NeRF's slices.
@@ -392,9 +449,10 @@ pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
     Ok(report)
 }
 
-pub fn run(a: ReplayArgs) -> Result<()> {
-    let report = match a.node {
-        NodeKind::Mppi => check_mppi(&a.bag, node_argv(&a, "mppi")?)?,
+/// The check `a` asks for, on its bag.
+pub fn check(a: &ReplayArgs) -> Result<Report> {
+    Ok(match a.node {
+        NodeKind::Mppi => check_mppi(&a.bag, node_argv(a, "mppi")?)?,
         NodeKind::ActionSampler => {
             let nerf = match &a.nerf_model {
                 Some(m) => m.clone(),
@@ -411,28 +469,8 @@ pub fn run(a: ReplayArgs) -> Result<()> {
                     )
                 }
             };
-            check_action_sampler(&a.bag, node_argv(&a, "action_sampler")?, &nerf)?
+            check_action_sampler(&a.bag, node_argv(a, "action_sampler")?, &nerf)?
         }
-        NodeKind::Dynamics => check_dynamics(&a.bag, node_argv(&a, "dynamics")?)?,
-    };
-    if a.json {
-        println!("{}", serde_json::to_string(&report)?);
-    } else {
-        println!(
-            "{}: {} outputs replayed, {} differ from the recording (largest difference {:.3e})",
-            report.node, report.checked, report.mismatches, report.max_abs_diff
-        );
-        for m in &report.first {
-            println!("  {m}");
-        }
-    }
-    if report.mismatches > 0 {
-        bail!(
-            "{} of {} replayed outputs of {} differ from the recording",
-            report.mismatches,
-            report.checked,
-            report.node
-        );
-    }
-    Ok(())
+        NodeKind::Dynamics => check_dynamics(&a.bag, node_argv(a, "dynamics")?)?,
+    })
 }

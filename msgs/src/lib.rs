@@ -192,7 +192,7 @@ pub fn lookup(type_name: &str) -> Option<TypeInfo> {
     let full = schema::normalize_type_name(type_name, "");
     all_types()
         .into_iter()
-        .chain(types::event_types())
+        .chain(types::derived_types())
         .find(|t| t.name == full)
 }
 

@@ -238,6 +238,81 @@ ros_message! {
     }
 }
 
+// ---- rcl_interfaces, action_msgs: what every node and action server publishes -----------------
+// /rosout, /parameter_events and an action's status topic: their structs give bags their schema
+// and type hash (the nodes publish them through ros2-client's own types).
+
+ros_message! {
+    /// rcl_interfaces/msg/Log: one `/rosout` line.
+    Log = "rcl_interfaces/msg/Log", "std/rcl_interfaces/msg/Log.msg", deps [Time] {
+        stamp: Time,
+        level: u8,
+        name: String,
+        msg: String,
+        file: String,
+        function: String,
+        line: u32,
+    }
+}
+
+ros_message! {
+    /// rcl_interfaces/msg/ParameterValue.
+    ParameterValue = "rcl_interfaces/msg/ParameterValue", "std/rcl_interfaces/msg/ParameterValue.msg", deps [] {
+        r#type: u8,
+        bool_value: bool,
+        integer_value: i64,
+        double_value: f64,
+        string_value: String,
+        byte_array_value: Vec<u8>,
+        bool_array_value: Vec<bool>,
+        integer_array_value: Vec<i64>,
+        double_array_value: Vec<f64>,
+        string_array_value: Vec<String>,
+    }
+}
+
+ros_message! {
+    /// rcl_interfaces/msg/Parameter.
+    Parameter = "rcl_interfaces/msg/Parameter", "std/rcl_interfaces/msg/Parameter.msg", deps [ParameterValue] {
+        name: String,
+        value: ParameterValue,
+    }
+}
+
+ros_message! {
+    /// rcl_interfaces/msg/ParameterEvent: one `/parameter_events` message.
+    ParameterEvent = "rcl_interfaces/msg/ParameterEvent", "std/rcl_interfaces/msg/ParameterEvent.msg", deps [Time, Parameter] {
+        stamp: Time,
+        node: String,
+        new_parameters: Vec<Parameter>,
+        changed_parameters: Vec<Parameter>,
+        deleted_parameters: Vec<Parameter>,
+    }
+}
+
+ros_message! {
+    /// action_msgs/msg/GoalInfo.
+    GoalInfo = "action_msgs/msg/GoalInfo", "std/action_msgs/msg/GoalInfo.msg", deps [UUID, Time] {
+        goal_id: UUID,
+        stamp: Time,
+    }
+}
+
+ros_message! {
+    /// action_msgs/msg/GoalStatus.
+    GoalStatus = "action_msgs/msg/GoalStatus", "std/action_msgs/msg/GoalStatus.msg", deps [GoalInfo] {
+        goal_info: GoalInfo,
+        status: i8,
+    }
+}
+
+ros_message! {
+    /// action_msgs/msg/GoalStatusArray: an action's `_action/status` topic.
+    GoalStatusArray = "action_msgs/msg/GoalStatusArray", "std/action_msgs/msg/GoalStatusArray.msg", deps [GoalStatus] {
+        status_list: Vec<GoalStatus>,
+    }
+}
+
 // ---- nerfpush_msgs ------------------------------------------------------------------------------
 
 ros_message! {
@@ -468,6 +543,13 @@ pub(crate) fn registry() -> Vec<TypeInfo> {
         Clock::type_info(),
         ServiceEventInfo::type_info(),
         UUID::type_info(),
+        Log::type_info(),
+        ParameterValue::type_info(),
+        Parameter::type_info(),
+        ParameterEvent::type_info(),
+        GoalInfo::type_info(),
+        GoalStatus::type_info(),
+        GoalStatusArray::type_info(),
         PushAction::type_info(),
         PushRequest::type_info(),
         PushCommand::type_info(),
@@ -526,8 +608,66 @@ impl RosMessage for PredictBatchEvent {
 
 impl ros2_client::Message for PredictBatchEvent {}
 
-/// The service event types: known to [`crate::lookup`] (for a bag's schema), not part of the
-/// registry the type descriptions are built from (they derive every `_Event` themselves).
-pub(crate) fn event_types() -> Vec<TypeInfo> {
-    vec![PredictBatchEvent::type_info()]
+// ---- the action's derived types (rosidl_parser's, for PushToGoal) -------------------------------
+// `_FeedbackMessage` travels on `/push_to_goal/_action/feedback`, the `_SendGoal_*` and
+// `_GetResult_*` parts in the action's services: their `.msg` text as rosidl derives it, for a
+// bag's schema. No structs: ros2-client's action types carry them on the wire.
+
+fn push_to_goal_feedback_message() -> TypeInfo {
+    TypeInfo {
+        name: "nerfpush_msgs/action/PushToGoal_FeedbackMessage",
+        definition: "unique_identifier_msgs/UUID goal_id\nPushToGoal_Feedback feedback\n",
+        fields: &[("goal_id", "UUID"), ("feedback", "PushToGoalFeedback")],
+        dependencies: || vec![UUID::type_info(), PushToGoalFeedback::type_info()],
+    }
+}
+
+fn push_to_goal_send_goal_request() -> TypeInfo {
+    TypeInfo {
+        name: "nerfpush_msgs/action/PushToGoal_SendGoal_Request",
+        definition: "unique_identifier_msgs/UUID goal_id\nPushToGoal_Goal goal\n",
+        fields: &[("goal_id", "UUID"), ("goal", "PushToGoalGoal")],
+        dependencies: || vec![UUID::type_info(), PushToGoalGoal::type_info()],
+    }
+}
+
+fn push_to_goal_send_goal_response() -> TypeInfo {
+    TypeInfo {
+        name: "nerfpush_msgs/action/PushToGoal_SendGoal_Response",
+        definition: "bool accepted\nbuiltin_interfaces/Time stamp\n",
+        fields: &[("accepted", "bool"), ("stamp", "Time")],
+        dependencies: || vec![Time::type_info()],
+    }
+}
+
+fn push_to_goal_get_result_request() -> TypeInfo {
+    TypeInfo {
+        name: "nerfpush_msgs/action/PushToGoal_GetResult_Request",
+        definition: "unique_identifier_msgs/UUID goal_id\n",
+        fields: &[("goal_id", "UUID")],
+        dependencies: || vec![UUID::type_info()],
+    }
+}
+
+fn push_to_goal_get_result_response() -> TypeInfo {
+    TypeInfo {
+        name: "nerfpush_msgs/action/PushToGoal_GetResult_Response",
+        definition: "int8 status\nPushToGoal_Result result\n",
+        fields: &[("status", "i8"), ("result", "PushToGoalResult")],
+        dependencies: || vec![PushToGoalResult::type_info()],
+    }
+}
+
+/// The types rosidl derives (service events, the action's parts): known to [`crate::lookup`]
+/// (for a bag's schema), not part of the registry the type descriptions are built from (those
+/// derive them themselves, so their hashes are rosidl's).
+pub(crate) fn derived_types() -> Vec<TypeInfo> {
+    vec![
+        PredictBatchEvent::type_info(),
+        push_to_goal_feedback_message(),
+        push_to_goal_send_goal_request(),
+        push_to_goal_send_goal_response(),
+        push_to_goal_get_result_request(),
+        push_to_goal_get_result_response(),
+    ]
 }

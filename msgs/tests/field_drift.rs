@@ -86,7 +86,8 @@ fn compare(type_name: &str, text: &str, info: &TypeInfo) {
     let from_rust: Vec<(String, String)> = info
         .fields
         .iter()
-        .map(|(n, t)| (n.to_string(), t.replace(' ', "")))
+        // A field named as a Rust keyword (`type`) is a raw identifier in the struct.
+        .map(|(n, t)| (n.trim_start_matches("r#").to_string(), t.replace(' ', "")))
         .collect();
     assert_eq!(
         from_rust, from_file,

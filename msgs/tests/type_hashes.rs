@@ -39,8 +39,9 @@ fn every_type_hash_equals_rosidls() {
         golden.len(),
         wrong.join("\n")
     );
-    // The message types, the two services and the action with everything derived from them.
-    assert_eq!(golden.len(), 46);
+    // The message types (rcl_interfaces' Log and ParameterEvent and action_msgs' status among
+    // them), the two services and the action with everything derived from them.
+    assert_eq!(golden.len(), 53);
 }
 
 #[test]

@@ -5,9 +5,11 @@ refused with the reason."""
 import json
 import os
 import subprocess
+from pathlib import Path
 
 import pytest
 
+from bag_readers import check_bag
 from conftest import DomainLease, nerfpush_bin
 from fixtures import small_cube_dynamics, small_dynamics, small_nerf
 
@@ -54,6 +56,15 @@ def test_the_same_seed_gives_the_same_trials_with_one_graph_or_two(models, tmp_p
     assert json.dumps(trials(again), sort_keys=True) == json.dumps(trials(first), sort_keys=True)
     assert json.dumps(trials(two), sort_keys=True) == json.dumps(trials(first), sort_keys=True)
     assert len(two['objects']['cube']['bags']) == 2
+    # An evaluation's bags open in rosbags and mcap-ros2-support, every type with rosidl's hash.
+    hashes = json.loads(subprocess.run([nerfpush_bin(), 'msgs', 'hashes', '--json'], capture_output=True, text=True, timeout=60).stdout)
+    counts, first_msgs = check_bag(Path(first['objects']['cube']['bags'][0]), hashes)
+    for topic in ('/push/request', '/push_to_goal/_action/feedback', '/push_to_goal/_action/status'):
+        assert counts.get(topic, 0) >= 1, (topic, counts)
+    assert first_msgs['/push_to_goal/_action/feedback'].feedback.pushes_used >= 1
+    assert len(first_msgs['/push_to_goal/_action/feedback'].goal_id.uuid) == 16
+    if '/rosout' in first_msgs:
+        assert first_msgs['/rosout'].name and first_msgs['/rosout'].level in (10, 20, 30, 40, 50)
 
 
 def evaluate_with(m, tmp, name, domain, *extra):

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from bag_readers import check_bag, schemas
 from conftest import ROOT, nerfpush_bin
 from fixtures import small_cube_dynamics, small_cube_nerf
 
@@ -60,6 +61,25 @@ def test_every_recorded_output_replays_exactly(run_bag, node):
     if node == 'dynamics':
         # MPPI asks K x H states per call, a call per iteration per push.
         assert report['checked'] >= 3, report
+
+
+def type_hashes():
+    r = subprocess.run([nerfpush_bin(), 'msgs', 'hashes', '--json'], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def test_the_run_bag_has_every_schema_and_hash_and_decodes(run_bag):
+    # Every channel with its schema and rosidl's hash (the action's feedback and status,
+    # /rosout, /parameter_events and the service events among them); mcap-ros2-support decodes
+    # every message of a rosidl-named type. rosbags opens the evaluation's bags (test_eval.py):
+    # this one has service events, which it cannot read.
+    counts, _ = check_bag(run_bag, type_hashes())
+    for topic in ('/push_to_goal/_action/status', '/push/request', '/mppi/status'):
+        assert counts.get(topic, 0) >= 1, (topic, counts)
+    recorded = schemas(run_bag)
+    for topic in ('/rosout', '/parameter_events', '/push_to_goal/_action/feedback', '/dynamics/predict/_service_event'):
+        assert topic in recorded, (topic, sorted(recorded))
 
 
 def test_a_replay_with_another_seed_or_push_height_differs(run_bag):

@@ -29,14 +29,14 @@ def test_rust_hashes_equal_rosidls_live_outputs():
     assert sorted(ours) == sorted(golden), 'the Rust table and rosidl name different types'
     wrong = {n: f'{ours[n]} != {golden[n]} ({sources[n]})' for n in golden if ours[n] != golden[n]}
     assert not wrong, wrong
-    assert len(golden) == 46
+    assert len(golden) == 53
 
 
 def test_rust_descriptions_equal_rosidls_json_files():
     # Whole files: the description with field types, capacities, nested names and default
     # values, the referenced types in their order, and every hash.
     files = rosidl.type_description_files(PREFIX, INSTALL)
-    assert len(files) == 8 + 20
+    assert len(files) == 8 + 27
     for source, expected in files:
         top = expected['type_description_msg']['type_description']['type_name']
         assert nerfpush_json('msgs', 'describe', top) == expected, source

@@ -9,6 +9,7 @@ so tests never hear each other. Run them inside a network namespace with only lo
 import fcntl
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -255,6 +256,11 @@ def ros(domain):
 
 def stderr_of(p) -> str:
     return Path(p.stderr_path).read_text()
+
+
+def loud_lines(text):
+    """The WARN and ERROR lines of a process's log output (tracing's format)."""
+    return [line for line in text.splitlines() if re.search(r'\s(WARN|ERROR)\s', line)]
 
 
 def wait_for(pred, timeout, step=0.05):

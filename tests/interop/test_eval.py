@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from bag_readers import check_bag
-from conftest import DomainLease, nerfpush_bin
+from conftest import DomainLease, loud_lines, nerfpush_bin
 from fixtures import small_cube_dynamics, small_dynamics, small_nerf
 
 OBJECTS = ['cube', 'link7']
@@ -74,6 +74,8 @@ def evaluate_with(m, tmp, name, domain, *extra):
                         '--nerf-model', nerf, '--dynamics-model', dyn, '--bag-dir', str(tmp / name), '--json', str(out),
                         '--domain-base', str(domain), *extra], capture_output=True, text=True, timeout=1200, env=env())
     assert r.returncode == 0, r.stderr[-4000:]
+    # Nothing was wrong, so nothing is logged as wrong (RUST_LOG=warn: only those would show).
+    assert loud_lines(r.stderr) == [], '\n'.join(loud_lines(r.stderr)[:20])
     return json.loads(out.read_text()), r.stdout
 
 

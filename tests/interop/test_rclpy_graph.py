@@ -145,6 +145,41 @@ def test_goal_pose_publisher_runs_an_episode_reported_on_mppi_status(graph):
     assert bad.returncode == 1 and 'refused' in bad.stdout and 'world' in bad.stdout, bad.stdout + bad.stderr
 
 
+def test_mppi_tuning_is_listed_set_refused_and_applied_from_rclpy(graph):
+    # What `ros2 param list/get/set /mppi` do, through rcl_interfaces' services: the controller's
+    # tuning is there with the values the node started with (the fixture's config file: K = 300,
+    # 4 pushes), an out-of-range value is refused with the reason, and an accepted one is the
+    # next episode's.
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+    ros = Ros(DOMAIN)
+
+    def set_int(name, v):
+        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+        return ros.call(SetParameters, '/mppi/set_parameters', req).results[0]
+    try:
+        listed = set(ros.call(ListParameters, '/mppi/list_parameters', ListParameters.Request()).result.names)
+        tuning = {'samples', 'horizon_steps', 'temperature', 'noise_sigma', 'terminal_weight', 'iterations', 'reach_penalty',
+                  'idle_penalty', 'max_pushes', 'max_refusals', 'position_tolerance_m', 'angle_tolerance_rad', 'seed', 'r_g'}
+        assert tuning <= listed, tuning - listed
+        got = ros.call(GetParameters, '/mppi/get_parameters', GetParameters.Request(names=['samples', 'max_pushes', 'noise_sigma'])).values
+        assert (got[0].integer_value, got[1].integer_value, list(got[2].double_array_value)) == (300, 4, [1.0, 0.6, 0.3])
+        bad = set_int('samples', 0)
+        assert not bad.successful and 'samples 0 is not in [1, 100000]' in bad.reason, bad
+        ro = set_int('seed', 9)
+        assert not ro.successful and 'read-only' in ro.reason, ro
+        ok = set_int('max_pushes', 1)
+        assert ok.successful, ok.reason
+        object_at_start()
+        r = example('goal_pose.py', 0.62, -0.1, -0.6, '--timeout', 240)
+        assert r.returncode in (0, 1), r.stdout + r.stderr
+        assert 'push  1/1' in r.stdout and 'after 1 pushes' in r.stdout, r.stdout
+    finally:
+        assert set_int('max_pushes', 4).successful
+        ros.close()
+
+
 def test_dynamics_predict_from_rclpy(graph):
     r = example('predict.py', 0.5, 0.0, 0.3, math.pi, 0.0, 1.0, '--batch', 1000, '--json')
     assert r.returncode == 0, r.stdout + r.stderr

@@ -26,7 +26,9 @@ def run_bag(tmp_path_factory, module_domain):
     for n in desc['nodes']:
         if n['name'] == 'mppi':
             # The graph path: rollouts through /dynamics/predict, whose calls are recorded.
-            n['arguments'] = ['--remote', 'absolute', '--r-g', '0.04', '--config', str(cfg)]
+            # The samples as a ROS parameter on the command line, over the config file's: replay
+            # takes it from the recorded /parameter_events, as the node took it.
+            n['arguments'] = ['--remote', 'absolute', '--r-g', '0.04', '--config', str(cfg), '--ros-args', '-p', 'samples:=150']
         if n['name'] == 'dynamics':
             n['arguments'] += ['--service-events']
     (tmp / 'graph.yaml').write_text(yaml.safe_dump(desc))

@@ -11,6 +11,21 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+/// Why a model could not predict (the graph path: `/dynamics/predict` failed, refused, or
+/// answered the wrong number of states).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ModelError(pub String);
+
+/// Why MPPI could not plan.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("every rollout's cost is NaN or infinite")]
+    NonFiniteCost,
+}
+
 /// A dynamics model MPPI rolls out through.
 pub trait Model {
     /// The next state of each (state, action) pair, into `next`.
@@ -19,7 +34,7 @@ pub trait Model {
         states: &[Pose2],
         actions: &[PushAction],
         next: &mut [Pose2],
-    ) -> Result<(), String>;
+    ) -> Result<(), ModelError>;
 
     /// Whether the next state is the state composed with a motion of the action alone (the
     /// absolute model): then all K x H actions go through the model in one batch.
@@ -34,7 +49,7 @@ impl Model for dynamics::Predictor {
         states: &[Pose2],
         actions: &[PushAction],
         next: &mut [Pose2],
-    ) -> Result<(), String> {
+    ) -> Result<(), ModelError> {
         self.predict_into(states, actions, next);
         Ok(())
     }
@@ -216,6 +231,21 @@ impl Mppi {
         &self.cfg
     }
 
+    /// New settings from the next update on (a parameter set while the node runs): the buffers
+    /// take the new K and H, the plan keeps its first pushes (a longer horizon is padded as a
+    /// new plan is), and the random stream goes on.
+    pub fn reconfigure(&mut self, cfg: MppiConfig) {
+        let (k, h) = (cfg.samples.max(1), cfg.horizon_steps.max(1));
+        self.nominal.resize(h, PushAction::new(0.0, 0.0, 0.5));
+        self.noise = vec![[0.0; 3]; k * h];
+        self.actions = vec![PushAction::default(); k * h];
+        self.motion = vec![Pose2::IDENTITY; k * h];
+        self.states = vec![Pose2::IDENTITY; k];
+        self.next = vec![Pose2::IDENTITY; k];
+        self.costs = vec![0.0; k];
+        self.cfg = cfg;
+    }
+
     /// The object's contour (object frame): rollouts then pay `reach_penalty` for pushes the arm
     /// cannot make. `None` (or a contour without points) turns that off.
     pub fn set_contour(&mut self, contour: Option<&Contour>) {
@@ -260,7 +290,12 @@ impl Mppi {
     }
 
     /// Rolls every sampled sequence from `x0`, filling `costs`.
-    fn rollout(&mut self, model: &mut dyn Model, x0: &Pose2, goal: &Pose2) -> Result<(), String> {
+    fn rollout(
+        &mut self,
+        model: &mut dyn Model,
+        x0: &Pose2,
+        goal: &Pose2,
+    ) -> Result<(), ModelError> {
         let (k, h) = (self.cfg.samples.max(1), self.cfg.horizon_steps.max(1));
         let r_g = self.cfg.r_g;
         self.costs.iter_mut().for_each(|c| *c = 0.0);
@@ -326,7 +361,12 @@ impl Mppi {
     }
 
     /// One update of the plan from `x0` towards `goal`.
-    fn update(&mut self, model: &mut dyn Model, x0: &Pose2, goal: &Pose2) -> Result<f64, String> {
+    fn update(
+        &mut self,
+        model: &mut dyn Model,
+        x0: &Pose2,
+        goal: &Pose2,
+    ) -> Result<f64, PlanError> {
         let (k, h) = (self.cfg.samples.max(1), self.cfg.horizon_steps.max(1));
         let sigma = self.cfg.noise_sigma;
         for s in 0..k {
@@ -361,7 +401,7 @@ impl Mppi {
         self.rollout(model, x0, goal)?;
         let best = self.costs.iter().cloned().fold(f64::INFINITY, f64::min);
         if !best.is_finite() {
-            return Err("every rollout's cost is NaN or infinite".into());
+            return Err(PlanError::NonFiniteCost);
         }
         let lambda = self.cfg.temperature.max(1e-12);
         let mut total = 0.0;
@@ -392,7 +432,7 @@ impl Mppi {
         model: &mut dyn Model,
         x0: &Pose2,
         goal: &Pose2,
-    ) -> Result<(f64, Pose2), String> {
+    ) -> Result<(f64, Pose2), ModelError> {
         let mut x = *x0;
         let mut c = 0.0;
         let h = self.nominal.len();
@@ -415,7 +455,7 @@ impl Mppi {
         model: &mut dyn Model,
         x0: &Pose2,
         goal: &Pose2,
-    ) -> Result<Plan, String> {
+    ) -> Result<Plan, PlanError> {
         let mut best_cost = f64::INFINITY;
         for _ in 0..self.cfg.iterations.max(1) {
             best_cost = best_cost.min(self.update(model, x0, goal)?);
@@ -446,7 +486,7 @@ mod tests {
             states: &[Pose2],
             actions: &[PushAction],
             next: &mut [Pose2],
-        ) -> Result<(), String> {
+        ) -> Result<(), ModelError> {
             for ((s, a), n) in states.iter().zip(actions).zip(next.iter_mut()) {
                 let dir = a.phi + std::f64::consts::PI + a.theta;
                 let d = 0.08 * a.length_fraction;
@@ -550,7 +590,7 @@ mod tests {
                 s: &[Pose2],
                 a: &[PushAction],
                 n: &mut [Pose2],
-            ) -> Result<(), String> {
+            ) -> Result<(), ModelError> {
                 Law.step(s, a, n)
             }
         }

@@ -134,6 +134,19 @@ impl Controller {
         self.episode.is_some()
     }
 
+    /// The episode settings a goal without its own limits gets.
+    pub fn defaults(&self) -> &EpisodeConfig {
+        &self.defaults
+    }
+
+    /// A setting changed while the node runs ([`crate::tuning`]): MPPI's from its next update,
+    /// the episode's from the next episode (a running one keeps the limits it started with).
+    pub fn retune(&mut self, t: crate::tuning::Tuning) {
+        let mut cfg = self.mppi.config().clone();
+        t.apply(&mut cfg, &mut self.defaults);
+        self.mppi.reconfigure(cfg);
+    }
+
     fn status_of(&self, e: &Episode, state: u8, reason: &str, stamp: Time) -> ControllerStatus {
         let pose = e.pose.or(self.pose).unwrap_or_default();
         ControllerStatus {
@@ -373,7 +386,7 @@ mod tests {
             states: &[Pose2],
             actions: &[planar::PushAction],
             next: &mut [Pose2],
-        ) -> Result<(), String> {
+        ) -> Result<(), crate::ModelError> {
             for ((s, a), n) in states.iter().zip(actions).zip(next.iter_mut()) {
                 let dir = a.phi + std::f64::consts::PI + a.theta;
                 let d = 0.08 * a.length_fraction;

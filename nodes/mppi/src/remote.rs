@@ -3,7 +3,7 @@
 //! of the horizon at a time. A batch travels as requests of at most [`CHUNK`] pairs, all sent
 //! before the first answer is awaited: a request that large fits one UDP datagram, and the round
 //! trips overlap.
-use crate::controller::Model;
+use crate::controller::{Model, ModelError};
 use graph::service::{ServiceClient, PREDICT_BATCH};
 use graph::GraphNode;
 use nerfpush_msgs::{PredictBatchRequest, PredictBatchResponse};
@@ -33,7 +33,7 @@ impl Model for RemoteModel<'_> {
         states: &[Pose2],
         actions: &[PushAction],
         next: &mut [Pose2],
-    ) -> Result<(), String> {
+    ) -> Result<(), ModelError> {
         let reqs: Vec<PredictBatchRequest> = states
             .chunks(CHUNK)
             .zip(actions.chunks(CHUNK))
@@ -46,20 +46,23 @@ impl Model for RemoteModel<'_> {
         let resps = self
             .client
             .call_many(self.node, reqs, self.timeout)
-            .map_err(|e| format!("{e:#}"))?;
+            .map_err(|e| ModelError(format!("{e:#}")))?;
         for (resp, (n, s)) in resps
             .iter()
             .zip(next.chunks_mut(CHUNK).zip(states.chunks(CHUNK)))
         {
             if !resp.success {
-                return Err(format!("/dynamics/predict refused: {}", resp.message));
+                return Err(ModelError(format!(
+                    "/dynamics/predict refused: {}",
+                    resp.message
+                )));
             }
             if resp.next_states.len() != s.len() {
-                return Err(format!(
+                return Err(ModelError(format!(
                     "/dynamics/predict answered {} states for {}",
                     resp.next_states.len(),
                     s.len()
-                ));
+                )));
             }
             for (n, s) in n.iter_mut().zip(&resp.next_states) {
                 *n = Pose2::from(s);

@@ -4,6 +4,7 @@
 use crate::cli::{Args, Resolved};
 use crate::episode::check_goal;
 use crate::remote::RemoteModel;
+use crate::tuning::Tuning;
 use crate::{Controller, EpisodeConfig, Model, Mppi, Output, Source};
 use anyhow::{anyhow, Result};
 use graph::action::{ActionRequest, GoalEnd, PUSH_TO_GOAL};
@@ -36,8 +37,8 @@ fn goal_of(msg: &PoseStamped) -> Result<Pose2, String> {
 /// Runs the node until `stop` (SIGINT/SIGTERM).
 pub fn run(args: Args) -> Result<()> {
     let Resolved {
-        mppi: cfg,
-        episode,
+        mppi: mut cfg,
+        mut episode,
         mut local,
     } = args.resolve()?;
     if let Some(dir) = &args.model {
@@ -48,7 +49,17 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let stop = graph::process::stop_flag()?;
-    let mut node = GraphNode::new("mppi", &NodeConfig::default())?;
+    let parameters = crate::tuning::parameters(&cfg, &episode);
+    let (mut node, changes) =
+        GraphNode::with_parameters("mppi", &NodeConfig::default(), parameters)?;
+    // The command line's `--ros-args -p` values win over the flags and the config file.
+    for name in crate::tuning::SETTABLE {
+        if let Some(t) = changes.take::<Tuning>(name) {
+            t.apply(&mut cfg, &mut episode);
+        }
+    }
+    cfg.seed = node.parameter::<i64>("seed")? as u64;
+    cfg.r_g = node.parameter::<f64>("r_g")?;
     let mut goals = node.subscription::<PoseStamped>(GOAL_POSE)?;
     let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
     let mut contours = node.subscription::<PolygonStamped>(SURFACE_CONTOUR)?;
@@ -63,6 +74,7 @@ pub fn run(args: Args) -> Result<()> {
         .add(&mut contours)?
         .add(&mut results)?;
     action.add_to(&mut set)?;
+    set.add_changes(&changes);
     let predict = if args.remote.is_some() {
         Some(crate::remote::client(&mut node)?)
     } else {
@@ -92,6 +104,13 @@ pub fn run(args: Args) -> Result<()> {
             (None, None) => unreachable!(),
         };
         let mut out = Vec::new();
+        // Settings set while the node runs, for the next plan.
+        for name in crate::tuning::SETTABLE {
+            if let Some(t) = changes.take::<Tuning>(name) {
+                tracing::info!("{name} set to {t:?}: from the next plan");
+                controller.retune(t);
+            }
+        }
         // The NeRF's contour: rollouts then keep to pushes the arm can make.
         while let Some((c, _)) = contours.try_take() {
             match planar::Contour::try_from(&c.polygon) {
@@ -263,7 +282,7 @@ impl Model for LocalRef<'_> {
         states: &[Pose2],
         actions: &[planar::PushAction],
         next: &mut [Pose2],
-    ) -> Result<(), String> {
+    ) -> Result<(), crate::ModelError> {
         self.0.step(states, actions, next)
     }
 

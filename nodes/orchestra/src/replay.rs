@@ -7,7 +7,8 @@
 //!   inputs: each episode's goal and budget (`/mppi/status`), the first pose it planned from, the
 //!   recorded `/push/result` of each push and the `/surface/contour`s; every `/push/request` it
 //!   makes must be the recorded one, action and planned-from pose (to 1e-9; MPPI is seeded), and
-//!   where it ends an episode the node did not, that is a mismatch.
+//!   where it ends an episode the node did not, that is a mismatch. Its tuning set while it ran
+//!   (`/parameter_events`) is applied where the node applied it.
 //! - action_sampler: every `/push/request` is grounded again on the NeRF's slices (computed in
 //!   process from the model surface_server served, with the requests action_sampler sends it)
 //!   and the object's recorded poses; the `/push/command` (or the refusal on `/push/result`)
@@ -20,8 +21,8 @@ use clap::{Args, Parser, ValueEnum};
 use graph::bag::BagReader;
 use mppi::Source;
 use nerfpush_msgs::{
-    cdr, ControllerStatus, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand, PushRequest,
-    PushResult, RosMessage, Time,
+    cdr, ControllerStatus, ParameterEvent, PolygonStamped, Pose2D, PredictBatchEvent, PushCommand,
+    PushRequest, PushResult, RosMessage, Time,
 };
 use planar::{Pose2, PushAction};
 use serde::Deserialize;
@@ -84,18 +85,24 @@ fn launched(bag: &Path, node: &str) -> Result<Vec<String>> {
 
 /// The node's arguments (after `--`, or launch.json's), without ROS arguments, for its parser.
 fn node_argv(a: &ReplayArgs, node: &str) -> Result<Vec<String>> {
+    Ok(node_args(a, node)?.0)
+}
+
+/// [`node_argv`] and the node's ROS arguments.
+fn node_args(a: &ReplayArgs, node: &str) -> Result<(Vec<String>, graph::ros_args::RosArgs)> {
     let args = if a.node_args.is_empty() {
         launched(&a.bag, node)?
     } else {
         a.node_args.clone()
     };
-    let (plain, _) =
+    let (plain, ros) =
         graph::ros_args::split(std::iter::once(node.into()).chain(args.iter().map(Into::into)))
             .map_err(|e| anyhow!("{node}'s arguments: {e}"))?;
-    Ok(plain
+    let plain = plain
         .into_iter()
         .map(|s| s.to_string_lossy().into_owned())
-        .collect())
+        .collect();
+    Ok((plain, ros))
 }
 
 /// A bag's messages of one topic and type, decoded, with their log times.
@@ -191,10 +198,12 @@ fn command_vec(c: &PushCommand) -> Vec<f64> {
 }
 
 /// MPPI: every request it sent, planned again in order.
-pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
+pub fn check_mppi(bag: &Path, argv: Vec<String>, ros: &graph::ros_args::RosArgs) -> Result<Report> {
     let args = mppi::cli::Args::try_parse_from(&argv)
         .map_err(|e| anyhow!("mppi's arguments {argv:?}: {e}"))?;
-    let resolved = args.resolve()?;
+    let mut resolved = args.resolve()?;
+    mppi::tuning::apply_overrides(ros, "/mppi", &mut resolved.mppi, &mut resolved.episode)
+        .map_err(|e| anyhow!("mppi's ROS arguments: {e}"))?;
     let mut model: Box<dyn mppi::Model> = match resolved.local {
         Some(p) => Box::new(p),
         None => bail!("mppi ran with --remote: replay it with the model the dynamics node served, `-- --model DIR` and its other arguments"),
@@ -218,6 +227,24 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
     // before it.
     let contours = read::<PolygonStamped>(&r, "/surface/contour")?;
     let mut next_contour = 0;
+    // The node's tuning set while it ran (`ros2 param set /mppi ...`, or `--ros-args -p` as it
+    // started), applied as the node applied it: before the plans made after it.
+    let tunings: Vec<(i64, mppi::tuning::Tuning)> =
+        read::<ParameterEvent>(&r, "/parameter_events")?
+            .into_iter()
+            .filter(|(_, e)| e.node.rsplit('/').next() == Some("mppi"))
+            .flat_map(|(t, e)| {
+                e.changed_parameters
+                    .into_iter()
+                    .filter(|p| mppi::tuning::SETTABLE.contains(&p.name.as_str()))
+                    .filter_map(move |p| {
+                        mppi::tuning::parse(&p.name, &mppi::tuning::from_msg(&p.value))
+                            .ok()
+                            .map(|tuning| (t, tuning))
+                    })
+            })
+            .collect();
+    let mut next_tuning = 0;
     // How each request ended (refused by the sampler or the simulator, or carried out): the
     // controller is told, as the node was.
     let results: HashMap<u64, PushResult> = read::<PushResult>(&r, "/push/result")?
@@ -237,6 +264,10 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>) -> Result<Report> {
                     .map_err(|e| anyhow!("/surface/contour: {e}"))?,
             ));
             next_contour += 1;
+        }
+        while next_tuning < tunings.len() && tunings[next_tuning].0 <= *t {
+            controller.retune(tunings[next_tuning].1);
+            next_tuning += 1;
         }
         let what = format!("push {} (episode {})", req.push_id, req.trajectory_id);
         if episode != Some(req.trajectory_id) {
@@ -452,7 +483,10 @@ pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
 /// The check `a` asks for, on its bag.
 pub fn check(a: &ReplayArgs) -> Result<Report> {
     Ok(match a.node {
-        NodeKind::Mppi => check_mppi(&a.bag, node_argv(a, "mppi")?)?,
+        NodeKind::Mppi => {
+            let (argv, ros) = node_args(a, "mppi")?;
+            check_mppi(&a.bag, argv, &ros)?
+        }
         NodeKind::ActionSampler => {
             let nerf = match &a.nerf_model {
                 Some(m) => m.clone(),

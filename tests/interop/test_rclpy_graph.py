@@ -180,6 +180,34 @@ def test_mppi_tuning_is_listed_set_refused_and_applied_from_rclpy(graph):
         ros.close()
 
 
+def test_the_surface_slice_is_set_from_rclpy_and_the_contour_republished(graph):
+    # `ros2 param set /surface_server points 32` through /surface_server/set_parameters: the
+    # latched /surface/contour comes again with 32 points; a resolution out of range is refused.
+    from geometry_msgs.msg import PolygonStamped
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import ListParameters, SetParameters
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    ros = Ros(DOMAIN)
+
+    def set_int(name, v):
+        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+        return ros.call(SetParameters, '/surface_server/set_parameters', req).results[0]
+    try:
+        listed = set(ros.call(ListParameters, '/surface_server/list_parameters', ListParameters.Request()).result.names)
+        assert {'z_m', 'tau', 'resolution', 'points'} <= listed, listed
+        bad = set_int('resolution', 0)
+        assert not bad.successful and 'resolution 0 is not in [16, 2048]' in bad.reason, bad
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+        contours = ros.collect(PolygonStamped, '/surface/contour', latched)
+        assert ros.spin_until(lambda: contours and len(contours[-1].polygon.points) == 64, 30), [len(c.polygon.points) for c in contours]
+        assert set_int('points', 32).successful
+        assert ros.spin_until(lambda: len(contours[-1].polygon.points) == 32, 30), [len(c.polygon.points) for c in contours]
+    finally:
+        assert set_int('points', 64).successful
+        ros.close()
+
+
 def test_dynamics_predict_from_rclpy(graph):
     r = example('predict.py', 0.5, 0.0, 0.3, math.pi, 0.0, 1.0, '--batch', 1000, '--json')
     assert r.returncode == 0, r.stdout + r.stderr

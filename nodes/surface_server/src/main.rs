@@ -6,7 +6,7 @@ use clap::Parser;
 use graph::{GraphNode, NodeConfig};
 use nerf::Nerf;
 use nerfpush_msgs::GetSurfaceRequest;
-use surface_server::server::{Args, SurfaceServer};
+use surface_server::server::{parameters, Args, SurfaceServer};
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
@@ -17,14 +17,16 @@ fn run(args: Args) -> Result<()> {
     let (nerf, sidecar) = Nerf::load(&args.model, &Device::Cpu)?;
     let z = args.height(&nerf)?;
     let stop = graph::process::stop_flag()?;
-    let mut node = GraphNode::new("surface_server", &NodeConfig::default())?;
     let own = GetSurfaceRequest {
         z,
         tau: args.tau,
         resolution: args.resolution,
         points: args.points,
     };
+    let (mut node, changes) =
+        GraphNode::with_parameters("surface_server", &NodeConfig::default(), parameters(&own))?;
     let mut server = SurfaceServer::new(&mut node, nerf, own)?;
+    server.take_parameters(&changes);
     let first = server.publish_own(&node)?;
     tracing::info!(
         "surface_server ready: model {} ({} steps), z = {z:.4} m: {} in {:.1} ms",
@@ -33,5 +35,5 @@ fn run(args: Args) -> Result<()> {
         first.message,
         first.elapsed_ms
     );
-    server.serve(&node, &stop)
+    server.serve(&node, &changes, &stop)
 }

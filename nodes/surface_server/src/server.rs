@@ -1,15 +1,15 @@
-//! The surface_server node on DDS: its command line, the contour at its own height latched on
-//! `/surface/contour`, and `/surface/get_surface` answered at any height.
+//! The surface_server node on DDS: its command line, its slice as ROS parameters, the contour at
+//! its own slice latched on `/surface/contour`, and `/surface/get_surface` answered at any height.
 use crate::node::answer;
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
 use graph::service::GET_SURFACE;
 use graph::topics::SURFACE_CONTOUR;
-use graph::{GraphNode, Next, WaitSet};
+use graph::{Changes, GraphNode, Next, Parameters, WaitSet};
 use nerf::Nerf;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
 use ros2_client::service::Server;
-use ros2_client::Publisher;
+use ros2_client::{ParameterValue, Publisher};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -54,6 +54,48 @@ pub fn slice_height(nerf: &Nerf, data: &Path, z: Option<f64>, object: Option<&st
     Ok(assets::ObjectInfo::load(data, &name)?.slice_z_m)
 }
 
+/// The node's slice as its ROS parameters (`ros2 param set /surface_server points 128`): the
+/// height `z_m`, the density threshold `tau`, the grid `resolution` and the contour's `points`,
+/// each checked when set (out of range refused with the reason); an accepted value republishes
+/// `/surface/contour` at once.
+pub fn parameters(own: &GetSurfaceRequest) -> Parameters {
+    let double = |name: &'static str, lo: f64, hi: f64| {
+        move |v: &ParameterValue| match v {
+            ParameterValue::Double(x) if x.is_finite() && *x > lo && *x <= hi => Ok(*x),
+            ParameterValue::Double(x) => Err(format!("{name} {x} is not in ({lo}, {hi}]")),
+            other => Err(format!("{name} takes a number, not {other:?}")),
+        }
+    };
+    let int = |name: &'static str, lo: i64, hi: i64| {
+        move |v: &ParameterValue| match v {
+            ParameterValue::Integer(i) if (lo..=hi).contains(i) => Ok(*i as u32),
+            ParameterValue::Integer(i) => Err(format!("{name} {i} is not in [{lo}, {hi}]")),
+            other => Err(format!("{name} takes an integer, not {other:?}")),
+        }
+    };
+    Parameters::new()
+        .settable(
+            "z_m",
+            ParameterValue::Double(own.z),
+            double("z_m", -0.5, 2.0),
+        )
+        .settable(
+            "tau",
+            ParameterValue::Double(own.tau),
+            double("tau", 0.0, 1e6),
+        )
+        .settable(
+            "resolution",
+            ParameterValue::Integer(own.resolution as i64),
+            int("resolution", 16, 2048),
+        )
+        .settable(
+            "points",
+            ParameterValue::Integer(own.points as i64),
+            int("points", 3, 10_000),
+        )
+}
+
 pub struct SurfaceServer {
     nerf: Nerf,
     /// The query at the node's height, as the command line gave it.
@@ -80,16 +122,50 @@ impl SurfaceServer {
                 .publish(first.contour.clone())
                 .map_err(|e| anyhow!("{e:?}"))?;
         } else {
-            tracing::warn!("no contour at start: {}", first.message);
+            tracing::warn!("no contour at the node's slice: {}", first.message);
         }
         Ok(first)
     }
 
-    /// Answers requests until `stop`.
-    pub fn serve(&mut self, node: &GraphNode, stop: &AtomicBool) -> Result<()> {
+    /// Takes the slice's parameters as the command line's `--ros-args -p` left them.
+    pub fn take_parameters(&mut self, changes: &Changes) -> bool {
+        let mut changed = false;
+        if let Some(z) = changes.take::<f64>("z_m") {
+            self.own.z = z;
+            changed = true;
+        }
+        if let Some(tau) = changes.take::<f64>("tau") {
+            self.own.tau = tau;
+            changed = true;
+        }
+        if let Some(r) = changes.take::<u32>("resolution") {
+            self.own.resolution = r;
+            changed = true;
+        }
+        if let Some(n) = changes.take::<u32>("points") {
+            self.own.points = n;
+            changed = true;
+        }
+        changed
+    }
+
+    /// Answers requests until `stop`; a slice parameter set meanwhile republishes the contour.
+    pub fn serve(&mut self, node: &GraphNode, changes: &Changes, stop: &AtomicBool) -> Result<()> {
         let mut set = WaitSet::new()?;
-        set.add(&mut self.server)?;
+        set.add(&mut self.server)?.add_changes(changes);
         graph::spin(&mut set, stop, || {
+            if self.take_parameters(changes) {
+                let r = self.publish_own(node)?;
+                tracing::info!(
+                    "slice set to z = {} m, tau {}, {} x {}, {} points: {}",
+                    self.own.z,
+                    self.own.tau,
+                    self.own.resolution,
+                    self.own.resolution,
+                    self.own.points,
+                    r.message
+                );
+            }
             match self.server.receive_request() {
                 Ok(Some((id, req))) => {
                     let resp = if let Err(e) = req.validate() {

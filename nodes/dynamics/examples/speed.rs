@@ -43,7 +43,7 @@ fn main() {
         let n = 10_000;
         let x = vec![0.3f32; n * 4];
         let mut out = vec![0.0f32; n * 3];
-        for kernel in [Kernel::Gemm, Kernel::Avx512] {
+        for kernel in [Kernel::Gemm, Kernel::Avx512, Kernel::Avx2] {
             let used = p.set_kernel(kernel);
             let mut times: Vec<f64> = (0..300)
                 .map(|_| {

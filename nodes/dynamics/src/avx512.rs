@@ -5,6 +5,7 @@
 //! L1, where gemm's AVX2 kernels pack and unpack each small product. [`supported`] says whether
 //! the CPU has AVX-512F; the predictor falls back to gemm otherwise, and a test checks the two
 //! agree.
+use crate::tiles::Layer;
 use std::arch::x86_64::*;
 
 /// Rows per tile: two registers of 16 lanes.
@@ -12,14 +13,6 @@ pub const TILE: usize = 32;
 
 pub fn supported() -> bool {
     std::is_x86_feature_detected!("avx512f")
-}
-
-/// One layer: `w` `[dout][din]` row-major, `b` `[dout]`.
-pub struct Layer<'a> {
-    pub w: &'a [f32],
-    pub b: &'a [f32],
-    pub din: usize,
-    pub dout: usize,
 }
 
 /// `dst[o][r] = relu?(b[o] + sum_i w[o][i] src[i][r])` for one tile of [`TILE`] rows, feature-major
@@ -30,7 +23,7 @@ pub struct Layer<'a> {
 /// `dout * TILE`, `w` `dout * din` and `b` `dout` (the caller asserts them once per call of
 /// [`forward`]).
 #[target_feature(enable = "avx512f")]
-unsafe fn layer_tile(l: &Layer, src: &[f32], dst: &mut [f32], relu: bool) {
+pub(crate) unsafe fn layer_tile(l: &Layer, src: &[f32], dst: &mut [f32], relu: bool) {
     let (din, dout) = (l.din, l.dout);
     let zero = _mm512_setzero_ps();
     let mut o = 0;
@@ -64,8 +57,8 @@ unsafe fn layer_tile(l: &Layer, src: &[f32], dst: &mut [f32], relu: bool) {
     }
 }
 
-/// The network's outputs for `rows` (row-major, `rows.len() / din` rows, a multiple of [`TILE`]
-/// or not) into `out` (row-major, 3 a row); `cur`/`nxt` are scratch of at least `widest * TILE`.
+/// The network's outputs for `rows` (row-major, `rows.len() / din` rows) into `out` (row-major,
+/// 3 a row); `cur`/`nxt` are scratch.
 ///
 /// # Safety
 /// The CPU must have AVX-512F ([`supported`]).
@@ -76,57 +69,9 @@ pub unsafe fn forward(
     cur: &mut Vec<f32>,
     nxt: &mut Vec<f32>,
 ) {
-    let din = layers[0].din;
-    let dlast = layers.last().map_or(0, |l| l.dout);
-    let n = rows.len() / din;
-    assert!(
-        out.len() >= n * dlast,
-        "forward: {n} rows need {} outputs",
-        n * dlast
-    );
-    for (k, l) in layers.iter().enumerate() {
-        assert!(
-            l.w.len() >= l.din * l.dout && l.b.len() >= l.dout,
-            "layer {k}'s weights are shorter than {}x{}",
-            l.dout,
-            l.din
-        );
-        assert!(
-            k == 0 || layers[k - 1].dout == l.din,
-            "layer {k} takes {} inputs, layer {} gives {}",
-            l.din,
-            k - 1,
-            layers[k - 1].dout
-        );
-    }
-    let widest = layers.iter().map(|l| l.din.max(l.dout)).max().unwrap_or(0);
-    cur.resize(widest * TILE, 0.0);
-    nxt.resize(widest * TILE, 0.0);
-    let last = layers.len() - 1;
-    let mut start = 0;
-    while start < n {
-        let m = (n - start).min(TILE);
-        // Feature-major input tile; rows past the end are zeros.
-        for i in 0..din {
-            for r in 0..TILE {
-                cur[i * TILE + r] = if r < m {
-                    rows[(start + r) * din + i]
-                } else {
-                    0.0
-                };
-            }
-        }
-        for (k, l) in layers.iter().enumerate() {
-            // SAFETY: the caller vouches for AVX-512F; the tiles hold widest * TILE values, which
-            // covers din and dout of every layer, and the weights' lengths were asserted above.
-            unsafe { layer_tile(l, &cur[..l.din * TILE], &mut nxt[..l.dout * TILE], k < last) };
-            std::mem::swap(cur, nxt);
-        }
-        for r in 0..m {
-            for j in 0..dlast {
-                out[(start + r) * dlast + j] = cur[j * TILE + r];
-            }
-        }
-        start += m;
-    }
+    // SAFETY: the caller vouches for AVX-512F; `tiles::forward` gives the tile function buffers
+    // of `din * TILE` and `dout * TILE` values and checked the weights' lengths.
+    crate::tiles::forward::<TILE>(layers, rows, out, cur, nxt, &|l, src, dst, relu| unsafe {
+        layer_tile(l, src, dst, relu)
+    })
 }

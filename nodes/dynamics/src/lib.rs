@@ -1,8 +1,10 @@
 //! dynamics: the report's learned single-step SE(2) push dynamics (Sec. III-C). It owns the
 //! transitions read from bags ([`data`]), the absolute and residual models and their files
 //! ([`model`]), the training settings ([`config`]), training with candle ([`train`]), fast
-//! batched prediction ([`predictor`]), the losses and open-loop errors ([`eval`]), the loss-curve
+//! batched prediction ([`predictor`]; its fused kernels `avx512` and `avx2` over `tiles`), the losses and open-loop errors ([`eval`]), the loss-curve
 //! PNG ([`figure`]), the dynamics node's logic ([`node`]) and the node on DDS ([`server`]).
+#[cfg(target_arch = "x86_64")]
+pub mod avx2;
 #[cfg(target_arch = "x86_64")]
 pub mod avx512;
 pub mod config;
@@ -13,6 +15,8 @@ pub mod model;
 pub mod node;
 pub mod predictor;
 pub mod server;
+#[cfg(target_arch = "x86_64")]
+pub mod tiles;
 pub mod train;
 
 pub use config::TrainConfig;

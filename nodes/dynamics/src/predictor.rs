@@ -31,6 +31,50 @@ pub enum Kernel {
     Gemm,
     /// The fused AVX-512 tiles of [`crate::avx512`] (CPUs with AVX-512F).
     Avx512,
+    /// The fused AVX2 + FMA tiles of [`crate::avx2`] (CPUs with both).
+    Avx2,
+}
+
+impl Kernel {
+    /// Whether this CPU runs it.
+    pub fn supported(self) -> bool {
+        match self {
+            Kernel::Gemm => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => crate::avx512::supported(),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => crate::avx2::supported(),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+}
+
+/// This machine's single-precision FMA peak on all of rayon's threads (GFLOP/s): independent
+/// AVX2 FMA chains from registers, the median of 5 runs of `iters` rounds a thread; `None` on a
+/// CPU without AVX2 and FMA. What [`Predictor::flops_per_row`] rows should take at best.
+pub fn fma_peak_gflops(iters: usize) -> Option<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2::supported() {
+        let threads = rayon::current_num_threads();
+        let mut runs: Vec<f64> = (0..5)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                let s: f32 = (0..threads)
+                    .into_par_iter()
+                    // SAFETY: `avx2::supported` said the CPU has AVX2 and FMA.
+                    .map(|_| unsafe { crate::avx2::fma_rounds(iters) })
+                    .sum();
+                std::hint::black_box(s);
+                let flops = (threads * iters * crate::avx2::FMA_ROUND_FLOPS) as f64;
+                flops / t.elapsed().as_secs_f64() / 1e9
+            })
+            .collect();
+        runs.sort_by(f64::total_cmp);
+        return Some(runs[2]);
+    }
+    let _ = iters;
+    None
 }
 
 /// A loaded model, ready to predict batches.
@@ -123,25 +167,24 @@ impl Predictor {
         }
     }
 
-    /// AVX-512 where the CPU has it, else gemm.
+    /// AVX-512 where the CPU has it, else AVX2 + FMA, else gemm.
     pub fn best_kernel() -> Kernel {
-        #[cfg(target_arch = "x86_64")]
-        if crate::avx512::supported() {
-            return Kernel::Avx512;
-        }
-        Kernel::Gemm
+        [Kernel::Avx512, Kernel::Avx2]
+            .into_iter()
+            .find(|k| k.supported())
+            .unwrap_or(Kernel::Gemm)
     }
 
     pub fn kernel(&self) -> Kernel {
         self.kernel
     }
 
-    /// Runs on `kernel` from now on; AVX-512 only where the CPU has it (returns the kernel used).
+    /// Runs on `kernel` from now on, where the CPU has it, else on gemm (returns the kernel used).
     pub fn set_kernel(&mut self, kernel: Kernel) -> Kernel {
-        self.kernel = if kernel == Kernel::Avx512 && Self::best_kernel() != Kernel::Avx512 {
-            Kernel::Gemm
-        } else {
+        self.kernel = if kernel.supported() {
             kernel
+        } else {
+            Kernel::Gemm
         };
         self.kernel
     }
@@ -164,6 +207,11 @@ impl Predictor {
         self.kind.input_dim()
     }
 
+    /// Multiply-adds counted twice, over every layer, for one row.
+    pub fn flops_per_row(&self) -> usize {
+        self.layers.iter().map(|l| 2 * l.din * l.dout).sum()
+    }
+
     /// Network outputs for `n` rows of features (`inputs` n x input_dim) into `out` (n x 3).
     pub fn forward(&self, inputs: &[f32], n: usize, out: &mut [f32]) {
         let din = self.input_dim();
@@ -177,11 +225,11 @@ impl Predictor {
         let run = |(rows_in, rows_out): (&[f32], &mut [f32])| {
             let m = rows_in.len() / din;
             #[cfg(target_arch = "x86_64")]
-            if kernel == Kernel::Avx512 {
-                let layers: Vec<crate::avx512::Layer> = self
+            if kernel != Kernel::Gemm {
+                let layers: Vec<crate::tiles::Layer> = self
                     .layers
                     .iter()
-                    .map(|l| crate::avx512::Layer {
+                    .map(|l| crate::tiles::Layer {
                         w: &l.w,
                         b: &l.b,
                         din: l.din,
@@ -190,9 +238,16 @@ impl Predictor {
                     .collect();
                 SCRATCH.with(|scratch| {
                     let (cur, nxt) = &mut *scratch.borrow_mut();
-                    // SAFETY: the kernel is AVX-512 only where `avx512::supported` said so.
+                    let out = &mut rows_out[..m * 3];
+                    // SAFETY: `set_kernel` and `best_kernel` choose a fused kernel only where its
+                    // `supported` said the CPU has it.
                     unsafe {
-                        crate::avx512::forward(&layers, rows_in, &mut rows_out[..m * 3], cur, nxt)
+                        match kernel {
+                            Kernel::Avx512 => {
+                                crate::avx512::forward(&layers, rows_in, out, cur, nxt)
+                            }
+                            _ => crate::avx2::forward(&layers, rows_in, out, cur, nxt),
+                        }
                     };
                 });
                 return;

@@ -275,10 +275,11 @@ fn training_reads_bags_and_refuses_ones_without_pushes() {
     let _ = wrap_angle(0.0);
 }
 
-/// The AVX-512 kernel (where the CPU has it) gives what the gemm one gives, on batches that are
-/// and are not a multiple of its tile.
+/// The fused kernels, AVX-512 and AVX2 + FMA (each where the CPU has it; elsewhere it runs on
+/// gemm and says so), give what the gemm one gives, on batches that are and are not a multiple of
+/// their tiles (32 and 16 rows).
 #[test]
-fn the_avx512_and_gemm_kernels_agree() {
+fn the_fused_kernels_and_gemm_agree() {
     use dynamics::predictor::Kernel;
     let ts = transitions(1000, 5);
     let t = train::train(
@@ -298,19 +299,26 @@ fn the_avx512_and_gemm_kernels_agree() {
         hidden: short().hidden,
     };
     let mut p = Predictor::new(&t.weights, &sidecar(&arch, &t, 0.04));
-    for n in [1usize, 31, 32, 33, 257, 1000] {
+    for n in [1usize, 15, 16, 17, 31, 32, 33, 257, 1000] {
         let (x, _) = train::raw(ModelKind::Absolute, &ts[..n]);
         let mut a = vec![0.0f32; n * 3];
         let mut b = vec![0.0f32; n * 3];
         p.set_kernel(Kernel::Gemm);
         p.forward(&x, n, &mut a);
-        let used = p.set_kernel(Kernel::Avx512);
-        p.forward(&x, n, &mut b);
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(u, v)| (u - v).abs())
-            .fold(0.0f32, f32::max);
-        assert!(worst < 1e-5, "{n} rows on {used:?}: {worst} apart");
+        for fused in [Kernel::Avx512, Kernel::Avx2] {
+            let used = p.set_kernel(fused);
+            assert_eq!(
+                used == fused,
+                fused.supported(),
+                "{fused:?} ran as {used:?}"
+            );
+            p.forward(&x, n, &mut b);
+            let worst = a
+                .iter()
+                .zip(&b)
+                .map(|(u, v)| (u - v).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-5, "{n} rows on {used:?}: {worst} apart");
+        }
     }
 }

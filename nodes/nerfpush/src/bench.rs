@@ -120,10 +120,21 @@ pub fn run(command: BenchCommand) -> Result<()> {
                 println!("{}", serde_json::to_string(&b)?);
             } else {
                 println!(
-                    "{} model, hidden {:?}: 10,000 predictions in process {:.3} ms (p10 {:.3}, p90 {:.3}); /dynamics/predict round trip for 1,000: {:.3} ms (p10 {:.3}, p90 {:.3}); medians of {runs}",
-                    b.kind, b.hidden, b.predict_10000_ms, b.predict_10000_ms_p10, b.predict_10000_ms_p90,
+                    "{} model, hidden {:?}, {} kernel: 10,000 predictions in process {:.3} ms (p10 {:.3}, p90 {:.3}); /dynamics/predict round trip for 1,000: {:.3} ms (p10 {:.3}, p90 {:.3}); medians of {runs}",
+                    b.kind, b.hidden, b.kernel, b.predict_10000_ms, b.predict_10000_ms_p10, b.predict_10000_ms_p90,
                     b.service_1000_ms, b.service_1000_ms_p10, b.service_1000_ms_p90
                 );
+                if let (Some(peak), Some(at), Some(ratio)) = (
+                    b.fma_peak_gflops,
+                    b.predict_10000_ms_at_peak,
+                    b.ratio_to_peak,
+                ) {
+                    println!(
+                        "their {:.0} MFLOP take {at:.3} ms at this machine's measured FMA peak ({peak:.1} GFLOP/s on {} threads): {ratio:.2}x that",
+                        b.predict_10000_mflop,
+                        rayon::current_num_threads()
+                    );
+                }
             }
             Ok(())
         }

@@ -88,6 +88,14 @@ pub struct DynamicsBench {
     pub service_1000_ms_p10: f64,
     pub service_1000_ms_p90: f64,
     pub runs: usize,
+    /// The kernel the predictor ran on (`Avx512`, `Avx2`, `Gemm`).
+    pub kernel: String,
+    /// The 10,000 predictions' flops, the machine's measured FMA peak on the same threads, the
+    /// time the flops take at that peak, and the measured median over it.
+    pub predict_10000_mflop: f64,
+    pub fma_peak_gflops: Option<f64>,
+    pub predict_10000_ms_at_peak: Option<f64>,
+    pub ratio_to_peak: Option<f64>,
 }
 
 pub fn dynamics(model: &Path, runs: usize) -> Result<DynamicsBench> {
@@ -120,7 +128,16 @@ pub fn dynamics(model: &Path, runs: usize) -> Result<DynamicsBench> {
     drop(procs);
     let (l50, l10, l90) = percentiles(local);
     let (r50, r10, r90) = percentiles(remote);
+    let mflop = (p.flops_per_row() * states.len()) as f64 / 1e6;
+    let peak = dynamics::predictor::fma_peak_gflops(20_000_000);
+    // MFLOP over GFLOP/s is milliseconds.
+    let at_peak = peak.map(|g| mflop / g);
     Ok(DynamicsBench {
+        kernel: format!("{:?}", p.kernel()),
+        predict_10000_mflop: mflop,
+        fma_peak_gflops: peak,
+        predict_10000_ms_at_peak: at_peak,
+        ratio_to_peak: at_peak.map(|t| l50 / t),
         model: model.to_path_buf(),
         kind: side.architecture.kind.to_string(),
         hidden: side.architecture.hidden.clone(),

@@ -2,6 +2,7 @@
 //! throughput). Each starts its peer as a second process, as the graph's nodes are.
 use anyhow::{anyhow, Result};
 use clap::Subcommand;
+use dynamics::predictor::Kernel;
 use orchestra::bench_dds;
 use orchestra::procs::sibling_binary;
 use std::process::Command;
@@ -46,6 +47,10 @@ pub enum BenchCommand {
         model: std::path::PathBuf,
         #[arg(long, default_value_t = 200)]
         runs: usize,
+        /// The predictor's kernel: gemm, avx2 or avx512 (where the CPU has it, else gemm; the
+        /// best the CPU has by default).
+        #[arg(long, value_parser = parse_kernel)]
+        kernel: Option<Kernel>,
         #[arg(long)]
         json: bool,
     },
@@ -59,6 +64,9 @@ pub enum BenchCommand {
         horizon: usize,
         #[arg(long, default_value_t = 100)]
         runs: usize,
+        /// The in-process predictor's kernel, as for `bench dynamics`.
+        #[arg(long, value_parser = parse_kernel)]
+        kernel: Option<Kernel>,
         #[arg(long)]
         json: bool,
     },
@@ -114,8 +122,13 @@ pub fn run(command: BenchCommand) -> Result<()> {
             seed,
             json,
         } => soak(pushes, max_gap, reset_probability, seed, json),
-        BenchCommand::Dynamics { model, runs, json } => {
-            let b = orchestra::bench_models::dynamics(&model, runs)?;
+        BenchCommand::Dynamics {
+            model,
+            runs,
+            kernel,
+            json,
+        } => {
+            let b = orchestra::bench_models::dynamics(&model, runs, kernel)?;
             if json {
                 println!("{}", serde_json::to_string(&b)?);
             } else {
@@ -143,20 +156,30 @@ pub fn run(command: BenchCommand) -> Result<()> {
             samples,
             horizon,
             runs,
+            kernel,
             json,
         } => {
-            let b = orchestra::bench_models::mppi(&model, samples, horizon, runs)?;
+            let b = orchestra::bench_models::mppi(&model, samples, horizon, runs, kernel)?;
             if json {
                 println!("{}", serde_json::to_string(&b)?);
             } else {
                 println!(
-                    "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}: in process {:.3} ms (p10 {:.3}, p90 {:.3}); through /dynamics/predict {:.3} ms (p10 {:.3}, p90 {:.3})",
-                    b.kind, b.hidden, b.step_ms, b.step_ms_p10, b.step_ms_p90,
+                    "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}, {} kernel: in process {:.3} ms (p10 {:.3}, p90 {:.3}); through /dynamics/predict {:.3} ms (p10 {:.3}, p90 {:.3})",
+                    b.kind, b.hidden, b.kernel, b.step_ms, b.step_ms_p10, b.step_ms_p90,
                     b.graph_step_ms, b.graph_step_ms_p10, b.graph_step_ms_p90
                 );
             }
             Ok(())
         }
+    }
+}
+
+fn parse_kernel(s: &str) -> Result<Kernel, String> {
+    match s {
+        "gemm" => Ok(Kernel::Gemm),
+        "avx2" => Ok(Kernel::Avx2),
+        "avx512" => Ok(Kernel::Avx512),
+        _ => Err(format!("{s:?}: one of gemm, avx2, avx512")),
     }
 }
 

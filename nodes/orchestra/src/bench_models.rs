@@ -3,6 +3,7 @@
 //! loopback, as the graph runs it).
 use crate::procs::Procs;
 use anyhow::{anyhow, bail, Result};
+use dynamics::predictor::Kernel;
 use graph::service::PREDICT_BATCH;
 use graph::{GraphNode, NodeConfig};
 use mppi::remote::RemoteModel;
@@ -98,8 +99,12 @@ pub struct DynamicsBench {
     pub ratio_to_peak: Option<f64>,
 }
 
-pub fn dynamics(model: &Path, runs: usize) -> Result<DynamicsBench> {
+/// `kernel`: the predictor's kernel (where the CPU has it, else gemm); `None`: the best one.
+pub fn dynamics(model: &Path, runs: usize, kernel: Option<Kernel>) -> Result<DynamicsBench> {
     let (mut p, side) = dynamics::Predictor::load(model)?;
+    if let Some(k) = kernel {
+        p.set_kernel(k);
+    }
     let (states, actions) = random_batch(10_000, 2);
     let mut next = vec![Pose2::IDENTITY; states.len()];
     p.predict_into(&states, &actions, &mut next);
@@ -159,6 +164,8 @@ pub struct MppiBench {
     pub hidden: Vec<usize>,
     pub samples: usize,
     pub horizon: usize,
+    /// The in-process predictor's kernel.
+    pub kernel: String,
     pub step_ms: f64,
     pub step_ms_p10: f64,
     pub step_ms_p90: f64,
@@ -168,8 +175,19 @@ pub struct MppiBench {
     pub graph_step_ms_p90: f64,
 }
 
-pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize) -> Result<MppiBench> {
+/// `kernel` as for [`dynamics`] (the in-process rollouts').
+pub fn mppi(
+    model: &Path,
+    samples: usize,
+    horizon: usize,
+    runs: usize,
+    kernel: Option<Kernel>,
+) -> Result<MppiBench> {
     let (mut p, side) = dynamics::Predictor::load(model)?;
+    if let Some(k) = kernel {
+        p.set_kernel(k);
+    }
+    let kernel_used = format!("{:?}", p.kernel());
     let cfg = MppiConfig {
         samples,
         horizon_steps: horizon,
@@ -208,6 +226,7 @@ pub fn mppi(model: &Path, samples: usize, horizon: usize, runs: usize) -> Result
         hidden: side.architecture.hidden.clone(),
         samples,
         horizon,
+        kernel: kernel_used,
         step_ms: l50,
         step_ms_p10: l10,
         step_ms_p90: l90,

@@ -17,43 +17,61 @@ pub fn supported() -> bool {
 }
 
 /// `dst[o][r] = relu?(b[o] + sum_i w[o][i] src[i][r])` for one tile of [`TILE`] rows,
-/// feature-major (`src[i * TILE + r]`).
+/// feature-major (`src[i * TILE + r]`): [`OUTS`] outputs a pass, the last pass the rest.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA ([`supported`]), and `src` must hold `din * TILE` values, `dst`
 /// `dout * TILE`, `w` `dout * din` and `b` `dout` (`tiles::forward` checks them once a call).
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn layer_tile(l: &Layer, src: &[f32], dst: &mut [f32], relu: bool) {
-    let (din, dout) = (l.din, l.dout);
-    let zero = _mm256_setzero_ps();
     let mut o = 0;
-    while o < dout {
-        let k = (dout - o).min(OUTS);
-        let mut acc = [[zero; 2]; OUTS];
-        for (j, a) in acc.iter_mut().enumerate().take(k) {
-            let b = _mm256_set1_ps(*l.b.get_unchecked(o + j));
-            *a = [b, b];
+    while o + OUTS <= l.dout {
+        outputs::<OUTS>(l, src, dst, relu, o);
+        o += OUTS;
+    }
+    // K a constant in each call, so that the accumulators stay in registers.
+    match l.dout - o {
+        1 => outputs::<1>(l, src, dst, relu, o),
+        2 => outputs::<2>(l, src, dst, relu, o),
+        3 => outputs::<3>(l, src, dst, relu, o),
+        4 => outputs::<4>(l, src, dst, relu, o),
+        5 => outputs::<5>(l, src, dst, relu, o),
+        _ => {}
+    }
+}
+
+/// Outputs `o..o + K` of one tile, in 2K accumulators.
+///
+/// # Safety
+/// As for [`layer_tile`], and `o + K <= dout`.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn outputs<const K: usize>(l: &Layer, src: &[f32], dst: &mut [f32], relu: bool, o: usize) {
+    let din = l.din;
+    let zero = _mm256_setzero_ps();
+    let mut acc = [[zero; 2]; K];
+    for (j, a) in acc.iter_mut().enumerate() {
+        let b = _mm256_set1_ps(*l.b.get_unchecked(o + j));
+        *a = [b, b];
+    }
+    let wrow = l.w.as_ptr().add(o * din);
+    for i in 0..din {
+        let x0 = _mm256_loadu_ps(src.as_ptr().add(i * TILE));
+        let x1 = _mm256_loadu_ps(src.as_ptr().add(i * TILE + 8));
+        for (j, a) in acc.iter_mut().enumerate() {
+            let w = _mm256_broadcast_ss(&*wrow.add(j * din + i));
+            a[0] = _mm256_fmadd_ps(w, x0, a[0]);
+            a[1] = _mm256_fmadd_ps(w, x1, a[1]);
         }
-        let wrow = l.w.as_ptr().add(o * din);
-        for i in 0..din {
-            let x0 = _mm256_loadu_ps(src.as_ptr().add(i * TILE));
-            let x1 = _mm256_loadu_ps(src.as_ptr().add(i * TILE + 8));
-            for (j, a) in acc.iter_mut().enumerate().take(k) {
-                let w = _mm256_broadcast_ss(&*wrow.add(j * din + i));
-                a[0] = _mm256_fmadd_ps(w, x0, a[0]);
-                a[1] = _mm256_fmadd_ps(w, x1, a[1]);
-            }
+    }
+    for (j, a) in acc.iter().enumerate() {
+        let (mut y0, mut y1) = (a[0], a[1]);
+        if relu {
+            y0 = _mm256_max_ps(y0, zero);
+            y1 = _mm256_max_ps(y1, zero);
         }
-        for (j, a) in acc.iter().enumerate().take(k) {
-            let (mut y0, mut y1) = (a[0], a[1]);
-            if relu {
-                y0 = _mm256_max_ps(y0, zero);
-                y1 = _mm256_max_ps(y1, zero);
-            }
-            _mm256_storeu_ps(dst.as_mut_ptr().add((o + j) * TILE), y0);
-            _mm256_storeu_ps(dst.as_mut_ptr().add((o + j) * TILE + 8), y1);
-        }
-        o += k;
+        _mm256_storeu_ps(dst.as_mut_ptr().add((o + j) * TILE), y0);
+        _mm256_storeu_ps(dst.as_mut_ptr().add((o + j) * TILE + 8), y1);
     }
 }
 

@@ -208,6 +208,35 @@ def test_the_surface_slice_is_set_from_rclpy_and_the_contour_republished(graph):
         ros.close()
 
 
+def test_action_sampler_checks_are_set_and_refused_from_rclpy(graph):
+    # action_sampler's checks as parameters: the squeeze check and the stale request's tolerances
+    # are settable (out of range refused with the reason), its seed read-only.
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    ros = Ros(DOMAIN)
+
+    def set_(name, value):
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+        return ros.call(SetParameters, '/action_sampler/set_parameters', req).results[0]
+    double = lambda x: ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x)  # noqa: E731
+    boolean = lambda b: ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=b)  # noqa: E731
+    try:
+        got = ros.call(GetParameters, '/action_sampler/get_parameters', GetParameters.Request(names=['squeeze_check', 'stale_position_m', 'stale_angle_rad'])).values
+        assert (got[0].bool_value, got[1].double_value, got[2].double_value) == (True, 0.02, 0.1)
+        bad = set_('stale_position_m', double(0.0))
+        assert not bad.successful and 'stale_position_m 0 is not in (0, 1]' in bad.reason, bad
+        assert set_('stale_angle_rad', double(0.2)).successful
+        assert set_('squeeze_check', boolean(False)).successful
+        got = ros.call(GetParameters, '/action_sampler/get_parameters', GetParameters.Request(names=['squeeze_check', 'stale_angle_rad'])).values
+        assert (got[0].bool_value, got[1].double_value) == (False, 0.2)
+        ro = set_('seed', ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=3))
+        assert not ro.successful and 'read-only' in ro.reason, ro
+    finally:
+        assert set_('squeeze_check', boolean(True)).successful
+        assert set_('stale_angle_rad', double(0.1)).successful
+        ros.close()
+
+
 def test_dynamics_predict_from_rclpy(graph):
     r = example('predict.py', 0.5, 0.0, 0.3, math.pi, 0.0, 1.0, '--batch', 1000, '--json')
     assert r.returncode == 0, r.stdout + r.stderr

@@ -135,6 +135,22 @@ impl Sampler {
         self.cfg.explore = on;
     }
 
+    /// Turns the finger's descent check against the NeRF on (with `max_approach_m`) or off, for
+    /// the next request.
+    pub fn set_squeeze_check(&mut self, on: bool, max_approach_m: f64) {
+        self.cfg.plan.check = on.then(|| crate::descent::DescentCheck {
+            max_approach_m,
+            ..crate::descent::DescentCheck::default()
+        });
+    }
+
+    /// How far a request's planned-from pose may be from the object's last known pose before
+    /// it is refused as stale (m, rad), for the next request.
+    pub fn set_stale(&mut self, position_m: f64, angle_rad: f64) {
+        self.cfg.stale_position_m = position_m;
+        self.cfg.stale_angle_rad = angle_rad;
+    }
+
     fn refuse(&mut self, cmd: PushCommand, pose: &Pose2, reason: String, stamp: Time) -> Output {
         self.refused.push_back(cmd.push_id);
         while self.refused.len() > 64 {
@@ -417,6 +433,18 @@ mod tests {
         );
         // The echo of a refusal is no result.
         assert!(s.on_result(&r, Time::default()).is_empty());
+        // With the tolerance set wider (the stale_position_m parameter), the same request is
+        // grounded from the pose it was planned from.
+        s.set_stale(0.2, 0.1);
+        let out = s.on_request(
+            &request(
+                11,
+                PushAction::new(0.0, 0.0, 0.5),
+                Pose2::new(0.6, 0.0, 0.0),
+            ),
+            Time::default(),
+        );
+        assert!(matches!(out, Output::Command(_)), "{out:?}");
         let mut empty = Sampler::new(SamplerConfig::default());
         let Output::Refusal(r) = empty.on_request(
             &request(

@@ -1,4 +1,5 @@
-//! The action_sampler node on DDS: its parameters (`explore` settable, the others read-only),
+//! The action_sampler node on DDS: its parameters (`explore`, `squeeze_check` and the stale
+//! request's tolerances settable, the others read-only),
 //! the surface fetched from surface_server, `/push/request`s grounded into `/push/command`s or
 //! refused on `/push/result`, and in explore mode its own random pushes, resets through
 //! panda_sim's parameters between trajectories.
@@ -15,6 +16,15 @@ use planar::Pose2;
 use ros2_client::ParameterValue;
 use std::time::{Duration, Instant};
 
+/// A number in (0, `max`], or why not.
+fn positive(name: &str, v: &ParameterValue, max: f64) -> Result<f64, String> {
+    match v {
+        ParameterValue::Double(x) if x.is_finite() && *x > 0.0 && *x <= max => Ok(*x),
+        ParameterValue::Double(x) => Err(format!("{name} {x} is not in (0, {max}]")),
+        other => Err(format!("{name} takes a number, not {other:?}")),
+    }
+}
+
 /// A read-only parameter that takes any value of its declared type.
 fn any_value(_: &ParameterValue) -> Result<(), String> {
     Ok(())
@@ -29,6 +39,7 @@ pub fn run(args: Args) -> Result<()> {
         ));
     }
     let stop = graph::process::stop_flag()?;
+    let defaults = crate::SamplerConfig::default();
     let parameters = Parameters::new()
         .settable(
             "explore",
@@ -48,10 +59,23 @@ pub fn run(args: Args) -> Result<()> {
                 _ => Ok(()),
             },
         )
-        .read_only(
+        .settable(
             "squeeze_check",
             ParameterValue::Boolean(args.squeeze_check),
-            any_value,
+            |v: &ParameterValue| match v {
+                ParameterValue::Boolean(b) => Ok(*b),
+                _ => Err("squeeze_check takes a boolean".to_string()),
+            },
+        )
+        .settable(
+            "stale_position_m",
+            ParameterValue::Double(defaults.stale_position_m),
+            |v: &ParameterValue| positive("stale_position_m", v, 1.0),
+        )
+        .settable(
+            "stale_angle_rad",
+            ParameterValue::Double(defaults.stale_angle_rad),
+            |v: &ParameterValue| positive("stale_angle_rad", v, std::f64::consts::PI),
         )
         .read_only("seed", ParameterValue::Integer(args.seed as i64), any_value)
         .read_only(
@@ -61,8 +85,15 @@ pub fn run(args: Args) -> Result<()> {
         );
     let (mut node, changes) =
         GraphNode::with_parameters("action_sampler", &NodeConfig::default(), parameters)?;
-    // A command-line explore is the starting value, read below, not a change to make.
+    // The command line's values are the starting values, read below, not changes to make.
     changes.take::<bool>("explore");
+    changes.take::<bool>("squeeze_check");
+    changes.take::<f64>("stale_position_m");
+    changes.take::<f64>("stale_angle_rad");
+    let stale: (f64, f64) = (
+        node.parameter("stale_position_m")?,
+        node.parameter("stale_angle_rad")?,
+    );
     // The node runs with its parameters: a --ros-args -p or params file wins over the flags.
     let (seed, length) = (
         node.parameter::<i64>("seed")?,
@@ -91,6 +122,7 @@ pub fn run(args: Args) -> Result<()> {
     let params = ParameterClient::new(&mut node, &args.sim_node)?;
 
     let mut sampler = Sampler::new(args.sampler_config());
+    sampler.set_stale(stale.0, stale.1);
     let mut next_fetch = Instant::now();
     tracing::info!(
         "action_sampler ready: push height {} m, squeeze check {}, explore {}",
@@ -126,6 +158,23 @@ pub fn run(args: Args) -> Result<()> {
         if let Some(on) = changes.take::<bool>("explore") {
             tracing::info!("explore {}", if on { "on" } else { "off" });
             sampler.set_explore(on);
+        }
+        if let Some(on) = changes.take::<bool>("squeeze_check") {
+            tracing::info!("squeeze check {}", if on { "on" } else { "off" });
+            sampler.set_squeeze_check(on, args.max_approach);
+        }
+        let (pos, ang) = (
+            changes.take::<f64>("stale_position_m"),
+            changes.take::<f64>("stale_angle_rad"),
+        );
+        if pos.is_some() || ang.is_some() {
+            let c = sampler.config();
+            let (pos, ang) = (
+                pos.unwrap_or(c.stale_position_m),
+                ang.unwrap_or(c.stale_angle_rad),
+            );
+            tracing::info!("stale requests: beyond {pos} m or {ang} rad");
+            sampler.set_stale(pos, ang);
         }
         while let Some((p, _)) = poses.try_take() {
             sampler.set_pose(Pose2::from(&p));

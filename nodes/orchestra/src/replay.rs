@@ -11,8 +11,8 @@
 //!   (`/parameter_events`) is applied where the node applied it.
 //! - action_sampler: every `/push/request` is grounded again on the NeRF's slices (computed in
 //!   process from the model surface_server served, with the requests action_sampler sends it)
-//!   and the object's recorded poses; the `/push/command` (or the refusal on `/push/result`)
-//!   must be the recorded one.
+//!   and the object's recorded poses, its checks as `/parameter_events` set them; the
+//!   `/push/command` (or the refusal on `/push/result`) must be the recorded one.
 //! - dynamics: every `/dynamics/predict` call recorded (its service events, which rosbag2 records
 //!   as `/dynamics/predict/_service_event`) is answered again by the model and must give the
 //!   recorded next states.
@@ -390,6 +390,14 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
     if requests.is_empty() {
         bail!("{} has no /push/request", bag.display());
     }
+    // Its checks set while it ran (`ros2 param set /action_sampler ...`), applied where it did.
+    let checks: Vec<(i64, nerfpush_msgs::Parameter)> =
+        read::<ParameterEvent>(&r, "/parameter_events")?
+            .into_iter()
+            .filter(|(_, e)| e.node.rsplit('/').next() == Some("action_sampler"))
+            .flat_map(|(t, e)| e.changed_parameters.into_iter().map(move |p| (t, p)))
+            .collect();
+    let mut next_check = 0;
     let mut report = Report::new("action_sampler");
     let mut next_pose = 0;
     for (t, req) in &requests {
@@ -397,6 +405,17 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
         while next_pose < poses.len() && poses[next_pose].0 <= *t {
             sampler.set_pose(Pose2::from(&poses[next_pose].1));
             next_pose += 1;
+        }
+        while next_check < checks.len() && checks[next_check].0 <= *t {
+            let p = &checks[next_check].1;
+            let c = sampler.config().clone();
+            match p.name.as_str() {
+                "squeeze_check" => sampler.set_squeeze_check(p.value.bool_value, args.max_approach),
+                "stale_position_m" => sampler.set_stale(p.value.double_value, c.stale_angle_rad),
+                "stale_angle_rad" => sampler.set_stale(c.stale_position_m, p.value.double_value),
+                _ => {}
+            }
+            next_check += 1;
         }
         let what = format!("push {}", req.push_id);
         match (

@@ -160,7 +160,7 @@ pub fn parameters(mppi: &MppiConfig, episode: &EpisodeConfig) -> graph::Paramete
     p.read_only(
         "seed",
         ParameterValue::Integer(mppi.seed as i64),
-        |_: &ParameterValue| Ok(()),
+        check_seed,
     )
     .read_only(
         "r_g",
@@ -181,10 +181,13 @@ pub fn apply_overrides(
     use graph::ros_args::typed_value;
     for o in ros.overrides_for(fqn) {
         match o.name.as_str() {
-            "seed" => match typed_value(&o, &ParameterValue::Integer(0))? {
-                ParameterValue::Integer(i) if i >= 0 => mppi.seed = i as u64,
-                v => return Err(format!("seed {v:?} is not a seed")),
-            },
+            "seed" => {
+                let v = typed_value(&o, &ParameterValue::Integer(0))?;
+                check_seed(&v)?;
+                if let ParameterValue::Integer(i) = v {
+                    mppi.seed = i as u64;
+                }
+            }
             "r_g" => match typed_value(&o, &ParameterValue::Double(0.0))? {
                 ParameterValue::Double(r) => mppi.r_g = r,
                 v => return Err(format!("r_g {v:?} is not a length")),
@@ -197,6 +200,14 @@ pub fn apply_overrides(
         }
     }
     Ok(())
+}
+
+/// A seed is a non-negative integer (`-p seed:=-1` is refused, not wrapped).
+pub fn check_seed(v: &ParameterValue) -> Result<(), String> {
+    match v {
+        ParameterValue::Integer(i) if *i >= 0 => Ok(()),
+        other => Err(format!("seed {other:?} is not a non-negative integer")),
+    }
 }
 
 /// A `rcl_interfaces/msg/ParameterValue` as recorded in a bag's `/parameter_events`, as the
@@ -253,6 +264,8 @@ mod tests {
             ParameterValue::DoubleArray(vec![1.0, -1.0, 0.0])
         )
         .contains("noise_sigma[1]"));
+        assert!(check_seed(&ParameterValue::Integer(-1)).is_err());
+        assert!(check_seed(&ParameterValue::Integer(7)).is_ok());
         // Every settable parameter reads back what it was set to.
         for name in SETTABLE {
             let v = value_of(name, &m, &e).unwrap();

@@ -1,6 +1,5 @@
 """What a user reads: a launch, a goal sent from rclpy and Ctrl-C print no WARN or ERROR line when
 nothing is wrong (at the default log level, every node's output through `nerfpush launch`)."""
-import json
 import signal
 import subprocess
 import sys
@@ -18,10 +17,10 @@ def test_a_launch_a_goal_and_ctrl_c_print_no_warn_or_error(module_domain, tmp_pa
                         '--bag-dir', tmp_path / 'bags', env={'RUST_LOG': 'info'})
         up = wait_for(lambda: 'the graph is up' in stderr_of(p) or p.poll() is not None, 300, step=0.5)
         assert up and p.poll() is None, stderr_of(p)[-4000:]
-        r = subprocess.run([sys.executable, str(ROOT / 'examples' / 'rclpy' / 'push_to_goal.py'), '0.56', '0.04', '0.3', '--max-pushes', '2', '--json'],
+        # The goal as RViz sends it (/goal_pose), the episode followed on /mppi/status.
+        r = subprocess.run([sys.executable, str(ROOT / 'examples' / 'rclpy' / 'goal_pose.py'), '0.56', '0.04', '0.3', '--timeout', '240'],
                            env=ros_env(module_domain), capture_output=True, text=True, timeout=300)
-        results = [json.loads(line)['result'] for line in r.stdout.splitlines() if line.startswith('{') and 'result' in line]
-        assert results and results[0]['pushes_used'] >= 1, r.stdout + r.stderr
+        assert r.returncode in (0, 1) and 'running' in r.stdout and 'push  1/' in r.stdout, r.stdout + r.stderr
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=120)
         assert p.returncode == 0, stderr_of(p)[-3000:]

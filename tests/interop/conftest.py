@@ -240,6 +240,14 @@ class Ros:
         assert self.spin_until(future.done, timeout), f'{name} did not answer'
         return future.result()
 
+    def set_parameter(self, node, name, value, timeout=20):
+        """What `ros2 param set NODE NAME VALUE` does: `value` an rcl_interfaces ParameterValue;
+        returns the SetParametersResult (successful, reason)."""
+        from rcl_interfaces.msg import Parameter
+        from rcl_interfaces.srv import SetParameters
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+        return self.call(SetParameters, f'{node}/set_parameters', req, timeout).results[0]
+
     def close(self):
         self.executor.shutdown()
         self.node.destroy_node()

@@ -150,14 +150,12 @@ def test_mppi_tuning_is_listed_set_refused_and_applied_from_rclpy(graph):
     # tuning is there with the values the node started with (the fixture's config file: K = 300,
     # 4 pushes), an out-of-range value is refused with the reason, and an accepted one is the
     # next episode's.
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, ListParameters
     ros = Ros(DOMAIN)
 
     def set_int(name, v):
-        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
-        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
-        return ros.call(SetParameters, '/mppi/set_parameters', req).results[0]
+        return ros.set_parameter('/mppi', name, ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v))
     try:
         listed = set(ros.call(ListParameters, '/mppi/list_parameters', ListParameters.Request()).result.names)
         tuning = {'samples', 'horizon_steps', 'temperature', 'noise_sigma', 'terminal_weight', 'iterations', 'reach_penalty',
@@ -184,15 +182,13 @@ def test_the_surface_slice_is_set_from_rclpy_and_the_contour_republished(graph):
     # `ros2 param set /surface_server points 32` through /surface_server/set_parameters: the
     # latched /surface/contour comes again with 32 points; a resolution out of range is refused.
     from geometry_msgs.msg import PolygonStamped
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import ListParameters, SetParameters
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import ListParameters
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     ros = Ros(DOMAIN)
 
     def set_int(name, v):
-        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
-        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
-        return ros.call(SetParameters, '/surface_server/set_parameters', req).results[0]
+        return ros.set_parameter('/surface_server', name, ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v))
     try:
         listed = set(ros.call(ListParameters, '/surface_server/list_parameters', ListParameters.Request()).result.names)
         assert {'z_m', 'tau', 'resolution', 'points'} <= listed, listed
@@ -211,13 +207,12 @@ def test_the_surface_slice_is_set_from_rclpy_and_the_contour_republished(graph):
 def test_action_sampler_checks_are_set_and_refused_from_rclpy(graph):
     # action_sampler's checks as parameters: the squeeze check and the stale request's tolerances
     # are settable (out of range refused with the reason), its seed read-only.
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import GetParameters, SetParameters
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters
     ros = Ros(DOMAIN)
 
     def set_(name, value):
-        req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
-        return ros.call(SetParameters, '/action_sampler/set_parameters', req).results[0]
+        return ros.set_parameter('/action_sampler', name, value)
     double = lambda x: ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x)  # noqa: E731
     boolean = lambda b: ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=b)  # noqa: E731
     try:

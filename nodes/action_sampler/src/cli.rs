@@ -51,10 +51,7 @@ pub struct Args {
 impl Args {
     /// The sampler's settings for these arguments.
     pub fn sampler_config(&self) -> SamplerConfig {
-        let check = self.squeeze_check.then(|| DescentCheck {
-            max_approach_m: self.max_approach,
-            ..DescentCheck::default()
-        });
+        let check = DescentCheck::when(self.squeeze_check, self.max_approach);
         SamplerConfig {
             plan: PlanParams {
                 push_z_m: self.push_z,

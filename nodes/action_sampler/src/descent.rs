@@ -75,6 +75,15 @@ impl Default for DescentCheck {
 }
 
 impl DescentCheck {
+    /// The default check with the approach grown up to `max_approach_m`, when `on`; no check
+    /// otherwise (the `squeeze_check` setting).
+    pub fn when(on: bool, max_approach_m: f64) -> Option<DescentCheck> {
+        on.then(|| DescentCheck {
+            max_approach_m,
+            ..DescentCheck::default()
+        })
+    }
+
     /// The height of the first slice a pusher with its tip at `tip` (object frame), pushing
     /// along `direction`, would land on, if any.
     pub fn lands_on(&self, overhang: &Overhang, tip: [f64; 2], direction: f64) -> Option<f64> {

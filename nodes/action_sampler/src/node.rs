@@ -138,10 +138,7 @@ impl Sampler {
     /// Turns the finger's descent check against the NeRF on (with `max_approach_m`) or off, for
     /// the next request.
     pub fn set_squeeze_check(&mut self, on: bool, max_approach_m: f64) {
-        self.cfg.plan.check = on.then(|| crate::descent::DescentCheck {
-            max_approach_m,
-            ..crate::descent::DescentCheck::default()
-        });
+        self.cfg.plan.check = crate::descent::DescentCheck::when(on, max_approach_m);
     }
 
     /// How far a request's planned-from pose may be from the object's last known pose before

@@ -1,8 +1,7 @@
 //! The node's command line and how it turns into the sampler's settings and surface, shared by
 //! the node and `nerfpush replay-check`.
 use crate::descent::{slice_heights, DescentCheck, Overhang, Slice};
-use crate::{PlanParams, SamplerConfig};
-use anyhow::{anyhow, Result};
+use crate::{Error, PlanParams, Result, SamplerConfig};
 use clap::Parser;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse};
 use planar::Contour;
@@ -85,11 +84,10 @@ pub fn fetch_surface(
     };
     let at_push = call(args.push_z)?;
     if !at_push.success {
-        return Err(anyhow!(
-            "surface_server has no contour at push height z = {} m: {}",
-            args.push_z,
-            at_push.message
-        ));
+        return Err(Error::NoContour {
+            z_m: args.push_z,
+            message: at_push.message,
+        });
     }
     let contour = contour_of(&at_push)?;
     let mut slices = Vec::new();
@@ -128,5 +126,5 @@ pub fn fetch_surface(
 
 pub fn contour_of(r: &GetSurfaceResponse) -> Result<Contour> {
     // The largest loop: what actions are grounded on.
-    Contour::try_from(&r.contour.polygon).map_err(|e| anyhow!("surface_server's contour: {e}"))
+    Contour::try_from(&r.contour.polygon).map_err(|cause| Error::Contour { cause })
 }

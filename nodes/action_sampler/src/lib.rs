@@ -6,11 +6,13 @@
 //! surface_server: no mesh is read here.
 pub mod cli;
 pub mod descent;
+mod error;
 pub mod explore;
 pub mod node;
 pub mod plan;
 pub mod server;
 
 pub use descent::{DescentCheck, Overhang, Slice};
+pub use error::{Error, Result};
 pub use node::{Output, Sampler, SamplerConfig};
 pub use plan::{plan, PlanParams, PlannedPush};

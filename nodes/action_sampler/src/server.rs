@@ -4,8 +4,7 @@
 //! refused on `/push/result`, and in explore mode its own random pushes, resets through
 //! panda_sim's parameters between trajectories.
 use crate::cli::{fetch_surface, Args};
-use crate::{Output, Sampler};
-use anyhow::{anyhow, Result};
+use crate::{Error, Output, Result, Sampler};
 use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
 use graph::{GraphNode, Next, NodeConfig, Parameters, WaitSet};
@@ -33,10 +32,10 @@ fn any_value(_: &ParameterValue) -> Result<(), String> {
 /// Runs the node until `stop` (SIGINT/SIGTERM).
 pub fn run(args: Args) -> Result<()> {
     if !args.push_z.is_finite() || !(0.001..=0.5).contains(&args.push_z) {
-        return Err(anyhow!(
+        return Err(Error::Invalid(format!(
             "--push-z {} m is not a push height in [0.001, 0.5]",
             args.push_z
-        ));
+        )));
     }
     let stop = graph::process::stop_flag()?;
     let defaults = crate::SamplerConfig::default();
@@ -103,9 +102,10 @@ pub fn run(args: Args) -> Result<()> {
         explore: node.parameter("explore")?,
         push_z: node.parameter("push_z_m")?,
         squeeze_check: node.parameter("squeeze_check")?,
-        seed: u64::try_from(seed).map_err(|_| anyhow!("seed {seed} is negative"))?,
+        seed: u64::try_from(seed)
+            .map_err(|_| Error::Invalid(format!("seed {seed} is negative")))?,
         trajectory_length: u32::try_from(length)
-            .map_err(|_| anyhow!("trajectory_length {length} is not a count"))?,
+            .map_err(|_| Error::Invalid(format!("trajectory_length {length} is not a count")))?,
         ..args
     };
     let commands = node.publisher::<PushCommand>(PUSH_COMMAND)?;
@@ -135,7 +135,7 @@ pub fn run(args: Args) -> Result<()> {
         let mut outputs = std::collections::VecDeque::new();
         if !sampler.has_surface() && Instant::now() >= next_fetch {
             match fetch_surface(
-                |req| surface.call(&node, req, Duration::from_secs(10)),
+                |req| Ok(surface.call(&node, req, Duration::from_secs(10))?),
                 &args,
             ) {
                 Ok((contour, overhang)) => {
@@ -216,13 +216,13 @@ pub fn run(args: Args) -> Result<()> {
                     );
                     commands
                         .publish(c)
-                        .map_err(|e| anyhow!("publishing a command: {e:?}"))?;
+                        .map_err(|e| Error::Dds(format!("publishing a command: {e:?}")))?;
                 }
                 Output::Refusal(r) => {
                     tracing::info!("push {} refused: {}", r.push_id, r.reason);
                     results_out
                         .publish(r)
-                        .map_err(|e| anyhow!("publishing a refusal: {e:?}"))?;
+                        .map_err(|e| Error::Dds(format!("publishing a refusal: {e:?}")))?;
                 }
                 Output::Reset {
                     pose,

@@ -1,7 +1,7 @@
 //! An object mesh's mass properties and its most stable resting pose: the object frame of
 //! DESIGN.md (origin at the centre of mass, z up when resting).
 use crate::mesh::TriMesh;
-use anyhow::{anyhow, bail, Result};
+use crate::{Error, Result};
 use parry3d::glamx as glam;
 use parry3d::mass_properties::MassProperties;
 use parry3d::math::Vector;
@@ -36,11 +36,13 @@ pub fn object_frame(mesh: &TriMesh, mass: f64) -> Result<ObjectFrame> {
     let unit = MassProperties::from_trimesh(1.0, &mesh.vertices, &mesh.indices);
     let volume = unit.mass();
     if !(volume > 0.0) {
-        bail!("mesh volume is {volume}: not a closed, outward-facing mesh");
+        return Err(Error::Invalid(format!(
+            "mesh volume is {volume}: not a closed, outward-facing mesh"
+        )));
     }
     let com = unit.local_com;
     let (hull_v, hull_i) = parry3d::transformation::try_convex_hull(&mesh.vertices)
-        .map_err(|e| anyhow!("convex hull: {e:?}"))?;
+        .map_err(|e| Error::Invalid(format!("convex hull: {e:?}")))?;
     // Candidate resting normals: hull triangle normals, coplanar ones merged.
     let mut best: Option<(f32, Vector)> = None;
     for t in &hull_i {
@@ -68,7 +70,8 @@ pub fn object_frame(mesh: &TriMesh, mass: f64) -> Result<ObjectFrame> {
             best = Some((height, n));
         }
     }
-    let (com_height, down) = best.ok_or_else(|| anyhow!("no stable resting face found"))?;
+    let (com_height, down) =
+        best.ok_or_else(|| Error::Invalid("no stable resting face found".into()))?;
     // The rotation that turns the resting face's normal to -z (the smallest such rotation keeps
     // the mesh's own x/y axes where it can).
     let rot = glam::Quat::from_rotation_arc(down, -Vector::Z);

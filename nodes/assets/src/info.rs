@@ -1,6 +1,6 @@
 //! What every stage knows of an object besides its meshes: `<data>/objects/<name>/object.json`,
 //! written by `nerfpush assets`, and where the data directory is.
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// The data directory (assets, datasets, models): `$NERFPUSH_DATA`, else `./data`.
@@ -37,11 +37,17 @@ impl ObjectInfo {
     pub fn load(data: &Path, name: &str) -> Result<ObjectInfo> {
         let path = object_dir(data, name).join("object.json");
         if !path.exists() {
-            bail!("{} does not exist: unknown object {name:?} or assets not installed (run `nerfpush assets`)", path.display());
+            return Err(Error::UnknownObject {
+                name: name.into(),
+                path,
+            });
         }
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("in {}", path.display()))
+        let text = std::fs::read_to_string(&path).map_err(|cause| Error::Io {
+            what: "reading".into(),
+            path: path.clone(),
+            cause,
+        })?;
+        serde_json::from_str(&text).map_err(|cause| Error::Parse { path, cause })
     }
 
     pub fn urdf_path(&self, data: &Path) -> PathBuf {

@@ -3,11 +3,13 @@
 //! and mass properties ([`frame`]), convex collision parts ([`collision`]), URDF and
 //! `object.json` ([`objects`]); and [`ObjectInfo`], what the other stages read back.
 pub mod collision;
+mod error;
 pub mod fetch;
 pub mod frame;
 pub mod info;
 pub mod mesh;
 pub mod objects;
 
+pub use error::{Error, Result};
 pub use info::{data_dir, object_dir, ObjectInfo};
 pub use objects::{install, OBJECT_NAMES};

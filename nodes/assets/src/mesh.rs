@@ -1,5 +1,5 @@
 //! Triangle meshes in metres: loading (STL, COLLADA), the cube, volume, and binary STL output.
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use parry3d::mass_properties::MassProperties;
 use parry3d::math::Vector;
 use std::path::Path;
@@ -16,7 +16,11 @@ impl TriMesh {
         let scene = mesh_loader::Loader::default()
             .merge_meshes(true)
             .load(path)
-            .with_context(|| format!("loading mesh {}", path.display()))?;
+            .map_err(|cause| Error::Io {
+                what: "loading mesh".into(),
+                path: path.to_path_buf(),
+                cause,
+            })?;
         let mut m = TriMesh {
             vertices: Vec::new(),
             indices: Vec::new(),
@@ -32,7 +36,10 @@ impl TriMesh {
             );
         }
         if m.indices.is_empty() {
-            bail!("mesh {} has no triangles", path.display());
+            return Err(Error::Invalid(format!(
+                "mesh {} has no triangles",
+                path.display()
+            )));
         }
         Ok(m)
     }
@@ -68,7 +75,11 @@ pub fn write_stl(m: &TriMesh, path: &Path) -> Result<()> {
         }
         bytes.extend_from_slice(&[0, 0]);
     }
-    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+    std::fs::write(path, bytes).map_err(|cause| Error::Io {
+        what: "writing".into(),
+        path: path.to_path_buf(),
+        cause,
+    })
 }
 
 #[cfg(test)]

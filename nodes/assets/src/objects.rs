@@ -5,7 +5,7 @@ use crate::fetch::{extract_clamp, extract_once, extract_panda, EXAMPLE_ROBOT_DAT
 use crate::frame::{object_frame, ObjectFrame};
 use crate::info::ObjectInfo;
 use crate::mesh::{write_stl, TriMesh};
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use std::path::Path;
 
 struct ObjectSource {
@@ -160,12 +160,18 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
             Some(rel) => {
                 let src = data.join(rel);
                 let file = src.file_name().unwrap().to_string_lossy().to_string();
-                std::fs::copy(&src, dir.join(&file))
-                    .with_context(|| format!("copying {}", src.display()))?;
+                std::fs::copy(&src, dir.join(&file)).map_err(|cause| Error::Io {
+                    what: "copying".into(),
+                    path: src.clone(),
+                    cause,
+                })?;
                 (TriMesh::load(&src)?, file)
             }
         };
-        let frame = object_frame(&mesh, o.mass).with_context(|| format!("object {}", o.name))?;
+        let frame = object_frame(&mesh, o.mass).map_err(|cause| Error::Object {
+            name: o.name.into(),
+            cause: Box::new(cause),
+        })?;
         // The cube is its own hull; the others are decomposed once here, not at every load.
         let (hulls, thinned_by) = if o.mesh.is_none() {
             (vec![mesh.clone()], 0.0)
@@ -173,10 +179,10 @@ pub fn install(data: &Path) -> Result<Vec<ObjectInfo>> {
             collision_hulls(&mesh, &frame)
         };
         if hulls.is_empty() {
-            bail!(
+            return Err(Error::Invalid(format!(
                 "object {}: the convex decomposition of its mesh is empty",
                 o.name
-            );
+            )));
         }
         let _ = std::fs::remove_dir_all(dir.join("collision"));
         std::fs::create_dir_all(dir.join("collision"))?;

@@ -9,6 +9,7 @@ pub mod avx2;
 pub mod avx512;
 pub mod config;
 pub mod data;
+mod error;
 pub mod eval;
 pub mod figure;
 pub mod model;
@@ -20,10 +21,10 @@ pub mod tiles;
 pub mod train;
 
 pub use config::TrainConfig;
+pub use error::{Error, Result};
 pub use model::{Architecture, ModelKind};
 pub use predictor::Predictor;
 
-use anyhow::{anyhow, Context, Result};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -69,11 +70,14 @@ pub fn fit_until(
 ) -> Result<FitReport> {
     let (transitions, summary) = data::load(bags)?;
     let r_g = r_g.or(summary.r_g).ok_or_else(|| {
-        anyhow!("the bags hold no /surface/contour to take r_g from; give it (--r-g)")
+        Error::Invalid("the bags hold no /surface/contour to take r_g from; give it (--r-g)".into())
     })?;
     let (train_set, val_set) = data::split(&transitions, cfg.val_fraction, cfg.seed);
     let trained = train::train_until(kind, &train_set, &val_set, r_g, cfg, stop, progress)?;
-    let last = *trained.curve.last().ok_or_else(|| anyhow!("no epochs"))?;
+    let last = *trained
+        .curve
+        .last()
+        .ok_or_else(|| Error::Invalid("no epochs".into()))?;
     let sidecar = model::Sidecar {
         format: model::FORMAT.into(),
         architecture: Architecture {
@@ -90,9 +94,13 @@ pub fn fit_until(
         curve: trained.curve.clone(),
     };
     trained.weights.save(out, &sidecar)?;
+    let curve_path = out.join(model::CURVE_FILE);
     figure::draw(&trained.curve)
-        .save(out.join(model::CURVE_FILE))
-        .with_context(|| format!("writing {}", out.join(model::CURVE_FILE).display()))?;
+        .save(&curve_path)
+        .map_err(|cause| Error::Png {
+            path: curve_path,
+            cause,
+        })?;
     let mut p = Predictor::new(&trained.weights, &sidecar);
     let open_loop = eval::open_loop(&mut p, &val_set, 5);
     Ok(FitReport {

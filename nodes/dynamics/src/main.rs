@@ -18,5 +18,5 @@ fn run(args: Args) -> Result<()> {
         GraphNode::with_parameters("dynamics", &NodeConfig::default(), parameters(&args.models))?;
     let mut server = PredictServer::new(&mut node, args.service_events)?;
     tracing::info!("dynamics ready: {} model(s)", models.models.len());
-    server.serve(&node, models, &changes, &stop)
+    Ok(server.serve(&node, models, &changes, &stop)?)
 }

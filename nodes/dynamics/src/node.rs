@@ -24,12 +24,16 @@ pub struct Args {
 
 impl Models {
     /// Loads the model directories (one model per kind; the first is the default).
-    pub fn load(dirs: &[std::path::PathBuf]) -> anyhow::Result<Models> {
+    pub fn load(dirs: &[std::path::PathBuf]) -> crate::Result<Models> {
         let mut models = Vec::new();
         for d in dirs {
             let (p, side) = Predictor::load(d)?;
             if models.iter().any(|(k, _)| *k == side.architecture.kind) {
-                anyhow::bail!("two {} models ({})", side.architecture.kind, d.display());
+                return Err(crate::Error::Invalid(format!(
+                    "two {} models ({})",
+                    side.architecture.kind,
+                    d.display()
+                )));
             }
             tracing::info!(
                 "{}: {} model, hidden {:?}, r_g {:.4}, val loss {:.3e}",

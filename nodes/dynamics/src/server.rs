@@ -2,7 +2,7 @@
 //! directories; a list that does not load is refused with the reason and the old models stay),
 //! `/dynamics/predict`, and its service events when asked for.
 use crate::node::Models;
-use anyhow::Result;
+use crate::Result;
 use graph::qos::default_qos;
 use graph::service::PREDICT_BATCH;
 use graph::{Changes, GraphNode, Next, Parameters, WaitSet};

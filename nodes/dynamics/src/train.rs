@@ -4,7 +4,7 @@
 use crate::config::TrainConfig;
 use crate::data::Transition;
 use crate::model::{Architecture, Epoch, ModelKind, Normalisation, Weights};
-use anyhow::{anyhow, Result};
+use crate::{Error, Result};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Optimizer, ParamsAdamW};
 use rand::seq::SliceRandom;
@@ -186,10 +186,10 @@ pub fn train_until(
     mut progress: impl FnMut(&Epoch),
 ) -> Result<Trained> {
     if train.is_empty() {
-        return Err(anyhow!("no training transitions"));
+        return Err(Error::Invalid("no training transitions".into()));
     }
     if !(r_g.is_finite() && r_g > 0.0) {
-        return Err(anyhow!("r_g = {r_g} is not a radius"));
+        return Err(Error::Invalid(format!("r_g = {r_g} is not a radius")));
     }
     let arch = Architecture {
         kind,
@@ -228,7 +228,7 @@ pub fn train_until(
     let t0 = Instant::now();
     for epoch in 1..=cfg.epochs {
         if stop.load(Ordering::Relaxed) {
-            return Err(anyhow!("training interrupted after {} epochs", epoch - 1));
+            return Err(Error::Interrupted(epoch - 1));
         }
         order.shuffle(&mut rng);
         for batch in order.chunks(cfg.batch_size.max(1)) {

@@ -7,7 +7,7 @@ use crate::node::GraphNode;
 use crate::qos::{default_qos, latched_qos};
 use crate::ros_args::NameKind;
 use crate::service::{mapping_from_env, split_name, wait_for_service};
-use anyhow::{anyhow, bail, Result};
+use crate::{Error, Result};
 use nerfpush_msgs::RosMessage;
 use ros2_client::action::{
     ActionClient, ActionClientQosPolicies, ActionServer, ActionServerQosPolicies,
@@ -40,7 +40,10 @@ pub const ACTIONS: &[ActionSpec] = &[PUSH_TO_GOAL];
 fn action_type(spec: ActionSpec) -> Result<ActionTypeName> {
     match spec.type_name.split('/').collect::<Vec<_>>().as_slice() {
         [pkg, "action", name] => Ok(ActionTypeName::new(pkg, name)),
-        _ => bail!("{:?} is not an action type pkg/action/T", spec.type_name),
+        _ => Err(Error::Invalid(format!(
+            "{:?} is not an action type pkg/action/T",
+            spec.type_name
+        ))),
     }
 }
 
@@ -51,14 +54,14 @@ fn check_types<G: RosMessage, R: RosMessage, F: RosMessage>(spec: ActionSpec) ->
         || R::TYPE_NAME != want("Result")
         || F::TYPE_NAME != want("Feedback")
     {
-        bail!(
+        return Err(Error::Invalid(format!(
             "action {} is {}, not ({}, {}, {})",
             spec.name,
             spec.type_name,
             G::TYPE_NAME,
             R::TYPE_NAME,
             F::TYPE_NAME
-        );
+        )));
     }
     Ok(())
 }
@@ -150,7 +153,7 @@ impl GraphNode {
                 &action_type(spec)?,
                 policies,
             )
-            .map_err(|e| anyhow!("creating the action server {}: {e:?}", spec.name))?;
+            .map_err(|e| Error::Dds(format!("creating the action server {}: {e:?}", spec.name)))?;
         Ok(GoalServer {
             inner,
             name: spec.name.to_string(),
@@ -185,7 +188,7 @@ impl GraphNode {
                 &action_type(spec)?,
                 policies,
             )
-            .map_err(|e| anyhow!("creating the action client {}: {e:?}", spec.name))?;
+            .map_err(|e| Error::Dds(format!("creating the action client {}: {e:?}", spec.name)))?;
         Ok(GoalClient {
             inner,
             name: spec.name.to_string(),
@@ -348,14 +351,14 @@ impl<
 
     fn answer_goal(&mut self, id: &GoalId, accepted: bool, stamp: RosTime) -> Result<()> {
         let req = self.unanswered.remove(id).ok_or_else(|| {
-            anyhow!(
+            Error::Invalid(format!(
                 "{}: no goal request {id:?} is waiting for an answer",
                 self.name
-            )
+            ))
         })?;
         self.inner
             .send_goal_response(req, SendGoalResponse { accepted, stamp })
-            .map_err(|e| anyhow!("{}: sending the goal response: {e:?}", self.name))
+            .map_err(|e| Error::Dds(format!("{}: sending the goal response: {e:?}", self.name)))
     }
 
     /// Accepts a goal that [`Self::poll`] returned; it is EXECUTING from now on.
@@ -385,7 +388,7 @@ impl<
     pub fn feedback(&self, id: &GoalId, feedback: F) -> Result<()> {
         self.inner
             .send_feedback(*id, feedback)
-            .map_err(|e| anyhow!("{}: publishing feedback: {e}", self.name))
+            .map_err(|e| Error::Dds(format!("{}: publishing feedback: {e}", self.name)))
     }
 
     /// Ends a goal with its result; waiting and later get_result requests receive it.
@@ -393,13 +396,12 @@ impl<
         let g = self
             .goals
             .get_mut(id)
-            .ok_or_else(|| anyhow!("{}: no goal {id:?}", self.name))?;
+            .ok_or_else(|| Error::Invalid(format!("{}: no goal {id:?}", self.name)))?;
         if terminal(g.status) {
-            bail!(
+            return Err(Error::Invalid(format!(
                 "{}: goal {id:?} has ended already ({:?})",
-                self.name,
-                g.status
-            );
+                self.name, g.status
+            )));
         }
         g.status = end.status();
         g.result = Some(result.clone());
@@ -473,7 +475,7 @@ fn wait<T>(deadline: Instant, what: &str, mut f: impl FnMut() -> Result<Option<T
             return Ok(v);
         }
         if Instant::now() >= deadline {
-            bail!("{what}: no answer in time");
+            return Err(Error::Timeout(format!("{what}: no answer in time")));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -500,20 +502,20 @@ impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 's
     ) -> Result<(GoalId, bool)> {
         let deadline = Instant::now() + timeout;
         if !self.wait_for_server(node, timeout) {
-            bail!(
+            return Err(Error::Timeout(format!(
                 "no action server {} within {:.1} s",
                 self.name,
                 timeout.as_secs_f64()
-            );
+            )));
         }
         let (req, id) = self
             .inner
             .send_goal(goal)
-            .map_err(|e| anyhow!("{}: sending a goal: {e:?}", self.name))?;
+            .map_err(|e| Error::Dds(format!("{}: sending a goal: {e:?}", self.name)))?;
         let resp = wait(deadline, &format!("{} send_goal", self.name), || {
             self.inner
                 .receive_goal_response(req)
-                .map_err(|e| anyhow!("{e:?}"))
+                .map_err(|e| Error::Dds(format!("{e:?}")))
         })?;
         Ok((id, resp.accepted))
     }
@@ -529,9 +531,11 @@ impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 's
         let req = self
             .inner
             .request_result(id)
-            .map_err(|e| anyhow!("{}: asking for a result: {e:?}", self.name))?;
+            .map_err(|e| Error::Dds(format!("{}: asking for a result: {e:?}", self.name)))?;
         wait(deadline, &format!("{} get_result", self.name), || {
-            self.inner.receive_result(req).map_err(|e| anyhow!("{e:?}"))
+            self.inner
+                .receive_result(req)
+                .map_err(|e| Error::Dds(format!("{e:?}")))
         })
     }
 
@@ -541,11 +545,11 @@ impl<G: Message + Clone + 'static, R: Message + Clone + 'static, F: Message + 's
         let req = self
             .inner
             .cancel_goal(id)
-            .map_err(|e| anyhow!("{}: sending a cancel request: {e:?}", self.name))?;
+            .map_err(|e| Error::Dds(format!("{}: sending a cancel request: {e:?}", self.name)))?;
         wait(deadline, &format!("{} cancel_goal", self.name), || {
             self.inner
                 .receive_cancel_response(req)
-                .map_err(|e| anyhow!("{e:?}"))
+                .map_err(|e| Error::Dds(format!("{e:?}")))
         })
     }
 }

@@ -1,18 +1,24 @@
 //! Typed configuration files (YAML or JSON): a node's config struct derives `Deserialize` with
 //! `#[serde(deny_unknown_fields)]`, so a misspelt key is an error that names the key and the file.
-use anyhow::{Context, Result};
+use crate::{Error, Result};
 use serde::de::DeserializeOwned;
 use std::path::Path;
 
 pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading config {}", path.display()))?;
-    parse(&text).with_context(|| format!("in config {}", path.display()))
+    let text = std::fs::read_to_string(path).map_err(|cause| Error::Io {
+        what: "reading config".to_string(),
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    serde_yaml::from_str(&text).map_err(|cause| Error::Parse {
+        path: path.to_path_buf(),
+        cause,
+    })
 }
 
 /// YAML is a superset of JSON, so one parser serves both.
 pub fn parse<T: DeserializeOwned>(text: &str) -> Result<T> {
-    Ok(serde_yaml::from_str(text)?)
+    serde_yaml::from_str(text).map_err(Error::Yaml)
 }
 
 #[cfg(test)]

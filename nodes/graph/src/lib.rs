@@ -7,6 +7,7 @@ pub mod bag;
 pub mod config;
 pub mod context;
 pub mod domains;
+mod error;
 pub mod logging;
 pub mod node;
 pub mod parameters;
@@ -23,6 +24,7 @@ pub mod wait;
 
 pub use context::{DdsSettings, DiscoveryRange};
 pub use domains::DomainLease;
+pub use error::{Error, Result};
 pub use node::{GraphNode, NodeConfig, TypedSubscription};
 pub use parameters::{Changes, Parameters};
 pub use wait::{spin, Next, WaitSet};

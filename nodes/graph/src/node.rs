@@ -3,10 +3,11 @@
 //! `use_sim_time` is set, and the process's `--ros-args` applied (name, namespace, remapped
 //! names, parameter values), as rcl applies them to a ROS 2 node.
 use crate::context::DdsSettings;
+use crate::error::system;
 use crate::parameters::{Changes, Parameters, Phase, PhaseHandle};
 use crate::ros_args::{NameKind, RosArgs};
 use crate::topics::TopicSpec;
-use anyhow::{anyhow, bail, Context as _, Result};
+use crate::{Error, Result};
 use nerfpush_msgs::{RosMessage, Time};
 use ros2_client::{
     Context, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue,
@@ -133,15 +134,17 @@ impl GraphNode {
             .enable_rosout(ros_args.rosout_logs())
             .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));
         let node_name = NodeName::new(&namespace, &name)
-            .map_err(|e| anyhow!("bad node name {namespace:?} {name:?}: {e:?}"))?;
+            .map_err(|e| Error::Invalid(format!("bad node name {namespace:?} {name:?}: {e:?}")))?;
         let mut node = context
             .new_node(node_name, options)
-            .map_err(|e| anyhow!("creating node {name}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("creating node {name}: {e:?}")))?;
         if let Some(p) = phase {
             p.set(Phase::CommandLine);
         }
         let overridden = apply_overrides(&node, ros_args)?;
-        let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| Error::Dds(format!("node spinner: {e:?}")))?;
         let keep = context.clone();
         let thread = std::thread::Builder::new()
             .name(format!("{name}-spin"))
@@ -152,7 +155,7 @@ impl GraphNode {
                 // The spinner's readers are gone now; the participant may go too.
                 drop(keep);
             })
-            .context("spawning the spinner thread")?;
+            .map_err(system("spawning the spinner thread"))?;
         let rosout = ros_args.rosout_logs().then(|| {
             crate::logging::rosout_sink(
                 node.logging_handle(),
@@ -189,7 +192,7 @@ impl GraphNode {
     pub fn resolve(&self, name: &str, kind: NameKind) -> Result<String> {
         self.ros_args
             .resolve(name, kind, &self.namespace, &self.name)
-            .map_err(|e| anyhow!("{e}"))
+            .map_err(Error::Invalid)
     }
 
     /// Whether the node was started with a value for parameter `name` (`-p`, `--params-file`).
@@ -200,16 +203,16 @@ impl GraphNode {
     /// The value of parameter `name`, as a `T`.
     pub fn parameter<T: FromParameter>(&self, name: &str) -> Result<T> {
         let v = self.node.get_parameter(name).ok_or_else(|| {
-            anyhow!(
+            Error::Invalid(format!(
                 "node {} has no parameter {name}",
                 self.fully_qualified_name()
-            )
+            ))
         })?;
         T::from_parameter(&v).ok_or_else(|| {
-            anyhow!(
+            Error::Invalid(format!(
                 "parameter {name} is {v:?}, not a {}",
                 std::any::type_name::<T>()
-            )
+            ))
         })
     }
 
@@ -233,12 +236,12 @@ impl GraphNode {
     ) -> Result<(rustdds::Topic, String)> {
         let (pkg, ty) = M::package_and_name();
         let resolved = self.resolve(name, NameKind::Topic)?;
-        let topic_name =
-            Name::parse(&resolved).map_err(|e| anyhow!("bad topic name {resolved:?}: {e:?}"))?;
+        let topic_name = Name::parse(&resolved)
+            .map_err(|e| Error::Invalid(format!("bad topic name {resolved:?}: {e:?}")))?;
         let topic = self
             .node
             .create_topic(&topic_name, message_type_name::<M>(pkg, ty), qos)
-            .map_err(|e| anyhow!("creating topic {resolved}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("creating topic {resolved}: {e:?}")))?;
         Ok((topic, resolved))
     }
 
@@ -256,7 +259,7 @@ impl GraphNode {
         let (topic, resolved) = self.topic::<M>(name, &qos)?;
         self.node
             .create_publisher(&topic, Some(qos))
-            .map_err(|e| anyhow!("publisher on {resolved}: {e:?}"))
+            .map_err(|e| Error::Dds(format!("publisher on {resolved}: {e:?}")))
     }
 
     /// A subscription on a topic of the table, with the table's QoS.
@@ -274,7 +277,7 @@ impl GraphNode {
         let inner: Subscription<M> = self
             .node
             .create_subscription(&topic, Some(qos))
-            .map_err(|e| anyhow!("subscription on {resolved}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("subscription on {resolved}: {e:?}")))?;
         TypedSubscription::new(inner, &resolved)
     }
 }
@@ -291,12 +294,12 @@ fn apply_overrides(node: &Node, ros_args: &RosArgs) -> Result<BTreeSet<String>> 
             None if o.strict => {
                 let mut names = node.list_parameters();
                 names.sort();
-                bail!(
+                return Err(Error::Invalid(format!(
                     "node {fqn} has no parameter {:?} ({} sets it); its parameters are {}",
                     o.name,
                     o.origin,
                     names.join(", ")
-                );
+                )));
             }
             None => {
                 tracing::debug!(
@@ -307,10 +310,11 @@ fn apply_overrides(node: &Node, ros_args: &RosArgs) -> Result<BTreeSet<String>> 
                 continue;
             }
         };
-        let value =
-            crate::ros_args::typed_value(&o, &declared).map_err(|e| anyhow!("node {fqn}: {e}"))?;
-        node.set_parameter(&o.name, value)
-            .map_err(|e| anyhow!("node {fqn}: {} refused {}: {e}", o.name, o.origin))?;
+        let value = crate::ros_args::typed_value(&o, &declared)
+            .map_err(|e| Error::Invalid(format!("node {fqn}: {e}")))?;
+        node.set_parameter(&o.name, value).map_err(|e| {
+            Error::Invalid(format!("node {fqn}: {} refused {}: {e}", o.name, o.origin))
+        })?;
         set.insert(o.name);
     }
     Ok(set)
@@ -347,12 +351,12 @@ fn message_type_name<M: RosMessage>(pkg: &str, ty: &str) -> MessageTypeName {
 
 fn check_type<M: RosMessage>(spec: TopicSpec) -> Result<()> {
     if spec.type_name != M::TYPE_NAME {
-        return Err(anyhow!(
+        return Err(Error::Invalid(format!(
             "topic {} carries {}, not {}",
             spec.name,
             spec.type_name,
             M::TYPE_NAME
-        ));
+        )));
     }
     Ok(())
 }

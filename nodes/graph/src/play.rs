@@ -7,7 +7,7 @@ use crate::node::GraphNode;
 use crate::qos::default_qos;
 use crate::raw::{ros_topic, RawAdapter, RawCdr};
 use crate::topics::CLOCK;
-use anyhow::{anyhow, Result};
+use crate::{Error, Result};
 use nerfpush_msgs::{Clock, Time};
 use rustdds::dds::statusevents::DataWriterStatus;
 use rustdds::no_key::DataWriter;
@@ -67,7 +67,7 @@ impl Writer {
                 .write(RawCdr(data.to_vec()), None)
                 .map_err(|e| format!("{e:?}")),
         };
-        r.map_err(|e| anyhow!(e))
+        r.map_err(Error::Dds)
     }
 
     /// The readers matched since the last call, into `matched` (and out of it, the ones lost).
@@ -134,13 +134,13 @@ fn make_writer(
         Writer::Big(
             publisher
                 .create_datawriter_no_key(&topic, Some(policies.clone()))
-                .map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?,
+                .map_err(|e| Error::Dds(format!("writer for {}: {e:?}", ch.topic)))?,
         )
     } else {
         Writer::Little(
             publisher
                 .create_datawriter_no_key(&topic, Some(policies.clone()))
-                .map_err(|e| anyhow!("writer for {}: {e:?}", ch.topic))?,
+                .map_err(|e| Error::Dds(format!("writer for {}: {e:?}", ch.topic)))?,
         )
     };
     let (dds_topic, dds_type) = (
@@ -226,10 +226,10 @@ pub fn play(
     stop: &AtomicBool,
 ) -> Result<PlayStats> {
     if !(options.rate.is_finite() && options.rate > 0.0) {
-        return Err(anyhow!(
+        return Err(Error::Invalid(format!(
             "rate must be a positive number, not {}",
             options.rate
-        ));
+        )));
     }
     if let Some(why) = bag.truncated() {
         tracing::warn!(
@@ -241,7 +241,7 @@ pub fn play(
         .context
         .domain_participant()
         .create_publisher(&QosPolicies::from(&default_qos()))
-        .map_err(|e| anyhow!("creating a publisher: {e:?}"))?;
+        .map_err(|e| Error::Dds(format!("creating a publisher: {e:?}")))?;
     let mut writers: HashMap<u16, Played> = HashMap::new();
     let mut stats = PlayStats::default();
     for ch in bag.channels() {
@@ -268,7 +268,11 @@ pub fn play(
             node.publisher::<Clock>(CLOCK)?,
             Duration::from_secs_f64(1.0 / hz),
         )),
-        Some(hz) => return Err(anyhow!("clock rate must be a positive number, not {hz}")),
+        Some(hz) => {
+            return Err(Error::Invalid(format!(
+                "clock rate must be a positive number, not {hz}"
+            )))
+        }
         None => None,
     };
     wait_for_readers(

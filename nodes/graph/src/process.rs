@@ -1,7 +1,8 @@
 //! What every node binary does around its work: stop on SIGINT/SIGTERM, and turn an error into a
 //! message on stderr and a failing exit status; and, for the programs that start nodes (tests,
 //! benchmarks), a child process that is stopped when its guard is dropped.
-use anyhow::{Context, Result};
+use crate::error::system;
+use crate::Result;
 use std::process::{Child, Command};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -12,13 +13,14 @@ pub fn stop_flag() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, Arc::clone(&stop))
-            .context("installing a signal handler")?;
+            .map_err(system("installing a signal handler"))?;
     }
     Ok(stop)
 }
 
-/// The exit status of a binary's `run`: its error, with causes, on stderr.
-pub fn exit_code(result: Result<()>) -> std::process::ExitCode {
+/// The exit status of a binary's `run`: its error, with causes, on stderr (printed with `{:#}`, so
+/// an `anyhow::Error` shows its whole chain).
+pub fn exit_code<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {

@@ -1,6 +1,7 @@
 //! Untyped CDR endpoints: the recorder and the player move payloads whose type they may not know.
 //! A [`RawCdr`] is the whole serialized payload, encapsulation header included, exactly as a bag
 //! stores it.
+use crate::{Error, Result};
 use bytes::Bytes;
 use rustdds::no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter};
 use rustdds::RepresentationIdentifier;
@@ -8,11 +9,7 @@ use rustdds::RepresentationIdentifier;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RawCdr(pub Vec<u8>);
 
-#[derive(Debug, thiserror::Error)]
-pub enum RawError {
-    #[error("payload of {0} bytes has no CDR encapsulation header")]
-    NoHeader(usize),
-}
+pub use crate::error::RawError;
 
 /// Reads and writes [`RawCdr`]. `BIG_ENDIAN` picks the encapsulation a writer declares; a reader
 /// accepts both.
@@ -84,14 +81,14 @@ pub fn ros_topic(
     topic: &str,
     type_name: &str,
     policies: &rustdds::QosPolicies,
-) -> anyhow::Result<rustdds::Topic> {
+) -> Result<rustdds::Topic> {
     dp.create_topic(
         crate::topics::dds_topic_name(topic),
         crate::topics::dds_type_name(type_name),
         policies,
         rustdds::TopicKind::NoKey,
     )
-    .map_err(|e| anyhow::anyhow!("topic {topic}: {e:?}"))
+    .map_err(|e| Error::Dds(format!("topic {topic}: {e:?}")))
 }
 
 /// Nanoseconds since the epoch of a DDS timestamp.
@@ -114,16 +111,16 @@ impl RawReader {
         topic: &str,
         type_name: &str,
         qos: &ros2_client::QosProfile,
-    ) -> anyhow::Result<RawReader> {
+    ) -> Result<RawReader> {
         let dp = node.context.domain_participant();
         let policies = rustdds::QosPolicies::from(qos);
         let subscriber = dp
             .create_subscriber(&policies)
-            .map_err(|e| anyhow::anyhow!("a subscriber for {topic}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("a subscriber for {topic}: {e:?}")))?;
         let t = ros_topic(&dp, topic, type_name, &policies)?;
         let reader = subscriber
             .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&t, Some(policies))
-            .map_err(|e| anyhow::anyhow!("a reader of {topic}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("a reader of {topic}: {e:?}")))?;
         Ok(RawReader {
             _subscriber: subscriber,
             reader,

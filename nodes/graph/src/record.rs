@@ -7,7 +7,7 @@ use crate::node::GraphNode;
 use crate::qos::adapted_qos;
 use crate::raw::{ros_topic, timestamp_nanos, RawAdapter, RawCdr};
 use crate::topics::{ros_topic_name, ros_type_name};
-use anyhow::{anyhow, Context, Result};
+use crate::{Error, Result};
 use ros2_client::QosProfile;
 use rustdds::no_key::SimpleDataReader;
 use rustdds::QosPolicies;
@@ -56,13 +56,15 @@ struct Offered {
 impl Recorder {
     pub fn new(node: GraphNode, dir: &Path, options: RecordOptions) -> Result<Recorder> {
         if !options.all && options.topics.is_empty() {
-            return Err(anyhow!("nothing to record: name topics or use -a"));
+            return Err(Error::Invalid(
+                "nothing to record: name topics or use -a".to_string(),
+            ));
         }
         for t in &options.topics {
             if !t.starts_with('/') {
-                return Err(anyhow!(
+                return Err(Error::Invalid(format!(
                     "topic {t:?} must be an absolute name (start with /)"
-                ));
+                )));
             }
         }
         let bag = BagWriter::create(dir)?;
@@ -70,7 +72,7 @@ impl Recorder {
             .context
             .domain_participant()
             .create_subscriber(&QosPolicies::from(&QosProfile::subscription_default()))
-            .map_err(|e| anyhow!("creating a subscriber: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("creating a subscriber: {e:?}")))?;
         Ok(Recorder {
             node,
             bag,
@@ -138,7 +140,7 @@ impl Recorder {
         let reader = self
             .subscriber
             .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies))
-            .map_err(|e| anyhow!("reader for {topic}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("reader for {topic}: {e:?}")))?;
         let channel = self
             .bag
             .add_channel(topic, &offered.type_name, None, &offered.qos)?;
@@ -219,6 +221,6 @@ impl Recorder {
         let path = self.bag.path().to_path_buf();
         self.bag
             .finish()
-            .with_context(|| format!("closing {}", path.display()))
+            .map_err(|cause| Error::Closing { path, cause })
     }
 }

@@ -1,10 +1,11 @@
 //! Services of the graph: their table (names and types, beside the topic table), typed servers and
 //! clients that check a service's types against the table as publishers do, a blocking call with
 //! a timeout, and the parameter client every node's `set_parameters` service answers.
+use crate::error::system;
 use crate::node::GraphNode;
 use crate::qos::default_qos;
 use crate::ros_args::NameKind;
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use futures::FutureExt;
 use nerfpush_msgs::RosMessage;
 use ros2_client::parameters::raw;
@@ -55,16 +56,18 @@ pub fn split_name(full: &str) -> Result<Name> {
     };
     let (ns, base) = full
         .rsplit_once('/')
-        .ok_or_else(|| anyhow!("bad name {full:?}"))?;
+        .ok_or_else(|| Error::Invalid(format!("bad name {full:?}")))?;
     Name::new(if ns.is_empty() { "/" } else { ns }, base)
-        .map_err(|e| anyhow!("bad name {full:?}: {e:?}"))
+        .map_err(|e| Error::Invalid(format!("bad name {full:?}: {e:?}")))
 }
 
 /// `pkg/srv/T` -> ros2-client's service type name.
 fn service_type(type_name: &str) -> Result<ServiceTypeName> {
     match type_name.split('/').collect::<Vec<_>>().as_slice() {
         [pkg, "srv", name] => Ok(ServiceTypeName::new(pkg, name)),
-        _ => bail!("{type_name:?} is not a service type pkg/srv/T"),
+        _ => Err(Error::Invalid(format!(
+            "{type_name:?} is not a service type pkg/srv/T"
+        ))),
     }
 }
 
@@ -77,13 +80,13 @@ fn check_types<Req: RosMessage + Message, Resp: RosMessage + Message>(
         format!("{}_Response", spec.type_name),
     );
     if Req::TYPE_NAME != req || Resp::TYPE_NAME != resp {
-        bail!(
+        return Err(Error::Invalid(format!(
             "service {} is {}, not ({}, {})",
             spec.name,
             spec.type_name,
             Req::TYPE_NAME,
             Resp::TYPE_NAME
-        );
+        )));
     }
     Ok(())
 }
@@ -123,11 +126,11 @@ impl GraphNode {
                 qos.clone(),
                 qos,
             )
-            .map_err(|e| anyhow!("creating a client of {name}: {e:?}"))?;
-        let poll = Poll::new().context("creating a poll")?;
+            .map_err(|e| Error::Dds(format!("creating a client of {name}: {e:?}")))?;
+        let poll = Poll::new().map_err(system("creating a poll"))?;
         poll.registry()
             .register(&mut inner, Token(0), Interest::READABLE)
-            .context("registering a service client")?;
+            .map_err(system("registering a service client"))?;
         Ok(ServiceClient {
             inner,
             name: name.to_string(),
@@ -151,7 +154,7 @@ impl GraphNode {
                 qos.clone(),
                 qos,
             )
-            .map_err(|e| anyhow!("creating the server of {}: {e:?}", spec.name))
+            .map_err(|e| Error::Dds(format!("creating the server of {}: {e:?}", spec.name)))
     }
 }
 
@@ -188,19 +191,19 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
     pub fn call(&self, node: &GraphNode, req: Req, timeout: Duration) -> Result<Resp> {
         let deadline = Instant::now() + timeout;
         if !self.wait_for_service(node, timeout) {
-            bail!(
+            return Err(Error::Timeout(format!(
                 "no server of {} within {:.1} s",
                 self.name,
                 timeout.as_secs_f64()
-            );
+            )));
         }
         let mut sent = Vec::new();
         let mut patience = Duration::from_millis(500);
         while Instant::now() < deadline {
             sent.push(
-                self.inner
-                    .send_request(req.clone())
-                    .map_err(|e| anyhow!("sending a request to {}: {e:?}", self.name))?,
+                self.inner.send_request(req.clone()).map_err(|e| {
+                    Error::Dds(format!("sending a request to {}: {e:?}", self.name))
+                })?,
             );
             let resend = (Instant::now() + patience).min(deadline);
             patience *= 2;
@@ -212,16 +215,21 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                     Ok(None) => {
                         self.wait_response(resend.saturating_duration_since(Instant::now()))
                     }
-                    Err(e) => bail!("a malformed response from {}: {e:?}", self.name),
+                    Err(e) => {
+                        return Err(Error::Dds(format!(
+                            "a malformed response from {}: {e:?}",
+                            self.name
+                        )))
+                    }
                 }
             }
         }
-        bail!(
+        Err(Error::Timeout(format!(
             "no response from {} within {:.1} s ({} requests sent)",
             self.name,
             timeout.as_secs_f64(),
             sent.len()
-        )
+        )))
     }
 
     /// Sends every request at once and waits for all the responses (in the requests' order):
@@ -235,16 +243,16 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
     ) -> Result<Vec<Resp>> {
         let deadline = Instant::now() + timeout;
         if !self.wait_for_service(node, timeout) {
-            bail!(
+            return Err(Error::Timeout(format!(
                 "no server of {} within {:.1} s",
                 self.name,
                 timeout.as_secs_f64()
-            );
+            )));
         }
         let send = |r: &Req| {
             self.inner
                 .send_request(r.clone())
-                .map_err(|e| anyhow!("sending a request to {}: {e:?}", self.name))
+                .map_err(|e| Error::Dds(format!("sending a request to {}: {e:?}", self.name)))
         };
         // For each request: the ids of its copies, and when to send it again.
         let mut pending: Vec<(Vec<_>, Instant, Duration)> = Vec::with_capacity(reqs.len());
@@ -270,13 +278,13 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                 Ok(None) => {
                     let now = Instant::now();
                     if now >= deadline {
-                        bail!(
+                        return Err(Error::Timeout(format!(
                             "{} of {} responses from {} missing after {:.1} s",
                             left,
                             reqs.len(),
                             self.name,
                             timeout.as_secs_f64()
-                        );
+                        )));
                     }
                     for (k, (ids, resend, patience)) in pending.iter_mut().enumerate() {
                         if out[k].is_none() && now >= *resend {
@@ -295,7 +303,12 @@ impl<Req: Message + Clone + 'static, Resp: Message + 'static> ServiceClient<Req,
                         .min(deadline);
                     self.wait_response(next.saturating_duration_since(Instant::now()));
                 }
-                Err(e) => bail!("a malformed response from {}: {e:?}", self.name),
+                Err(e) => {
+                    return Err(Error::Dds(format!(
+                        "a malformed response from {}: {e:?}",
+                        self.name
+                    )))
+                }
             }
         }
         Ok(out
@@ -392,11 +405,9 @@ impl ParameterClient {
             }],
         };
         let resp = self.client.call(node, req, timeout)?;
-        let r = resp
-            .results
-            .into_iter()
-            .next()
-            .ok_or_else(|| anyhow!("{} answered with no result", self.client.name()))?;
+        let r = resp.results.into_iter().next().ok_or_else(|| {
+            Error::Invalid(format!("{} answered with no result", self.client.name()))
+        })?;
         Ok(if r.successful { Ok(()) } else { Err(r.reason) })
     }
 }

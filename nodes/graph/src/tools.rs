@@ -3,8 +3,8 @@
 //! and the graph's topics as discovery sees them.
 use crate::qos::default_qos;
 use crate::topics::{ros_topic_name, ros_type_name};
+use crate::{Error, Result};
 use crate::{GraphNode, NodeConfig};
-use anyhow::{anyhow, Context, Result};
 use nerfpush_msgs::RosMessage;
 use ros2_client::QosProfile;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -51,7 +51,7 @@ pub fn publish<M: RosMessage>(
     opts: &PublishOptions,
     stop: &AtomicBool,
 ) -> Result<u64> {
-    let mut json = serde_json::to_value(M::default())?;
+    let mut json = serde_json::to_value(M::default()).map_err(Error::Json)?;
     merge(&mut json, given);
     let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
     let qos = crate::topics::lookup(topic)
@@ -79,14 +79,16 @@ pub fn publish<M: RosMessage>(
         let mut value = json.clone();
         if opts.stamp {
             if let Some(h) = value.get_mut("header") {
-                h["stamp"] = serde_json::to_value(node.now())?;
+                h["stamp"] = serde_json::to_value(node.now()).map_err(Error::Json)?;
             }
         }
-        let msg: M = serde_json::from_value(value)
-            .with_context(|| format!("the JSON is not a {}", M::TYPE_NAME))?;
+        let msg: M = serde_json::from_value(value).map_err(|cause| Error::Decode {
+            type_name: M::TYPE_NAME,
+            cause,
+        })?;
         publisher
             .publish(msg)
-            .map_err(|e| anyhow!("publish on {topic}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("publish on {topic}: {e:?}")))?;
         sent += 1;
         next += period;
         std::thread::sleep(next.saturating_duration_since(Instant::now()));
@@ -104,15 +106,16 @@ pub struct Echoed {
     pub dropped: u64,
 }
 
-/// Hands each `M` heard on `topic` to `each`, until `count` messages, `timeout_s` or `stop`.
-pub fn echo<M: RosMessage>(
+/// Hands each `M` heard on `topic` to `each`, until `count` messages, `timeout_s` or `stop`. The
+/// first error of `each` ends it; `E` is `each`'s error type, which graph's [`Error`] converts into.
+pub fn echo<M: RosMessage, E: From<Error>>(
     node_name: &str,
     topic: &str,
     qos: QosProfile,
     (count, timeout_s): (Option<u64>, Option<f64>),
     stop: &AtomicBool,
-    each: &mut dyn FnMut(&M) -> Result<()>,
-) -> Result<Echoed> {
+    each: &mut dyn FnMut(&M) -> Result<(), E>,
+) -> Result<Echoed, E> {
     let mut node = GraphNode::new(node_name, &NodeConfig::default())?;
     let mut sub = node.subscription_on::<M>(topic, qos)?;
     let deadline = timeout_s.map(|t| Instant::now() + Duration::from_secs_f64(t));

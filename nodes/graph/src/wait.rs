@@ -6,8 +6,9 @@
 //! DDS readers signal new data edge-triggered (a byte on a socket pair that `take` drains), so a
 //! step must take everything that is there before it waits again, as every node's step does
 //! (`while let Some(..) = try_take()`).
+use crate::error::system;
 use crate::parameters::Changes;
-use anyhow::{Context, Result};
+use crate::Result;
 use rustdds::mio1::event::Source;
 use rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -30,8 +31,9 @@ pub struct WaitSet {
 
 impl WaitSet {
     pub fn new() -> Result<WaitSet> {
-        let poll = Poll::new().context("creating a poll")?;
-        let waker = Arc::new(Waker::new(poll.registry(), WAKER).context("creating a waker")?);
+        let poll = Poll::new().map_err(system("creating a poll"))?;
+        let waker =
+            Arc::new(Waker::new(poll.registry(), WAKER).map_err(system("creating a waker"))?);
         Ok(WaitSet {
             poll,
             events: Events::with_capacity(16),
@@ -45,7 +47,7 @@ impl WaitSet {
         self.poll
             .registry()
             .register(source, Token(self.sources), Interest::READABLE)
-            .context("adding a source to a wait set")?;
+            .map_err(system("adding a source to a wait set"))?;
         self.sources += 1;
         Ok(self)
     }
@@ -90,12 +92,13 @@ pub enum Next {
 }
 
 /// Runs `step` until `stop`: once at the start, then every time `set` wakes or the step's own
-/// deadline passes. The first error ends the loop.
-pub fn spin(
+/// deadline passes. The first error ends the loop, and is returned: `E` is the step's own error
+/// type (a node's `anyhow::Error`, graph's [`crate::Error`], ...).
+pub fn spin<E>(
     set: &mut WaitSet,
     stop: &AtomicBool,
-    mut step: impl FnMut() -> Result<Next>,
-) -> Result<()> {
+    mut step: impl FnMut() -> Result<Next, E>,
+) -> Result<(), E> {
     while !stop.load(Ordering::Relaxed) {
         let timeout = match step()? {
             Next::OnInput => STOP_CHECK,

@@ -22,7 +22,7 @@ fn node(
     name: &str,
     options: NodeOptions,
     args: &[&str],
-) -> anyhow::Result<GraphNode> {
+) -> graph::Result<GraphNode> {
     GraphNode::with_ros_args(
         s.context().unwrap(),
         name,

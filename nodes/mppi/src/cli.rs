@@ -1,8 +1,7 @@
 //! The node's command line and the settings it resolves to (the config file, then the flags, then
 //! the model's r_g), shared by the node and `nerfpush replay-check`, so that a replay runs with
 //! exactly the settings the recorded node had.
-use crate::{EpisodeConfig, MppiConfig};
-use anyhow::{anyhow, Result};
+use crate::{EpisodeConfig, Error, MppiConfig, Result};
 use clap::Parser;
 use std::path::PathBuf;
 
@@ -71,18 +70,19 @@ impl Args {
         }
         let local = match &self.model {
             Some(dir) => {
-                let (p, side) = dynamics::Predictor::load(dir)?;
+                let (p, side) =
+                    dynamics::Predictor::load(dir).map_err(dynamics::Error::from)?;
                 cfg.r_g = side.r_g;
                 Some(p)
             }
             None if self.remote.is_some() => None,
-            None => return Err(anyhow!("give the model to roll out through: --model DIR (in process) or --remote absolute|residual (through /dynamics/predict)")),
+            None => return Err(Error::Invalid("give the model to roll out through: --model DIR (in process) or --remote absolute|residual (through /dynamics/predict)".into())),
         };
         if let Some(r) = self.r_g {
             cfg.r_g = r;
         }
         if !(cfg.r_g.is_finite() && cfg.r_g > 0.0) {
-            return Err(anyhow!("r_g = {} is not a radius", cfg.r_g));
+            return Err(Error::Invalid(format!("r_g = {} is not a radius", cfg.r_g)));
         }
         Ok(Resolved {
             mppi: cfg,

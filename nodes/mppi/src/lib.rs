@@ -6,9 +6,11 @@
 pub mod cli;
 pub mod controller;
 pub mod episode;
+mod error;
 pub mod remote;
 pub mod server;
 pub mod tuning;
 
 pub use controller::{Model, ModelError, Mppi, MppiConfig, Plan, PlanError};
 pub use episode::{Controller, EpisodeConfig, Output, Source};
+pub use error::{Error, Result};

@@ -8,5 +8,8 @@ use mppi::server::run;
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
+    // Through anyhow, so that the error is printed with its causes, as before.
+    graph::process::exit_code(
+        run(Args::parse_from(graph::ros_args::args())).map_err(anyhow::Error::from),
+    )
 }

@@ -23,8 +23,8 @@ pub const CHUNK: usize = 1000;
 
 pub fn client(
     node: &mut GraphNode,
-) -> anyhow::Result<ServiceClient<PredictBatchRequest, PredictBatchResponse>> {
-    node.client(PREDICT_BATCH)
+) -> crate::Result<ServiceClient<PredictBatchRequest, PredictBatchResponse>> {
+    Ok(node.client(PREDICT_BATCH)?)
 }
 
 impl Model for RemoteModel<'_> {

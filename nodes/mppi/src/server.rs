@@ -5,8 +5,7 @@ use crate::cli::{Args, Resolved};
 use crate::episode::check_goal;
 use crate::remote::RemoteModel;
 use crate::tuning::Tuning;
-use crate::{Controller, EpisodeConfig, Model, Mppi, Output, Source};
-use anyhow::{anyhow, Result};
+use crate::{Controller, EpisodeConfig, Error, Model, Mppi, Output, Result, Source};
 use graph::action::{ActionRequest, GoalEnd, PUSH_TO_GOAL};
 use graph::topics::{
     GOAL_POSE, MPPI_STATUS, OBJECT_POSE2D, PUSH_REQUEST, PUSH_RESULT, SURFACE_CONTOUR,
@@ -230,7 +229,7 @@ pub fn run(args: Args) -> Result<()> {
             match o {
                 Output::Request(r) => requests
                     .publish(r)
-                    .map_err(|e| anyhow!("publishing a request: {e:?}"))?,
+                    .map_err(|e| Error::Dds(format!("publishing a request: {e:?}")))?,
                 Output::Status(s) => {
                     let _ = status.publish(s);
                     last_status = Instant::now();

@@ -2,7 +2,7 @@
 //! box, and the wall time of a 256 x 256 surface query (check, slice, contour), medians of
 //! repeated runs.
 use crate::{surface, Nerf};
-use anyhow::{bail, Result};
+use crate::{Error, Result};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use std::time::Instant;
@@ -52,7 +52,9 @@ pub fn run(model: &Nerf, points: usize) -> Result<NerfBench> {
         surf.push(t.elapsed().as_secs_f64() * 1e3);
         // A slice with nothing above tau still times the query; a refused one times nothing.
         if let Err(e @ surface::SurfaceError::Invalid(_)) = &s {
-            bail!("the benchmark's query at z = {z} m: {e}");
+            return Err(Error::Invalid(format!(
+                "the benchmark's query at z = {z} m: {e}"
+            )));
         }
         std::hint::black_box(s.ok());
     }

@@ -137,9 +137,11 @@ impl FrameMap {
     }
 
     /// Refuse a mapping that cannot be used: a `bound_radius` that is no radius would empty the box.
-    pub fn check(&self) -> anyhow::Result<()> {
+    pub fn check(&self) -> crate::Result<()> {
         if let Some(r) = self.bound_radius.filter(|r| !(r.is_finite() && *r > 0.0)) {
-            anyhow::bail!("bound_radius must be a finite radius > 0 (got {r})");
+            return Err(crate::Error::Invalid(format!(
+                "bound_radius must be a finite radius > 0 (got {r})"
+            )));
         }
         Ok(())
     }

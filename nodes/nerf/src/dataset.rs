@@ -2,7 +2,7 @@
 //! user's capture (`camera_angle_x` or `fl_x`/`fl_y`/`cx`/`cy`, frames with `file_path` and a 4x4
 //! camera-to-world `transform_matrix`, RGBA or RGB images).
 use crate::camera::{Camera, FrameMap};
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use nalgebra::Matrix4;
 use std::path::{Path, PathBuf};
 
@@ -19,29 +19,37 @@ impl Dataset {
     /// `dir/transforms_<split>.json` and its images.
     pub fn load(dir: &Path, split: &str) -> Result<Dataset> {
         let path = dir.join(format!("transforms_{split}.json"));
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!(
-                "reading {} (is --data a NeRF dataset directory?)",
-                path.display()
-            )
+        let text = std::fs::read_to_string(&path).map_err(|cause| Error::Input {
+            path: path.clone(),
+            hint: "is --data a NeRF dataset directory?",
+            cause,
         })?;
-        let json: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not valid JSON", path.display()))?;
-        let bad = |what: &str| anyhow!("{}: {what}", path.display());
+        let json: serde_json::Value =
+            serde_json::from_str(&text).map_err(|cause| Error::Parse {
+                path: path.clone(),
+                expected: "valid JSON",
+                cause,
+            })?;
+        let bad = |what: &str| Error::Format {
+            path: path.clone(),
+            message: what.into(),
+        };
+        let bad_frame = |cause: Error| Error::Field {
+            path: path.clone(),
+            field: "nerfpush_frame",
+            cause: Box::new(cause),
+        };
         let frames = json["frames"]
             .as_array()
             .ok_or_else(|| bad("no \"frames\" array"))?;
         if frames.is_empty() {
-            bail!(bad("\"frames\" is empty"));
+            return Err(bad("\"frames\" is empty"));
         }
         let frame = match json.get("nerfpush_frame") {
-            Some(v) => serde_json::from_value(v.clone())
-                .with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?,
+            Some(v) => serde_json::from_value(v.clone()).map_err(|e| bad_frame(e.into()))?,
             None => FrameMap::nerf_synthetic(),
         };
-        frame
-            .check()
-            .with_context(|| format!("{}: bad \"nerfpush_frame\"", path.display()))?;
+        frame.check().map_err(bad_frame)?;
         let mut cameras = Vec::new();
         let mut images = Vec::new();
         for (i, f) in frames.iter().enumerate() {
@@ -53,12 +61,10 @@ impl Dataset {
                 img_path.set_extension("png");
             }
             let img = image::open(&img_path)
-                .with_context(|| {
-                    format!(
-                        "frame {i} of {}: reading image {}",
-                        path.display(),
-                        img_path.display()
-                    )
+                .map_err(|cause| Error::Image {
+                    what: format!("frame {i} of {}: reading image", path.display()),
+                    path: img_path.clone(),
+                    cause,
                 })?
                 .to_rgba32f();
             let (w, h) = img.dimensions();
@@ -91,7 +97,7 @@ impl Dataset {
                             .unwrap_or(fx),
                     )
                 }
-                _ => bail!(bad("needs camera_angle_x (0..pi) or fl_x")),
+                _ => return Err(bad("needs camera_angle_x (0..pi) or fl_x")),
             };
             let (cx, cy) = (
                 num("cx").unwrap_or(w as f64 / 2.0),

@@ -5,7 +5,7 @@ use crate::camera::Camera;
 use crate::eval::SliceMetrics;
 use crate::surface::{Slice, Surface};
 use crate::Nerf;
-use anyhow::{Context, Result};
+use crate::{Error, Result};
 use nalgebra::Point3;
 use std::path::Path;
 
@@ -35,8 +35,11 @@ pub fn fig2(model: &Nerf, slice: &Slice, s: &Surface, path: &Path) -> Result<()>
         let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
         img.put_pixel(panel + x, y, image::Rgb([q(c[0]), q(c[1]), q(c[2])]));
     }
-    img.save(path)
-        .with_context(|| format!("writing {}", path.display()))?;
+    img.save(path).map_err(|cause| Error::Image {
+        what: "writing".into(),
+        path: path.to_path_buf(),
+        cause,
+    })?;
     Ok(())
 }
 
@@ -156,8 +159,11 @@ pub fn eval_figure(
             );
         }
     }
-    img.save(path)
-        .with_context(|| format!("writing {}", path.display()))?;
+    img.save(path).map_err(|cause| Error::Image {
+        what: "writing".into(),
+        path: path.to_path_buf(),
+        cause,
+    })?;
     Ok(())
 }
 

@@ -3,7 +3,7 @@
 //! their density as 0, training re-estimates it, and after training the cells apart from the object
 //! (floaters) are cleared.
 use crate::model::Nerf;
-use anyhow::Result;
+use crate::Result;
 use rand::Rng;
 
 impl Nerf {

@@ -19,6 +19,7 @@
 pub mod bench;
 pub mod camera;
 pub mod dataset;
+mod error;
 pub mod eval;
 pub mod figures;
 pub mod fused;
@@ -37,6 +38,7 @@ pub mod sh;
 pub mod surface;
 mod train;
 
+pub use error::{Error, Result};
 pub use march::{ray_aabb, Marched, Opaque};
 pub use model::{ModelConfig, Nerf};
 pub use persist::{NerfConfig, Sidecar, SIDECAR_FILE, WEIGHTS_FILE};

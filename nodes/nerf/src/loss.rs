@@ -4,7 +4,7 @@
 use crate::fused::{self, HAZE_SIGMA, SOLID_SIGMA};
 use crate::model::{cpu_slice, Nerf};
 use crate::ops::Composite;
-use anyhow::Result;
+use crate::Result;
 use candle_core::Tensor;
 
 impl Nerf {

@@ -4,7 +4,7 @@
 use crate::camera::Camera;
 use crate::model::Nerf;
 use crate::ops::{Composite, RaySamples};
-use anyhow::Result;
+use crate::Result;
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rayon::prelude::*;

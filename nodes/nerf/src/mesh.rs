@@ -1,7 +1,7 @@
 //! The object's visual mesh, read from its URDF: what the renderer draws and what the evaluation
 //! cuts for the exact cross-section. Nothing at control time reads it. The inside tests of a section
 //! (winding numbers of its oriented segments) are `planar::segments`'.
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use planar::segments::on_boundary;
 use std::path::{Path, PathBuf};
@@ -23,8 +23,10 @@ impl ColoredMesh {
     /// (the object frame for the objects `nerfpush assets` writes). Boxes are meshed; mesh files are
     /// resolved relative to the URDF.
     pub fn from_urdf_visuals(urdf_path: &Path) -> Result<ColoredMesh> {
-        let robot = urdf_rs::read_file(urdf_path)
-            .with_context(|| format!("reading URDF {}", urdf_path.display()))?;
+        let robot = urdf_rs::read_file(urdf_path).map_err(|cause| Error::Urdf {
+            path: urdf_path.to_path_buf(),
+            cause,
+        })?;
         let base = urdf_path.parent().unwrap_or(Path::new("."));
         let named: std::collections::HashMap<String, [f32; 3]> = robot
             .materials
@@ -67,16 +69,23 @@ impl ColoredMesh {
                         }
                         m
                     }
-                    other => bail!(
-                        "{}: visual geometry {other:?} is not supported (use a mesh or a box)",
-                        urdf_path.display()
-                    ),
+                    other => {
+                        return Err(Error::Format {
+                            path: urdf_path.to_path_buf(),
+                            message: format!(
+                                "visual geometry {other:?} is not supported (use a mesh or a box)"
+                            ),
+                        })
+                    }
                 };
                 out.append(&part, &pose);
             }
         }
         if out.triangles.is_empty() {
-            bail!("{} has no visual geometry", urdf_path.display());
+            return Err(Error::Invalid(format!(
+                "{} has no visual geometry",
+                urdf_path.display()
+            )));
         }
         Ok(out)
     }
@@ -85,7 +94,11 @@ impl ColoredMesh {
     pub fn load(path: &Path, fallback: Option<[f32; 3]>) -> Result<ColoredMesh> {
         let scene = mesh_loader::Loader::default()
             .load(path)
-            .with_context(|| format!("loading mesh {}", path.display()))?;
+            .map_err(|cause| Error::Io {
+                what: "loading mesh".into(),
+                path: path.to_path_buf(),
+                cause,
+            })?;
         let mut out = ColoredMesh::default();
         for (i, mesh) in scene.meshes.iter().enumerate() {
             let color = scene
@@ -107,7 +120,10 @@ impl ColoredMesh {
             }
         }
         if out.triangles.is_empty() {
-            bail!("mesh {} has no triangles", path.display());
+            return Err(Error::Invalid(format!(
+                "mesh {} has no triangles",
+                path.display()
+            )));
         }
         Ok(out)
     }

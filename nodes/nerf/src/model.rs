@@ -6,7 +6,7 @@
 use crate::camera::FrameMap;
 use crate::ops::{levels, HashEncode, Level};
 use crate::sh::sh4;
-use anyhow::{bail, Result};
+use crate::{Error, Result};
 use candle_core::{Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -56,7 +56,7 @@ impl ModelConfig {
             || !(1..=8).contains(&c.features_per_level)
             || !(8..=24).contains(&c.log2_table_size)
         {
-            bail!("config: levels 1..32, features_per_level 1..8 and log2_table_size 8..24 (got {}, {}, {})", c.levels, c.features_per_level, c.log2_table_size);
+            return Err(Error::Invalid(format!("config: levels 1..32, features_per_level 1..8 and log2_table_size 8..24 (got {}, {}, {})", c.levels, c.features_per_level, c.log2_table_size)));
         }
         if c.base_resolution < 2
             || c.max_resolution < c.base_resolution
@@ -65,7 +65,7 @@ impl ModelConfig {
             || c.grid_resolution < 4
             || c.steps_per_diagonal < 8
         {
-            bail!("config: resolutions, hidden width, geo features, grid resolution or steps out of range: {c:?}");
+            return Err(Error::Invalid(format!("config: resolutions, hidden width, geo features, grid resolution or steps out of range: {c:?}")));
         }
         Ok(())
     }
@@ -327,7 +327,9 @@ pub(crate) fn cpu_slice<'a>(
 ) -> Result<&'a [f32]> {
     match (storage, layout.contiguous_offsets()) {
         (candle_core::Storage::Cpu(cpu), Some((a, b))) => Ok(&cpu.as_slice::<f32>()?[a..b]),
-        _ => bail!("the fused training step needs contiguous f32 tensors on the CPU"),
+        _ => Err(Error::Invalid(
+            "the fused training step needs contiguous f32 tensors on the CPU".into(),
+        )),
     }
 }
 

@@ -1,7 +1,7 @@
 //! Adam (Kingma and Ba) with Instant-NGP's betas and eps: on host copies of the parameters with
 //! gradients from candle's autograd, or in place on the parameters' storage with gradients from the
 //! fused step.
-use anyhow::Result;
+use crate::Result;
 use candle_core::{Tensor, Var};
 use rayon::prelude::*;
 

@@ -4,7 +4,7 @@
 use crate::camera::FrameMap;
 use crate::model::{ModelConfig, Nerf};
 use crate::settings::{LogEntry, TrainConfig};
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use candle_core::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -207,8 +207,11 @@ pub struct Sidecar {
 
 impl Nerf {
     pub fn save(&self, dir: &Path, sidecar: &Sidecar) -> Result<()> {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("creating model directory {}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|cause| Error::Io {
+            what: "creating model directory".into(),
+            path: dir.to_path_buf(),
+            cause,
+        })?;
         let mut tensors: Vec<(String, Tensor)> = Self::NAMES
             .iter()
             .zip(self.vars())
@@ -220,30 +223,38 @@ impl Nerf {
         ));
         let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
         let weights = dir.join(WEIGHTS_FILE);
-        candle_core::safetensors::save(&map, &weights)
-            .with_context(|| format!("writing {}", weights.display()))?;
+        candle_core::safetensors::save(&map, &weights).map_err(|cause| Error::Weights {
+            message: format!("writing {}", weights.display()),
+            cause,
+        })?;
         let side = dir.join(SIDECAR_FILE);
-        std::fs::write(&side, serde_json::to_string_pretty(sidecar)?)
-            .with_context(|| format!("writing {}", side.display()))?;
+        std::fs::write(&side, serde_json::to_string_pretty(sidecar)?).map_err(|cause| {
+            Error::Io {
+                what: "writing".into(),
+                path: side.clone(),
+                cause,
+            }
+        })?;
         Ok(())
     }
 
     pub fn load(dir: &Path, device: &Device) -> Result<(Nerf, Sidecar)> {
         let side_path = dir.join(SIDECAR_FILE);
-        let text = std::fs::read_to_string(&side_path).with_context(|| {
-            format!(
-                "reading {} (is --model a directory written by `nerfpush nerf train`?)",
-                side_path.display()
-            )
+        let text = std::fs::read_to_string(&side_path).map_err(|cause| Error::Input {
+            path: side_path.clone(),
+            hint: "is --model a directory written by `nerfpush nerf train`?",
+            cause,
         })?;
-        let sidecar: Sidecar = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not a valid model sidecar", side_path.display()))?;
+        let sidecar: Sidecar = serde_json::from_str(&text).map_err(|cause| Error::Parse {
+            path: side_path.clone(),
+            expected: "a valid model sidecar",
+            cause,
+        })?;
         if sidecar.format != FORMAT {
-            bail!(
-                "{}: format {:?}, this build reads {FORMAT:?}",
-                side_path.display(),
-                sidecar.format
-            );
+            return Err(Error::Format {
+                path: side_path,
+                message: format!("format {:?}, this build reads {FORMAT:?}", sidecar.format),
+            });
         }
         let config = &sidecar.config;
         let mut nerf = config
@@ -256,46 +267,51 @@ impl Nerf {
                     device,
                 )
             })
-            .with_context(|| format!("in {}", side_path.display()))?;
+            .map_err(|cause| Error::Sidecar {
+                path: side_path.clone(),
+                cause: Box::new(cause),
+            })?;
         let weights = dir.join(WEIGHTS_FILE);
-        let map = candle_core::safetensors::load(&weights, device).with_context(|| {
-            format!("reading weights {} (missing or corrupt)", weights.display())
-        })?;
+        let map =
+            candle_core::safetensors::load(&weights, device).map_err(|cause| Error::Weights {
+                message: format!("reading weights {} (missing or corrupt)", weights.display()),
+                cause,
+            })?;
+        let bad = |message: String| Error::Format {
+            path: weights.clone(),
+            message,
+        };
         for (name, var) in Self::NAMES.iter().zip(nerf.vars()) {
             let t = map
                 .get(*name)
-                .with_context(|| format!("{}: no tensor {name:?}", weights.display()))?;
+                .ok_or_else(|| bad(format!("no tensor {name:?}")))?;
             if t.dims() != var.dims() || t.dtype() != DType::F32 {
-                bail!(
-                    "{}: tensor {name:?} is {:?} {:?}, the sidecar's config needs {:?} f32",
-                    weights.display(),
+                return Err(bad(format!(
+                    "tensor {name:?} is {:?} {:?}, the sidecar's config needs {:?} f32",
                     t.dims(),
                     t.dtype(),
                     var.dims()
-                );
+                )));
             }
             let v = t.flatten_all()?.to_vec1::<f32>()?;
             if v.iter().any(|x| !x.is_finite()) {
-                bail!(
-                    "{}: tensor {name:?} has non-finite values",
-                    weights.display()
-                );
+                return Err(bad(format!("tensor {name:?} has non-finite values")));
             }
             var.set(t)?;
         }
         let grid = map
             .get("occupancy_grid")
-            .with_context(|| format!("{}: no occupancy_grid", weights.display()))?;
-        let grid = grid
-            .to_vec1::<f32>()
-            .with_context(|| format!("{}: bad occupancy_grid", weights.display()))?;
+            .ok_or_else(|| bad("no occupancy_grid".into()))?;
+        let grid = grid.to_vec1::<f32>().map_err(|cause| Error::Weights {
+            message: format!("{}: bad occupancy_grid", weights.display()),
+            cause,
+        })?;
         if grid.len() != nerf.grid.len() {
-            bail!(
-                "{}: occupancy grid has {} cells, expected {}",
-                weights.display(),
+            return Err(bad(format!(
+                "occupancy grid has {} cells, expected {}",
                 grid.len(),
                 nerf.grid.len()
-            );
+            )));
         }
         nerf.grid = grid;
         Ok((nerf, sidecar))

@@ -5,7 +5,7 @@
 use crate::camera::Camera;
 use crate::dataset::Dataset;
 use crate::model::Nerf;
-use anyhow::Result;
+use crate::Result;
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rayon::prelude::*;

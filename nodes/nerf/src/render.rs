@@ -4,7 +4,7 @@
 //! `transforms_{train,val,test}.json`.
 use crate::camera::{Camera, FrameMap};
 use crate::mesh::ColoredMesh;
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -232,10 +232,13 @@ pub fn write_dataset(
     opt: &RenderOptions,
 ) -> Result<()> {
     if opt.size < 8 || opt.size > 4096 {
-        bail!("--size {} is out of range (8..4096)", opt.size);
+        return Err(Error::Invalid(format!(
+            "--size {} is out of range (8..4096)",
+            opt.size
+        )));
     }
     if opt.train_views == 0 {
-        bail!("--views must be at least 1");
+        return Err(Error::Invalid("--views must be at least 1".into()));
     }
     let mut mesh = mesh_object.clone();
     for v in &mut mesh.vertices {
@@ -248,7 +251,11 @@ pub fn write_dataset(
         ("test", opt.test_views, 0.71),
     ] {
         let dir = out.join(split);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(&dir).map_err(|cause| Error::Io {
+            what: "creating".into(),
+            path: dir.clone(),
+            cause,
+        })?;
         let mut dirs = sphere_directions(n, phase);
         if split != "train" {
             // Held-out views also differ in elevation from the training lattice.
@@ -269,8 +276,11 @@ pub fn write_dataset(
                 let img = render(&mesh, &cam, opt.supersample);
                 let name = format!("r_{i}");
                 let path = dir.join(format!("{name}.png"));
-                img.save(&path)
-                    .with_context(|| format!("writing {}", path.display()))?;
+                img.save(&path).map_err(|cause| Error::Image {
+                    what: "writing".into(),
+                    path: path.clone(),
+                    cause,
+                })?;
                 let m = cam.matrix();
                 let mut tm = [[0.0; 4]; 4];
                 for (r, row) in tm.iter_mut().enumerate() {
@@ -293,8 +303,11 @@ pub fn write_dataset(
             frames,
         };
         let path = out.join(format!("transforms_{split}.json"));
-        std::fs::write(&path, serde_json::to_string_pretty(&json)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&json)?).map_err(|cause| Error::Io {
+            what: "writing".into(),
+            path: path.clone(),
+            cause,
+        })?;
     }
     Ok(())
 }

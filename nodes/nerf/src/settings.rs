@@ -2,7 +2,7 @@
 //! batch size, learning rate, seed, the loss terms' weights and the carving schedule
 //! (`TrainConfig`, with its defaults and checks), and the log a run keeps (`LogEntry`). The
 //! training loop reads the one and writes the other; the model directory's sidecar records both.
-use anyhow::{bail, Result};
+use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -82,7 +82,9 @@ impl TrainConfig {
     pub fn validate(&self) -> Result<()> {
         let c = self;
         if !(c.lr > 0.0 && c.lr.is_finite() && c.max_seconds > 0.0) {
-            bail!("config: lr and max_seconds must be positive");
+            return Err(Error::Invalid(
+                "config: lr and max_seconds must be positive".into(),
+            ));
         }
         for (name, w) in [
             ("alpha_weight", c.alpha_weight),
@@ -91,26 +93,28 @@ impl TrainConfig {
             ("photo_weight", c.photo_weight),
         ] {
             if !(w >= 0.0 && w.is_finite()) {
-                bail!("config: {name} must be a finite weight >= 0 (got {w})");
+                return Err(Error::Invalid(format!(
+                    "config: {name} must be a finite weight >= 0 (got {w})"
+                )));
             }
         }
         if !(c.solid_prior_max_depth >= 0.0 && c.solid_prior_max_depth.is_finite()) {
-            bail!(
+            return Err(Error::Invalid(format!(
                 "config: solid_prior_max_depth must be a finite depth >= 0 (got {})",
                 c.solid_prior_max_depth
-            );
+            )));
         }
         if !(0.0..=1.0).contains(&c.carve_fraction) {
-            bail!(
+            return Err(Error::Invalid(format!(
                 "config: carve_fraction must be in [0, 1] (got {})",
                 c.carve_fraction
-            );
+            )));
         }
         if !(0.0..=1.0).contains(&c.edge_fraction) {
-            bail!(
+            return Err(Error::Invalid(format!(
                 "config: edge_fraction must be in [0, 1] (got {})",
                 c.edge_fraction
-            );
+            )));
         }
         Ok(())
     }

@@ -2,8 +2,10 @@
 //! (x, y) at fixed z moved into the NeRF frame, the density there, the mask sigma > tau, its largest
 //! contour by sub-pixel marching squares, and points resampled uniformly along it by arc length. The
 //! plane geometry (areas, resampling, connected components) is `planar`'s.
+use crate::error::chain;
+pub use crate::error::SurfaceError;
 use crate::Nerf;
-use anyhow::Result;
+use crate::Result;
 use planar::grid::components;
 use planar::polygon::{centroid, extents, radius_of_gyration, resample, signed_area};
 use std::collections::HashMap;
@@ -27,14 +29,6 @@ impl Slice {
             self.y0 + (j as f64 + 0.5) * self.cell,
         ]
     }
-}
-
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SurfaceError {
-    #[error("invalid query: {0}")]
-    Invalid(String),
-    #[error("empty surface: no density above tau = {tau} at z = {z_m} m")]
-    Empty { z_m: f64, tau: f64 },
 }
 
 pub const MAX_RESOLUTION: u32 = 2048;
@@ -85,7 +79,7 @@ pub fn query(
 ) -> Result<(Slice, Surface), SurfaceError> {
     check_query(nerf, z_m, tau, resolution, points)?;
     let slice = slice(nerf, z_m, resolution as usize)
-        .map_err(|e| SurfaceError::Invalid(format!("density query failed: {e:#}")))?;
+        .map_err(|e| SurfaceError::Invalid(format!("density query failed: {}", chain(&e))))?;
     let surface = extract(&slice, tau, points as usize)?;
     Ok((slice, surface))
 }

@@ -9,7 +9,7 @@ use crate::optim::Adam;
 use crate::persist::{NerfConfig, Sidecar, FORMAT};
 use crate::priors::{silhouette_pixels, DepthHull, PhotoConsistency, VisualHull, EDGE_RADIUS};
 use crate::settings::{LogEntry, TrainConfig};
-use anyhow::{bail, Result};
+use crate::{Error, Result};
 use candle_core::Device;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -103,7 +103,7 @@ pub fn train_until(
     let mut prof = [0f64; 6];
     while step < settings.steps && started.elapsed().as_secs_f64() < settings.max_seconds {
         if stop.load(Ordering::Relaxed) {
-            bail!("training interrupted after {step} steps");
+            return Err(Error::Interrupted { steps: step });
         }
         if step % 16 == 0 {
             let t = std::time::Instant::now();

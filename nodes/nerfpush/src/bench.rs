@@ -102,7 +102,7 @@ pub enum BenchCommand {
 pub fn run(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Latency { count, json } => latency(count, json),
-        BenchCommand::Echo { count } => bench_dds::echo(count),
+        BenchCommand::Echo { count } => Ok(bench_dds::echo(count)?),
         BenchCommand::Sim { json } => crate::sim::bench(json),
         BenchCommand::Nerf {
             model,

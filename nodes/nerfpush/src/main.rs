@@ -153,10 +153,10 @@ fn main() -> ExitCode {
         Command::Bench { command } => bench::run(command),
         Command::Collect(a) => collect::run(a),
         Command::Dynamics { command } => dynamics::run(command),
-        Command::Launch(a) => launch::launch(a),
-        Command::Run(a) => episode::run(a),
-        Command::Eval(a) => orchestra::eval::eval(a),
-        Command::EvalFigure(a) => orchestra::eval_figure::run(a),
+        Command::Launch(a) => launch::launch(a).map_err(Into::into),
+        Command::Run(a) => episode::run(a).map_err(Into::into),
+        Command::Eval(a) => orchestra::eval::eval(a).map_err(Into::into),
+        Command::EvalFigure(a) => orchestra::eval_figure::run(a).map_err(Into::into),
         Command::ReplayCheck(a) => run_replay_check(a),
     };
     match result {

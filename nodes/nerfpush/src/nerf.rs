@@ -159,7 +159,7 @@ fn render_cmd(a: RenderArgs) -> Result<()> {
         size: a.size,
         ..Default::default()
     };
-    stages::render_dataset(&data, &a.object, &a.out, &opt)
+    Ok(stages::render_dataset(&data, &a.object, &a.out, &opt)?)
 }
 
 fn train_cmd(a: TrainArgs) -> Result<()> {

@@ -98,7 +98,7 @@ pub fn run(command: TopicCommand) -> Result<()> {
                 subscribers,
                 stamp,
             };
-            let sent = with_type!(&type_name, M => tools::publish::<M>(&node_name, &topic, json, &opts, &stop))?;
+            let sent = with_type!(&type_name, M => tools::publish::<M>(&node_name, &topic, json, &opts, &stop).map_err(anyhow::Error::from))?;
             eprintln!("published {sent} messages on {topic}");
             Ok(())
         }
@@ -126,7 +126,7 @@ pub fn run(command: TopicCommand) -> Result<()> {
                 println!("{}", serde_json::to_string(m)?);
                 Ok(())
             };
-            let heard = with_type!(&type_name, M => tools::echo::<M>(&node_name, &topic, qos, (count, timeout), &stop, &mut |m: &M| print(&serde_json::to_value(m)?)))?;
+            let heard = with_type!(&type_name, M => tools::echo::<M, _>(&node_name, &topic, qos, (count, timeout), &stop, &mut |m: &M| print(&serde_json::to_value(m)?)))?;
             eprintln!(
                 "received {} valid messages on {topic}, dropped {} invalid",
                 heard.received, heard.dropped

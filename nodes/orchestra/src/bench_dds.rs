@@ -2,7 +2,7 @@
 //! processes, the recorder's throughput under load). Each measurement starts its peer as a
 //! second process, as the graph's nodes are; the caller says how (`peer`), so the peer can be
 //! the same binary's hidden `bench echo` / `bench load` commands, which run [`echo`] and [`load`].
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use graph::process::ChildGuard;
 use graph::record::{RecordOptions, Recorder};
 use graph::{GraphNode, NodeConfig};
@@ -28,8 +28,16 @@ fn spawn(mut peer: Command) -> Result<ChildGuard> {
         .stdout(Stdio::piped())
         .stdin(Stdio::null())
         .spawn()
-        .context("starting the peer process")?;
+        .map_err(|cause| Error::System {
+            what: "starting the peer process".to_string(),
+            cause,
+        })?;
     Ok(ChildGuard::new(child))
+}
+
+/// The error of a publish that failed: its Debug value.
+fn dds(e: impl std::fmt::Debug) -> Error {
+    Error::Dds(format!("{e:?}"))
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -53,31 +61,33 @@ pub fn latency(count: usize, peer: Command) -> Result<LatencyReport> {
     let ping = node.publisher_on::<Pose2D>(PING, qos())?;
     let mut pong = node.subscription_on::<Pose2D>(PONG, qos())?;
     if !graph::node::wait_for_subscribers(&node, &ping, 1, Duration::from_secs(20)) {
-        bail!("the echo process did not subscribe within 20 s");
+        return Err(Error::Timeout(
+            "the echo process did not subscribe within 20 s".to_string(),
+        ));
     }
     // Until the peer's publisher is matched too, pings may go unanswered: retry the first one.
     let mut answered = false;
     for _ in 0..100 {
-        ping.publish(Pose2D::new(-1.0, 0.0, 0.0))
-            .map_err(|e| anyhow!("{e:?}"))?;
+        ping.publish(Pose2D::new(-1.0, 0.0, 0.0)).map_err(dds)?;
         if pong.recv_timeout(Duration::from_millis(200)).is_some() {
             answered = true;
             break;
         }
     }
     if !answered {
-        bail!("the echo process never answered");
+        return Err(Error::Timeout(
+            "the echo process never answered".to_string(),
+        ));
     }
     while pong.try_take().is_some() {}
     let mut rtts = Vec::with_capacity(count);
     for i in 0..(count + WARMUP) {
         let t0 = Instant::now();
-        ping.publish(Pose2D::new(i as f64, 0.0, 0.0))
-            .map_err(|e| anyhow!("{e:?}"))?;
+        ping.publish(Pose2D::new(i as f64, 0.0, 0.0)).map_err(dds)?;
         loop {
             let (m, _) = pong
                 .recv_timeout(Duration::from_secs(2))
-                .ok_or_else(|| anyhow!("pong {i} lost"))?;
+                .ok_or_else(|| Error::Timeout(format!("pong {i} lost")))?;
             if m.x == i as f64 {
                 break;
             }
@@ -87,7 +97,9 @@ pub fn latency(count: usize, peer: Command) -> Result<LatencyReport> {
         }
     }
     if rtts.is_empty() {
-        bail!("no round trips measured (--count 0)");
+        return Err(Error::Invalid(
+            "no round trips measured (--count 0)".to_string(),
+        ));
     }
     rtts.sort_by(f64::total_cmp);
     Ok(LatencyReport {
@@ -110,7 +122,7 @@ pub fn echo(count: usize) -> Result<()> {
         if let Some((m, _)) = ping.recv_timeout(Duration::from_millis(100)) {
             // x < 0 marks the start-up probes, which do not count.
             let real = m.x >= 0.0;
-            pong.publish(m).map_err(|e| anyhow!("{e:?}"))?;
+            pong.publish(m).map_err(dds)?;
             if real {
                 n += 1;
             }
@@ -158,7 +170,9 @@ pub fn load(seconds: f64) -> Result<LoadSent> {
     .contains(&0)
     {
         if t0.elapsed() > Duration::from_secs(20) {
-            bail!("recorder did not subscribe within 20 s");
+            return Err(Error::Timeout(
+                "recorder did not subscribe within 20 s".to_string(),
+            ));
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -179,7 +193,7 @@ pub fn load(seconds: f64) -> Result<LoadSent> {
             velocity: vec![0.0; 9],
             effort: vec![0.0; 9],
         })
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(dds)?;
         n_js += 1;
         if tick.is_multiple_of(10) {
             pose.publish(PoseStamped {
@@ -189,14 +203,14 @@ pub fn load(seconds: f64) -> Result<LoadSent> {
                     ..Default::default()
                 },
             })
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .map_err(dds)?;
             n_pose += 1;
         }
         if tick % 1000 < 500 {
             for k in 0..20 {
                 burst
                     .publish(Pose2D::new(n_burst as f64, k as f64, t))
-                    .map_err(|e| anyhow!("{e:?}"))?;
+                    .map_err(dds)?;
                 n_burst += 1;
             }
         }
@@ -264,12 +278,14 @@ pub fn record(seconds: f64, output: Option<PathBuf>, peer: Command) -> Result<Re
         written += n as u64;
         if let Some(status) = peer.try_wait()? {
             if !status.success() {
-                bail!("the load process failed: {status}");
+                return Err(Error::Process(format!("the load process failed: {status}")));
             }
             break;
         }
         if t0.elapsed() > Duration::from_secs_f64(seconds + 60.0) {
-            bail!("the load process did not finish");
+            return Err(Error::Timeout(
+                "the load process did not finish".to_string(),
+            ));
         }
         if n == 0 {
             std::thread::sleep(Duration::from_micros(200));
@@ -282,10 +298,15 @@ pub fn record(seconds: f64, output: Option<PathBuf>, peer: Command) -> Result<Re
     }
     let elapsed = first.map_or(0.0, |f| f.elapsed().as_secs_f64());
     let mut out = String::new();
-    let stdout = peer.stdout.as_mut().context("the load process's stdout")?;
+    let stdout = peer
+        .stdout
+        .as_mut()
+        .ok_or_else(|| Error::Process("the load process's stdout".to_string()))?;
     std::io::Read::read_to_string(stdout, &mut out)?;
-    let sent: LoadSent =
-        serde_json::from_str(out.trim()).context("reading the load process's counts")?;
+    let sent: LoadSent = serde_json::from_str(out.trim()).map_err(|cause| Error::Parse {
+        what: "reading the load process's counts".to_string(),
+        cause,
+    })?;
     let meta = recorder.finish()?;
     let count = |topic: &str| {
         meta.topics

@@ -2,7 +2,7 @@
 //! MPPI update, in process and through `/dynamics/predict` (a dynamics node started for it, on
 //! loopback, as the graph runs it).
 use crate::procs::Procs;
-use anyhow::{anyhow, bail, Result};
+use crate::{Error, Result};
 use dynamics::predictor::Kernel;
 use graph::service::PREDICT_BATCH;
 use graph::{GraphNode, NodeConfig};
@@ -56,7 +56,9 @@ fn serve(
     let mut node = GraphNode::new("bench_dynamics", &NodeConfig::default())?;
     let client = node.client::<PredictBatchRequest, PredictBatchResponse>(PREDICT_BATCH)?;
     if !client.wait_for_service(&node, Duration::from_secs(60)) {
-        bail!("the dynamics node did not come up within 60 s");
+        return Err(Error::Timeout(
+            "the dynamics node did not come up within 60 s".to_string(),
+        ));
     }
     // The first calls only wait for the last discovery messages.
     let (s, a) = random_batch(10, 1);
@@ -127,7 +129,7 @@ pub fn dynamics(model: &Path, runs: usize, kernel: Option<Kernel>) -> Result<Dyn
         let r = client.call(&node, req.clone(), Duration::from_secs(30))?;
         remote.push(t.elapsed().as_secs_f64() * 1e3);
         if !r.success || r.next_states.len() != 1000 {
-            return Err(anyhow!("/dynamics/predict: {}", r.message));
+            return Err(Error::Refused(format!("/dynamics/predict: {}", r.message)));
         }
     }
     drop(procs);
@@ -197,11 +199,11 @@ pub fn mppi(
     };
     let (x0, goal) = (Pose2::new(0.5, 0.0, 0.0), Pose2::new(0.62, 0.08, 0.6));
     let time = |m: &mut Mppi, model: &mut dyn mppi::Model, runs: usize| -> Result<Vec<f64>> {
-        m.command(model, &x0, &goal).map_err(|e| anyhow!(e))?;
+        m.command(model, &x0, &goal)?;
         (0..runs.max(1))
             .map(|_| {
                 let t = Instant::now();
-                m.command(model, &x0, &goal).map_err(|e| anyhow!(e))?;
+                m.command(model, &x0, &goal)?;
                 Ok(t.elapsed().as_secs_f64() * 1e3)
             })
             .collect()

@@ -4,7 +4,7 @@
 //! worker bags together. Stopping (the push count reached, Ctrl-C, or a node dying) turns
 //! exploring off, lets the last results arrive, and closes every bag cleanly.
 use crate::procs::Procs;
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use graph::service::{ParamValue, ParameterClient};
 use graph::topics::PUSH_RESULT;
 use graph::{DdsSettings, GraphNode, NodeConfig, TypedSubscription};
@@ -95,13 +95,15 @@ fn remote_readers(node: &GraphNode, topic: &str) -> usize {
 
 pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Result<CollectReport> {
     if a.pushes == 0 || a.workers == 0 {
-        bail!("--pushes and --workers must be at least 1");
+        return Err(Error::Invalid(
+            "--pushes and --workers must be at least 1".to_string(),
+        ));
     }
     if a.out.exists() {
-        bail!(
+        return Err(Error::Invalid(format!(
             "{} exists: collect writes a new bag directory",
             a.out.display()
-        );
+        )));
     }
     let data = assets::data_dir();
     let info = assets::ObjectInfo::load(&data, &a.object)?;
@@ -110,23 +112,27 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
         .clone()
         .unwrap_or_else(|| default_model(&data, &a.object));
     if !model.join("model.json").exists() {
-        bail!(
+        return Err(Error::Invalid(format!(
             "no NeRF model in {} (train one: nerfpush nerf render --object {o} --out data/nerf/{o}/dataset && nerfpush nerf train --data data/nerf/{o}/dataset --out {m})",
             model.display(),
             o = a.object,
             m = model.display()
-        );
+        )));
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    std::fs::create_dir_all(&a.out).map_err(|cause| Error::Io {
+        what: "creating".into(),
+        path: a.out.clone(),
+        cause,
+    })?;
     let base = match a.domain_base {
         Some(b) => b,
         None => DdsSettings::from_env()?.domain_id + 1,
     };
     if base as usize + a.workers > 233 {
-        bail!(
+        return Err(Error::Invalid(format!(
             "domains {base}..{} are not all ROS domains (0..=232)",
             base as usize + a.workers - 1
-        );
+        )));
     }
     let mut procs = Procs::new();
     let mut workers = Vec::new();
@@ -224,10 +230,15 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
             || remote_readers(&w.node, "rt/surface/contour") < 1
         {
             if let Some((name, status)) = procs.dead() {
-                bail!("{name} exited ({status}) before the collection started");
+                return Err(Error::Process(format!(
+                    "{name} exited ({status}) before the collection started"
+                )));
             }
             if Instant::now() > deadline || stop.load(Ordering::Relaxed) {
-                bail!("worker in domain {} was not ready within 180 s", w.domain);
+                return Err(Error::Timeout(format!(
+                    "worker in domain {} was not ready within 180 s",
+                    w.domain
+                )));
             }
             std::thread::sleep(Duration::from_millis(50));
         }
@@ -242,10 +253,12 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
             Duration::from_secs(60),
         )? {
             Ok(()) => {}
-            Err(reason) => bail!(
-                "the sampler in domain {} refused explore: {reason}",
-                w.domain
-            ),
+            Err(reason) => {
+                return Err(Error::Refused(format!(
+                    "the sampler in domain {} refused explore: {reason}",
+                    w.domain
+                )))
+            }
         }
     }
 
@@ -324,11 +337,10 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
     procs.stop_matching("recorder", Duration::from_secs(20))?;
     procs.stop_all(Duration::from_secs(10))?;
     if report.stopped_by != "push count" && report.stopped_by != "interrupted" {
-        return Err(anyhow!(
+        return Err(Error::Process(format!(
             "collection stopped early: {} (the bags hold {} pushes)",
-            report.stopped_by,
-            done
-        ));
+            report.stopped_by, done
+        )));
     }
     Ok(report)
 }

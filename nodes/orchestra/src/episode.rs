@@ -1,7 +1,7 @@
 //! `nerfpush run` (the main job: every stage made or reused, the graph launched, one goal pushed
 //! to, the run's bag and a report), and the seeded starts and goals `nerfpush eval` draws.
 use crate::launch::{prepare, run_name, Graph, LaunchOptions};
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use clap::Args;
 use graph::action::{GoalClient, PUSH_TO_GOAL};
 use nerfpush_msgs::{ControllerStatus, PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
@@ -42,12 +42,10 @@ fn push_to(
     };
     let (id, accepted) = client.send_goal(&g.node, req, Duration::from_secs(60))?;
     if !accepted {
-        bail!(
+        return Err(Error::Refused(format!(
             "mppi rejected the goal ({:.3}, {:.3}, {:.3}): see its log and /mppi/status",
-            goal.x,
-            goal.y,
-            goal.theta
-        );
+            goal.x, goal.y, goal.theta
+        )));
     }
     let deadline = Instant::now() + Duration::from_secs(1800);
     loop {
@@ -64,19 +62,22 @@ fn push_to(
         }
         if stop.load(Ordering::Relaxed) {
             let _ = client.cancel(id, Duration::from_secs(10));
-            bail!("interrupted");
+            return Err(Error::Interrupted("interrupted".to_string()));
         }
         match client.result(id, Duration::from_millis(500)) {
             Ok((_, r)) => return Ok(r),
             Err(_) if Instant::now() < deadline => continue,
-            Err(e) => return Err(e),
+            Err(e) => return Err(e.into()),
         }
     }
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
-    let goal: Pose2 = a.goal.parse().map_err(|e| anyhow!("--goal {e}"))?;
-    mppi::episode::check_goal(&goal).map_err(|e| anyhow!("--goal: {e}"))?;
+    let goal: Pose2 = a
+        .goal
+        .parse()
+        .map_err(|e| Error::Invalid(format!("--goal {e}")))?;
+    mppi::episode::check_goal(&goal).map_err(|e| Error::Invalid(format!("--goal: {e}")))?;
     let t0 = Instant::now();
     let stop = graph::process::stop_flag()?;
     let name = run_name(&format!("run_{}", a.object));
@@ -102,7 +103,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     crate::report::draw(&episode, &goal, &caption)
         .save(&report_png)
-        .with_context(|| format!("writing {}", report_png.display()))?;
+        .map_err(|cause| Error::Png {
+            path: report_png.clone(),
+            cause,
+        })?;
     let out = serde_json::json!({
         "object": a.object,
         "goal": {"x": goal.x, "y": goal.y, "theta": goal.theta},

@@ -12,10 +12,11 @@
 //! with the oracle of [`crate::oracle`] in process instead of the graph, and `--png` draws the
 //! figure of [`crate::eval_figure`].
 use crate::episode::Client;
+use crate::error::chain;
 use crate::eval_report::{trial_spec, EvalReport, Failure, ObjectReport, PushRecord, Trial};
 use crate::launch::LaunchOptions;
 use crate::launch::{prepare, run_name, Graph, LaunchDescription};
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use clap::Args;
 use graph::action::PUSH_TO_GOAL;
 use graph::service::{ParamValue, ParameterClient};
@@ -108,19 +109,22 @@ impl OracleSetup {
         vars: &BTreeMap<String, String>,
         object: &str,
     ) -> Result<OracleSetup> {
-        let entry = desc.nodes.iter().find(|n| n.executable == "action_sampler").ok_or_else(|| anyhow!("the launch description has no action_sampler to ground the oracle's pushes as it does"))?;
+        let entry = desc.nodes.iter().find(|n| n.executable == "action_sampler").ok_or_else(|| Error::Invalid("the launch description has no action_sampler to ground the oracle's pushes as it does".to_string()))?;
         let args = LaunchDescription::arguments(entry, vars)?;
         let (plain, _) = graph::ros_args::split(
             std::iter::once("action_sampler".into()).chain(args.iter().map(Into::into)),
         )
-        .map_err(|e| anyhow!("action_sampler's arguments: {e}"))?;
+        .map_err(|cause| Error::RosArgs {
+            what: "action_sampler's arguments".to_string(),
+            cause,
+        })?;
         let argv: Vec<String> = plain
             .into_iter()
             .map(|s| s.to_string_lossy().into_owned())
             .collect();
         let nerf = vars
             .get("nerf_model")
-            .ok_or_else(|| anyhow!("no NeRF model for {object}"))?;
+            .ok_or_else(|| Error::Invalid(format!("no NeRF model for {object}")))?;
         let surface = crate::oracle::Surface::from_nerf(std::path::Path::new(nerf), &argv)?;
         Ok(OracleSetup {
             world: WorldConfig::from_assets(&assets::data_dir(), object)?,
@@ -165,7 +169,10 @@ impl Job {
         };
         while writers(&g) < 2 {
             if Instant::now() > deadline {
-                bail!("/push/result of panda_sim and action_sampler not matched within 60 s");
+                return Err(Error::Timeout(
+                    "/push/result of panda_sim and action_sampler not matched within 60 s"
+                        .to_string(),
+                ));
             }
             std::thread::sleep(Duration::from_millis(20));
         }
@@ -199,28 +206,26 @@ impl Job {
         stop: &AtomicBool,
     ) -> Result<Trial> {
         let t0 = Instant::now();
-        let before = self
-            .newest_pose(Duration::from_secs(30))
-            .ok_or_else(|| anyhow!("no /object/pose2d from panda_sim within 30 s"))?;
+        let before = self.newest_pose(Duration::from_secs(30)).ok_or_else(|| {
+            Error::Timeout("no /object/pose2d from panda_sim within 30 s".to_string())
+        })?;
         if let Err(reason) = self.params.set(
             &self.g.node,
             "object_reset_pose",
             &ParamValue::DoubleArray(vec![start.x, start.y, start.theta]),
             Duration::from_secs(30),
         )? {
-            bail!(
+            return Err(Error::Refused(format!(
                 "panda_sim refused the start ({:.3}, {:.3}, {:.3}): {reason}",
-                start.x,
-                start.y,
-                start.theta
-            );
+                start.x, start.y, start.theta
+            )));
         }
         // panda_sim publishes nothing between a reset and the world's rest after it: the first
         // pose near the start that differs from the one before the reset is where it settled.
         let deadline = Instant::now() + Duration::from_secs(30);
         loop {
             if Instant::now() > deadline {
-                bail!("the object did not come to its start ({:.3}, {:.3}, {:.3}) within 30 s of the reset", start.x, start.y, start.theta);
+                return Err(Error::Timeout(format!("the object did not come to its start ({:.3}, {:.3}, {:.3}) within 30 s of the reset", start.x, start.y, start.theta)));
             }
             if let Some((p, _)) = self.poses.recv_timeout(Duration::from_millis(100)) {
                 let p = Pose2::from(&p);
@@ -239,12 +244,10 @@ impl Job {
             .client
             .send_goal(&self.g.node, req, Duration::from_secs(60))?;
         if !accepted {
-            bail!(
+            return Err(Error::Refused(format!(
                 "mppi rejected the goal ({:.3}, {:.3}, {:.3})",
-                goal.x,
-                goal.y,
-                goal.theta
-            );
+                goal.x, goal.y, goal.theta
+            )));
         }
         let mut heard: Vec<PushResult> = Vec::new();
         let deadline = Instant::now() + Duration::from_secs(1800);
@@ -255,15 +258,15 @@ impl Job {
             }
             if stop.load(Ordering::Relaxed) {
                 let _ = self.client.cancel(id, Duration::from_secs(10));
-                bail!("interrupted");
+                return Err(Error::Interrupted("interrupted".to_string()));
             }
             if let Some(dead) = self.g.procs.dead() {
-                bail!("{} exited ({})", dead.0, dead.1);
+                return Err(Error::Process(format!("{} exited ({})", dead.0, dead.1)));
             }
             match self.client.result(id, Duration::from_millis(500)) {
                 Ok((_, r)) => break r,
                 Err(_) if Instant::now() < deadline => continue,
-                Err(e) => return Err(e),
+                Err(e) => return Err(e.into()),
             }
         };
         // The last push's result may come after the action's.
@@ -304,47 +307,63 @@ impl Job {
 
 fn check(a: &EvalArgs) -> Result<()> {
     if a.trials == 0 {
-        bail!("--trials 0: an evaluation needs at least one trial");
+        return Err(invalid(
+            "--trials 0: an evaluation needs at least one trial",
+        ));
     }
     if a.trials > 100_000 {
-        bail!(
+        return Err(invalid(format!(
             "--trials {}: more than 100,000 trials per object is not an evaluation that ends",
             a.trials
-        );
+        )));
     }
     if a.jobs == 0 {
-        bail!("--jobs 0: at least one graph must run the trials");
+        return Err(invalid("--jobs 0: at least one graph must run the trials"));
     }
     if a.jobs > 16 {
-        bail!(
+        return Err(invalid(format!(
             "--jobs {}: at most 16 graphs (each is six processes)",
             a.jobs
-        );
+        )));
     }
     if a.max_pushes == 0 {
-        bail!("--max-pushes 0: an episode needs a push budget");
+        return Err(invalid("--max-pushes 0: an episode needs a push budget"));
     }
     if a.planner == Planner::Oracle && !(1..=4096).contains(&a.candidates) {
-        bail!(
+        return Err(invalid(format!(
             "--candidates {}: the oracle tries 1 to 4096 candidate pushes before each push",
             a.candidates
-        );
+        )));
     }
     if a.objects.is_empty() || a.objects.iter().any(|o| o.trim().is_empty()) {
-        bail!(
+        return Err(invalid(format!(
             "--objects {:?}: name at least one object, without empty names",
             a.objects.join(",")
-        );
+        )));
     }
     Ok(())
+}
+
+/// A refused argument, in `message`'s words.
+fn invalid(message: impl Into<String>) -> Error {
+    Error::Invalid(message.into())
 }
 
 fn write_report(path: &Option<PathBuf>, report: &EvalReport) -> Result<()> {
     if let Some(path) = path {
         let tmp = path.with_extension("json.partial");
-        std::fs::write(&tmp, serde_json::to_string_pretty(report)? + "\n")
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&tmp, serde_json::to_string_pretty(report)? + "\n").map_err(|cause| {
+            Error::Io {
+                what: "writing".into(),
+                path: tmp.clone(),
+                cause,
+            }
+        })?;
+        std::fs::rename(&tmp, path).map_err(|cause| Error::Io {
+            what: "writing".into(),
+            path: path.clone(),
+            cause,
+        })?;
     }
     Ok(())
 }
@@ -357,13 +376,15 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         None => graph::DdsSettings::from_env()?.domain_id,
     };
     if base as usize + a.jobs - 1 > 232 {
-        bail!(
+        return Err(invalid(format!(
             "--jobs {} from domain {base}: domains past 232 are not ROS domains",
             a.jobs
-        );
+        )));
     }
     // The evaluations to draw beside this one, read before the trials so a bad file fails at once.
-    let beside = crate::eval_figure::read(&a.beside).map_err(|e| anyhow!("--beside {e:#}"))?;
+    let beside = crate::eval_figure::read(&a.beside).map_err(|cause| Error::Beside {
+        cause: Box::new(cause),
+    })?;
     let stop = graph::process::stop_flag()?;
     let report = Mutex::new(EvalReport {
         seed: a.seed,
@@ -403,12 +424,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
                     let job_name = if a.jobs == 1 { name.clone() } else { format!("{name}_job{j}") };
                     let started = match oracle {
                         None => Job::start(&a.launch, object, &job_name, Some(base + j as u16), stop).map(|g| Runner::Graph(Box::new(g))),
-                        Some(o) => World::new(&o.world).map(|w| Runner::Oracle(Box::new(w))).map_err(anyhow::Error::from),
+                        Some(o) => World::new(&o.world).map(|w| Runner::Oracle(Box::new(w))).map_err(Error::from),
                     };
                     let mut job = match started {
                         Ok(job) => job,
                         Err(e) => {
-                            failed.lock().unwrap().get_or_insert(format!("job {j} did not start: {e:#}"));
+                            failed.lock().unwrap().get_or_insert(format!("job {j} did not start: {}", chain(&e)));
                             return;
                         }
                     };
@@ -444,19 +465,19 @@ pub fn eval(a: EvalArgs) -> Result<()> {
                                 r.objects.get_mut(object).unwrap().add(t);
                                 r.wall_s = t_all.elapsed().as_secs_f64();
                                 if let Err(e) = write_report(&a.json, &r) {
-                                    failed.lock().unwrap().get_or_insert(format!("{e:#}"));
+                                    failed.lock().unwrap().get_or_insert(chain(&e).to_string());
                                 }
                             }
                             Err(e) => {
                                 let on = if oracle.is_some() { format!("job {j}") } else { format!("job {j}, domain {}", base + j as u16) };
-                                failed.lock().unwrap().get_or_insert(format!("trial {k} ({on}): {e:#}"));
+                                failed.lock().unwrap().get_or_insert(format!("trial {k} ({on}): {}", chain(&e)));
                             }
                         }
                     }
                     if let Runner::Graph(mut g) = job {
                         std::thread::sleep(Duration::from_millis(500));
                         if let Err(e) = g.g.stop() {
-                            eprintln!("eval: stopping job {j}'s graph: {e:#}");
+                            eprintln!("eval: stopping job {j}'s graph: {}", chain(&e));
                         }
                     }
                 });
@@ -469,10 +490,15 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         r.wall_s = t_all.elapsed().as_secs_f64();
         write_report(&a.json, &r)?;
         if let Some(e) = &r.objects[object].error {
-            bail!("{object}: {e}; the trials finished so far are in the report");
+            return Err(Error::Evaluation {
+                object: object.clone(),
+                failure: e.clone(),
+            });
         }
         if stop.load(Ordering::Relaxed) {
-            bail!("interrupted; the trials finished so far are in the report");
+            return Err(Error::Interrupted(
+                "interrupted; the trials finished so far are in the report".to_string(),
+            ));
         }
     }
     let r = report.into_inner().unwrap();
@@ -485,7 +511,10 @@ pub fn eval(a: EvalArgs) -> Result<()> {
         let all = crate::eval_figure::merged(&all);
         crate::eval_figure::draw(&all.iter().collect::<Vec<_>>())
             .save(png)
-            .with_context(|| format!("writing {}", png.display()))?;
+            .map_err(|cause| Error::Png {
+                path: png.clone(),
+                cause,
+            })?;
         println!("figure: {}", png.display());
     }
     println!(

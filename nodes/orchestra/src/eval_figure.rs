@@ -3,6 +3,7 @@
 //! has one; below, per object, the failed trials' final poses against their goals.
 use crate::eval_report::{wilson_95, EvalReport, PoseJson};
 use crate::figure::{Axes, Canvas, BLACK, BLUE, GREEN, GREY, ORANGE};
+use crate::{Error, Result};
 use image::{Rgb, RgbImage};
 use planar::OBJECT_WORKSPACE;
 
@@ -42,15 +43,17 @@ pub struct FigureArgs {
 }
 
 /// Reads evaluations' JSON files.
-pub fn read(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<EvalReport>> {
-    use anyhow::Context;
+pub fn read(paths: &[std::path::PathBuf]) -> Result<Vec<EvalReport>> {
     paths
         .iter()
         .map(|p| {
             std::fs::read_to_string(p)
-                .map_err(anyhow::Error::from)
+                .map_err(Error::from)
                 .and_then(|t| Ok(serde_json::from_str(&t)?))
-                .with_context(|| format!("{}: not an evaluation's JSON", p.display()))
+                .map_err(|cause| Error::NotEvaluation {
+                    path: p.clone(),
+                    cause: Box::new(cause),
+                })
         })
         .collect()
 }
@@ -71,12 +74,14 @@ pub fn merged(reports: &[EvalReport]) -> Vec<EvalReport> {
     out
 }
 
-pub fn run(a: FigureArgs) -> anyhow::Result<()> {
-    use anyhow::Context;
+pub fn run(a: FigureArgs) -> Result<()> {
     let all = merged(&read(&a.reports)?);
     draw(&all.iter().collect::<Vec<_>>())
         .save(&a.out)
-        .with_context(|| format!("writing {}", a.out.display()))?;
+        .map_err(|cause| Error::Png {
+            path: a.out.clone(),
+            cause,
+        })?;
     println!("figure: {}", a.out.display());
     Ok(())
 }

@@ -5,7 +5,7 @@
 //! saying which.
 use crate::procs::Procs;
 use crate::stages::{self, StageOptions};
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use clap::Args;
 use graph::{DdsSettings, GraphNode, NodeConfig};
 use nerfpush_msgs::{PushToGoalFeedback, PushToGoalGoal, PushToGoalResult};
@@ -32,7 +32,9 @@ impl ReadyEntry {
             (None, Some(s), None, None) => Ok(Ready::Service(s.clone())),
             (None, None, Some(a), None) => Ok(Ready::Action(a.clone())),
             (None, None, None, Some(t)) => Ok(Ready::Subscribes(t.clone())),
-            _ => bail!("{node}: ready takes exactly one of topic, service, action, subscribes"),
+            _ => Err(Error::Invalid(format!(
+                "{node}: ready takes exactly one of topic, service, action, subscribes"
+            ))),
         }
     }
 }
@@ -88,17 +90,16 @@ impl LaunchDescription {
             .map(|a| {
                 let mut out = a.clone();
                 while let Some(start) = out.find('{') {
-                    let end = out[start..]
-                        .find('}')
-                        .map(|e| start + e)
-                        .ok_or_else(|| anyhow!("{}: unclosed {{ in {a:?}", entry.name))?;
+                    let end = out[start..].find('}').map(|e| start + e).ok_or_else(|| {
+                        Error::Invalid(format!("{}: unclosed {{ in {a:?}", entry.name))
+                    })?;
                     let key = &out[start + 1..end];
                     let v = vars.get(key).ok_or_else(|| {
-                        anyhow!(
+                        Error::Invalid(format!(
                             "{}: {{{key}}} is not known (known: {})",
                             entry.name,
                             vars.keys().cloned().collect::<Vec<_>>().join(", ")
-                        )
+                        ))
                     })?;
                     out.replace_range(start..=end, v);
                 }
@@ -126,23 +127,29 @@ fn wait_ready(
     let deadline = Instant::now() + timeout;
     let check_alive = |procs: &mut Procs| -> Result<()> {
         if let Some((n, s)) = procs.dead() {
-            bail!("{n} exited ({s}) before the graph was ready");
+            return Err(Error::Process(format!(
+                "{n} exited ({s}) before the graph was ready"
+            )));
         }
         if stop.load(Ordering::Relaxed) {
-            bail!("interrupted while starting {name}");
+            return Err(Error::Interrupted(format!(
+                "interrupted while starting {name}"
+            )));
         }
         if Instant::now() > deadline {
-            bail!(
+            return Err(Error::Timeout(format!(
                 "{name} was not ready within {:.0} s ({ready:?})",
                 timeout.as_secs_f64()
-            );
+            )));
         }
         Ok(())
     };
     match ready {
         Ready::Topic(t) => {
             let spec = graph::topics::lookup(t).ok_or_else(|| {
-                anyhow!("{name}: ready on {t}, which is not a topic of the table")
+                Error::Invalid(format!(
+                    "{name}: ready on {t}, which is not a topic of the table"
+                ))
             })?;
             let sub = graph::raw::RawReader::new(node, t, spec.type_name, &spec.qos())?;
             loop {
@@ -157,7 +164,9 @@ fn wait_ready(
             let spec = graph::service::SERVICES
                 .iter()
                 .find(|x| x.name == s)
-                .ok_or_else(|| anyhow!("{name}: {s} is not a service of the table"))?;
+                .ok_or_else(|| {
+                    Error::Invalid(format!("{name}: {s} is not a service of the table"))
+                })?;
             let up = match spec.type_name {
                 "nerfpush_msgs/srv/GetSurface" => {
                     let c = node.client::<nerfpush_msgs::GetSurfaceRequest, nerfpush_msgs::GetSurfaceResponse>(*spec)?;
@@ -178,7 +187,9 @@ fn wait_ready(
             let spec = graph::action::ACTIONS
                 .iter()
                 .find(|x| x.name == a)
-                .ok_or_else(|| anyhow!("{name}: {a} is not an action of the table"))?;
+                .ok_or_else(|| {
+                    Error::Invalid(format!("{name}: {a} is not an action of the table"))
+                })?;
             let c =
                 node.action_client::<PushToGoalGoal, PushToGoalResult, PushToGoalFeedback>(*spec)?;
             while !c.wait_for_server(node, Duration::from_millis(50)) {
@@ -273,7 +284,7 @@ impl Graph {
             if let Some((name, status)) = self.procs.dead() {
                 eprintln!("launch: {name} exited ({status}); stopping the others");
                 self.stop()?;
-                bail!("{name} exited ({status})");
+                return Err(Error::Process(format!("{name} exited ({status})")));
             }
             std::thread::sleep(Duration::from_millis(50));
         }
@@ -355,8 +366,9 @@ pub fn model_for(spec: &Option<String>, object: &str, flag: &str) -> Result<Opti
         return Ok(Some(PathBuf::from(spec)));
     }
     for part in spec.split(',') {
-        let (o, dir) =
-            named(part).ok_or_else(|| anyhow!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))?;
+        let (o, dir) = named(part).ok_or_else(|| {
+            Error::Invalid(format!("{flag} {spec:?}: {part:?} is not OBJECT=DIR"))
+        })?;
         if o == object {
             return Ok(Some(PathBuf::from(dir)));
         }
@@ -388,11 +400,13 @@ pub fn prepare(
         None => stages::dynamics(&data, &a.object, dynamics::ModelKind::Absolute, &opts, stop)?,
     };
     let desc_path = o.config.clone().unwrap_or_else(default_description);
-    let desc = LaunchDescription::load(&desc_path)
-        .with_context(|| format!("the launch description {}", desc_path.display()))?;
+    let desc = LaunchDescription::load(&desc_path).map_err(|cause| Error::Description {
+        path: desc_path.clone(),
+        cause: Box::new(cause),
+    })?;
     let bag = o.bag_dir.join(run);
     if bag.exists() {
-        bail!("{} exists", bag.display());
+        return Err(Error::Invalid(format!("{} exists", bag.display())));
     }
     std::fs::create_dir_all(&o.bag_dir)?;
     let abs = |p: &Path| {

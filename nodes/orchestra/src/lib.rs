@@ -11,6 +11,7 @@ pub mod bench_dds;
 pub mod bench_models;
 pub mod collect;
 pub mod episode;
+mod error;
 pub mod eval;
 pub mod eval_figure;
 pub mod eval_report;
@@ -24,3 +25,5 @@ pub mod report;
 pub mod soak;
 pub mod stages;
 pub mod table;
+
+pub use error::{Error, Result};

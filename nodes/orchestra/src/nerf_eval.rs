@@ -1,7 +1,7 @@
 //! `nerfpush nerf eval`: a NeRF model against its object, the test views' PSNR and, at a world
 //! height, the density slice's contour against the mesh's exact cross-section.
 use crate::stages::object_mesh;
-use anyhow::{anyhow, Context, Result};
+use crate::{Error, Result};
 use candle_core::Device;
 use nerf::{figures, surface, Nerf};
 use serde::Serialize;
@@ -66,9 +66,12 @@ pub fn evaluate(c: &NerfEvalConfig) -> Result<NerfEvalReport> {
     let (psnr_db, views) = nerf::test_psnr(&model, &test)?;
     let render_seconds = t.elapsed().as_secs_f64();
     let z = slice_height(&model, &c.data_dir, c.z, c.object.as_deref())?;
-    let (slice, s) = surface::query(&model, z, c.tau, c.res, 64).map_err(|e| anyhow!("{e}"))?;
-    let name = model_object(&model, c.object.as_deref())
-        .context("the model names no object: give --object for the exact cross-section")?;
+    let (slice, s) = surface::query(&model, z, c.tau, c.res, 64)?;
+    let name = model_object(&model, c.object.as_deref()).ok_or_else(|| {
+        Error::Invalid(
+            "the model names no object: give --object for the exact cross-section".to_string(),
+        )
+    })?;
     let (_, mesh) = object_mesh(&c.data_dir, &name)?;
     let object_z = model.frame.world_z_to_object(z);
     let m = nerf::eval::compare(&slice, c.tau, &s.loops, &mesh, object_z);

@@ -14,8 +14,8 @@
 //! by (seed, object, trial) and tried side by side (rayon), the first of the lowest cost kept, so a
 //! trial gives the same pushes on every run, in every job and on any number of cores.
 use crate::eval_report::{seed_of, Failure, PoseJson, PushRecord, Trial};
+use crate::{Error, Result};
 use action_sampler::{plan, Overhang, PlanParams};
-use anyhow::{anyhow, Result};
 use mppi::episode::EpisodeConfig;
 use nerfpush_msgs::{ControllerStatus, Time};
 use panda_sim::push::{self, Outcome, PushParams, PushReport};
@@ -43,10 +43,17 @@ impl Surface {
     /// grounds requests on, answered from the NeRF at `nerf_model` in process.
     pub fn from_nerf(nerf_model: &std::path::Path, argv: &[String]) -> Result<Surface> {
         use clap::Parser;
-        let args = action_sampler::cli::Args::try_parse_from(argv)
-            .map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
-        let (nerf, _) = nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
-            .map_err(|e| anyhow!("the NeRF model {}: {e:#}", nerf_model.display()))?;
+        let args = action_sampler::cli::Args::try_parse_from(argv).map_err(|cause| Error::Cli {
+            what: format!("action_sampler's arguments {argv:?}"),
+            cause,
+        })?;
+        let (nerf, _) =
+            nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu).map_err(|cause| {
+                Error::NerfModel {
+                    path: nerf_model.to_path_buf(),
+                    cause: Box::new(cause),
+                }
+            })?;
         let (contour, overhang) = action_sampler::cli::fetch_surface(
             |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),
             &args,
@@ -173,10 +180,9 @@ pub fn trial(
             .filter_map(|(i, c)| c.as_ref().ok().map(|c| (i, *c)))
             .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
         let best = match lowest {
-            Some((i, _)) => Some(
-                try_push(world, surface, &actions[i], &pose, &goal)
-                    .map_err(|e| anyhow!("candidate {i} was refused when tried again: {e}"))?,
-            ),
+            Some((i, _)) => Some(try_push(world, surface, &actions[i], &pose, &goal).map_err(
+                |e| Error::Refused(format!("candidate {i} was refused when tried again: {e}")),
+            )?),
             None => None,
         };
         let last_refusal = match costs

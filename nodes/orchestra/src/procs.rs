@@ -1,7 +1,7 @@
 //! Node processes started as a user starts them: each binary from beside `nerfpush`, its log
 //! lines prefixed with its name, stopped with SIGINT (then SIGKILL if it hangs), and watched for
 //! dying.
-use anyhow::{anyhow, Context, Result};
+use crate::{Error, Result};
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -49,9 +49,10 @@ impl Procs {
         for (k, v) in env {
             cmd.env(k, v);
         }
-        let mut child = cmd
-            .spawn()
-            .with_context(|| format!("starting {name} ({})", exe.display()))?;
+        let mut child = cmd.spawn().map_err(|cause| Error::System {
+            what: format!("starting {name} ({})", exe.display()),
+            cause,
+        })?;
         prefix_lines(name.to_string(), child.stdout.take().unwrap());
         prefix_lines(name.to_string(), child.stderr.take().unwrap());
         self.procs.push(Proc {
@@ -109,11 +110,11 @@ impl Procs {
         if failed.is_empty() {
             Ok(())
         } else {
-            Err(anyhow!(
+            Err(Error::Process(format!(
                 "{} did not stop within {:.0} s of SIGINT and were killed",
                 failed.join(", "),
                 timeout.as_secs_f64()
-            ))
+            )))
         }
     }
 
@@ -134,11 +135,11 @@ pub fn sibling_binary(name: &str) -> Result<std::path::PathBuf> {
     let exe = std::env::current_exe()?;
     let path = exe.with_file_name(name);
     if !path.exists() {
-        return Err(anyhow!(
+        return Err(Error::Invalid(format!(
             "{} not found beside {} (cargo build --bins)",
             path.display(),
             exe.display()
-        ));
+        )));
     }
     Ok(path)
 }

@@ -16,7 +16,7 @@
 //! - dynamics: every `/dynamics/predict` call recorded (its service events, which rosbag2 records
 //!   as `/dynamics/predict/_service_event`) is answered again by the model and must give the
 //!   recorded next states.
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use clap::{Args, Parser, ValueEnum};
 use graph::bag::BagReader;
 use mppi::Source;
@@ -68,19 +68,22 @@ struct LaunchedNode {
 /// `launch.json` beside the bag: each node's arguments as launched.
 fn launched(bag: &Path, node: &str) -> Result<Vec<String>> {
     let path = bag.join("launch.json");
-    let text = std::fs::read_to_string(&path).with_context(|| {
-        format!(
+    let text = std::fs::read_to_string(&path).map_err(|cause| Error::System {
+        what: format!(
             "reading {} (give the node's arguments after --)",
             path.display()
-        )
+        ),
+        cause,
     })?;
-    let rec: LaunchRecord = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not a launch record", path.display()))?;
+    let rec: LaunchRecord = serde_json::from_str(&text).map_err(|cause| Error::Parse {
+        what: format!("{} is not a launch record", path.display()),
+        cause,
+    })?;
     rec.nodes
         .into_iter()
         .find(|n| n.name == node)
         .map(|n| n.arguments)
-        .ok_or_else(|| anyhow!("{} has no node {node}", path.display()))
+        .ok_or_else(|| Error::Invalid(format!("{} has no node {node}", path.display())))
 }
 
 /// The node's arguments (after `--`, or launch.json's), without ROS arguments, for its parser.
@@ -97,7 +100,10 @@ fn node_args(a: &ReplayArgs, node: &str) -> Result<(Vec<String>, graph::ros_args
     };
     let (plain, ros) =
         graph::ros_args::split(std::iter::once(node.into()).chain(args.iter().map(Into::into)))
-            .map_err(|e| anyhow!("{node}'s arguments: {e}"))?;
+            .map_err(|cause| Error::RosArgs {
+                what: format!("{node}'s arguments"),
+                cause,
+            })?;
     let plain = plain
         .into_iter()
         .map(|s| s.to_string_lossy().into_owned())
@@ -117,18 +123,21 @@ fn read<M: RosMessage + for<'de> Deserialize<'de>>(
         .collect();
     if ids.is_empty() {
         if let Some(c) = r.channels().find(|c| c.topic == topic) {
-            bail!(
+            return Err(Error::Invalid(format!(
                 "{topic} is {} in the bag, not {} (a bag recorded by an older nerfpush?)",
                 c.type_name,
                 M::TYPE_NAME
-            );
+            )));
         }
     }
     let mut out = Vec::new();
     for m in r.messages().filter(|m| ids.contains(&m.channel_id)) {
         out.push((
             m.log_time,
-            cdr::from_cdr::<M>(m.data).map_err(|e| anyhow!("{topic} at {} ns: {e}", m.log_time))?,
+            cdr::from_cdr::<M>(m.data).map_err(|cause| Error::Decode {
+                what: format!("{topic} at {} ns", m.log_time),
+                cause,
+            })?,
         ));
     }
     Ok(out)
@@ -199,14 +208,16 @@ fn command_vec(c: &PushCommand) -> Vec<f64> {
 
 /// MPPI: every request it sent, planned again in order.
 pub fn check_mppi(bag: &Path, argv: Vec<String>, ros: &graph::ros_args::RosArgs) -> Result<Report> {
-    let args = mppi::cli::Args::try_parse_from(&argv)
-        .map_err(|e| anyhow!("mppi's arguments {argv:?}: {e}"))?;
+    let args = mppi::cli::Args::try_parse_from(&argv).map_err(|cause| Error::Cli {
+        what: format!("mppi's arguments {argv:?}"),
+        cause,
+    })?;
     let mut resolved = args.resolve()?;
     mppi::tuning::apply_overrides(ros, "/mppi", &mut resolved.mppi, &mut resolved.episode)
-        .map_err(|e| anyhow!("mppi's ROS arguments: {e}"))?;
+        .map_err(|e| Error::Invalid(format!("mppi's ROS arguments: {e}")))?;
     let mut model: Box<dyn mppi::Model> = match resolved.local {
         Some(p) => Box::new(p),
-        None => bail!("mppi ran with --remote: replay it with the model the dynamics node served, `-- --model DIR` and its other arguments"),
+        None => return Err(Error::Invalid("mppi ran with --remote: replay it with the model the dynamics node served, `-- --model DIR` and its other arguments".to_string())),
     };
     let r = BagReader::open(bag)?;
     // Each episode's goal and push budget, from its statuses.
@@ -220,7 +231,10 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>, ros: &graph::ros_args::RosArgs)
         .filter(|(_, c)| c.source == "mppi")
         .collect();
     if requests.is_empty() {
-        bail!("{} has no /push/request from mppi", bag.display());
+        return Err(Error::Invalid(format!(
+            "{} has no /push/request from mppi",
+            bag.display()
+        )));
     }
     // The node takes each /surface/contour as it comes (the latched one as it starts, then any
     // republished at the same height with more points): before each request, the ones recorded
@@ -261,7 +275,7 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>, ros: &graph::ros_args::RosArgs)
         while next_contour < contours.len() && contours[next_contour].0 <= *t {
             controller.mppi.set_contour(Some(
                 &planar::Contour::try_from(&contours[next_contour].1.polygon)
-                    .map_err(|e| anyhow!("/surface/contour: {e}"))?,
+                    .map_err(|cause| Error::Contour { cause })?,
             ));
             next_contour += 1;
         }
@@ -272,11 +286,10 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>, ros: &graph::ros_args::RosArgs)
         let what = format!("push {} (episode {})", req.push_id, req.trajectory_id);
         if episode != Some(req.trajectory_id) {
             let (goal, max_pushes) = *episodes.get(&req.trajectory_id).ok_or_else(|| {
-                anyhow!(
+                Error::Invalid(format!(
                     "push {}: no /mppi/status of its episode {}",
-                    req.push_id,
-                    req.trajectory_id
-                )
+                    req.push_id, req.trajectory_id
+                ))
             })?;
             let limits = mppi::EpisodeConfig {
                 max_pushes,
@@ -310,10 +323,10 @@ pub fn check_mppi(bag: &Path, argv: Vec<String>, ros: &graph::ros_args::RosArgs)
             if i + 1 == requests.len() {
                 break;
             }
-            bail!(
+            return Err(Error::Invalid(format!(
                 "push {}: the recording has no /push/result for it",
                 req.push_id
-            );
+            )));
         };
         // Answered under the replayed controller's own push id.
         let result = PushResult {
@@ -361,13 +374,22 @@ fn request_vec(r: &PushRequest) -> Vec<f64> {
 /// action_sampler: every request grounded again on the NeRF's slices.
 pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) -> Result<Report> {
     use action_sampler::{Output, Sampler};
-    let args = action_sampler::cli::Args::try_parse_from(&argv)
-        .map_err(|e| anyhow!("action_sampler's arguments {argv:?}: {e}"))?;
+    let args = action_sampler::cli::Args::try_parse_from(&argv).map_err(|cause| Error::Cli {
+        what: format!("action_sampler's arguments {argv:?}"),
+        cause,
+    })?;
     if args.explore {
-        bail!("action_sampler explored (random pushes of its own): only requests are replayed");
+        return Err(Error::Invalid(
+            "action_sampler explored (random pushes of its own): only requests are replayed"
+                .to_string(),
+        ));
     }
-    let (nerf, _) = nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu)
-        .with_context(|| format!("the NeRF model {}", nerf_model.display()))?;
+    let (nerf, _) = nerf::Nerf::load(nerf_model, &candle_core::Device::Cpu).map_err(|cause| {
+        Error::NerfModel {
+            path: nerf_model.to_path_buf(),
+            cause: Box::new(cause),
+        }
+    })?;
     let (contour, overhang) = action_sampler::cli::fetch_surface(
         |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),
         &args,
@@ -388,7 +410,10 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
         .map(|p| (p.push_id, p))
         .collect();
     if requests.is_empty() {
-        bail!("{} has no /push/request", bag.display());
+        return Err(Error::Invalid(format!(
+            "{} has no /push/request",
+            bag.display()
+        )));
     }
     // Its checks set while it ran (`ros2 param set /action_sampler ...`), applied where it did.
     let checks: Vec<(i64, nerfpush_msgs::Parameter)> =
@@ -455,8 +480,10 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
 
 /// dynamics: every recorded `/dynamics/predict` call answered again.
 pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
-    let args = dynamics::node::Args::try_parse_from(&argv)
-        .map_err(|e| anyhow!("dynamics' arguments {argv:?}: {e}"))?;
+    let args = dynamics::node::Args::try_parse_from(&argv).map_err(|cause| Error::Cli {
+        what: format!("dynamics' arguments {argv:?}"),
+        cause,
+    })?;
     let mut models = dynamics::node::Models::load(&args.models)?;
     let r = BagReader::open(bag)?;
     let events = read::<PredictBatchEvent>(&r, "/dynamics/predict/_service_event")?;
@@ -494,7 +521,7 @@ pub fn check_dynamics(bag: &Path, argv: Vec<String>) -> Result<Report> {
         }
     }
     if report.checked == 0 {
-        bail!("{} has no recorded /dynamics/predict calls (mppi rolled out in process; run it with --remote to go through the dynamics node)", bag.display());
+        return Err(Error::Invalid(format!("{} has no recorded /dynamics/predict calls (mppi rolled out in process; run it with --remote to go through the dynamics node)", bag.display())));
     }
     Ok(report)
 }
@@ -512,14 +539,14 @@ pub fn check(a: &ReplayArgs) -> Result<Report> {
                 None => {
                     let argv = launched(&a.bag, "surface_server")?;
                     let i = argv.iter().position(|x| x == "--model").ok_or_else(|| {
-                        anyhow!(
+                        Error::Invalid(
                             "surface_server's launch arguments have no --model: give --nerf-model"
+                                .to_string(),
                         )
                     })?;
-                    PathBuf::from(
-                        argv.get(i + 1)
-                            .ok_or_else(|| anyhow!("surface_server's --model has no value"))?,
-                    )
+                    PathBuf::from(argv.get(i + 1).ok_or_else(|| {
+                        Error::Invalid("surface_server's --model has no value".to_string())
+                    })?)
                 }
             };
             check_action_sampler(&a.bag, node_argv(a, "action_sampler")?, &nerf)?

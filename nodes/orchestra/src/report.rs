@@ -2,7 +2,7 @@
 //! (grey, darker as the pushes go on, the last one blue), each push as a red arrow from its contact
 //! point along its direction and length, and the goal's contour in green; the workspace outlined.
 use crate::figure::{Axes, Canvas, BLACK, BLUE, GREEN, GREY, RED};
-use anyhow::{anyhow, Result};
+use crate::{Error, Result};
 use graph::bag::BagReader;
 use image::{Rgb, RgbImage};
 use nerfpush_msgs::{cdr, PolygonStamped, PushResult, RosMessage};
@@ -34,8 +34,10 @@ impl Episode {
         let mut e = Episode::default();
         for m in r.messages() {
             if Some(m.channel_id) == contour_ch && e.contour.is_empty() {
-                let c: PolygonStamped =
-                    cdr::from_cdr(m.data).map_err(|e| anyhow!("/surface/contour: {e}"))?;
+                let c: PolygonStamped = cdr::from_cdr(m.data).map_err(|cause| Error::Decode {
+                    what: "/surface/contour".to_string(),
+                    cause,
+                })?;
                 e.contour = c
                     .polygon
                     .points
@@ -44,8 +46,10 @@ impl Episode {
                     .collect();
             }
             if Some(m.channel_id) == results_ch {
-                let p: PushResult =
-                    cdr::from_cdr(m.data).map_err(|e| anyhow!("/push/result: {e}"))?;
+                let p: PushResult = cdr::from_cdr(m.data).map_err(|cause| Error::Decode {
+                    what: "/push/result".to_string(),
+                    cause,
+                })?;
                 // The grounded pushes that ran (panda_sim's answers), not the sampler's refusals.
                 if p.outcome != PushResult::OUTCOME_REFUSED && p.command.source == "mppi" {
                     let c = &p.command;

@@ -6,7 +6,7 @@
 //! carried out headless in a library world beside it (to 1e-6 m and rad: the node settles the
 //! world before each push and reset, so idle time changes nothing). `tests/run` runs a short
 //! soak, `nerfpush bench soak` a long one.
-use anyhow::{anyhow, bail, Context, Result};
+use crate::{Error, Result};
 use graph::process::ChildGuard;
 use graph::service::{ParamValue, ParameterClient};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT};
@@ -166,7 +166,11 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
             .env("NERFPUSH_DATA", &opts.data)
             .stdin(Stdio::null())
             .spawn()
-            .with_context(|| format!("starting {}", opts.panda_sim.display()))?,
+            .map_err(|cause| Error::Io {
+                what: "starting".into(),
+                path: opts.panda_sim.clone(),
+                cause,
+            })?,
     );
     let cfg = WorldConfig::from_assets(&opts.data, "cube")?;
     let mut headless = Headless::new(&cfg, [0.5, 0.0, 0.0])?;
@@ -176,10 +180,13 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
     let mut results = node.subscription::<PushResult>(PUSH_RESULT)?;
     let mut poses = node.subscription::<Pose2D>(OBJECT_POSE2D)?;
     let params = ParameterClient::new(&mut node, "/panda_sim")?;
-    newest_pose(&mut poses, Duration::from_secs(60), |_| true)
-        .ok_or_else(|| anyhow!("no /object/pose2d from panda_sim within 60 s"))?;
+    newest_pose(&mut poses, Duration::from_secs(60), |_| true).ok_or_else(|| {
+        Error::Timeout("no /object/pose2d from panda_sim within 60 s".to_string())
+    })?;
     if !graph::node::wait_for_subscribers(&node, &cmds, 1, Duration::from_secs(30)) {
-        bail!("panda_sim did not subscribe to /push/command within 30 s");
+        return Err(Error::Timeout(
+            "panda_sim did not subscribe to /push/command within 30 s".to_string(),
+        ));
     }
 
     let mut rng = rand::rngs::StdRng::seed_from_u64(opts.seed);
@@ -242,11 +249,11 @@ pub fn run(opts: &SoakOptions) -> Result<SoakReport> {
         std::thread::sleep(Duration::from_secs_f64(gap));
         report.gaps_s.push(gap);
         let pose = newest_pose(&mut poses, Duration::from_secs(10), |_| true)
-            .ok_or_else(|| anyhow!("/object/pose2d stopped"))?;
+            .ok_or_else(|| Error::Timeout("/object/pose2d stopped".to_string()))?;
         let id = 1000 + i as u64;
         let cmd = random_push(&mut rng, &pose, id);
         cmds.publish(cmd.clone())
-            .map_err(|e| anyhow!("publishing push {id}: {e:?}"))?;
+            .map_err(|e| Error::Dds(format!("publishing push {id}: {e:?}")))?;
         let Some((r, _)) = results.recv_timeout(Duration::from_secs(120)) else {
             report
                 .problems

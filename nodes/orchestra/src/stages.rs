@@ -6,7 +6,7 @@
 //! (the caller's stop flag) stops it between two steps, and a stopped stage writes nothing it
 //! would later take for done.
 use crate::collect::{collect, CollectConfig};
-use anyhow::{bail, Context, Result};
+use crate::{Error, Result};
 use assets::ObjectInfo;
 use candle_core::Device;
 use dynamics::{FitReport, ModelKind};
@@ -47,7 +47,8 @@ impl Default for StageOptions {
 
 /// `nerfpush assets` (a no-op when installed).
 pub fn assets(data: &Path) -> Result<()> {
-    assets::install(data).map(|_| ())
+    assets::install(data)?;
+    Ok(())
 }
 
 /// The object's visual mesh (object frame) and its info, from the assets' URDF.
@@ -158,10 +159,10 @@ pub fn train_dynamics(
     stop: &AtomicBool,
 ) -> Result<FitReport> {
     if out.join("model.json").exists() {
-        bail!(
+        return Err(Error::Invalid(format!(
             "{} holds a model already; choose another --out",
             out.display()
-        );
+        )));
     }
     let bar = indicatif::ProgressBar::new(cfg.epochs as u64);
     bar.set_style(
@@ -222,7 +223,10 @@ pub fn pushes(
     if dir.exists() {
         // A collection that did not finish: its bags are kept aside, not mixed in.
         let aside = dir.with_extension(format!("incomplete-{}", std::process::id()));
-        std::fs::rename(&dir, &aside).with_context(|| format!("moving {} aside", dir.display()))?;
+        std::fs::rename(&dir, &aside).map_err(|cause| Error::System {
+            what: format!("moving {} aside", dir.display()),
+            cause,
+        })?;
         eprintln!(
             "stage: an unfinished collection was moved to {}",
             aside.display()
@@ -244,11 +248,11 @@ pub fn pushes(
     };
     let r = collect(&cfg, stop)?;
     if stop.load(Ordering::Relaxed) {
-        bail!(
+        return Err(Error::Interrupted(format!(
             "collection interrupted after {} pushes; its bags in {} are set aside next time",
             r.pushes,
             dir.display()
-        );
+        )));
     }
     std::fs::write(&done, format!("{} pushes\n", opts.pushes))?;
     Ok(dir)

@@ -2,7 +2,7 @@
 //! their stages made where missing, each row read back from the model's sidecar and evaluated on
 //! its validation trajectories, beside the report's own figures where it has them.
 use crate::stages::{self, StageOptions};
-use anyhow::Result;
+use crate::Result;
 use dynamics::ModelKind;
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -5,6 +5,7 @@
 //! publishes (`node`, no DDS), and the node on DDS (`server`; its binary, `main.rs`, only parses
 //! and runs it).
 pub mod description;
+mod error;
 pub mod headless;
 pub mod kinematics;
 pub mod lump;
@@ -15,6 +16,7 @@ pub mod snapshot;
 pub mod tf;
 pub mod world;
 
+pub use error::{Error, Result};
 pub use kinematics::{Chain, IkError, IkOptions, IkSolution};
 pub use push::{Outcome, PushParams, PushReport, PushSpec};
 pub use world::{World, WorldConfig};

@@ -5,5 +5,8 @@ use panda_sim::server::{run, Args};
 
 fn main() -> std::process::ExitCode {
     graph::logging::init();
-    graph::process::exit_code(run(Args::parse_from(graph::ros_args::args())))
+    // Through anyhow, so that the error is printed with its causes, as before.
+    graph::process::exit_code(
+        run(Args::parse_from(graph::ros_args::args())).map_err(anyhow::Error::from),
+    )
 }

@@ -3,7 +3,7 @@
 //! on `/push/result`, and the `object_reset_pose` parameter.
 use crate::node::{NodeState, Rates};
 use crate::world::{World, WorldConfig};
-use anyhow::{Context, Result};
+use crate::{Error, Result};
 use clap::Parser;
 use graph::topics::{
     CLOCK, JOINT_STATES, OBJECT_POSE, OBJECT_POSE2D, PUSH_COMMAND, PUSH_RESULT, ROBOT_DESCRIPTION,
@@ -97,9 +97,9 @@ pub fn run(args: Args) -> Result<()> {
     let start = args
         .start
         .parse::<planar::Pose2>()
-        .map_err(|e| anyhow::anyhow!("--start: {e}"))?
+        .map_err(|e| Error::Invalid(format!("--start: {e}")))?
         .to_array();
-    crate::node::check_object_pose(start).map_err(|e| anyhow::anyhow!("--start: {e}"))?;
+    crate::node::check_object_pose(start).map_err(|e| Error::Invalid(format!("--start: {e}")))?;
     let data = assets::data_dir();
     let cfg = WorldConfig::from_assets(&data, &args.object)?;
     let mut world = World::new(&cfg)?;
@@ -136,14 +136,15 @@ pub fn run(args: Args) -> Result<()> {
             &world,
             nerfpush_msgs::Time::from_secs_f64(world.time()),
         ))
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        .map_err(|e| Error::Dds(format!("{e:?}")))?;
     let description = node.publisher::<StringMsg>(ROBOT_DESCRIPTION)?;
     // The URDF's package:// mesh URIs resolve only in a ROS install with that package; viewers
     // (RViz, Foxglove) load the file:// URIs of the files here.
-    let urdf = crate::description::panda_description(&data).context("the robot description")?;
+    let urdf = crate::description::panda_description(&data)
+        .map_err(|cause| Error::Description { cause })?;
     description
         .publish(StringMsg { data: urdf })
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        .map_err(|e| Error::Dds(format!("{e:?}")))?;
     let results = node.publisher::<PushResult>(PUSH_RESULT)?;
     let mut commands = node.subscription::<PushCommand>(PUSH_COMMAND)?;
     let mut set = WaitSet::new()?;
@@ -211,7 +212,7 @@ pub fn run(args: Args) -> Result<()> {
             );
             results
                 .publish(result)
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                .map_err(|e| Error::Dds(format!("{e:?}")))?;
             (wall0, sim0) = (Instant::now(), world.time());
             continue;
         }

@@ -35,5 +35,5 @@ fn run(args: Args) -> Result<()> {
         first.message,
         first.elapsed_ms
     );
-    server.serve(&node, &changes, &stop)
+    Ok(server.serve(&node, &changes, &stop)?)
 }

@@ -1,5 +1,5 @@
 //! `nerfpush surface`: one query of a saved NeRF, as the node answers it, without DDS.
-use anyhow::Result;
+use crate::Result;
 use candle_core::Device;
 use nerf::{figures, surface, Nerf};
 use serde::Serialize;

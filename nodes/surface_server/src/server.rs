@@ -1,7 +1,7 @@
 //! The surface_server node on DDS: its command line, its slice as ROS parameters, the contour at
 //! its own slice latched on `/surface/contour`, and `/surface/get_surface` answered at any height.
 use crate::node::answer;
-use anyhow::{anyhow, Context, Result};
+use crate::{Error, Result};
 use clap::Parser;
 use graph::service::GET_SURFACE;
 use graph::topics::SURFACE_CONTOUR;
@@ -50,7 +50,7 @@ pub fn slice_height(nerf: &Nerf, data: &Path, z: Option<f64>, object: Option<&st
     let name = object
         .map(str::to_string)
         .or_else(|| nerf.frame.object.clone())
-        .context("the model names no object: give --z")?;
+        .ok_or_else(|| Error::Invalid("the model names no object: give --z".to_string()))?;
     Ok(assets::ObjectInfo::load(data, &name)?.slice_z_m)
 }
 
@@ -120,7 +120,7 @@ impl SurfaceServer {
         if first.success {
             self.contour
                 .publish(first.contour.clone())
-                .map_err(|e| anyhow!("{e:?}"))?;
+                .map_err(|e| Error::Dds(format!("{e:?}")))?;
         } else {
             tracing::warn!("no contour at the node's slice: {}", first.message);
         }

@@ -31,6 +31,32 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Recorded pushes carried out again, each from rest: the tip rate and outcomes in rapier,
+    /// with every push's finger path (for `bench/pybullet_replay.py`, which runs the same pushes
+    /// in PyBullet).
+    Replay {
+        #[arg(long)]
+        object: String,
+        /// A collection's bags (a bag directory or a folder of them), e.g.
+        /// data/dynamics/clamp/pushes.
+        #[arg(long)]
+        bags: std::path::PathBuf,
+        /// Replay at most this many pushes (the first in recording order).
+        #[arg(long, default_value_t = 300)]
+        limit: usize,
+        /// Solver substeps per step (rapier's num_solver_iterations); the world's default if unset.
+        #[arg(long)]
+        substeps: Option<usize>,
+        /// PGS iterations per substep; the world's default if unset.
+        #[arg(long)]
+        pgs: Option<usize>,
+        /// Let rapier recycle contact points (the world's setting before they were found again
+        /// every step), for comparison.
+        #[arg(long)]
+        recycle_contacts: bool,
+        #[arg(long)]
+        json: bool,
+    },
     /// Density queries per second and the time of a 256x256 get_surface, for a trained model.
     Nerf {
         #[arg(long)]
@@ -104,6 +130,15 @@ pub fn run(command: BenchCommand) -> Result<()> {
         BenchCommand::Latency { count, json } => latency(count, json),
         BenchCommand::Echo { count } => Ok(bench_dds::echo(count)?),
         BenchCommand::Sim { json } => crate::sim::bench(json),
+        BenchCommand::Replay {
+            object,
+            bags,
+            limit,
+            substeps,
+            pgs,
+            recycle_contacts,
+            json,
+        } => crate::sim::replay(&object, &bags, limit, substeps, pgs, recycle_contacts, json),
         BenchCommand::Nerf {
             model,
             points,

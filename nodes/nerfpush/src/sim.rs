@@ -136,3 +136,31 @@ pub fn bench(json: bool) -> Result<()> {
     }
     Ok(())
 }
+
+pub fn replay(
+    object: &str,
+    bags: &std::path::Path,
+    limit: usize,
+    substeps: Option<usize>,
+    pgs: Option<usize>,
+    recycle_contacts: bool,
+    json: bool,
+) -> Result<()> {
+    let physics = panda_sim::replay::PhysicsOverrides {
+        solver_substeps: substeps,
+        pgs_iterations: pgs,
+        contact_recycling: recycle_contacts.then_some(true),
+    };
+    let r = panda_sim::replay::replay(&assets::data_dir(), object, bags, limit, physics)?;
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        let s = &r.summary;
+        println!(
+            "{object}: {} pushes replayed from rest in {:.1} s ({} substep(s), {} PGS iterations, contact recycling {}): tipped {} ({:.1} %), squeezed {}, no contact {}, refused {}; same outcome as recorded {}",
+            s.pushes, s.wall_s, s.solver_substeps, s.pgs_iterations, s.contact_recycling, s.tipped, 100.0 * s.tipped_rate,
+            s.squeezed, s.no_contact, s.refused, s.same_outcome_as_recorded
+        );
+    }
+    Ok(())
+}

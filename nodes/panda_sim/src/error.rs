@@ -1,8 +1,9 @@
 //! panda_sim's error type: what fails in building the world and its arm from the URDFs, carrying
-//! out pushes, and the panda_sim node on DDS.
+//! out and replaying pushes, and the panda_sim node on DDS.
 use crate::description::DescriptionError;
 use crate::headless::HeadlessError;
 use crate::kinematics::{ChainError, IkError};
+use crate::replay::ReplayError;
 use crate::tf::TreeError;
 use crate::world::WorldError;
 
@@ -33,6 +34,9 @@ pub enum Error {
     /// The URDF's links are not a tf tree.
     #[error(transparent)]
     Tree(#[from] TreeError),
+    /// Recorded pushes could not be read or carried out again.
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
     /// The node's endpoints on DDS failed.
     #[error(transparent)]
     Graph(#[from] graph::Error),

@@ -11,6 +11,7 @@ pub mod kinematics;
 pub mod lump;
 pub mod node;
 pub mod push;
+pub mod replay;
 pub mod server;
 pub mod snapshot;
 pub mod tf;

@@ -56,6 +56,14 @@ pub struct WorldConfig {
     /// Solver substeps per step (rapier's `num_solver_iterations`) and PGS iterations in each.
     pub solver_substeps: usize,
     pub pgs_iterations: usize,
+    /// Let rapier keep a contact pair's points while the pair moved less than its recycle
+    /// distance (5 cm by default) instead of finding them again every step. Off: a pushed object
+    /// slides millimetres a step, and stale support points under it rocked it. Over the same 300
+    /// recorded pushes per object, replayed from rest (`bench/pybullet_replay.py`), turning it off
+    /// took rapier's tip rate from 37.3 to 21.3 % on the clamp, 46.3 to 38.0 % on link6 and 16.7
+    /// to 1.0 % on link7 (PyBullet: 8.0, 21.3, 8.3 %), and the median final-pose difference to
+    /// PyBullet from 6.4 to 3.2 mm on the clamp; a push's simulation takes about 1.5x as long.
+    pub contact_recycling: bool,
     /// Joint motor stiffness (N m / rad) and damping (N m s / rad).
     pub motor_stiffness: f32,
     pub motor_damping: f32,
@@ -78,6 +86,7 @@ impl WorldConfig {
             dt: DEFAULT_DT,
             solver_substeps: 1,
             pgs_iterations: 4,
+            contact_recycling: false,
             motor_stiffness: DEFAULT_STIFFNESS,
             motor_damping: DEFAULT_DAMPING,
         })
@@ -190,6 +199,7 @@ impl World {
         // at 13,000 steps/s, 1 at 30,000; the pushes' outcomes did not change).
         physics.integration_parameters.num_solver_iterations = cfg.solver_substeps;
         physics.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations;
+        physics.integration_parameters.contact_recycling = cfg.contact_recycling;
         // Predictive contacts reach this far (rapier's default is 2 cm): a body here moves at
         // most 0.5 m/s, 2 mm a step. At 2 cm the solver gave impulses across gaps of 6 mm: the
         // palm, 5.7 mm above the cube, pushed it before the fingers reached its face.

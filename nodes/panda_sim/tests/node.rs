@@ -126,10 +126,12 @@ fn node_carries_out_push_commands_and_refuses_bad_ones() {
 #[test]
 fn node_pushes_every_object() {
     use std::f64::consts::FRAC_PI_2;
-    for (k, (object, contact, direction)) in [
-        ("clamp", [0.45, 0.0], 0.0),
-        ("link6", [0.5, 0.06], -FRAC_PI_2),
-        ("link7", [0.45, 0.0], 0.0),
+    // link7 at 3 cm: at its push height (5.3 cm, for the palm to pass above its top) the
+    // fingers only graze its lower parts from this side and leave it where it was.
+    for (k, (object, contact, direction, z)) in [
+        ("clamp", [0.45, 0.0], 0.0, 0.0),
+        ("link6", [0.5, 0.06], -FRAC_PI_2, 0.0),
+        ("link7", [0.45, 0.0], 0.0, 0.03),
     ]
     .into_iter()
     .enumerate()
@@ -141,7 +143,7 @@ fn node_pushes_every_object() {
             contact_point: Point {
                 x: contact[0],
                 y: contact[1],
-                z: 0.0,
+                z,
             },
             direction,
             length_m: 0.05,

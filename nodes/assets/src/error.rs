@@ -41,6 +41,12 @@ pub enum Error {
         path: PathBuf,
         cause: zip::result::ZipError,
     },
+    /// A file the wheel should hold and does not.
+    #[error("the wheel has no {member}: {}", chain(cause))]
+    WheelMember {
+        member: &'static str,
+        cause: std::io::Error,
+    },
     /// An entry of a wheel that could not be read.
     #[error(transparent)]
     Zip(#[from] zip::result::ZipError),

@@ -13,6 +13,10 @@ import pathlib
 import re
 import sys
 
+# Code without comments, string literals or the `#[cfg(test)] mod tests` module (where anyhow may
+# stand), as the import-circle check reads it.
+from module_cycles import strip as code
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 EXEMPT = {
     # The command line's crate: its library is the subcommands of the `nerfpush` and `recorder`
@@ -22,11 +26,6 @@ EXEMPT = {
     # (PlacementError, ActionError, ContourError), implemented on std without thiserror.
     "planar": "std-only error types per function",
 }
-
-
-def code(text):
-    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
-    return "\n".join(line.split("//")[0] for line in text.splitlines())
 
 
 def main():

@@ -8,7 +8,7 @@ use planar::{Pose2, PushAction};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
@@ -46,22 +46,6 @@ pub struct DataSummary {
 /// single `.mcap`), in name order.
 pub fn find_bags(paths: &[PathBuf]) -> Result<Vec<PathBuf>, DataError> {
     let mut out = Vec::new();
-    fn walk(p: &Path, out: &mut Vec<PathBuf>) {
-        if p.is_file() || p.join("metadata.yaml").exists() {
-            out.push(p.to_path_buf());
-            return;
-        }
-        if let Ok(rd) = std::fs::read_dir(p) {
-            let mut entries: Vec<PathBuf> = rd
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.is_dir())
-                .collect();
-            entries.sort();
-            for e in entries {
-                walk(&e, out);
-            }
-        }
-    }
     for p in paths {
         if !p.exists() {
             return Err(DataError::Bag {
@@ -69,14 +53,14 @@ pub fn find_bags(paths: &[PathBuf]) -> Result<Vec<PathBuf>, DataError> {
                 message: "does not exist".into(),
             });
         }
-        let before = out.len();
-        walk(p, &mut out);
-        if out.len() == before {
+        let found = graph::bag::bags_under(p);
+        if found.is_empty() {
             return Err(DataError::Bag {
                 path: p.clone(),
                 message: "holds no bag (no metadata.yaml and no .mcap)".into(),
             });
         }
+        out.extend(found);
     }
     Ok(out)
 }

@@ -82,29 +82,19 @@ pub struct Replay {
     pub pushes: Vec<ReplayedPush>,
 }
 
-/// Every bag directory (one with `metadata.yaml`) at or under `path`, in name order.
-fn bags_under(path: &Path) -> Vec<PathBuf> {
-    if path.join("metadata.yaml").exists() || path.is_file() {
-        return vec![path.to_path_buf()];
-    }
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(path)
-        .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect())
-        .unwrap_or_default();
-    dirs.retain(|p| p.is_dir());
-    dirs.sort();
-    dirs.iter().flat_map(|d| bags_under(d)).collect()
-}
-
 /// The carried-out pushes (`/push/result` with outcome other than refused) of the bags at or
 /// under `path`, in bag order then recording order.
 pub fn recorded_pushes(path: &Path) -> Result<Vec<PushResult>, ReplayError> {
-    let bags = bags_under(path);
+    let bags = graph::bag::bags_under(path);
     let err = |p: &Path, message: String| ReplayError::Bag {
         path: p.to_path_buf(),
         message,
     };
     if bags.is_empty() {
-        return Err(err(path, "holds no bag (no metadata.yaml)".into()));
+        return Err(err(
+            path,
+            "holds no bag (no metadata.yaml and no .mcap)".into(),
+        ));
     }
     let mut out = Vec::new();
     for bag in &bags {

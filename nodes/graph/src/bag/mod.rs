@@ -31,6 +31,20 @@ pub enum BagError {
     Mcap(#[from] mcap::McapError),
 }
 
+/// Every bag at or under `path`: `path` itself if it is a file (an `.mcap`) or a bag directory
+/// (one with `metadata.yaml`), else the bags under its subdirectories, in name order.
+pub fn bags_under(path: &std::path::Path) -> Vec<std::path::PathBuf> {
+    if path.is_file() || path.join("metadata.yaml").exists() {
+        return vec![path.to_path_buf()];
+    }
+    let mut dirs: Vec<std::path::PathBuf> = std::fs::read_dir(path)
+        .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    dirs.retain(|p| p.is_dir());
+    dirs.sort();
+    dirs.iter().flat_map(|d| bags_under(d)).collect()
+}
+
 /// Rebuilds a bag whose recorder died (no summary, or a torn last chunk): every readable message
 /// is written into a fresh MCAP with summary, the `rosbag2` record and `metadata.yaml`. Returns
 /// the metadata of the rebuilt bag and whether the file had been cut short.

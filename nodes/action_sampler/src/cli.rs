@@ -1,10 +1,12 @@
 //! The node's command line and how it turns into the sampler's settings and surface, shared by
 //! the node and `nerfpush replay-check`.
-use crate::descent::{slice_heights, DescentCheck, Overhang, Slice};
+use crate::descent::{DescentCheck, Overhang, Slice};
+use crate::plan::HeightSearch;
 use crate::{Error, PlanParams, Result, SamplerConfig};
 use clap::Parser;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse};
 use planar::Contour;
+use planar::{Body, TipCheck};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -39,9 +41,28 @@ pub struct Args {
     /// Grid cells per side of each NeRF slice.
     #[arg(long, default_value_t = 128)]
     pub resolution: u32,
-    /// Height between the slices above push height (m).
+    /// Height between the slices (m).
     #[arg(long, default_value_t = 0.005)]
     pub slice_step: f64,
+    /// World height of the slice that stands for the object's support footprint, just above
+    /// the table (m).
+    #[arg(long, default_value_t = 0.003)]
+    pub footprint_z: f64,
+    /// Choose each push's height from the NeRF (the lowest at which the hand comes down clear,
+    /// its pads touch first and the push slides), or push every push at --push-z (false, the
+    /// default: measured on 400-push collections it did not lower the tip rates, see the README).
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub height_search: bool,
+    /// With --height-search, refuse a push predicted to tip the object at every height:
+    /// mu h margin >= d (true), or choose by the hand's geometry alone (false).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub tip_check: bool,
+    /// The tip check's object-table friction mu.
+    #[arg(long, default_value_t = 0.4)]
+    pub tip_friction: f64,
+    /// The tip check's safety factor on the tipping moment.
+    #[arg(long, default_value_t = 1.25)]
+    pub tip_margin: f64,
     /// The node whose `object_reset_pose` puts the object back between trajectories.
     #[arg(long, default_value = "/panda_sim")]
     pub sim_node: String,
@@ -55,6 +76,13 @@ impl Args {
             plan: PlanParams {
                 push_z_m: self.push_z,
                 check,
+                height: self.height_search.then(|| HeightSearch {
+                    tip: self.tip_check.then_some(TipCheck {
+                        mu: self.tip_friction,
+                        margin: self.tip_margin,
+                    }),
+                    ..HeightSearch::default()
+                }),
                 ..PlanParams::default()
             },
             explore: self.explore,
@@ -66,7 +94,10 @@ impl Args {
     }
 }
 
-/// The contour at push height and the slices above it, from surface_server.
+/// The contour at push height, the slices from just above the table (`--footprint-z`) to the
+/// object's top, and the object's body from them, from surface_server. Where the slices make no
+/// body (an empty footprint, a centre of mass outside it) it says so and the sampler pushes at
+/// the object's push height.
 ///
 /// `ask` answers a GetSurface request: the node calls surface_server, `nerfpush replay-check`
 /// answers from the NeRF in process, so both ground actions on the same slices.
@@ -91,14 +122,12 @@ pub fn fetch_surface(
     }
     let contour = contour_of(&at_push)?;
     let mut slices = Vec::new();
-    // From the finger's bottom up to the top of the NeRF's box: a height where nothing is
+    // From just above the table up to the top of the NeRF's box: a height where nothing is
     // (a gap under an overhang) does not end the search, only the box does.
-    for z in slice_heights(
-        args.push_z,
-        &planar::PANDA_HAND,
-        args.slice_step,
-        args.push_z + 0.5,
-    ) {
+    let heights = (0..)
+        .map(|k| args.footprint_z + k as f64 * args.slice_step)
+        .take_while(|z| *z <= args.push_z + 0.5);
+    for z in heights {
         let r = call(z)?;
         if !r.success {
             if r.message.contains("outside") {
@@ -115,11 +144,28 @@ pub fn fetch_surface(
         );
         slices.push(Slice { z_m: z, loops });
     }
+    let body = match slices.first() {
+        Some(s) if (s.z_m - args.footprint_z).abs() < 1e-9 => Body::from_slices(&slices),
+        _ => Err(planar::BodyError::EmptyFootprint {
+            z_m: args.footprint_z,
+        }),
+    };
+    let body = match body {
+        Ok(b) => Some(b),
+        Err(e) => {
+            tracing::warn!(
+                "the NeRF makes no body for the push height search ({e}): every push at {} m",
+                args.push_z
+            );
+            None
+        }
+    };
     Ok((
         contour,
         Overhang {
             push_z_m: args.push_z,
             slices,
+            body,
         },
     ))
 }

@@ -6,21 +6,18 @@
 //! height its bottom reaches, overlaps a slice at or above that height; otherwise the finger
 //! comes down farther back along the push (an approach), up to a limit, or the push is refused.
 use planar::pusher::polygons_overlap;
-use planar::{Contour, Pusher, PANDA_HAND};
+pub use planar::Slice;
+use planar::{Pusher, PANDA_HAND};
 
-/// One NeRF slice: every loop of the object (object frame) at world height `z_m`, the largest
-/// first (at some heights an object is several pieces: link6's top, the clamp's handles).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Slice {
-    pub z_m: f64,
-    pub loops: Vec<Contour>,
-}
-
-/// The object at and above push height, slice by slice.
+/// The object slice by slice, from just above the table (or, without a body, from below push
+/// height) to its top, and its body from those slices when they make one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Overhang {
     pub push_z_m: f64,
     pub slices: Vec<Slice>,
+    /// The centre of mass and support footprint ([`planar::Body::from_slices`]); `None` where
+    /// the slices make none (the sampler then pushes at `push_z_m`).
+    pub body: Option<planar::Body>,
 }
 
 impl Overhang {
@@ -35,7 +32,12 @@ impl Overhang {
 
     /// How far the pusher's front reaches ahead of the tip on this object.
     pub fn reach(&self, pusher: &Pusher) -> f64 {
-        pusher.reach_at(self.push_z_m, self.top_m())
+        self.reach_at(pusher, self.push_z_m)
+    }
+
+    /// How far the pusher's front reaches ahead of the tip at `push_z_m` on this object.
+    pub fn reach_at(&self, pusher: &Pusher, push_z_m: f64) -> f64 {
+        pusher.reach_at(push_z_m, self.top_m())
     }
 }
 
@@ -87,8 +89,19 @@ impl DescentCheck {
     /// The height of the first slice a pusher with its tip at `tip` (object frame), pushing
     /// along `direction`, would land on, if any.
     pub fn lands_on(&self, overhang: &Overhang, tip: [f64; 2], direction: f64) -> Option<f64> {
+        self.lands_on_at(overhang, overhang.push_z_m, tip, direction)
+    }
+
+    /// [`Self::lands_on`] with the tip coming down to `push_z_m`.
+    pub fn lands_on_at(
+        &self,
+        overhang: &Overhang,
+        push_z_m: f64,
+        tip: [f64; 2],
+        direction: f64,
+    ) -> Option<f64> {
         for b in self.pusher.boxes {
-            let bottom = overhang.push_z_m + b.bottom_m;
+            let bottom = push_z_m + b.bottom_m;
             let footprint = self.pusher.footprint(b, tip, direction, self.margin_m);
             for s in overhang.slices.iter().filter(|s| s.z_m >= bottom - 1e-9) {
                 if s.loops
@@ -110,17 +123,26 @@ impl DescentCheck {
         contact: [f64; 2],
         direction: f64,
     ) -> Result<f64, String> {
+        self.clear_approach_at(overhang, overhang.push_z_m, contact, direction)
+    }
+
+    /// [`Self::clear_approach`] with the tip coming down to `push_z_m`.
+    pub fn clear_approach_at(
+        &self,
+        overhang: &Overhang,
+        push_z_m: f64,
+        contact: [f64; 2],
+        direction: f64,
+    ) -> Result<f64, String> {
+        let reach = overhang.reach_at(&self.pusher, push_z_m);
         let steps = (self.max_approach_m / self.step_m).floor() as usize;
         let mut blocked = None;
         for k in 0..=steps {
             let approach = k as f64 * self.step_m;
-            let tip = self.pusher.descent_point(
-                contact,
-                direction,
-                overhang.reach(&self.pusher),
-                approach,
-            );
-            match self.lands_on(overhang, tip, direction) {
+            let tip = self
+                .pusher
+                .descent_point(contact, direction, reach, approach);
+            match self.lands_on_at(overhang, push_z_m, tip, direction) {
                 None => return Ok(approach),
                 Some(z) if blocked.is_none() => blocked = Some(z),
                 Some(_) => {}
@@ -133,6 +155,7 @@ impl DescentCheck {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use planar::Contour;
 
     fn square(cx: f64, cy: f64, h: f64) -> Contour {
         Contour::new(vec![
@@ -155,14 +178,15 @@ mod tests {
                     loops: vec![square(0.0, 0.0, 0.05)],
                 })
                 .collect(),
+            body: None,
         }
     }
 
     #[test]
-    fn slices_reach_from_the_fingers_bottom_to_the_top() {
+    fn slices_reach_from_the_pads_bottom_to_the_top() {
         let z = slice_heights(0.05, &PANDA_HAND, 0.005, 0.1);
         assert!(
-            (z[0] - 0.04).abs() < 1e-12 && (z.last().unwrap() - 0.1).abs() < 1e-9,
+            (z[0] - 0.0405).abs() < 1e-12 && (0.1 - z.last().unwrap()) < 0.005,
             "{z:?}"
         );
     }

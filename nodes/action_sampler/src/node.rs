@@ -195,7 +195,6 @@ impl Sampler {
                 action,
                 pose,
                 &planned,
-                self.cfg.plan.push_z_m,
                 stamp,
             )),
             Err(reason) => self.refuse(unplanned, pose, reason, stamp),
@@ -358,6 +357,7 @@ mod tests {
             Some(Overhang {
                 push_z_m: 0.05,
                 slices,
+                body: None,
             }),
         );
         s.set_pose(Pose2::new(0.5, 0.0, 0.0));

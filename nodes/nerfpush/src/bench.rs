@@ -54,6 +54,24 @@ pub enum BenchCommand {
         /// every step), for comparison.
         #[arg(long)]
         recycle_contacts: bool,
+        /// Every push with the finger tip at this world height (m) instead of the recorded one.
+        #[arg(long)]
+        push_z: Option<f64>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The object's body from its NeRF's slices (centre of mass, support footprint) against its
+    /// mesh, and what the push height search and tip check make of random actions on it.
+    Body {
+        #[arg(long)]
+        object: String,
+        /// The object's NeRF (default: data/nerf/<object>/model).
+        #[arg(long)]
+        model: Option<std::path::PathBuf>,
+        #[arg(long, default_value_t = 1000)]
+        actions: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
         #[arg(long)]
         json: bool,
     },
@@ -137,8 +155,27 @@ pub fn run(command: BenchCommand) -> Result<()> {
             substeps,
             pgs,
             recycle_contacts,
+            push_z,
             json,
-        } => crate::sim::replay(&object, &bags, limit, substeps, pgs, recycle_contacts, json),
+        } => crate::sim::replay(
+            &object,
+            &bags,
+            limit,
+            panda_sim::replay::PhysicsOverrides {
+                solver_substeps: substeps,
+                pgs_iterations: pgs,
+                contact_recycling: recycle_contacts.then_some(true),
+                push_z_m: push_z,
+            },
+            json,
+        ),
+        BenchCommand::Body {
+            object,
+            model,
+            actions,
+            seed,
+            json,
+        } => body(&object, model, actions, seed, json),
         BenchCommand::Nerf {
             model,
             points,
@@ -306,6 +343,45 @@ fn soak(
     }
     if !r.problems.is_empty() {
         return Err(anyhow!("the soak found {} problem(s)", r.problems.len()));
+    }
+    Ok(())
+}
+
+fn body(
+    object: &str,
+    model: Option<std::path::PathBuf>,
+    actions: usize,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    let data = assets::data_dir();
+    let model = model.unwrap_or_else(|| data.join("nerf").join(object).join("model"));
+    let r = orchestra::bench_body::body(&data, object, &model, actions, seed)?;
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    let (c, p) = (&r.check, &r.plans);
+    println!(
+        "{object}: centre of mass NeRF ({:.4}, {:.4}, {:.4}) vs mesh ({:.4}, {:.4}, {:.4}) m: {:.1} mm apart",
+        c.com_nerf_m[0], c.com_nerf_m[1], c.com_nerf_m[2], c.com_mesh_m[0], c.com_mesh_m[1],
+        c.com_mesh_m[2], c.com_error_m * 1e3
+    );
+    println!(
+        "  footprint at z = {:.3} m: IoU {:.3} with the mesh's section; support edge distance NeRF - mesh: mean {:+.1} mm, largest {:.1} mm; smallest NeRF {:.1} / mesh {:.1} mm",
+        c.footprint_z_m, c.footprint_iou, c.support_distance_bias_m * 1e3,
+        c.support_distance_max_error_m * 1e3, c.support_distance_min_nerf_m * 1e3,
+        c.support_distance_min_mesh_m * 1e3
+    );
+    let [z10, z50, z90] = p.push_z_p10_p50_p90_m;
+    let [t10, t50, t90] = p.touch_z_p10_p50_p90_m;
+    println!(
+        "  {} random actions at rest: {} planned, {} refused as tipping, {} refused otherwise; push height p10/50/90 {:.1}/{:.1}/{:.1} mm, touch height {:.1}/{:.1}/{:.1} mm",
+        p.actions, p.planned, p.refused_tip, p.refused_other, z10 * 1e3, z50 * 1e3, z90 * 1e3,
+        t10 * 1e3, t50 * 1e3, t90 * 1e3
+    );
+    for e in &p.examples {
+        println!("  e.g. {e}");
     }
     Ok(())
 }

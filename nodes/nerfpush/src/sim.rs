@@ -141,16 +141,9 @@ pub fn replay(
     object: &str,
     bags: &std::path::Path,
     limit: usize,
-    substeps: Option<usize>,
-    pgs: Option<usize>,
-    recycle_contacts: bool,
+    physics: panda_sim::replay::PhysicsOverrides,
     json: bool,
 ) -> Result<()> {
-    let physics = panda_sim::replay::PhysicsOverrides {
-        solver_substeps: substeps,
-        pgs_iterations: pgs,
-        contact_recycling: recycle_contacts.then_some(true),
-    };
     let r = panda_sim::replay::replay(&assets::data_dir(), object, bags, limit, physics)?;
     if json {
         println!("{}", serde_json::to_string(&r)?);

@@ -7,6 +7,7 @@
 //! Table I for our objects (`table`), the checks that replay a bag through the nodes' libraries
 //! (`replay`), and the benchmarks' graphs: the dynamics server and MPPI (`bench_models`), a DDS
 //! round trip and the recorder under load (`bench_dds`).
+pub mod bench_body;
 pub mod bench_dds;
 pub mod bench_models;
 pub mod collect;

@@ -93,16 +93,8 @@ fn try_push(
         Some(&surface.overhang),
         &surface.plan,
     )?;
-    let cmd = action_sampler::plan::command(
-        0,
-        "oracle",
-        0,
-        action,
-        pose,
-        &planned,
-        surface.plan.push_z_m,
-        Time::default(),
-    );
+    let cmd =
+        action_sampler::plan::command(0, "oracle", 0, action, pose, &planned, Time::default());
     let spec = panda_sim::node::spec_of(&cmd, world.object_push_z());
     let mut copy = world.clone();
     let report = push::execute(&mut copy, &spec, &PushParams::default(), &mut |_| {});

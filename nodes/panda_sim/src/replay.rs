@@ -26,6 +26,9 @@ pub struct PhysicsOverrides {
     pub solver_substeps: Option<usize>,
     pub pgs_iterations: Option<usize>,
     pub contact_recycling: Option<bool>,
+    /// Every push with the finger tip at this height instead of the recorded one (m): how the
+    /// push height alone changes the outcomes.
+    pub push_z_m: Option<f64>,
 }
 
 /// One recorded push and what it did this time.
@@ -146,7 +149,7 @@ pub fn replay(
             contact: [c.contact_point.x, c.contact_point.y],
             direction: c.direction,
             length: c.length_m,
-            push_z: c.contact_point.z,
+            push_z: physics.push_z_m.unwrap_or(c.contact_point.z),
             descent_offset: c.descent_offset_m,
         };
         let before = &r.pose_before;

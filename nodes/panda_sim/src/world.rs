@@ -478,7 +478,8 @@ impl World {
     }
 
     /// The hand's collision shapes as boxes in the push frame at the tip (x along the tip frame's
-    /// x, y along its y, heights above the tip): what `planar::PANDA_HAND` models.
+    /// x, y along its y, heights above the tip; each box's top is its own, not the arm's): what
+    /// `planar::PANDA_HAND` models.
     pub fn hand_boxes(&self) -> Vec<planar::PusherBox> {
         let tip = self.chain.forward(&self.joint_positions());
         let inv = tip.inverse();
@@ -501,6 +502,7 @@ impl World {
                     x: [lo[0], hi[0]],
                     y: [lo[1], hi[1]],
                     bottom_m: -hi[2],
+                    top_m: -lo[2],
                 }
             })
             .collect()

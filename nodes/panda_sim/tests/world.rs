@@ -524,6 +524,7 @@ fn hand_lies_inside_the_shared_pusher_model() {
                     && m.y[0] <= y[0]
                     && y[1] <= m.y[1]
                     && m.bottom_m <= b.bottom_m
+                    && b.top_m <= m.top_m
             });
             assert!(
                 inside,

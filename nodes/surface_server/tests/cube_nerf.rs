@@ -69,6 +69,40 @@ fn a_small_cube_nerf_slices_like_the_mesh() {
         assert!((e - SIDE).abs() < 0.008, "extents {:?}", s.extents_m);
     }
 
+    // The body from the slices, as action_sampler builds it: the centre of mass within 5 mm of
+    // the mesh's, and the footprint (the slice 3 mm above the table) like the mesh's section.
+    let slices: Vec<planar::Slice> = (0..21)
+        .map(|k| 0.003 + 0.005 * k as f64)
+        .map(|z| {
+            let sl = surface::slice(&model, z, 128).unwrap();
+            let loops = surface::extract(&sl, 1.0, 64)
+                .map(|s| s.loops)
+                .unwrap_or_default()
+                .into_iter()
+                .filter_map(|l| planar::Contour::new(l).ok())
+                .collect();
+            planar::Slice { z_m: z, loops }
+        })
+        .collect();
+    let body = planar::Body::from_slices(&slices).unwrap();
+    let com_err = (body.com[0].powi(2) + body.com[1].powi(2) + (body.com[2] - COM).powi(2)).sqrt();
+    let foot = surface::slice(&model, 0.003, 128).unwrap();
+    let fs = surface::extract(&foot, 1.0, 64).unwrap();
+    let fm = eval::compare(&foot, 1.0, &fs.loops, &mesh, frame.world_z_to_object(0.003));
+    eprintln!(
+        "cube body: COM {:?} ({:.1} mm off), footprint IoU {:.3}, support edge +x {:.1} mm",
+        body.com,
+        com_err * 1e3,
+        fm.iou,
+        body.support_distance(0.0) * 1e3
+    );
+    assert!(com_err < 0.005, "COM {:?}", body.com);
+    assert!(fm.iou >= 0.85, "footprint IoU {}", fm.iou);
+    for k in 0..4 {
+        let d = body.support_distance(k as f64 * std::f64::consts::FRAC_PI_2);
+        assert!((d - SIDE / 2.0).abs() < 0.005, "support edge {d} m");
+    }
+
     // Saved and loaded, the model answers the same.
     let model_dir = dir.path().join("model");
     model.save(&model_dir, &sidecar).unwrap();

@@ -2,6 +2,7 @@
 target/test-fixtures/ (the Rust graph tests make and use the same NeRF): a cube NeRF of 60 views
 of 128 px trained 600 steps, and an absolute dynamics model trained on 48 pushes collected
 through the real nodes."""
+import hashlib
 import os
 import shutil
 import subprocess
@@ -32,6 +33,23 @@ def collect(object, pushes, nerf, out):
         lease.release()
 
 
+def _stamp(object: str) -> str:
+    """The object as `nerfpush assets` wrote it (its object.json: frame, extents, push height): a
+    fixture made for another version of the object is made again."""
+    return hashlib.sha256((ROOT / 'data' / 'objects' / object / 'object.json').read_bytes()).hexdigest()
+
+
+def _fresh(d: Path, done: Path, object: str) -> bool:
+    """Whether the fixture `done` in `d` exists and was made for the object as it is now. One
+    without a stamp (the Rust tests make the cube's NeRF) is taken as made now and stamped."""
+    stamp = d / 'object.sha256'
+    if not (done / 'model.json').exists():
+        return False
+    if not stamp.exists():
+        stamp.write_text(_stamp(object))
+    return stamp.read_text() == _stamp(object)
+
+
 def small_cube_nerf() -> Path:
     """The same fixture as nodes/nerfpush/tests/common/mod.rs's small_cube_nerf."""
     return small_nerf('cube')
@@ -41,12 +59,13 @@ def small_nerf(object: str) -> Path:
     """A NeRF of `object` of 60 views of 128 px trained 600 steps (the cube's is the Rust tests')."""
     d = FIXTURES / f'{object}-nerf'
     model = d / 'model'
-    if not (model / 'model.json').exists():
+    if not _fresh(d, model, object):
         shutil.rmtree(d, ignore_errors=True)
         _nerfpush('nerf', 'render', '--object', object, '--out', d / 'dataset', '--views', 60, '--size', 128)
         _nerfpush('nerf', 'train', '--data', d / 'dataset', '--out', d / 'model.partial', '--steps', 600, '--max-seconds', 900,
                   '--samples', 8192, '--log2-table-size', 14, '--max-resolution', 256)
         (d / 'model.partial').rename(model)
+        (d / 'object.sha256').write_text(_stamp(object))
     return model
 
 
@@ -57,13 +76,14 @@ def small_cube_dynamics() -> Path:
     another one is not reused."""
     d = FIXTURES / 'cube-dynamics-400'
     model = d / 'absolute'
-    if not (model / 'model.json').exists():
+    if not _fresh(d, model, 'cube'):
         nerf = small_cube_nerf()
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
         collect('cube', 400, nerf, d / 'pushes')
         _nerfpush('dynamics', 'train', '--bag', d / 'pushes', '--model', 'absolute', '--epochs', 300, '--out', d / 'absolute.partial')
         (d / 'absolute.partial').rename(model)
+        (d / 'object.sha256').write_text(_stamp('cube'))
     return model
 
 
@@ -72,11 +92,12 @@ def small_dynamics(object: str, pushes: int = 120, epochs: int = 150) -> Path:
     workers on domains of their own), for tests that need a model, not a good one."""
     d = FIXTURES / f'{object}-dynamics-{pushes}-{epochs}'
     model = d / 'absolute'
-    if not (model / 'model.json').exists():
+    if not _fresh(d, model, object):
         nerf = small_nerf(object)
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
         collect(object, pushes, nerf, d / 'pushes')
         _nerfpush('dynamics', 'train', '--bag', d / 'pushes', '--model', 'absolute', '--epochs', epochs, '--out', d / 'absolute.partial')
         (d / 'absolute.partial').rename(model)
+        (d / 'object.sha256').write_text(_stamp(object))
     return model

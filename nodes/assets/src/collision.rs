@@ -53,7 +53,75 @@ pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f3
         worst = worst.max(err);
         parts.push(h);
     }
+    for (h, err) in cover(mesh, &parts) {
+        worst = worst.max(err);
+        parts.push(h);
+    }
     (parts, worst)
+}
+
+/// How far outside every part a vertex of the mesh may lie before parts are added for it (m).
+pub const COVER_TOLERANCE_M: f32 = 2e-3;
+
+/// The vertices left uncovered are grouped in cubes of this side, one more part per cube (m).
+pub const COVER_CELL_M: f32 = 0.015;
+
+/// Parts for the vertices of `mesh` that lie more than [`COVER_TOLERANCE_M`] outside every one
+/// of `parts`, so that the simulator never lacks a piece the renders (and so the NeRF) show: while
+/// [`TriMesh::load`] misindexed link7's faces, its parts reached 45 of its 85 mm and a finger at
+/// push height touched the NeRF's link7 but not the simulator's; V-HACD's 64 voxels can lose
+/// thin pieces too. Each triangle with such a vertex goes, whole, to the cube of
+/// [`COVER_CELL_M`] its centroid lies in; each cube gets the hull of its triangles, thickened by
+/// 1 mm towards the uncovered vertices' centroid so that a patch of a thin shell makes a solid.
+pub fn cover(mesh: &TriMesh, parts: &[TriMesh]) -> Vec<(TriMesh, f32)> {
+    let uncovered: Vec<bool> = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            parts
+                .iter()
+                .all(|h| outside(&h.vertices, &h.indices, *v) > COVER_TOLERANCE_M)
+        })
+        .collect();
+    let out: Vec<Vector> = mesh
+        .vertices
+        .iter()
+        .zip(&uncovered)
+        .filter(|(_, u)| **u)
+        .map(|(v, _)| *v)
+        .collect();
+    if out.is_empty() {
+        return Vec::new();
+    }
+    let centre = out.iter().fold(Vector::ZERO, |a, v| a + *v) / out.len() as f32;
+    let mut cells: std::collections::BTreeMap<[i32; 3], Vec<Vector>> = Default::default();
+    for t in mesh
+        .indices
+        .iter()
+        .filter(|t| t.iter().any(|i| uncovered[*i as usize]))
+    {
+        let p = t.map(|i| mesh.vertices[i as usize]);
+        let c = (p[0] + p[1] + p[2]) / 3.0;
+        let key = [c.x, c.y, c.z].map(|x| (x / COVER_CELL_M).floor() as i32);
+        cells.entry(key).or_default().extend(p);
+    }
+    cells
+        .into_values()
+        .filter_map(|mut pts| {
+            // Shared vertices come once per triangle: parry's hull fails on repeated points.
+            pts.sort_by(|a, b| {
+                a.x.total_cmp(&b.x)
+                    .then(a.y.total_cmp(&b.y))
+                    .then(a.z.total_cmp(&b.z))
+            });
+            pts.dedup();
+            let thick: Vec<Vector> = pts
+                .iter()
+                .flat_map(|&v| [v, v + (centre - v).normalize_or_zero() * 1e-3])
+                .collect();
+            thin_hull(&thick, MAX_HULL_VERTICES)
+        })
+        .collect()
 }
 
 /// How far above the resting plane a vertex still counts as resting on the table.
@@ -175,6 +243,38 @@ mod tests {
                 .all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)),
             "{heights:?}"
         );
+    }
+
+    #[test]
+    fn vertices_no_part_holds_get_parts_of_their_own() {
+        // One part for the lower of two stacked boxes: the upper box's vertices are covered by
+        // new parts, and every vertex then lies within the tolerance of a part.
+        let low = TriMesh::cuboid([0.04, 0.04, 0.04]);
+        let mut m = low.clone();
+        let base = m.vertices.len() as u32;
+        m.vertices.extend(
+            low.vertices
+                .iter()
+                .map(|v| *v + Vector::new(0.0, 0.0, 0.04)),
+        );
+        m.indices.extend(
+            low.indices
+                .iter()
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
+        let added = cover(&m, std::slice::from_ref(&low));
+        assert!(!added.is_empty());
+        let mut parts = vec![low];
+        parts.extend(added.into_iter().map(|(h, _)| h));
+        for v in &m.vertices {
+            let d = parts
+                .iter()
+                .map(|h| outside(&h.vertices, &h.indices, *v))
+                .fold(f32::INFINITY, f32::min);
+            assert!(d <= COVER_TOLERANCE_M, "{v:?} is {d} m outside every part");
+        }
+        // Nothing to add where the parts hold every vertex.
+        assert!(cover(&parts[0].clone(), &parts).is_empty());
     }
 
     #[test]

@@ -12,9 +12,12 @@ pub struct TriMesh {
 }
 
 impl TriMesh {
+    /// Every mesh of the file, merged here: merged by mesh-loader 0.1.13's own `merge_meshes`,
+    /// the faces indexed the wrong vertices (link7.dae's 8 meshes: no index above 18,839 of its
+    /// 36,246 vertices; its cylinder was in no triangle, V-HACD never saw it, and the simulator's
+    /// link7 was 45 of its 85 mm tall).
     pub fn load(path: &Path) -> Result<TriMesh> {
         let scene = mesh_loader::Loader::default()
-            .merge_meshes(true)
             .load(path)
             .map_err(|cause| Error::Io {
                 what: "loading mesh".into(),
@@ -40,6 +43,26 @@ impl TriMesh {
                 "mesh {} has no triangles",
                 path.display()
             )));
+        }
+        let mut used = vec![false; m.vertices.len()];
+        for i in m.indices.iter().flatten() {
+            match used.get_mut(*i as usize) {
+                Some(u) => *u = true,
+                None => {
+                    return Err(Error::Invalid(format!(
+                        "mesh {}: a face indexes vertex {i} of {}",
+                        path.display(),
+                        m.vertices.len()
+                    )))
+                }
+            }
+        }
+        if let Some(k) = used.iter().position(|u| !u) {
+            tracing::debug!(
+                "mesh {}: vertex {k} and {} more are in no face",
+                path.display(),
+                used.iter().filter(|u| !**u).count() - 1
+            );
         }
         Ok(m)
     }

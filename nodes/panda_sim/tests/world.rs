@@ -214,12 +214,10 @@ fn the_arm_is_seven_joints_and_keeps_the_urdf_mass() {
 #[test]
 fn every_object_rests_as_its_mesh_does_and_moves_along_a_push() {
     use std::f64::consts::FRAC_PI_2;
-    // link7 at 3 cm: at its push height (5.3 cm, for the palm to pass above its top) the
-    // fingers only graze its lower parts from this side and leave it where it was.
     for (name, contact, direction, z) in [
         ("clamp", [0.45, 0.0], 0.0, None),
         ("link6", [0.5, 0.06], -FRAC_PI_2, None),
-        ("link7", [0.45, 0.0], 0.0, Some(0.03)),
+        ("link7", [0.45, 0.0], 0.0, None::<f64>),
     ] {
         let mut w = world(name);
         for _ in 0..120 {

@@ -27,6 +27,9 @@ pub struct CollectArgs {
     /// The sampler's check of the finger's descent against the NeRF.
     #[arg(long, default_value_t = CollectConfig::default().squeeze_check, action = clap::ArgAction::Set)]
     pub squeeze_check: bool,
+    /// The sampler's push height per push from the NeRF (action_sampler --height-search).
+    #[arg(long, default_value_t = CollectConfig::default().height_search, action = clap::ArgAction::Set)]
+    pub height_search: bool,
     /// Worker k runs in ROS domain base + k (default: ROS_DOMAIN_ID + 1).
     #[arg(long)]
     pub domain_base: Option<u16>,
@@ -45,6 +48,7 @@ pub fn run(a: CollectArgs) -> Result<()> {
         model: a.model,
         seed: a.seed,
         squeeze_check: a.squeeze_check,
+        height_search: a.height_search,
         domain_base: a.domain_base,
     };
     let stop = graph::process::stop_flag()?;

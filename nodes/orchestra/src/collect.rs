@@ -31,6 +31,8 @@ pub struct CollectConfig {
     pub seed: u64,
     /// The sampler's check of the finger's descent against the NeRF.
     pub squeeze_check: bool,
+    /// The sampler's push height per push from the NeRF (`action_sampler --height-search`).
+    pub height_search: bool,
     /// Worker k runs in ROS domain base + k (default: ROS_DOMAIN_ID + 1).
     pub domain_base: Option<u16>,
 }
@@ -47,6 +49,7 @@ impl Default for CollectConfig {
             model: None,
             seed: 1,
             squeeze_check: true,
+            height_search: false,
             domain_base: None,
         }
     }
@@ -196,6 +199,8 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
             &(k as u64 * 1_000_000_000 + 1).to_string(),
             "--squeeze-check",
             &a.squeeze_check.to_string(),
+            "--height-search",
+            &a.height_search.to_string(),
         ]);
         procs.spawn(
             &format!("action_sampler_{k}"),

@@ -1,9 +1,9 @@
 //! action_sampler: the report's push actions on the object's NeRF contour (Sec. III-B). It owns
 //! the random (phi, theta, l) of data collection and its trajectories ([`explore`]), the
-//! grounding of an action into a push command ([`plan`]), the check of the finger's descent
-//! against the NeRF's slices above push height ([`descent`], beyond the report), and the node's
-//! logic ([`node`]), and the node on DDS ([`server`]; `main.rs` parses and runs it). It knows the object only through
-//! surface_server: no mesh is read here.
+//! grounding of an action into a push command and, if asked, its height per push ([`plan`]), the
+//! check of the finger's descent against the NeRF's slices ([`descent`], beyond the report), the
+//! node's logic ([`node`]), and the node on DDS ([`server`]; `main.rs` parses and runs it). It
+//! knows the object only through surface_server: no mesh is read here.
 pub mod cli;
 pub mod descent;
 mod error;

@@ -141,7 +141,7 @@ pub fn run(args: Args) -> Result<()> {
                 Ok((contour, overhang)) => {
                     let e = contour.extents();
                     tracing::info!(
-                        "contour: {} points, {:.3} x {:.3} m; {} slices above push height",
+                        "contour: {} points, {:.3} x {:.3} m; {} slices from the table up",
                         contour.len(),
                         e[0],
                         e[1],

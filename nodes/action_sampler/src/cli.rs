@@ -145,24 +145,23 @@ pub fn fetch_surface(
         slices.push(Slice { z_m: z, loops });
     }
     // The body only serves the height search: without it nothing is built or warned about.
-    let body = match slices.first() {
-        _ if !args.height_search => None,
-        Some(s) if (s.z_m - args.footprint_z).abs() < 1e-9 => Some(Body::from_slices(&slices)),
-        _ => Some(Err(planar::BodyError::EmptyFootprint {
-            z_m: args.footprint_z,
-        })),
-    };
-    let body = match body {
-        None => None,
-        Some(Ok(b)) => Some(b),
-        Some(Err(e)) => {
-            tracing::warn!(
-                "the NeRF makes no body for the push height search ({e}): every push at {} m",
-                args.push_z
-            );
-            None
-        }
-    };
+    let body = args
+        .height_search
+        .then(|| match slices.first() {
+            Some(s) if (s.z_m - args.footprint_z).abs() < 1e-9 => Body::from_slices(&slices),
+            _ => Err(planar::BodyError::EmptyFootprint {
+                z_m: args.footprint_z,
+            }),
+        })
+        .and_then(|made| {
+            made.map_err(|e| {
+                tracing::warn!(
+                    "the NeRF makes no body for the push height search ({e}): every push at {} m",
+                    args.push_z
+                )
+            })
+            .ok()
+        });
     Ok((
         contour,
         Overhang {

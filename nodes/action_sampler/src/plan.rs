@@ -124,7 +124,6 @@ fn search_height(
 ) -> Result<PlannedPush, String> {
     let pusher = &check.pusher;
     let (contact, direction) = (grounded.contact_object, grounded.direction_object);
-    let (s, c) = direction.sin_cos();
     let top = o.top_m();
     // Above this the pads' bottom is over the object's top.
     let highest = top - pusher.boxes[pusher.touching.start].bottom_m;
@@ -141,8 +140,9 @@ fn search_height(
                 continue;
             }
         };
-        let offset = o.reach_at(pusher, z) + pusher.standoff_m + approach;
-        let tip = [contact[0] - c * offset, contact[1] - s * offset];
+        let reach = o.reach_at(pusher, z);
+        let offset = reach + pusher.standoff_m + approach;
+        let tip = pusher.descent_point(contact, direction, reach, approach);
         let why = match pusher.first_touch(&o.slices, tip, direction, z) {
             None => "the hand would touch nothing".to_string(),
             Some(t) if t.travel_m > offset + grounded.length_m => format!(

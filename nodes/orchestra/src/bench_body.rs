@@ -4,7 +4,7 @@
 use crate::oracle::Surface;
 use crate::{Error, Result};
 use nerf::mesh::ColoredMesh;
-use planar::body::fill;
+use planar::body::{fill, reach_along};
 use planar::segments::inside_robust;
 use planar::{Contour, Pose2, PushAction};
 use rand::{Rng, SeedableRng};
@@ -54,12 +54,13 @@ pub struct BodyReport {
     pub plans: PlanStats,
 }
 
-fn percentiles(mut v: Vec<f64>) -> [f64; 3] {
+/// The 10th, 50th and 90th percentiles of `v` (NaN where it is empty).
+fn percentiles(v: Vec<f64>) -> [f64; 3] {
     if v.is_empty() {
         return [f64::NAN; 3];
     }
-    v.sort_by(f64::total_cmp);
-    [0.1, 0.5, 0.9].map(|p| v[((v.len() as f64 - 1.0) * p).round() as usize])
+    let (p50, p10, p90) = crate::bench_models::percentiles(v);
+    [p10, p50, p90]
 }
 
 /// The body of `object`'s NeRF at `model` against its mesh in `data`, and `actions` random
@@ -128,22 +129,15 @@ pub fn body(
 
     // What the mesh rests on: its vertices within 1 mm of the table.
     let (lo, _) = mesh.bounds();
-    let resting: Vec<[f64; 2]> = (0..mesh.triangles.len())
-        .flat_map(|i| mesh.triangle(i))
+    let resting: Vec<[f64; 2]> = mesh
+        .vertices
+        .iter()
         .filter(|p| p.z < lo.z + 0.001)
         .map(|p| [p.x, p.y])
         .collect();
-    let support = Contour::new(resting)
-        .map(|c| c.convex_hull())
+    let support = Contour::hull_of(&resting)
         .map_err(|e| Error::Invalid(format!("{object}'s mesh rests on nothing: {e}")))?;
-    let mesh_d = |dir: f64| {
-        let (s, c) = dir.sin_cos();
-        support
-            .points()
-            .iter()
-            .map(|p| p[0] * c + p[1] * s)
-            .fold(f64::NEG_INFINITY, f64::max)
-    };
+    let mesh_d = |dir: f64| reach_along(support.points(), [0.0, 0.0], dir);
     let dirs: Vec<f64> = (0..72)
         .map(|k| k as f64 * std::f64::consts::TAU / 72.0)
         .collect();

@@ -15,7 +15,8 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
+/// The median, 10th and 90th percentiles of `v` (not empty).
+pub(crate) fn percentiles(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     let at = |p: f64| v[((v.len() as f64 - 1.0) * p).round() as usize];
     (at(0.5), at(0.1), at(0.9))

@@ -182,12 +182,8 @@ impl Body {
         }
         let com = moment.map(|m| m / volume);
         let support: Vec<[f64; 2]> = s[0].1.iter().flat_map(|c| c.points().to_vec()).collect();
-        let footprint = Contour::new(support)
-            .map(|c| c.convex_hull())
+        let footprint = Contour::hull_of(&support)
             .map_err(|_| BodyError::EmptyFootprint { z_m: footprint_z_m })?;
-        if footprint.len() < 3 || footprint.area() <= 0.0 {
-            return Err(BodyError::EmptyFootprint { z_m: footprint_z_m });
-        }
         if !footprint.contains([com[0], com[1]]) {
             return Err(BodyError::ComOutsideSupport {
                 com: [com[0], com[1]],
@@ -212,13 +208,22 @@ impl Body {
     /// How far the support's edge ahead of the centre of mass lies along `direction` (object
     /// frame): the lever arm of the weight about the edge a push along it would tip over.
     pub fn support_distance(&self, direction: f64) -> f64 {
-        let (s, c) = direction.sin_cos();
-        self.footprint
-            .points()
-            .iter()
-            .map(|p| (p[0] - self.com[0]) * c + (p[1] - self.com[1]) * s)
-            .fold(f64::NEG_INFINITY, f64::max)
+        reach_along(
+            self.footprint.points(),
+            [self.com[0], self.com[1]],
+            direction,
+        )
     }
+}
+
+/// How far the farthest of `points` lies from `from` along `direction`: for a support polygon
+/// and a centre of mass, the lever arm about the edge a push along `direction` tips it over.
+pub fn reach_along(points: &[[f64; 2]], from: [f64; 2], direction: f64) -> f64 {
+    let (s, c) = direction.sin_cos();
+    points
+        .iter()
+        .map(|p| (p[0] - from[0]) * c + (p[1] - from[1]) * s)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// The quasi-static tip check: a push touching at height `h` slides while `mu h margin < d`.

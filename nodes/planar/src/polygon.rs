@@ -93,6 +93,18 @@ pub fn contains(p: &[[f64; 2]], q: [f64; 2]) -> bool {
     inside
 }
 
+/// The convex hull of `points`, counter-clockwise.
+fn hull_points(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let pts: Vec<nalgebra::Point2<f64>> = points
+        .iter()
+        .map(|p| nalgebra::Point2::new(p[0], p[1]))
+        .collect();
+    crate::hull::convex_hull(&pts, 1e-12)
+        .into_iter()
+        .map(|p| [p.x, p.y])
+        .collect()
+}
+
 /// A closed contour, counter-clockwise, in the frame it was taken in (for the object's surface,
 /// the object frame: origin at the centre of mass).
 #[derive(Debug, Clone, PartialEq)]
@@ -215,17 +227,15 @@ impl Contour {
 
     /// The convex hull, counter-clockwise.
     pub fn convex_hull(&self) -> Contour {
-        let pts: Vec<nalgebra::Point2<f64>> = self
-            .points
-            .iter()
-            .map(|p| nalgebra::Point2::new(p[0], p[1]))
-            .collect();
         Contour {
-            points: crate::hull::convex_hull(&pts, 1e-12)
-                .into_iter()
-                .map(|p| [p.x, p.y])
-                .collect(),
+            points: hull_points(&self.points),
         }
+    }
+
+    /// The convex hull of `points` (any order, several loops at once); an error where it has
+    /// fewer than three points or no area.
+    pub fn hull_of(points: &[[f64; 2]]) -> Result<Contour, ContourError> {
+        Contour::new(hull_points(points))
     }
 
     /// The points moved from the contour's frame into the parent frame of `pose`.

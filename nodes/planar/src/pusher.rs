@@ -212,11 +212,11 @@ impl Pusher {
         direction: f64,
         poly: &[[f64; 2]],
     ) -> Option<f64> {
-        let (s, c) = direction.sin_cos();
         // The polygon in the push frame at the tip: x along the push, y to its left.
+        let frame = crate::Pose2::new(tip[0], tip[1], direction);
         let local = |p: [f64; 2]| {
-            let (dx, dy) = (p[0] - tip[0], p[1] - tip[1]);
-            (c * dx + s * dy, -s * dx + c * dy)
+            let [x, y] = frame.inverse_transform_point(p);
+            (x, y)
         };
         let (y0, y1) = (b.y[0], b.y[1]);
         let mut nearest = f64::INFINITY;
@@ -291,18 +291,20 @@ mod tests {
         );
     }
 
+    /// A square of half side `r` centred at (`cx`, `cy`), counter-clockwise.
+    fn sq(cx: f64, cy: f64, r: f64) -> Vec<[f64; 2]> {
+        vec![
+            [cx - r, cy - r],
+            [cx + r, cy - r],
+            [cx + r, cy + r],
+            [cx - r, cy + r],
+        ]
+    }
+
     #[test]
     fn a_box_travels_to_the_nearest_part_of_a_polygon_in_its_path() {
         let h = &PANDA_HAND;
         let pad = &h.boxes[1];
-        let sq = |cx: f64, cy: f64, r: f64| {
-            vec![
-                [cx - r, cy - r],
-                [cx + r, cy - r],
-                [cx + r, cy + r],
-                [cx - r, cy + r],
-            ]
-        };
         // A square 10 cm ahead (its face at 5 cm): the pad's front is 8.8 mm ahead of the tip.
         let t = h
             .travel_to(pad, [0.0, 0.0], 0.0, &sq(0.1, 0.0, 0.05))
@@ -342,13 +344,7 @@ mod tests {
             (1..=(top / 0.005).round() as usize)
                 .map(|k| Slice {
                     z_m: k as f64 * 0.005,
-                    loops: vec![crate::Contour::new(vec![
-                        [0.05, -0.05],
-                        [0.15, -0.05],
-                        [0.15, 0.05],
-                        [0.05, 0.05],
-                    ])
-                    .unwrap()],
+                    loops: vec![crate::Contour::new(sq(0.1, 0.0, 0.05)).unwrap()],
                 })
                 .collect()
         };
@@ -372,14 +368,6 @@ mod tests {
 
     #[test]
     fn overlap_is_found_by_corners_and_by_crossing_edges() {
-        let sq = |cx: f64, cy: f64, h: f64| {
-            vec![
-                [cx - h, cy - h],
-                [cx + h, cy - h],
-                [cx + h, cy + h],
-                [cx - h, cy + h],
-            ]
-        };
         assert!(polygons_overlap(&sq(0.0, 0.0, 1.0), &sq(1.5, 0.0, 1.0)));
         assert!(!polygons_overlap(&sq(0.0, 0.0, 1.0), &sq(2.5, 0.0, 1.0)));
         // A cross: no corner of either inside the other, edges cross.

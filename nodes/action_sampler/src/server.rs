@@ -7,7 +7,7 @@ use crate::cli::{fetch_surface, Args};
 use crate::{Error, Output, Result, Sampler};
 use graph::service::{ParamValue, ParameterClient, GET_SURFACE};
 use graph::topics::{OBJECT_POSE2D, PUSH_COMMAND, PUSH_REQUEST, PUSH_RESULT};
-use graph::{GraphNode, Next, NodeConfig, Parameters, WaitSet};
+use graph::{GraphNode, Next, NodeConfig, Parameters, Range, WaitSet};
 use nerfpush_msgs::{
     GetSurfaceRequest, GetSurfaceResponse, Pose2D, PushCommand, PushRequest, PushResult, Validate,
 };
@@ -16,13 +16,8 @@ use ros2_client::ParameterValue;
 use std::time::{Duration, Instant};
 
 /// A number in (0, `max`], or why not.
-fn positive(name: &str, v: &ParameterValue, max: f64) -> Result<f64, String> {
-    match v {
-        ParameterValue::Double(x) if x.is_finite() && *x > 0.0 && *x <= max => Ok(*x),
-        ParameterValue::Double(x) => Err(format!("{name} {x} is not in (0, {max}]")),
-        other => Err(format!("{name} takes a number, not {other:?}")),
-    }
-}
+const STALE_POSITION: Range = Range::above(0.0, 1.0);
+const STALE_ANGLE: Range = Range::above(0.0, std::f64::consts::PI);
 
 /// A read-only parameter that takes any value of its declared type.
 fn any_value(_: &ParameterValue) -> Result<(), String> {
@@ -48,6 +43,7 @@ pub fn run(args: Args) -> Result<()> {
                 _ => Err("explore takes a boolean".to_string()),
             },
         )
+        .describe("explore", "draw random pushes, one per result (data collection)", None)
         .read_only(
             "push_z_m",
             ParameterValue::Double(args.push_z),
@@ -58,6 +54,7 @@ pub fn run(args: Args) -> Result<()> {
                 _ => Ok(()),
             },
         )
+        .describe("push_z_m", "world height of the finger tip while pushing, m", None)
         .settable(
             "squeeze_check",
             ParameterValue::Boolean(args.squeeze_check),
@@ -66,22 +63,39 @@ pub fn run(args: Args) -> Result<()> {
                 _ => Err("squeeze_check takes a boolean".to_string()),
             },
         )
+        .describe(
+            "squeeze_check",
+            "check the finger's descent against the NeRF's slices above push height (false: push where the report's rule says)",
+            None,
+        )
         .settable(
             "stale_position_m",
             ParameterValue::Double(defaults.stale_position_m),
-            |v: &ParameterValue| positive("stale_position_m", v, 1.0),
+            |v: &ParameterValue| STALE_POSITION.double_of("stale_position_m", v),
+        )
+        .describe(
+            "stale_position_m",
+            "a request planned from a pose farther than this from the object's last known pose is refused as stale, m",
+            Some(STALE_POSITION),
         )
         .settable(
             "stale_angle_rad",
             ParameterValue::Double(defaults.stale_angle_rad),
-            |v: &ParameterValue| positive("stale_angle_rad", v, std::f64::consts::PI),
+            |v: &ParameterValue| STALE_ANGLE.double_of("stale_angle_rad", v),
+        )
+        .describe(
+            "stale_angle_rad",
+            "a request planned from a pose turned more than this from the object's last known pose is refused as stale, rad",
+            Some(STALE_ANGLE),
         )
         .read_only("seed", ParameterValue::Integer(args.seed as i64), any_value)
+        .describe("seed", "the random pushes' seed (explore mode)", None)
         .read_only(
             "trajectory_length",
             ParameterValue::Integer(args.trajectory_length as i64),
             any_value,
-        );
+        )
+        .describe("trajectory_length", "pushes per random trajectory (explore mode)", None);
     let (mut node, changes) =
         GraphNode::with_parameters("action_sampler", &NodeConfig::default(), parameters)?;
     // The command line's values are the starting values, read below, not changes to make.

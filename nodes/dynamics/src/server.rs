@@ -18,15 +18,22 @@ use std::time::Duration;
 /// The node's parameter `models`, declared with the directories it started with.
 pub fn parameters(dirs: &[PathBuf]) -> Parameters {
     let dirs = dirs.iter().map(|p| p.display().to_string()).collect();
-    Parameters::new().settable("models", ParameterValue::StringArray(dirs), |value| {
-        let ParameterValue::StringArray(v) = value else {
-            return Err("models takes a list of model directories".to_string());
-        };
-        if v.is_empty() {
-            return Err("models needs at least one model directory".into());
-        }
-        Models::load(&v.iter().map(PathBuf::from).collect::<Vec<_>>()).map_err(|e| format!("{e:#}"))
-    })
+    Parameters::new()
+        .settable("models", ParameterValue::StringArray(dirs), |value| {
+            let ParameterValue::StringArray(v) = value else {
+                return Err("models takes a list of model directories".to_string());
+            };
+            if v.is_empty() {
+                return Err("models needs at least one model directory".into());
+            }
+            Models::load(&v.iter().map(PathBuf::from).collect::<Vec<_>>())
+                .map_err(|e| format!("{e:#}"))
+        })
+        .describe(
+            "models",
+            "the model directories /dynamics/predict serves (setting it loads them)",
+            None,
+        )
 }
 
 /// `/dynamics/predict` and, with `service_events`, its `_service_event` topic.

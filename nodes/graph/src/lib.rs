@@ -26,5 +26,5 @@ pub use context::{DdsSettings, DiscoveryRange};
 pub use domains::DomainLease;
 pub use error::{Error, Result};
 pub use node::{GraphNode, NodeConfig, TypedSubscription};
-pub use parameters::{Changes, Parameters};
+pub use parameters::{Changes, Parameters, Range};
 pub use wait::{spin, Next, WaitSet};

@@ -141,6 +141,8 @@ impl Recorder {
             .subscriber
             .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(policies))
             .map_err(|e| Error::Dds(format!("reader for {topic}: {e:?}")))?;
+        // The graph names the recorder as the topic's subscriber, as it does `ros2 bag record`.
+        self.node.node.register_reader(reader.guid().into());
         let channel = self
             .bag
             .add_channel(topic, &offered.type_name, None, &offered.qos)?;

@@ -5,6 +5,7 @@
 //! range is refused with the reason), and applied at the next plan: a new episode takes the
 //! episode settings, the next MPPI update the others. `seed` and `r_g` are read-only.
 use crate::{EpisodeConfig, MppiConfig};
+use graph::Range;
 use ros2_client::ParameterValue;
 
 /// One accepted setting.
@@ -40,62 +41,81 @@ pub const SETTABLE: [&str; 12] = [
     "terminal_weight",
 ];
 
-fn int_in(name: &str, v: &ParameterValue, lo: i64, hi: i64) -> Result<i64, String> {
-    match v {
-        ParameterValue::Integer(i) if (lo..=hi).contains(i) => Ok(*i),
-        ParameterValue::Integer(i) => Err(format!("{name} {i} is not in [{lo}, {hi}]")),
-        other => Err(format!("{name} takes an integer, not {other:?}")),
-    }
-}
-
-fn double_in(
-    name: &str,
-    v: &ParameterValue,
-    lo: f64,
-    hi: f64,
-    open_lo: bool,
-) -> Result<f64, String> {
-    let x = match v {
-        ParameterValue::Double(x) => *x,
-        ParameterValue::Integer(i) => *i as f64,
-        other => return Err(format!("{name} takes a number, not {other:?}")),
-    };
-    let above = if open_lo { x > lo } else { x >= lo };
-    if x.is_finite() && above && x <= hi {
-        Ok(x)
-    } else {
-        let bracket = if open_lo { "(" } else { "[" };
-        Err(format!("{name} {x} is not in {bracket}{lo}, {hi}]"))
-    }
+/// Each settable number's range and what it is, as `ros2 param describe /mppi NAME` shows them:
+/// [`parse`] refuses a value out of its range with that range as the reason.
+pub fn spec(name: &str) -> Option<(Range, &'static str)> {
+    use std::f64::consts::PI;
+    Some(match name {
+        "samples" => (
+            Range::int(1, 100_000),
+            "K: rollouts sampled per MPPI update",
+        ),
+        "horizon_steps" => (Range::int(1, 100), "H: pushes in each rollout"),
+        "iterations" => (Range::int(1, 100), "MPPI updates per push"),
+        "max_pushes" => (
+            Range::int(1, 1000),
+            "the episode's push budget (a goal's max_pushes 0 takes it)",
+        ),
+        "max_refusals" => (
+            Range::int(1, 1000),
+            "pushes the sampler may refuse in a row before the episode fails",
+        ),
+        "temperature" => (
+            Range::above(0.0, 1e6),
+            "lambda: the softmax temperature of the rollouts' costs",
+        ),
+        "terminal_weight" => (
+            Range::closed(0.0, 1e6),
+            "weight of the last step's pose cost",
+        ),
+        "reach_penalty" => (
+            Range::closed(0.0, 1e6),
+            "cost of a push the arm cannot reach",
+        ),
+        "idle_penalty" => (
+            Range::closed(0.0, 1e6),
+            "cost of a push that does not move the object",
+        ),
+        "position_tolerance_m" => (
+            Range::above(0.0, 1.0),
+            "distance to the goal that counts as reached, m",
+        ),
+        "angle_tolerance_rad" => (
+            Range::above(0.0, PI),
+            "angle to the goal that counts as reached, rad",
+        ),
+        "noise_sigma" => (
+            Range::closed(0.0, 10.0),
+            "sampling noise of (phi, theta, l), one standard deviation each",
+        ),
+        _ => return None,
+    })
 }
 
 /// Checks `value` for the parameter `name`: the setting, or why it is refused.
 pub fn parse(name: &str, value: &ParameterValue) -> Result<Tuning, String> {
     let v = value;
+    let Some((range, _)) = spec(name) else {
+        return Err(format!("{name} is not one of mppi's settable parameters"));
+    };
+    let int = || range.int_of(name, v);
+    let double = || range.double_of(name, v);
     Ok(match name {
-        "samples" => Tuning::Samples(int_in(name, v, 1, 100_000)? as usize),
-        "horizon_steps" => Tuning::HorizonSteps(int_in(name, v, 1, 100)? as usize),
-        "iterations" => Tuning::Iterations(int_in(name, v, 1, 100)? as usize),
-        "max_pushes" => Tuning::MaxPushes(int_in(name, v, 1, 1000)? as u32),
-        "max_refusals" => Tuning::MaxRefusals(int_in(name, v, 1, 1000)? as u32),
-        "temperature" => Tuning::Temperature(double_in(name, v, 0.0, 1e6, true)?),
-        "terminal_weight" => Tuning::TerminalWeight(double_in(name, v, 0.0, 1e6, false)?),
-        "reach_penalty" => Tuning::ReachPenalty(double_in(name, v, 0.0, 1e6, false)?),
-        "idle_penalty" => Tuning::IdlePenalty(double_in(name, v, 0.0, 1e6, false)?),
-        "position_tolerance_m" => Tuning::PositionTolerance(double_in(name, v, 0.0, 1.0, true)?),
-        "angle_tolerance_rad" => {
-            Tuning::AngleTolerance(double_in(name, v, 0.0, std::f64::consts::PI, true)?)
-        }
+        "samples" => Tuning::Samples(int()? as usize),
+        "horizon_steps" => Tuning::HorizonSteps(int()? as usize),
+        "iterations" => Tuning::Iterations(int()? as usize),
+        "max_pushes" => Tuning::MaxPushes(int()? as u32),
+        "max_refusals" => Tuning::MaxRefusals(int()? as u32),
+        "temperature" => Tuning::Temperature(double()?),
+        "terminal_weight" => Tuning::TerminalWeight(double()?),
+        "reach_penalty" => Tuning::ReachPenalty(double()?),
+        "idle_penalty" => Tuning::IdlePenalty(double()?),
+        "position_tolerance_m" => Tuning::PositionTolerance(double()?),
+        "angle_tolerance_rad" => Tuning::AngleTolerance(double()?),
         "noise_sigma" => match v {
             ParameterValue::DoubleArray(s) if s.len() == 3 => {
                 for (i, x) in s.iter().enumerate() {
-                    double_in(
-                        &format!("noise_sigma[{i}]"),
-                        &ParameterValue::Double(*x),
-                        0.0,
-                        10.0,
-                        false,
-                    )?;
+                    range.double_of(&format!("noise_sigma[{i}]"), &ParameterValue::Double(*x))?;
                 }
                 Tuning::NoiseSigma([s[0], s[1], s[2]])
             }
@@ -155,18 +175,32 @@ pub fn parameters(mppi: &MppiConfig, episode: &EpisodeConfig) -> graph::Paramete
     for name in SETTABLE {
         let value = value_of(name, mppi, episode).expect("every settable name has a value");
         let n = name.to_string();
-        p = p.settable(name, value, move |v: &ParameterValue| parse(&n, v));
+        let (range, description) = spec(name).expect("every settable name has a range");
+        p = p
+            .settable(name, value, move |v: &ParameterValue| parse(&n, v))
+            .describe(name, description, Some(range));
     }
-    p.read_only(
-        "seed",
-        ParameterValue::Integer(mppi.seed as i64),
-        check_seed,
-    )
-    .read_only(
-        "r_g",
-        ParameterValue::Double(mppi.r_g),
-        |_: &ParameterValue| Ok(()),
-    )
+    p.constrain("noise_sigma", "three numbers: phi, theta, l")
+        .read_only(
+            "seed",
+            ParameterValue::Integer(mppi.seed as i64),
+            check_seed,
+        )
+        .describe(
+            "seed",
+            "the sampling noise's random seed (set it on the command line)",
+            None,
+        )
+        .read_only(
+            "r_g",
+            ParameterValue::Double(mppi.r_g),
+            |_: &ParameterValue| Ok(()),
+        )
+        .describe(
+            "r_g",
+            "radius of gyration weighting the angle in the pose cost, m (from the NeRF contour)",
+            None,
+        )
 }
 
 /// The `--ros-args -p` values `ros` gives the node `fqn`, applied as the node applies them as it

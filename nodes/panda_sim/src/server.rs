@@ -119,6 +119,11 @@ pub fn run(args: Args) -> Result<()> {
             }
             _ => Err("object_reset_pose takes three numbers [x, y, theta]".to_string()),
         },
+    )
+    .describe(
+        "object_reset_pose",
+        "setting it puts the object at this pose on the table: [x, y, theta], world frame, m and rad",
+        None,
     );
     let (mut node, changes) =
         GraphNode::with_parameters("panda_sim", &NodeConfig::default(), parameters)?;

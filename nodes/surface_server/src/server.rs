@@ -5,7 +5,7 @@ use crate::{Error, Result};
 use clap::Parser;
 use graph::service::GET_SURFACE;
 use graph::topics::SURFACE_CONTOUR;
-use graph::{Changes, GraphNode, Next, Parameters, WaitSet};
+use graph::{Changes, GraphNode, Next, Parameters, Range, WaitSet};
 use nerf::Nerf;
 use nerfpush_msgs::{GetSurfaceRequest, GetSurfaceResponse, PolygonStamped, Validate};
 use ros2_client::service::Server;
@@ -59,40 +59,50 @@ pub fn slice_height(nerf: &Nerf, data: &Path, z: Option<f64>, object: Option<&st
 /// each checked when set (out of range refused with the reason); an accepted value republishes
 /// `/surface/contour` at once.
 pub fn parameters(own: &GetSurfaceRequest) -> Parameters {
-    let double = |name: &'static str, lo: f64, hi: f64| {
-        move |v: &ParameterValue| match v {
-            ParameterValue::Double(x) if x.is_finite() && *x > lo && *x <= hi => Ok(*x),
-            ParameterValue::Double(x) => Err(format!("{name} {x} is not in ({lo}, {hi}]")),
-            other => Err(format!("{name} takes a number, not {other:?}")),
-        }
-    };
-    let int = |name: &'static str, lo: i64, hi: i64| {
-        move |v: &ParameterValue| match v {
-            ParameterValue::Integer(i) if (lo..=hi).contains(i) => Ok(*i as u32),
-            ParameterValue::Integer(i) => Err(format!("{name} {i} is not in [{lo}, {hi}]")),
-            other => Err(format!("{name} takes an integer, not {other:?}")),
-        }
-    };
+    const Z: Range = Range::above(-0.5, 2.0);
+    const TAU: Range = Range::above(0.0, 1e6);
+    const RESOLUTION: Range = Range::int(16, 2048);
+    const POINTS: Range = Range::int(3, 10_000);
     Parameters::new()
         .settable(
             "z_m",
             ParameterValue::Double(own.z),
-            double("z_m", -0.5, 2.0),
+            |v: &ParameterValue| Z.double_of("z_m", v),
+        )
+        .describe(
+            "z_m",
+            "height of the slice above the table, world frame, m",
+            Some(Z),
         )
         .settable(
             "tau",
             ParameterValue::Double(own.tau),
-            double("tau", 0.0, 1e6),
+            |v: &ParameterValue| TAU.double_of("tau", v),
+        )
+        .describe(
+            "tau",
+            "density threshold: the object is where sigma > tau",
+            Some(TAU),
         )
         .settable(
             "resolution",
             ParameterValue::Integer(own.resolution as i64),
-            int("resolution", 16, 2048),
+            |v: &ParameterValue| RESOLUTION.int_of("resolution", v).map(|i| i as u32),
+        )
+        .describe(
+            "resolution",
+            "grid cells per side of the slice",
+            Some(RESOLUTION),
         )
         .settable(
             "points",
             ParameterValue::Integer(own.points as i64),
-            int("points", 3, 10_000),
+            |v: &ParameterValue| POINTS.int_of("points", v).map(|i| i as u32),
+        )
+        .describe(
+            "points",
+            "points resampled along the contour by arc length",
+            Some(POINTS),
         )
 }
 

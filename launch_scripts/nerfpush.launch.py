@@ -2,9 +2,11 @@
 arguments and readiness conditions as `nerfpush launch` (both read launch_scripts/graph.yaml).
 
     ros2 launch launch_scripts/nerfpush.launch.py object:=cube \\
-        nerf_model:=data/nerf/cube/model dynamics_model:=data/dynamics/cube/absolute
+        nerf_model:=data/nerf/cube/model dynamics_model:=data/dynamics/cube/absolute \\
+        [params_file:=tuning.yaml]
 
-The binaries are this workspace's (cargo build --release --bins). Each node is a launch_ros
+The binaries are this workspace's, from target/release (cargo build --release --bins) unless
+`bin_dir:=DIR` names another directory (the tests give target/debug). Each node is a launch_ros
 `Node` with `name` set, so launch passes `--ros-args -r __node:=NAME` as it does to any ROS 2
 node; the nodes read it. Each starts once the one before it is ready: its ready topic has a
 publisher, its service or action server is up, or its subscription is seen (polled with rclpy,
@@ -27,6 +29,8 @@ ARGUMENTS = {
     'push_z': ('', "the finger's push height (default: the object's)"),
     'bag': ('', 'the bag directory the recorder creates (default bags/launch_<object>_<time>)'),
     'real_time_factor': ('0', "panda_sim's real-time factor (0: as fast as it can)"),
+    'bin_dir': (str(BIN), 'the directory of the node binaries'),
+    'params_file': ('', 'a ROS 2 parameters file every node is started with (--params-file; e.g. what `ros2 param dump /mppi` wrote)'),
 }
 
 
@@ -83,7 +87,13 @@ def generate_launch_description():
     def nodes(context):
         given = {k: LaunchConfiguration(k).perform(context) for k in ARGUMENTS}
         cmds = commands(given)
-        made = [Node(executable=str(BIN / exe), name=name, arguments=args, output='screen', sigterm_timeout='10') for name, exe, args, _ in cmds]
+        bin_dir = Path(given['bin_dir'] or BIN)
+        missing = [exe for _, exe, _, _ in cmds if not (bin_dir / exe).is_file()]
+        if missing:
+            raise RuntimeError(f"no {', '.join(missing)} in {bin_dir}: cargo build --release --bins, or bin_dir:=DIR")
+        params = [given['params_file']] if given['params_file'] else []
+        made = [Node(executable=str(bin_dir / exe), name=name, arguments=args, parameters=params, output='screen', sigterm_timeout='10')
+                for name, exe, args, _ in cmds]
         actions = [made[0]]
         for i, (name, _, _, ready) in enumerate(cmds):
             # One node dying stops the graph, as `nerfpush launch` does.

@@ -100,9 +100,8 @@ def test_a_bag_without_launch_record_or_calls_is_a_clear_error(tmp_path):
 
 
 def test_the_launch_ros_file_starts_what_nerfpush_launch_started(run_bag):
-    # launch/launch_ros have no wheels on the index: the description's node list is checked by
-    # running its pure part against the launch record of the same run, and its launch part by
-    # what it imports and builds.
+    # The description's node list, from its pure part, against the launch record of the same
+    # run (test_ros2_cli.py runs the description itself with `ros2 launch`).
     import ast
     import importlib.util
     path = ROOT / 'launch_scripts' / 'nerfpush.launch.py'

@@ -393,12 +393,10 @@ mod tests {
             "{c:?}"
         );
         assert!(c.direction.abs() < 1e-9 && (c.length_m - 0.05).abs() < 1e-12);
-        // At half height the palm reaches the cube: it comes down the palm's reach and the
-        // standoff behind the contact.
+        // At half height the palm's lowest 13 mm reach the cube: it comes down their reach
+        // (19.8 mm, not the palm's full 31.7) and the standoff behind the contact.
         assert!(
-            (c.descent_offset_m - (planar::PANDA_HAND.reach_m + planar::PANDA_HAND.standoff_m))
-                .abs()
-                < 1e-12,
+            (c.descent_offset_m - (0.0198 + planar::PANDA_HAND.standoff_m)).abs() < 1e-12,
             "{}",
             c.descent_offset_m
         );

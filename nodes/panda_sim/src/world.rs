@@ -508,6 +508,26 @@ impl World {
             .collect()
     }
 
+    /// How far hand shape `k` (an index into [`Self::hand_boxes`]) reaches ahead of the tip
+    /// along the tip frame's x (`sign` 1) or behind it (`sign` -1), at `height` above the tip and
+    /// `y` to its side (tip frame): the shape itself, not its bounding box, by a ray cast towards
+    /// the tip. `None` where the shape is not at that height and side. The palm is a hull that
+    /// narrows towards its bottom, which its box in [`Self::hand_boxes`] does not show.
+    pub fn hand_front_at(&self, k: usize, height: f64, y: f64, sign: f64) -> Option<f64> {
+        const FROM_M: f64 = 0.3;
+        let tip = self.chain.forward(&self.joint_positions());
+        let col = &self.physics.colliders[*self.hand_colliders.get(k)?];
+        let o = tip * Point3::new(sign * FROM_M, y, -height);
+        let d = tip.rotation * (nalgebra::Vector3::x() * -sign);
+        let ray = Ray::new(
+            Vector::new(o.x as f32, o.y as f32, o.z as f32),
+            Vector::new(d.x as f32, d.y as f32, d.z as f32),
+        );
+        col.shape()
+            .cast_ray(&self.collider_pose(col), &ray, 2.0 * FROM_M as f32, true)
+            .map(|t| FROM_M - t as f64)
+    }
+
     /// Where a collider is now. Collider poses follow their bodies only at the next step, so
     /// this composes the body's pose with the collider's: right after a reset too.
     pub fn collider_pose(&self, col: &Collider) -> Pose {
@@ -733,14 +753,22 @@ impl World {
     /// impulse. rapier makes predictive contacts out to [`PREDICTION_DISTANCE_M`], so a hand part
     /// that close to the object counts as touching it.
     pub fn hand_touches_object(&self) -> bool {
-        self.hand_colliders.iter().any(|h| {
-            self.object_colliders.iter().any(|o| {
-                self.physics
-                    .narrow_phase
-                    .contact_pair(*h, *o)
-                    .is_some_and(|p| p.total_impulse_magnitude() > 1e-6)
+        !self.hand_shapes_touching_object().is_empty()
+    }
+
+    /// Which of the hand's collision shapes pressed on the object in the last step (as
+    /// [`World::hand_touches_object`] counts it), by their index in [`World::hand_boxes`].
+    pub fn hand_shapes_touching_object(&self) -> Vec<usize> {
+        (0..self.hand_colliders.len())
+            .filter(|&k| {
+                self.object_colliders.iter().any(|o| {
+                    self.physics
+                        .narrow_phase
+                        .contact_pair(self.hand_colliders[k], *o)
+                        .is_some_and(|p| p.total_impulse_magnitude() > 1e-6)
+                })
             })
-        })
+            .collect()
     }
 
     /// Simulated time (s) and steps since the world was made.

@@ -509,7 +509,14 @@ fn hand_lies_inside_the_shared_pusher_model() {
         w.pusher_reach()
     );
     assert_eq!(model.standoff_m, PushParams::default().standoff_m);
-    for b in w.hand_boxes() {
+    let boxes = w.hand_boxes();
+    for (k, b) in boxes.iter().enumerate() {
+        if b.top_m - b.bottom_m > 0.05 {
+            // The palm, a hull that narrows towards its bottom: its shape at each height, not
+            // its bounding box, lies inside the model's palm bands there.
+            palm_lies_inside_the_model_bands(&w, k, b);
+            continue;
+        }
         for flip in [1.0, -1.0] {
             let (x, y) = if flip > 0.0 {
                 (b.x, b.y)
@@ -531,6 +538,47 @@ fn hand_lies_inside_the_shared_pusher_model() {
                 model.boxes
             );
         }
+    }
+}
+
+/// Hand shape `k` (bounding box `b`), measured every millimetre of height and every 5 mm across:
+/// ahead of the tip and behind it, it reaches no farther than the model's palm band at that
+/// height, and within each band it comes within 1 mm of the band's front (the model is tight).
+fn palm_lies_inside_the_model_bands(w: &World, k: usize, b: &planar::PusherBox) {
+    let model = &planar::PANDA_HAND;
+    let bands: Vec<&planar::PusherBox> = (0..model.boxes.len())
+        .filter(|&i| model.names[i] == "palm")
+        .map(|i| &model.boxes[i])
+        .collect();
+    let mut reached = vec![0.0_f64; bands.len()];
+    let mut h = b.bottom_m;
+    while h <= b.top_m {
+        for j in 0..=42 {
+            let y = -0.105 + 0.005 * j as f64;
+            for sign in [1.0, -1.0] {
+                let Some(front) = w.hand_front_at(k, h, y, sign) else {
+                    continue;
+                };
+                let band = bands
+                    .iter()
+                    .position(|m| m.bottom_m <= h && h < m.top_m)
+                    .unwrap_or_else(|| panic!("the palm at {h} m above the tip is in no band"));
+                let m = bands[band];
+                assert!(
+                    front <= m.x[1] && m.y[0] <= y && y <= m.y[1],
+                    "the palm reaches {front} m ahead (sign {sign}) at {h} m above the tip, \
+                     y {y}: outside its band {m:?}"
+                );
+                reached[band] = reached[band].max(front);
+            }
+        }
+        h += 0.001;
+    }
+    for (m, r) in bands.iter().zip(&reached) {
+        assert!(
+            m.x[1] - r < 1e-3,
+            "the palm reaches only {r} m ahead within its band {m:?}"
+        );
     }
 }
 
@@ -593,4 +641,96 @@ fn under_the_palm_the_fingers_push_the_cube_its_length() {
         (0.045..=0.052).contains(&moved),
         "a 5 cm push from the contact moved the cube {moved} m"
     );
+}
+
+/// The part of `planar::PANDA_HAND` the simulated hand shape `b` (in the tip frame, from
+/// `World::hand_boxes`) belongs to: the palm (the one shape taller than 5 cm, which the model
+/// cuts into bands), or, of the model's boxes that hold it (either side forward, the model being
+/// symmetric), the one whose front it reaches.
+fn model_part(b: &planar::PusherBox) -> &'static str {
+    let model = &planar::PANDA_HAND;
+    if b.top_m - b.bottom_m > 0.05 {
+        return "palm";
+    }
+    let (front, side) = (
+        b.x[0].abs().max(b.x[1].abs()),
+        b.y[0].abs().max(b.y[1].abs()),
+    );
+    (0..model.boxes.len())
+        .filter(|&k| {
+            let m = &model.boxes[k];
+            front <= m.x[1] + 1e-4
+                && side <= m.y[1] + 1e-4
+                && m.bottom_m <= b.bottom_m + 1e-4
+                && b.top_m <= m.top_m + 1e-4
+        })
+        .min_by(|&i, &j| (model.boxes[i].x[1] - front).total_cmp(&(model.boxes[j].x[1] - front)))
+        .map(|k| model.names[k])
+        .unwrap_or_else(|| panic!("hand shape {b:?} is in no part of the model"))
+}
+
+/// The planner and the simulator agree on what touches the object first: the cube pushed with the
+/// tip at three heights, where the planner's model says the palm (its bottom below the cube's
+/// top), the finger's mount block, and the pad come first. The simulator's first contact is by a
+/// shape of that part, after the travel the planner predicts.
+#[test]
+fn the_part_the_planner_expects_touches_first_in_the_simulator() {
+    let model = &planar::PANDA_HAND;
+    // The cube's slices, every 5 mm (object frame: the cube's +-5 cm square).
+    let square = planar::Contour::new(vec![
+        [-0.05, -0.05],
+        [0.05, -0.05],
+        [0.05, 0.05],
+        [-0.05, 0.05],
+    ])
+    .unwrap();
+    let slices: Vec<planar::Slice> = (0..20)
+        .map(|i| planar::Slice {
+            z_m: 0.0025 + 0.005 * i as f64,
+            loops: vec![square.clone()],
+        })
+        .collect();
+    for (tip_z, want) in [(0.05, "palm"), (0.068, "mount block"), (0.085, "pad")] {
+        let mut w = world("cube");
+        let spec = PushSpec {
+            push_z: tip_z,
+            ..cube_push()
+        };
+        let [_, pre, _, _, _] = push::check(&w, &spec, &PushParams::default()).unwrap();
+        let object = w.object_pose2d();
+        let tip = object.inverse_transform_point([pre[0], pre[1]]);
+        let planned = model
+            .first_touch(&slices, tip, spec.direction - object.theta, tip_z)
+            .expect("the planner sees the cube in the hand's way");
+        let shapes = w.hand_boxes();
+        let mut first: Option<(Vec<usize>, [f64; 3])> = None;
+        let r = push::execute(&mut w, &spec, &PushParams::default(), &mut |w| {
+            if first.is_none() {
+                let touching = w.hand_shapes_touching_object();
+                if !touching.is_empty() {
+                    first = Some((touching, w.tip_position()));
+                }
+            }
+        });
+        assert_eq!(r.outcome, Outcome::Ok, "tip at {tip_z} m: {}", r.reason);
+        let (touching, at) = first.expect("the hand touched the cube");
+        let sim_parts: Vec<&str> = touching.iter().map(|&k| model_part(&shapes[k])).collect();
+        let (dx, dy) = (spec.direction.cos(), spec.direction.sin());
+        let travel = (at[0] - pre[0]) * dx + (at[1] - pre[1]) * dy;
+        assert_eq!(
+            model.names[planned.part], want,
+            "tip at {tip_z} m: the planner's first touch {planned:?}"
+        );
+        assert!(
+            sim_parts.contains(&want),
+            "tip at {tip_z} m: the planner says the {want} touches first, the simulator's first \
+             contact is by {sim_parts:?}"
+        );
+        // The contact comes within a step's travel and rapier's contact reach of the predicted one.
+        assert!(
+            (travel - planned.travel_m).abs() < 3e-3,
+            "tip at {tip_z} m: first contact after {travel} m of travel, the planner says {}",
+            planned.travel_m
+        );
+    }
 }

@@ -41,17 +41,14 @@ pub struct Pusher {
 /// - the diagonal part of the fingers above them, as far ahead, up to 28.6 mm;
 /// - the screw-mount blocks, 11 mm ahead, from 24 mm up: on a wall taller than the tip plus
 ///   24 mm the block touches before the pad;
-/// - the palm, 20 cm across and 31.7 mm ahead, from 3.7 cm above the tip.
+/// - the palm, 21 cm across from 3.7 cm above the tip, a hull that narrows towards its bottom:
+///   17.3 mm ahead at 4 cm, 0.25 mm more per mm up, 31.7 mm from 9 cm; modelled as seven bands,
+///   each as far ahead as the palm reaches at its top (the first box and the last six).
 pub const PANDA_HAND: Pusher = Pusher {
     reach_m: 0.0317,
     standoff_m: 0.02,
     boxes: &[
-        PusherBox {
-            x: [-0.0317, 0.0317],
-            y: [-0.105, 0.105],
-            bottom_m: 0.037,
-            top_m: f64::INFINITY,
-        },
+        palm_band(0.037, 0.040, 0.0173),
         PusherBox {
             x: [-0.0088, 0.0088],
             y: [-0.0152, 0.0152],
@@ -70,10 +67,38 @@ pub const PANDA_HAND: Pusher = Pusher {
             bottom_m: 0.0240,
             top_m: f64::INFINITY,
         },
+        palm_band(0.040, 0.050, 0.0198),
+        palm_band(0.050, 0.060, 0.0223),
+        palm_band(0.060, 0.070, 0.0248),
+        palm_band(0.070, 0.080, 0.0273),
+        palm_band(0.080, 0.090, 0.0298),
+        palm_band(0.090, f64::INFINITY, 0.0317),
     ],
-    names: &["palm", "pad", "finger", "mount block"],
+    names: &[
+        "palm",
+        "pad",
+        "finger",
+        "mount block",
+        "palm",
+        "palm",
+        "palm",
+        "palm",
+        "palm",
+        "palm",
+    ],
     touching: 1..3,
 };
+
+/// A band of the palm between `bottom` and `top` above the tip, reaching `front` ahead of it
+/// (and behind it), 21 cm across.
+const fn palm_band(bottom: f64, top: f64, front: f64) -> PusherBox {
+    PusherBox {
+        x: [-front, front],
+        y: [-0.105, 0.105],
+        bottom_m: bottom,
+        top_m: top,
+    }
+}
 
 /// What the hand meets first as it moves along a push.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -276,8 +301,10 @@ mod tests {
     fn the_descent_point_is_behind_the_contact_and_the_footprint_turns_with_the_push() {
         let h = &PANDA_HAND;
         let p = h.descent_point([0.0, 0.0], std::f64::consts::FRAC_PI_2, h.reach_m, 0.01);
-        // The palm reaches only what is taller than 3.7 cm above the tip.
-        assert_eq!(h.reach_at(0.05, 0.1), h.reach_m);
+        // The palm reaches only what is taller than 3.7 cm above the tip, and its lowest 13 mm
+        // (from 3.7 to 5 cm above the tip) are 19.8 mm ahead, not its full 31.7.
+        assert_eq!(h.reach_at(0.05, 0.1), 0.0198);
+        assert_eq!(h.reach_at(0.0, 0.1), h.reach_m);
         assert_eq!(h.reach_at(0.068, 0.1), 0.0111);
         // Under the mount block's bottom only the pads and fingers reach.
         assert_eq!(h.reach_at(0.02, 0.04), 0.0088);
@@ -359,9 +386,11 @@ mod tests {
         let t = h.first_touch(&wall(0.1), [0.0, 0.0], 0.0, 0.068).unwrap();
         assert_eq!(h.names[t.part], "mount block");
         assert!((t.travel_m - (0.05 - 0.0111)).abs() < 1e-12, "{t:?}");
-        // Low enough that the palm's bottom is under the top: the palm, 3.17 cm ahead.
-        let t = h.first_touch(&wall(0.1), [0.0, 0.0], 0.0, 0.04).unwrap();
+        // Low enough that the palm's bottom is under the top: the palm, whose band at 5-6 cm
+        // above the tip (the wall's top is 5.8 cm above it) is 22.3 mm ahead.
+        let t = h.first_touch(&wall(0.1), [0.0, 0.0], 0.0, 0.042).unwrap();
         assert_eq!(h.names[t.part], "palm");
+        assert!((t.travel_m - (0.05 - 0.0223)).abs() < 1e-12, "{t:?}");
         // Nothing in the way.
         assert_eq!(h.first_touch(&wall(0.03), [0.0, 0.2], 0.0, 0.015), None);
     }

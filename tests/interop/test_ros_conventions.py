@@ -14,7 +14,7 @@ from urllib.parse import unquote, urlparse
 
 import pytest
 
-from conftest import ROOT, Ros, stderr_of, wait_for
+from conftest import ROOT, Ros, nerfpush_bin, stderr_of, wait_for
 from rclpy_env import ros_env
 from mcap_ros2.reader import read_ros2_messages
 from test_bags import flushed_counts
@@ -227,9 +227,21 @@ def test_play_reaches_a_subscriber_that_was_waiting_from_the_first_message(procs
     got = ros.collect(PoseStamped, '/object/pose', 1000)
     ros.spin_for(4)
     play = procs.start('play', str(bag))
-    assert ros.spin_until(lambda: play.poll() is not None and len(got) >= n, 60), (len(got), stderr_of(play))
+    # The graph names the player as the topic's publisher, with the type's hash, as it does
+    # `ros2 bag play` (what `ros2 topic info -v /object/pose` shows).
+    publishers = set()
+
+    def done():
+        publishers.update((i.node_name, str(i.topic_type_hash)) for i in ros.node.get_publishers_info_by_topic('/object/pose'))
+        return play.poll() is not None and len(got) >= n
+    assert ros.spin_until(done, 60), (len(got), stderr_of(play))
     assert play.returncode == 0, stderr_of(play)
     assert [m.pose.position.x for m in got] == [float(i) for i in range(n)]
+    want = subprocess.run([nerfpush_bin(), 'msgs', 'hashes', '--json', 'geometry_msgs/msg/PoseStamped'], capture_output=True, text=True, check=True)
+    want = json.loads(want.stdout)['geometry_msgs/msg/PoseStamped']
+    # (For a moment after the writer appears, before the player's node info has come, the graph
+    # has no name for it, as for any ROS 2 node's new endpoint.)
+    assert ('player', want) in publishers and {h for _, h in publishers} == {want}, publishers
 
 
 def mesh_uris(urdf):

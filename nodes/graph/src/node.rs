@@ -38,6 +38,22 @@ pub struct GraphNode {
     overridden: BTreeSet<String>,
 }
 
+/// Announces rosidl's type hash with every reader and writer of a type nerfpush_msgs knows, in
+/// the endpoint's USER_DATA as the rmw layers do (`typehash=RIHS01_...;`): where `ros2 topic
+/// info -v` reads an endpoint's type hash. A service's request and response endpoints are left
+/// without (rmw announces the service's hash there, not theirs).
+pub fn announce_type_hashes(dp: &rustdds::DomainParticipant) {
+    for (ros_type, hash) in nerfpush_msgs::type_hash::all_type_hashes() {
+        if ros_type.ends_with("_Request") || ros_type.ends_with("_Response") {
+            continue;
+        }
+        dp.set_type_user_data(
+            &crate::topics::dds_type_name(ros_type),
+            format!("typehash={hash};").into_bytes(),
+        );
+    }
+}
+
 /// The node's spinner thread, joined on drop (after the node has told it to stop).
 struct SpinnerThread(Option<std::thread::JoinHandle<()>>);
 
@@ -130,6 +146,7 @@ impl GraphNode {
         phase: Option<&PhaseHandle>,
     ) -> Result<GraphNode> {
         let (namespace, name) = ros_args.node_identity("/", name);
+        announce_type_hashes(&context.domain_participant());
         let options = options
             .enable_rosout(ros_args.rosout_logs())
             .declare_parameter("use_sim_time", ParameterValue::Boolean(config.use_sim_time));

@@ -11,7 +11,7 @@ use crate::{Error, Result};
 use nerfpush_msgs::{Clock, Time};
 use rustdds::dds::statusevents::DataWriterStatus;
 use rustdds::no_key::DataWriter;
-use rustdds::{QosPolicies, StatusEvented, GUID};
+use rustdds::{QosPolicies, RTPSEntity, StatusEvented, GUID};
 use std::collections::{BTreeSet, HashMap};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -70,6 +70,13 @@ impl Writer {
         r.map_err(Error::Dds)
     }
 
+    fn guid(&self) -> GUID {
+        match self {
+            Writer::Little(w) => w.guid(),
+            Writer::Big(w) => w.guid(),
+        }
+    }
+
     /// The readers matched since the last call, into `matched` (and out of it, the ones lost).
     /// Whether anything changed.
     fn update_matches(&self, matched: &mut BTreeSet<GUID>) -> bool {
@@ -117,7 +124,7 @@ struct Played {
 }
 
 fn make_writer(
-    node: &GraphNode,
+    node: &mut GraphNode,
     publisher: &rustdds::Publisher,
     ch: &ChannelInfo,
     big_endian: bool,
@@ -143,6 +150,8 @@ fn make_writer(
                 .map_err(|e| Error::Dds(format!("writer for {}: {e:?}", ch.topic)))?,
         )
     };
+    // The graph names the player as the topic's publisher, as it does `ros2 bag play`.
+    node.node.register_writer(writer.guid().into());
     let (dds_topic, dds_type) = (
         crate::topics::dds_topic_name(&ch.topic),
         crate::topics::dds_type_name(&ch.type_name),

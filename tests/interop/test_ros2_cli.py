@@ -3,6 +3,7 @@ launch_scripts/nerfpush.launch.py starts it, and the `ros2` CLI (ros2cli, ros2to
 ros2service, ros2param, ros2action, ros2interface on rclpy and Fast DDS; vendored in tests/ros_tools
 and installed by tests/setup_venv) looks at it and sends it goals, with the ROS 2 daemon as a user
 has it. Runs on CI-sized models (tests/interop/fixtures.py)."""
+import json
 import math
 import re
 import signal
@@ -12,7 +13,7 @@ import time
 import pytest
 import yaml
 
-from conftest import ROOT, DomainLease, loud_lines, node_bin, wait_for
+from conftest import ROOT, DomainLease, loud_lines, nerfpush_bin, node_bin, wait_for
 from fixtures import small_cube_dynamics, small_cube_nerf
 from rclpy_env import ros_env
 
@@ -144,6 +145,9 @@ def test_ros2_topic_list_and_info_name_the_designed_types_and_qos(graph):
     # action_sampler, mppi and the recorder hear the pose, each named (the recorder's reader too).
     subs = set(re.findall(r'Node name: (\S+)\nNode namespace: /\nTopic type: \S+\n(?:Topic type hash: \S+\n)?Endpoint type: SUBSCRIPTION', pose))
     assert subs == {'action_sampler', 'mppi', 'recorder'}, pose
+    # Every endpoint announces rosidl's hash of its type (in its USER_DATA, as rmw does).
+    want = json.loads(subprocess.run([nerfpush_bin(), 'msgs', 'hashes', '--json', 'geometry_msgs/msg/Pose2D'], capture_output=True, text=True, check=True).stdout)
+    assert re.findall(r'Topic type hash: (\S+)', pose) == [want['geometry_msgs/msg/Pose2D']] * 4, pose
 
 
 def test_ros2_topic_echo_once_gets_latched_and_streamed_messages(graph):
@@ -309,10 +313,11 @@ def test_ros2_topic_pub_goal_pose_runs_an_episode_seen_on_mppi_status(graph):
     try:
         time.sleep(3)  # the echo subscribed
         # yaw -0.2: quaternion (0, 0, sin(-0.1), cos(-0.1)), as RViz's 2D Goal Pose sends it.
-        # --keep-alive: the publisher stays a while after its one message, as a node would, while
-        # mppi's participant, which it has matched, discovers it in turn and takes the message
-        # (with the default 0.1 s the message was lost to that race).
-        ros2(d, 'topic', 'pub', '--once', '--keep-alive', 3, '/goal_pose', 'geometry_msgs/msg/PoseStamped',
+        # Three times, a second apart: `ros2 topic pub` publishes as soon as it has matched one
+        # subscription, and a message sent before mppi's participant has discovered the new
+        # publisher in turn is lost (so was a `--once` with --keep-alive 3, once, on a loaded machine;
+        # volatile, as RViz's goal is). Each goal restarts mppi's episode; the last one runs.
+        ros2(d, 'topic', 'pub', '--times', 3, '--rate', 1, '/goal_pose', 'geometry_msgs/msg/PoseStamped',
              '{header: {frame_id: world}, pose: {position: {x: 0.55, y: -0.03}, orientation: {z: -0.09983341664682815, w: 0.9950041652780258}}}')
         goal = yaml.safe_load(ros2_until(d, ['topic', 'echo', '--once', '/mppi/status', '--field', 'goal'],
                                          lambda o: '0.55' in o, timeout=60).split('---')[0])

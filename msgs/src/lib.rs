@@ -49,6 +49,18 @@ pub trait Validate {
     }
 }
 
+/// The elements of a sequence or array, each at `path[i]`. The index is written into the path
+/// only for an element that fails: a valid batch of thousands (`/dynamics/predict`'s) formats
+/// and allocates nothing.
+fn validate_elements<T: Validate>(items: &[T], path: &mut String) -> Result<(), InvalidField> {
+    for (i, v) in items.iter().enumerate() {
+        if v.validate_at(path).is_err() {
+            return v.validate_field(path, &format!("[{i}]"));
+        }
+    }
+    Ok(())
+}
+
 macro_rules! finite {
     ($($t:ty),*) => {$(
         impl Validate for $t {
@@ -79,10 +91,7 @@ always_valid!(bool, u8, i8, u16, i16, u32, i32, u64, i64, String);
 
 impl<T: Validate, const N: usize> Validate for [T; N] {
     fn validate_at(&self, path: &mut String) -> Result<(), InvalidField> {
-        for (i, v) in self.iter().enumerate() {
-            v.validate_field(path, &format!("[{i}]"))?;
-        }
-        Ok(())
+        validate_elements(self, path)
     }
 
     fn zero_non_finite(&mut self) {
@@ -94,10 +103,7 @@ impl<T: Validate, const N: usize> Validate for [T; N] {
 
 impl<T: Validate> Validate for Vec<T> {
     fn validate_at(&self, path: &mut String) -> Result<(), InvalidField> {
-        for (i, v) in self.iter().enumerate() {
-            v.validate_field(path, &format!("[{i}]"))?;
-        }
-        Ok(())
+        validate_elements(self, path)
     }
 
     fn zero_non_finite(&mut self) {

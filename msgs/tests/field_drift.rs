@@ -211,4 +211,15 @@ fn validation_names_the_bad_field() {
         ..Default::default()
     };
     assert_eq!(j.validate().unwrap_err().field, "position[1]");
+    // In a sequence of messages: the failing element's index and its field's path.
+    let mut batch = nerfpush_msgs::PredictBatchRequest {
+        states: vec![nerfpush_msgs::Pose2D::default(); 5],
+        actions: vec![Default::default(); 5],
+        ..Default::default()
+    };
+    assert!(batch.validate().is_ok());
+    batch.states[3].theta = f64::NAN;
+    batch.actions[4].theta = f64::NEG_INFINITY;
+    let e = batch.validate().unwrap_err();
+    assert_eq!((e.field.as_str(), e.value.is_nan()), ("states[3].theta", true));
 }

@@ -221,5 +221,8 @@ fn validation_names_the_bad_field() {
     batch.states[3].theta = f64::NAN;
     batch.actions[4].theta = f64::NEG_INFINITY;
     let e = batch.validate().unwrap_err();
-    assert_eq!((e.field.as_str(), e.value.is_nan()), ("states[3].theta", true));
+    assert_eq!(
+        (e.field.as_str(), e.value.is_nan()),
+        ("states[3].theta", true)
+    );
 }

@@ -56,45 +56,102 @@ pub struct Models {
 /// The largest batch one request may ask for.
 pub const MAX_BATCH: usize = 1_000_000;
 
+/// A request that passed the checks: the model it asks for (an index into
+/// [`Models::models`]) and its pairs.
+struct Accepted {
+    model: usize,
+    states: Vec<Pose2>,
+    actions: Vec<PushAction>,
+}
+
 impl Models {
     /// Answers one request: every (state, action) predicted by the model it names (or the
     /// default); lengths that differ, NaN, actions out of range and unknown models get
     /// `success = false` and the reason.
     pub fn answer(&mut self, req: &PredictBatchRequest) -> PredictBatchResponse {
-        let refuse = |message: String| PredictBatchResponse {
-            success: false,
-            message,
-            next_states: Vec::new(),
-        };
+        self.answer_many(&[req])
+            .pop()
+            .expect("one response per request")
+    }
+
+    /// Answers several requests at once, one response each, in order: each as
+    /// [`Self::answer`] would, but the accepted pairs of all the requests that name one model go
+    /// through it in one batch. A row's prediction does not depend on the rows beside it (each
+    /// is its own row of the kernels' tiles, a tile's spare rows zeros), so the answers are bit
+    /// for bit those of one request at a time; a client that sends its batch as several requests
+    /// at once (mppi's graph path) pays for one pass instead of one per request.
+    pub fn answer_many(&mut self, reqs: &[&PredictBatchRequest]) -> Vec<PredictBatchResponse> {
+        let checked: Vec<Result<Accepted, String>> = reqs.iter().map(|r| self.check(r)).collect();
+        let mut next: Vec<Vec<Pose2>> = vec![Vec::new(); reqs.len()];
+        for (m, (_, p)) in self.models.iter_mut().enumerate() {
+            let mine: Vec<&Accepted> = checked
+                .iter()
+                .filter_map(|c| c.as_ref().ok())
+                .filter(|a| a.model == m)
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let states: Vec<Pose2> = mine.iter().flat_map(|a| a.states.iter().copied()).collect();
+            let actions: Vec<PushAction> = mine
+                .iter()
+                .flat_map(|a| a.actions.iter().copied())
+                .collect();
+            let mut all = p.predict(&states, &actions).into_iter();
+            for (i, c) in checked.iter().enumerate() {
+                if let Ok(a) = c {
+                    if a.model == m {
+                        next[i] = all.by_ref().take(a.states.len()).collect();
+                    }
+                }
+            }
+        }
+        checked
+            .into_iter()
+            .zip(next)
+            .map(|(c, next)| match c {
+                Ok(_) => PredictBatchResponse {
+                    success: true,
+                    message: format!("{} predictions", next.len()),
+                    next_states: next.into_iter().map(Into::into).collect(),
+                },
+                Err(message) => PredictBatchResponse {
+                    success: false,
+                    message,
+                    next_states: Vec::new(),
+                },
+            })
+            .collect()
+    }
+
+    /// The checks [`Self::answer`] makes: the request's pairs and model, or why it is refused.
+    fn check(&self, req: &PredictBatchRequest) -> Result<Accepted, String> {
         if let Err(e) = req.validate() {
-            return refuse(format!("invalid request: {e}"));
+            return Err(format!("invalid request: {e}"));
         }
         if req.states.len() != req.actions.len() {
-            return refuse(format!(
+            return Err(format!(
                 "{} states but {} actions",
                 req.states.len(),
                 req.actions.len()
             ));
         }
         if req.states.len() > MAX_BATCH {
-            return refuse(format!(
+            return Err(format!(
                 "{} pairs, more than {MAX_BATCH} in one request",
                 req.states.len()
             ));
         }
         let kind = match req.model.as_str() {
             "" => None,
-            s => match s.parse::<ModelKind>() {
-                Ok(k) => Some(k),
-                Err(e) => return refuse(e),
-            },
+            s => Some(s.parse::<ModelKind>()?),
         };
-        let Some((_, p)) = (match kind {
-            None => self.models.first_mut(),
-            Some(k) => self.models.iter_mut().find(|(m, _)| *m == k),
+        let Some(model) = (match kind {
+            None => (!self.models.is_empty()).then_some(0),
+            Some(k) => self.models.iter().position(|(m, _)| *m == k),
         }) else {
             let have: Vec<String> = self.models.iter().map(|(k, _)| k.to_string()).collect();
-            return refuse(format!(
+            return Err(format!(
                 "no {} model is loaded (loaded: {})",
                 req.model,
                 have.join(", ")
@@ -106,14 +163,12 @@ impl Models {
             .enumerate()
             .find_map(|(i, a)| a.check().err().map(|e| (i, e)))
         {
-            return refuse(format!("action {i}: {e}"));
+            return Err(format!("action {i}: {e}"));
         }
-        let states: Vec<Pose2> = req.states.iter().map(Pose2::from).collect();
-        let next = p.predict(&states, &actions);
-        PredictBatchResponse {
-            success: true,
-            message: format!("{} predictions", next.len()),
-            next_states: next.into_iter().map(Into::into).collect(),
-        }
+        Ok(Accepted {
+            model,
+            states: req.states.iter().map(Pose2::from).collect(),
+            actions,
+        })
     }
 }

@@ -37,6 +37,10 @@ pub fn parameters(dirs: &[PathBuf]) -> Parameters {
 }
 
 /// `/dynamics/predict` and, with `service_events`, its `_service_event` topic.
+/// The most pairs the node takes from waiting requests to answer in one pass (a request larger
+/// than this is still taken whole, alone).
+const MAX_PAIRS_AT_ONCE: usize = 100_000;
+
 pub struct PredictServer {
     server: Server<PredictBatchRequest, PredictBatchResponse>,
     events: Option<Publisher<PredictBatchEvent>>,
@@ -71,44 +75,62 @@ impl PredictServer {
                 tracing::info!("models reloaded");
                 models = m;
             }
-            match self.server.receive_request() {
-                Ok(Some((id, req))) => {
-                    let resp = models.answer(&req);
-                    if !resp.success {
-                        tracing::info!("predict refused: {}", resp.message);
+            // Every request waiting now, answered together (one pass through each model).
+            let mut batch = Vec::new();
+            let mut pairs = 0;
+            while pairs < MAX_PAIRS_AT_ONCE {
+                match self.server.receive_request() {
+                    Ok(Some((id, req))) => {
+                        pairs += req.states.len();
+                        batch.push((id, req));
                     }
-                    // The events go out after the response, off the caller's critical path.
-                    let event = self.events.as_ref().map(|_| (req, resp.clone()));
-                    if let Err(e) = self.server.send_response(id, resp) {
-                        tracing::warn!("sending the response: {e:?}");
-                    }
-                    if let (Some(publisher), Some((req, resp))) = (&self.events, event) {
-                        let info = |event_type| ServiceEventInfo {
-                            event_type,
-                            stamp: node.now(),
-                            client_gid: *id.writer_gid.as_bytes(),
-                            sequence_number: id.sequence_number,
-                        };
-                        let received = PredictBatchEvent {
-                            info: info(ServiceEventInfo::REQUEST_RECEIVED),
-                            request: vec![req],
-                            response: Vec::new(),
-                        };
-                        let sent = PredictBatchEvent {
-                            info: info(ServiceEventInfo::RESPONSE_SENT),
-                            request: Vec::new(),
-                            response: vec![resp],
-                        };
-                        for e in [received, sent] {
-                            if let Err(e) = publisher.publish(e) {
-                                tracing::warn!("publishing a service event: {e:?}");
-                            }
+                    Ok(None) => break,
+                    // A request that does not decode is logged and dropped; the node keeps
+                    // serving.
+                    Err(e) => tracing::warn!("bad request on /dynamics/predict: {e:?}"),
+                }
+            }
+            if batch.is_empty() {
+                return Ok(Next::OnInput);
+            }
+            let resps = models.answer_many(&batch.iter().map(|(_, r)| r).collect::<Vec<_>>());
+            let mut answered = Vec::new();
+            for ((id, req), resp) in batch.into_iter().zip(resps) {
+                if !resp.success {
+                    tracing::info!("predict refused: {}", resp.message);
+                }
+                // The events go out after the responses, off the callers' critical path.
+                if self.events.is_some() {
+                    answered.push((id, req, resp.clone()));
+                }
+                if let Err(e) = self.server.send_response(id, resp) {
+                    tracing::warn!("sending the response: {e:?}");
+                }
+            }
+            if let Some(publisher) = &self.events {
+                for (id, req, resp) in answered {
+                    let info = |event_type| ServiceEventInfo {
+                        event_type,
+                        stamp: node.now(),
+                        client_gid: *id.writer_gid.as_bytes(),
+                        sequence_number: id.sequence_number,
+                    };
+                    let received = PredictBatchEvent {
+                        info: info(ServiceEventInfo::REQUEST_RECEIVED),
+                        request: vec![req],
+                        response: Vec::new(),
+                    };
+                    let sent = PredictBatchEvent {
+                        info: info(ServiceEventInfo::RESPONSE_SENT),
+                        request: Vec::new(),
+                        response: vec![resp],
+                    };
+                    for e in [received, sent] {
+                        if let Err(e) = publisher.publish(e) {
+                            tracing::warn!("publishing a service event: {e:?}");
                         }
                     }
                 }
-                Ok(None) => return Ok(Next::OnInput),
-                // A request that does not decode is logged and dropped; the node keeps serving.
-                Err(e) => tracing::warn!("bad request on /dynamics/predict: {e:?}"),
             }
             // Another request may be there already.
             Ok(Next::Within(Duration::ZERO))

@@ -141,6 +141,49 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
     let actions: Vec<PushAction> = va.iter().map(|t| t.action).collect();
     assert_eq!(p.predict(&states, &actions), q.predict(&states, &actions));
 
+    // Requests answered together, as the node answers those waiting at once: bit for bit the
+    // answers of one request at a time, a refused one among them, each model's requests in one
+    // pass (the same weights serve as an absolute model too: only equality is tested).
+    let absolute = dynamics::Architecture {
+        kind: ModelKind::Absolute,
+        hidden: short().hidden,
+    };
+    let mut models = dynamics::node::Models {
+        models: vec![
+            (ModelKind::Residual, q),
+            (
+                ModelKind::Absolute,
+                Predictor::new(&t.weights, &sidecar(&absolute, &t, 0.04)),
+            ),
+        ],
+    };
+    let req = |model: &str, from: usize, n: usize| nerfpush_msgs::PredictBatchRequest {
+        model: model.into(),
+        states: states[from..from + n].iter().map(|s| (*s).into()).collect(),
+        actions: actions[from..from + n]
+            .iter()
+            .map(|a| (*a).into())
+            .collect(),
+    };
+    let mut bad = req("", 0, 3);
+    bad.states[1].x = f64::NAN;
+    let reqs = [
+        req("", 0, 37),
+        req("absolute", 37, 100),
+        bad,
+        req("residual", 137, 16),
+        req("absolute", 153, 5),
+        req("nope", 0, 1),
+    ];
+    let one_at_a_time: Vec<_> = reqs.iter().map(|r| models.answer(r)).collect();
+    let together = models.answer_many(&reqs.iter().collect::<Vec<_>>());
+    assert_eq!(together, one_at_a_time);
+    assert_eq!(
+        together.iter().map(|r| r.success).collect::<Vec<_>>(),
+        [true, true, false, true, true, false]
+    );
+    assert_eq!(together[1].next_states.len(), 100);
+
     // A model of another shape, another format, or a torn file: errors that name the file.
     let (w, mut s) = Weights::load(dir.path()).unwrap();
     w.save(&dir.path().join("other"), &s).unwrap();

@@ -313,10 +313,12 @@ def test_ros2_topic_pub_goal_pose_runs_an_episode_seen_on_mppi_status(graph):
     try:
         time.sleep(3)  # the echo subscribed
         # yaw -0.2: quaternion (0, 0, sin(-0.1), cos(-0.1)), as RViz's 2D Goal Pose sends it.
-        # Three times, a second apart: `ros2 topic pub` publishes as soon as it has matched one
-        # subscription, and a message sent before mppi's participant has discovered the new
-        # publisher in turn is lost (so was a `--once` with --keep-alive 3, once, on a loaded machine;
-        # volatile, as RViz's goal is). Each goal restarts mppi's episode; the last one runs.
+        # Three times, a second apart: a brand-new publisher's one message does not always reach
+        # mppi (RustDDS): by hand, `--once --keep-alive 3` reached it in 5 of 6 and 5 of 8 tries,
+        # `--once -w 2` (mppi and the recorder matched first) in 6 of 8; where it was lost, mppi
+        # had matched the writer within 2 ms of its first HEARTBEAT and no DATA followed. The
+        # cause is not found (README, Known gaps). Each goal restarts mppi's episode; the last
+        # one runs.
         ros2(d, 'topic', 'pub', '--times', 3, '--rate', 1, '/goal_pose', 'geometry_msgs/msg/PoseStamped',
              '{header: {frame_id: world}, pose: {position: {x: 0.55, y: -0.03}, orientation: {z: -0.09983341664682815, w: 0.9950041652780258}}}')
         goal = yaml.safe_load(ros2_until(d, ['topic', 'echo', '--once', '/mppi/status', '--field', 'goal'],

@@ -13,22 +13,27 @@ from conftest import ROOT, DomainLease, nerfpush_bin
 FIXTURES = ROOT / 'target' / 'test-fixtures'
 
 
-def _nerfpush(*args, domain=None, timeout=1800):
+def _nerfpush(*args, domain=None, timeout=1800, rust_log=None):
+    """`nerfpush ARGS`, which must succeed; its output, stdout then stderr. `rust_log` sets
+    RUST_LOG (else the environment's, or warn)."""
     env = dict(os.environ)
     if domain is not None:
         env['ROS_DOMAIN_ID'] = str(domain)
+    if rust_log:
+        env['RUST_LOG'] = rust_log
     env.setdefault('RUST_LOG', 'warn')
     r = subprocess.run([nerfpush_bin(), *map(str, args)], env=env, capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, f'nerfpush {" ".join(map(str, args))}: {r.stderr[-3000:]}'
-    return r.stdout
+    return r.stdout + r.stderr
 
 
-def collect(object, pushes, nerf, out):
-    """`nerfpush collect` with 2 workers (trajectories of 10), on three domains leased for it."""
+def collect(object, pushes, nerf, out, rust_log=None):
+    """`nerfpush collect` with 2 workers (trajectories of 10), on three domains leased for it; its
+    output."""
     lease = DomainLease(3)
     try:
-        _nerfpush('collect', '--object', object, '--pushes', pushes, '--workers', 2, '--trajectory-length', 10, '--model', nerf,
-                  '--out', out, '--domain-base', lease.id + 1, domain=lease.id)
+        return _nerfpush('collect', '--object', object, '--pushes', pushes, '--workers', 2, '--trajectory-length', 10, '--model', nerf,
+                         '--out', out, '--domain-base', lease.id + 1, domain=lease.id, rust_log=rust_log)
     finally:
         lease.release()
 

@@ -1,13 +1,12 @@
 """What a user reads: a launch, a goal sent from rclpy and Ctrl-C print no WARN or ERROR line when
 nothing is wrong (at the default log level, every node's output through `nerfpush launch`), and
 neither does a data collection (`nerfpush collect`, its workers' nodes included)."""
-import os
 import signal
 import subprocess
 import sys
 
-from conftest import ROOT, DomainLease, Procs, loud_lines, nerfpush_bin, stderr_of, wait_for
-from fixtures import small_cube_dynamics, small_cube_nerf
+from conftest import ROOT, Procs, loud_lines, stderr_of, wait_for
+from fixtures import collect, small_cube_dynamics, small_cube_nerf
 from rclpy_env import ros_env
 
 
@@ -35,16 +34,7 @@ def test_a_launch_a_goal_and_ctrl_c_print_no_warn_or_error(module_domain, tmp_pa
 
 
 def test_a_collection_prints_no_warn_or_error(tmp_path):
-    nerf = small_cube_nerf()
-    lease = DomainLease(3)
-    try:
-        r = subprocess.run([nerfpush_bin(), 'collect', '--object', 'cube', '--pushes', '40', '--workers', '2', '--trajectory-length', '10',
-                            '--model', str(nerf), '--out', str(tmp_path / 'pushes'), '--domain-base', str(lease.id + 1)],
-                           env={**os.environ, 'ROS_DOMAIN_ID': str(lease.id), 'RUST_LOG': 'info'}, capture_output=True, text=True, timeout=900)
-    finally:
-        lease.release()
-    assert r.returncode == 0, r.stderr[-3000:]
-    text = r.stdout + r.stderr
+    text = collect('cube', 40, small_cube_nerf(), tmp_path / 'pushes', rust_log='info')
     # It did talk at INFO and collect what was asked; none of it was loud.
     assert 'INFO' in text and (tmp_path / 'pushes').is_dir(), text[-3000:]
     assert loud_lines(text) == [], '\n'.join(loud_lines(text)[:20])

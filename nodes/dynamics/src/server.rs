@@ -36,11 +36,11 @@ pub fn parameters(dirs: &[PathBuf]) -> Parameters {
         )
 }
 
-/// `/dynamics/predict` and, with `service_events`, its `_service_event` topic.
 /// The most pairs the node takes from waiting requests to answer in one pass (a request larger
 /// than this is still taken whole, alone).
 const MAX_PAIRS_AT_ONCE: usize = 100_000;
 
+/// `/dynamics/predict` and, with `service_events`, its `_service_event` topic.
 pub struct PredictServer {
     server: Server<PredictBatchRequest, PredictBatchResponse>,
     events: Option<Publisher<PredictBatchEvent>>,

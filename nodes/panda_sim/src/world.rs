@@ -753,22 +753,27 @@ impl World {
     /// impulse. rapier makes predictive contacts out to [`PREDICTION_DISTANCE_M`], so a hand part
     /// that close to the object counts as touching it.
     pub fn hand_touches_object(&self) -> bool {
-        !self.hand_shapes_touching_object().is_empty()
+        self.hand_colliders
+            .iter()
+            .any(|h| self.presses_on_object(*h))
     }
 
     /// Which of the hand's collision shapes pressed on the object in the last step (as
     /// [`World::hand_touches_object`] counts it), by their index in [`World::hand_boxes`].
     pub fn hand_shapes_touching_object(&self) -> Vec<usize> {
         (0..self.hand_colliders.len())
-            .filter(|&k| {
-                self.object_colliders.iter().any(|o| {
-                    self.physics
-                        .narrow_phase
-                        .contact_pair(self.hand_colliders[k], *o)
-                        .is_some_and(|p| p.total_impulse_magnitude() > 1e-6)
-                })
-            })
+            .filter(|&k| self.presses_on_object(self.hand_colliders[k]))
             .collect()
+    }
+
+    /// Whether collider `c` pressed on any of the object's colliders in the last step.
+    fn presses_on_object(&self, c: ColliderHandle) -> bool {
+        self.object_colliders.iter().any(|o| {
+            self.physics
+                .narrow_phase
+                .contact_pair(c, *o)
+                .is_some_and(|p| p.total_impulse_magnitude() > 1e-6)
+        })
     }
 
     /// Simulated time (s) and steps since the world was made.

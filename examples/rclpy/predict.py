@@ -49,10 +49,12 @@ def main(argv=None):
             return 2
         nxt = [{'x': s.x, 'y': s.y, 'theta': s.theta} for s in r.next_states]
         if args.json:
-            print(json.dumps({'success': r.success, 'message': r.message, 'next_states': nxt, 'round_trip_ms': elapsed_ms}))
+            print(json.dumps({'success': r.success, 'message': r.message, 'next_states': nxt,
+                              'tip_probabilities': list(r.tip_probabilities), 'round_trip_ms': elapsed_ms}))
         elif r.success:
             s = nxt[0]
-            print(f"next state ({s['x']:.4f}, {s['y']:.4f}, {s['theta']:.4f}) for {len(nxt)} states in {elapsed_ms:.1f} ms")
+            tip = f", tip probability {r.tip_probabilities[0]:.3f}" if len(r.tip_probabilities) else ''
+            print(f"next state ({s['x']:.4f}, {s['y']:.4f}, {s['theta']:.4f}){tip} for {len(nxt)} states in {elapsed_ms:.1f} ms")
         else:
             print(f'refused: {r.message}', file=sys.stderr)
         return 0 if r.success else 1

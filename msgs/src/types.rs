@@ -486,6 +486,7 @@ ros_message! {
         success: bool,
         message: String,
         next_states: Vec<Pose2D>,
+        tip_probabilities: Vec<f32>,
     }
 }
 

@@ -109,3 +109,4 @@ class PredictBatchResponseCyclone(IdlStruct, typename='nerfpush_msgs::srv::dds_:
     success: bool = False
     message: str = ''
     next_states: t.sequence['Pose2D'] = field(default_factory=list)
+    tip_probabilities: t.sequence[t.float32] = field(default_factory=list)

@@ -159,7 +159,7 @@ def test_mppi_tuning_is_listed_set_refused_and_applied_from_rclpy(graph):
     try:
         listed = set(ros.call(ListParameters, '/mppi/list_parameters', ListParameters.Request()).result.names)
         tuning = {'samples', 'horizon_steps', 'temperature', 'noise_sigma', 'terminal_weight', 'iterations', 'reach_penalty',
-                  'idle_penalty', 'max_pushes', 'max_refusals', 'position_tolerance_m', 'angle_tolerance_rad', 'seed', 'r_g'}
+                  'idle_penalty', 'tip_penalty', 'max_pushes', 'max_refusals', 'position_tolerance_m', 'angle_tolerance_rad', 'seed', 'r_g'}
         assert tuning <= listed, tuning - listed
         got = ros.call(GetParameters, '/mppi/get_parameters', GetParameters.Request(names=['samples', 'max_pushes', 'noise_sigma'])).values
         assert (got[0].integer_value, got[1].integer_value, list(got[2].double_array_value)) == (300, 4, [1.0, 0.6, 0.3])
@@ -240,6 +240,10 @@ def test_dynamics_predict_from_rclpy(graph):
     assert all(s == out['next_states'][0] for s in out['next_states'])
     # Pushed at phi = pi (the -x face) straight at the centre: the cube moves along +x.
     assert out['next_states'][0]['x'] > 0.5
+    # The model's tip head answers too, one probability per pair: the cube never tipped in its
+    # collection, so it is near zero.
+    tips = out['tip_probabilities']
+    assert len(tips) == 1000 and all(0.0 <= p < 0.05 for p in tips), tips[:3]
     bad = example('predict.py', 0.5, 0.0, 0.3, math.pi, 0.0, 1.0, '--model', 'residual', '--json')
     assert bad.returncode == 1 and 'no residual model' in json.loads(bad.stdout)['message'], bad.stdout
     nan = example('predict.py', float('nan'), 0.0, 0.3, 0.0, 0.0, 1.0, '--json')

@@ -26,6 +26,8 @@ pub struct Transition {
     pub before: Pose2,
     pub action: PushAction,
     pub after: Pose2,
+    /// The push tipped the object (lifted > 5 mm or tilted > 0.1 rad) and it came to rest.
+    pub tipped: bool,
 }
 
 /// What the bags held.
@@ -128,6 +130,7 @@ pub fn load(paths: &[PathBuf]) -> Result<(Vec<Transition>, DataSummary), DataErr
                 before: Pose2::from(&r.pose_before),
                 action: PushAction::from(&r.command.action),
                 after: Pose2::from(&r.pose_after),
+                tipped: r.outcome == PushResult::OUTCOME_TILTED,
             };
             let finite = t.before.is_finite() && t.after.is_finite() && t.action.check().is_ok();
             if !usable || !finite {
@@ -216,6 +219,7 @@ mod tests {
             before: Pose2::new(x, 0.0, 0.0),
             action: PushAction::new(0.0, 0.0, 0.5),
             after: Pose2::new(x + 0.01, 0.0, 0.0),
+            tipped: false,
         }
     }
 

@@ -18,12 +18,14 @@ pub mod predictor;
 pub mod server;
 #[cfg(target_arch = "x86_64")]
 pub mod tiles;
+pub mod tip;
 pub mod train;
 
 pub use config::TrainConfig;
 pub use error::{Error, Result};
 pub use model::{Architecture, ModelKind};
 pub use predictor::Predictor;
+pub use tip::TipHead;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -42,6 +44,9 @@ pub struct FitReport {
     pub val_transitions: usize,
     pub r_g: f64,
     pub data: data::DataSummary,
+    /// The tip head trained beside the model on the same split ([`tip`]), scored on the
+    /// validation trajectories.
+    pub tip: Option<tip::TipScore>,
     pub out: PathBuf,
 }
 
@@ -103,6 +108,8 @@ pub fn fit_until(
         })?;
     let mut p = Predictor::new(&trained.weights, &sidecar);
     let open_loop = eval::open_loop(&mut p, &val_set, 5);
+    let (head, tip_side) = tip::train_tip(&train_set, &val_set, cfg, stop)?;
+    head.save(out, &tip_side)?;
     Ok(FitReport {
         kind,
         train_loss: last.train_loss,
@@ -113,6 +120,22 @@ pub fn fit_until(
         val_transitions: val_set.len(),
         r_g,
         data: summary,
+        tip: tip_side.validation,
         out: out.to_path_buf(),
     })
+}
+
+/// Trains a tip head on `bags` (the split [`fit`] makes with `cfg`'s seed) and writes it into the
+/// model directory `out`, beside the model there; its sidecar is returned.
+pub fn fit_tip(
+    bags: &[PathBuf],
+    cfg: &TrainConfig,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<tip::TipSidecar> {
+    let (transitions, _) = data::load(bags)?;
+    let (train_set, val_set) = data::split(&transitions, cfg.val_fraction, cfg.seed);
+    let (head, side) = tip::train_tip(&train_set, &val_set, cfg, stop)?;
+    head.save(out, &side)?;
+    Ok(side)
 }

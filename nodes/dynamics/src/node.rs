@@ -1,6 +1,7 @@
 //! The dynamics node's logic, without DDS: a PredictBatch request in, its response out.
 use crate::model::ModelKind;
 use crate::predictor::Predictor;
+use crate::tip::TipHead;
 use nerfpush_msgs::{PredictBatchRequest, PredictBatchResponse, Validate};
 use planar::{Pose2, PushAction};
 
@@ -23,9 +24,11 @@ pub struct Args {
 }
 
 impl Models {
-    /// Loads the model directories (one model per kind; the first is the default).
+    /// Loads the model directories (one model per kind; the first is the default), each with its
+    /// tip head where the directory has one.
     pub fn load(dirs: &[std::path::PathBuf]) -> crate::Result<Models> {
         let mut models = Vec::new();
+        let mut tips = Vec::new();
         for d in dirs {
             let (p, side) = Predictor::load(d)?;
             if models.iter().any(|(k, _)| *k == side.architecture.kind) {
@@ -43,14 +46,34 @@ impl Models {
                 side.r_g,
                 side.curve.last().map_or(f64::NAN, |e| e.val_loss)
             );
+            let tip = if TipHead::exists(d) {
+                let (head, side) = TipHead::load(d)?;
+                match &side.validation {
+                    Some(v) => tracing::info!(
+                        "{}: tip head, validation AUC {}, cross entropy {:.3} (base rate {:.3}: {:.3})",
+                        d.display(),
+                        v.auc.map_or("-".to_string(), |a| format!("{a:.3}")),
+                        v.bce,
+                        side.base_rate,
+                        v.bce_base_rate
+                    ),
+                    None => tracing::info!("{}: tip head (not validated)", d.display()),
+                }
+                Some(head)
+            } else {
+                None
+            };
             models.push((p.kind(), p));
+            tips.push(tip);
         }
-        Ok(Models { models })
+        Ok(Models { models, tips })
     }
 }
 
 pub struct Models {
     pub models: Vec<(ModelKind, Predictor)>,
+    /// Each model's tip head, where its directory has one: the response's `tip_probabilities`.
+    pub tips: Vec<Option<TipHead>>,
 }
 
 /// The largest batch one request may ask for.
@@ -83,7 +106,8 @@ impl Models {
     pub fn answer_many(&mut self, reqs: &[&PredictBatchRequest]) -> Vec<PredictBatchResponse> {
         let checked: Vec<Result<Accepted, String>> = reqs.iter().map(|r| self.check(r)).collect();
         let mut next: Vec<Vec<Pose2>> = vec![Vec::new(); reqs.len()];
-        for (m, (_, p)) in self.models.iter_mut().enumerate() {
+        let mut tips: Vec<Vec<f32>> = vec![Vec::new(); reqs.len()];
+        for (m, ((_, p), tip)) in self.models.iter_mut().zip(&self.tips).enumerate() {
             let mine: Vec<&Accepted> = checked
                 .iter()
                 .filter_map(|c| c.as_ref().ok())
@@ -102,23 +126,28 @@ impl Models {
                 if let Ok(a) = c {
                     if a.model == m {
                         next[i] = all.by_ref().take(a.states.len()).collect();
+                        if let Some(head) = tip {
+                            tips[i] = head.probabilities(&a.actions);
+                        }
                     }
                 }
             }
         }
         checked
             .into_iter()
-            .zip(next)
-            .map(|(c, next)| match c {
+            .zip(next.into_iter().zip(tips))
+            .map(|(c, (next, tip_probabilities))| match c {
                 Ok(_) => PredictBatchResponse {
                     success: true,
                     message: format!("{} predictions", next.len()),
                     next_states: next.into_iter().map(Into::into).collect(),
+                    tip_probabilities,
                 },
                 Err(message) => PredictBatchResponse {
                     success: false,
                     message,
                     next_states: Vec::new(),
+                    tip_probabilities: Vec::new(),
                 },
             })
             .collect()

@@ -36,6 +36,7 @@ fn transitions(n: usize, seed: u64) -> Vec<Transition> {
                 before,
                 action,
                 after: law(&before, &action),
+                tipped: false,
             }
         })
         .collect()
@@ -156,6 +157,23 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
                 Predictor::new(&t.weights, &sidecar(&absolute, &t, 0.04)),
             ),
         ],
+        // The absolute model has a tip head (trained on pushes that tip when l > 0.5).
+        tips: vec![None, {
+            let mut tipping = va.clone();
+            tipping
+                .iter_mut()
+                .for_each(|t| t.tipped = t.action.length_fraction > 0.5);
+            let cfg = TrainConfig {
+                epochs: 5,
+                ..short()
+            };
+            let stop = std::sync::atomic::AtomicBool::new(false);
+            Some(
+                dynamics::tip::train_tip(&tipping, &[], &cfg, &stop)
+                    .unwrap()
+                    .0,
+            )
+        }],
     };
     let req = |model: &str, from: usize, n: usize| nerfpush_msgs::PredictBatchRequest {
         model: model.into(),
@@ -183,6 +201,13 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
         [true, true, false, true, true, false]
     );
     assert_eq!(together[1].next_states.len(), 100);
+    // Tip probabilities where the model has a head, one per pair; none where it has not.
+    let tips: Vec<usize> = together.iter().map(|r| r.tip_probabilities.len()).collect();
+    assert_eq!(tips, [0, 100, 0, 0, 5, 0]);
+    assert!(together[1]
+        .tip_probabilities
+        .iter()
+        .all(|p| (0.0..=1.0).contains(p)));
 
     // A model of another shape, another format, or a torn file: errors that name the file.
     let (w, mut s) = Weights::load(dir.path()).unwrap();

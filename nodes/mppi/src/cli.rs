@@ -48,7 +48,7 @@ pub struct Resolved {
     pub mppi: MppiConfig,
     pub episode: EpisodeConfig,
     /// The in-process predictor (the fast path); `None` with `--remote`.
-    pub local: Option<dynamics::Predictor>,
+    pub local: Option<crate::controller::Local>,
 }
 
 impl Args {
@@ -73,7 +73,12 @@ impl Args {
                 let (p, side) =
                     dynamics::Predictor::load(dir).map_err(dynamics::Error::from)?;
                 cfg.r_g = side.r_g;
-                Some(p)
+                let tip = if dynamics::TipHead::exists(dir) {
+                    Some(dynamics::TipHead::load(dir).map_err(dynamics::Error::from)?.0)
+                } else {
+                    None
+                };
+                Some(crate::controller::Local::new(p, tip))
             }
             None if self.remote.is_some() => None,
             None => return Err(Error::Invalid("give the model to roll out through: --model DIR (in process) or --remote absolute|residual (through /dynamics/predict)".into())),

@@ -41,6 +41,56 @@ pub trait Model {
     fn state_free(&self) -> bool {
         false
     }
+
+    /// The probability that each push of the last [`Model::step`] tips the object, one per
+    /// pair, where the model has a tip head ([`dynamics::TipHead`]); empty where it has none.
+    fn tip_probabilities(&self) -> &[f32] {
+        &[]
+    }
+}
+
+/// The in-process model: the predictor and, where its directory has one, its tip head.
+pub struct Local {
+    pub predictor: dynamics::Predictor,
+    pub tip: Option<dynamics::TipHead>,
+    tips: Vec<f32>,
+}
+
+impl Local {
+    pub fn new(predictor: dynamics::Predictor, tip: Option<dynamics::TipHead>) -> Local {
+        Local {
+            predictor,
+            tip,
+            tips: Vec::new(),
+        }
+    }
+}
+
+impl Model for Local {
+    fn step(
+        &mut self,
+        states: &[Pose2],
+        actions: &[PushAction],
+        next: &mut [Pose2],
+    ) -> Result<(), ModelError> {
+        self.predictor.predict_into(states, actions, next);
+        match &self.tip {
+            Some(head) => {
+                self.tips.resize(actions.len(), 0.0);
+                head.probabilities_into(actions, &mut self.tips);
+            }
+            None => self.tips.clear(),
+        }
+        Ok(())
+    }
+
+    fn state_free(&self) -> bool {
+        self.predictor.kind() == dynamics::ModelKind::Absolute
+    }
+
+    fn tip_probabilities(&self) -> &[f32] {
+        &self.tips
+    }
 }
 
 impl Model for dynamics::Predictor {
@@ -84,6 +134,9 @@ pub struct MppiConfig {
     /// 2 mm and 0.02 rad: a push the model expects to miss or glance off spends the episode's
     /// budget for nothing (near the goal MPPI otherwise "waits" with such pushes).
     pub idle_penalty: f64,
+    /// Added to a rollout's cost for each push, times the probability the model's tip head gives
+    /// that it tips the object (nothing where the model has no tip head).
+    pub tip_penalty: f64,
 }
 
 impl Default for MppiConfig {
@@ -99,9 +152,13 @@ impl Default for MppiConfig {
             seed: 1,
             reach_penalty: 1.0,
             idle_penalty: 1.0,
+            tip_penalty: TIP_PENALTY,
         }
     }
 }
+
+/// The default [`MppiConfig::tip_penalty`].
+pub const TIP_PENALTY: f64 = 0.05;
 
 /// Whether a predicted motion (in the object's frame) is no motion to speak of.
 fn idle(motion: &Pose2) -> bool {
@@ -310,6 +367,13 @@ impl Mppi {
             // One batch: each action's motion in the object's frame, then composed along.
             let origin = vec![Pose2::IDENTITY; k * h];
             model.step(&origin, &self.actions, &mut self.motion)?;
+            let tips = model.tip_probabilities();
+            if tips.len() == k * h && self.cfg.tip_penalty > 0.0 {
+                for (s, p) in tips.chunks_exact(h).enumerate() {
+                    self.costs[s] +=
+                        self.cfg.tip_penalty * p.iter().map(|p| *p as f64).sum::<f64>();
+                }
+            }
             for s in 0..k {
                 if idle(&self.motion[s * h]) {
                     self.costs[s] += self.cfg.idle_penalty;
@@ -343,6 +407,12 @@ impl Mppi {
                     }
                 }
                 model.step(&self.states, &step_actions, &mut self.next)?;
+                let tips = model.tip_probabilities();
+                if tips.len() == k && self.cfg.tip_penalty > 0.0 {
+                    for (c, p) in self.costs.iter_mut().zip(tips) {
+                        *c += self.cfg.tip_penalty * *p as f64;
+                    }
+                }
                 let w = if t + 1 == h {
                     self.cfg.terminal_weight
                 } else {
@@ -543,6 +613,61 @@ mod tests {
             plan.predicted_end.distance(&goal) < x0.distance(&goal),
             "{plan:?}"
         );
+    }
+
+    /// [`Law`], with a tip head that says a push within 45 degrees of the object's +x tips it.
+    struct Tippy {
+        state_free: bool,
+        tips: Vec<f32>,
+    }
+    fn tips(a: &PushAction) -> bool {
+        (a.phi + std::f64::consts::PI + a.theta).cos() > 0.7
+    }
+    impl Model for Tippy {
+        fn step(
+            &mut self,
+            states: &[Pose2],
+            actions: &[PushAction],
+            next: &mut [Pose2],
+        ) -> Result<(), ModelError> {
+            self.tips = actions.iter().map(|a| tips(a) as u8 as f32).collect();
+            Law.step(states, actions, next)
+        }
+
+        fn state_free(&self) -> bool {
+            self.state_free
+        }
+
+        fn tip_probabilities(&self) -> &[f32] {
+            &self.tips
+        }
+    }
+
+    #[test]
+    fn with_a_tip_head_it_plans_around_the_pushes_that_tip() {
+        // The goal straight along the object's +x: the direct push is the one that tips.
+        let (x0, goal) = (Pose2::new(0.5, 0.0, 0.0), Pose2::new(0.6, 0.0, 0.0));
+        for state_free in [true, false] {
+            let mut model = Tippy {
+                state_free,
+                tips: Vec::new(),
+            };
+            let cfg = |tip_penalty| MppiConfig {
+                samples: 500,
+                tip_penalty,
+                ..MppiConfig::default()
+            };
+            let blind = Mppi::new(cfg(0.0)).command(&mut model, &x0, &goal).unwrap();
+            assert!(tips(&blind.action), "{state_free}: {blind:?}");
+            let careful = Mppi::new(cfg(TIP_PENALTY))
+                .command(&mut model, &x0, &goal)
+                .unwrap();
+            assert!(!tips(&careful.action), "{state_free}: {careful:?}");
+            assert!(
+                careful.predicted_end.distance(&goal) < 0.5 * x0.distance(&goal),
+                "{state_free}: {careful:?}"
+            );
+        }
     }
 
     #[test]

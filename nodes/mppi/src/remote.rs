@@ -16,6 +16,8 @@ pub struct RemoteModel<'a> {
     /// "absolute" or "residual" (what the request asks the node for).
     pub model: String,
     pub timeout: Duration,
+    /// The last step's tip probabilities, where the node's model has a tip head.
+    pub tips: Vec<f32>,
 }
 
 /// Pairs per request: 1,000 pairs are a 48 kB request and a 24 kB response.
@@ -47,6 +49,8 @@ impl Model for RemoteModel<'_> {
             .client
             .call_many(self.node, reqs, self.timeout)
             .map_err(|e| ModelError(format!("{e:#}")))?;
+        self.tips.clear();
+        let with_tips = resps.iter().all(|r| !r.tip_probabilities.is_empty());
         for (resp, (n, s)) in resps
             .iter()
             .zip(next.chunks_mut(CHUNK).zip(states.chunks(CHUNK)))
@@ -67,8 +71,22 @@ impl Model for RemoteModel<'_> {
             for (n, s) in n.iter_mut().zip(&resp.next_states) {
                 *n = Pose2::from(s);
             }
+            if with_tips {
+                if resp.tip_probabilities.len() != s.len() {
+                    return Err(ModelError(format!(
+                        "/dynamics/predict answered {} tip probabilities for {} pairs",
+                        resp.tip_probabilities.len(),
+                        s.len()
+                    )));
+                }
+                self.tips.extend(&resp.tip_probabilities);
+            }
         }
         Ok(())
+    }
+
+    fn tip_probabilities(&self) -> &[f32] {
+        &self.tips
     }
 
     fn state_free(&self) -> bool {

@@ -99,6 +99,7 @@ pub fn run(args: Args) -> Result<()> {
                 client: c,
                 model: args.remote.clone().unwrap_or_default(),
                 timeout: Duration::from_secs(10),
+                tips: Vec::new(),
             }),
             (None, None) => unreachable!(),
         };
@@ -273,7 +274,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// The in-process predictor behind a `&mut`, so the loop can box either path.
-struct LocalRef<'a>(&'a mut dynamics::Predictor);
+struct LocalRef<'a>(&'a mut crate::controller::Local);
 
 impl Model for LocalRef<'_> {
     fn step(
@@ -287,5 +288,9 @@ impl Model for LocalRef<'_> {
 
     fn state_free(&self) -> bool {
         self.0.state_free()
+    }
+
+    fn tip_probabilities(&self) -> &[f32] {
+        self.0.tip_probabilities()
     }
 }

@@ -19,6 +19,7 @@ pub enum Tuning {
     Iterations(usize),
     ReachPenalty(f64),
     IdlePenalty(f64),
+    TipPenalty(f64),
     MaxPushes(u32),
     MaxRefusals(u32),
     PositionTolerance(f64),
@@ -26,7 +27,7 @@ pub enum Tuning {
 }
 
 /// The settable parameters' names, in the order `ros2 param list` shows them.
-pub const SETTABLE: [&str; 12] = [
+pub const SETTABLE: [&str; 13] = [
     "angle_tolerance_rad",
     "horizon_steps",
     "idle_penalty",
@@ -39,6 +40,7 @@ pub const SETTABLE: [&str; 12] = [
     "samples",
     "temperature",
     "terminal_weight",
+    "tip_penalty",
 ];
 
 /// Each settable number's range and what it is, as `ros2 param describe /mppi NAME` shows them:
@@ -76,6 +78,10 @@ pub fn spec(name: &str) -> Option<(Range, &'static str)> {
             Range::closed(0.0, 1e6),
             "cost of a push that does not move the object",
         ),
+        "tip_penalty" => (
+            Range::closed(0.0, 1e6),
+            "cost of a push times its tip probability (the dynamics model's tip head)",
+        ),
         "position_tolerance_m" => (
             Range::above(0.0, 1.0),
             "distance to the goal that counts as reached, m",
@@ -110,6 +116,7 @@ pub fn parse(name: &str, value: &ParameterValue) -> Result<Tuning, String> {
         "terminal_weight" => Tuning::TerminalWeight(double()?),
         "reach_penalty" => Tuning::ReachPenalty(double()?),
         "idle_penalty" => Tuning::IdlePenalty(double()?),
+        "tip_penalty" => Tuning::TipPenalty(double()?),
         "position_tolerance_m" => Tuning::PositionTolerance(double()?),
         "angle_tolerance_rad" => Tuning::AngleTolerance(double()?),
         "noise_sigma" => match v {
@@ -141,6 +148,7 @@ impl Tuning {
             Tuning::Iterations(n) => mppi.iterations = n,
             Tuning::ReachPenalty(p) => mppi.reach_penalty = p,
             Tuning::IdlePenalty(p) => mppi.idle_penalty = p,
+            Tuning::TipPenalty(p) => mppi.tip_penalty = p,
             Tuning::MaxPushes(n) => episode.max_pushes = n,
             Tuning::MaxRefusals(n) => episode.max_refusals = n,
             Tuning::PositionTolerance(t) => episode.position_tolerance_m = t,
@@ -161,6 +169,7 @@ pub fn value_of(name: &str, mppi: &MppiConfig, episode: &EpisodeConfig) -> Optio
         "terminal_weight" => ParameterValue::Double(mppi.terminal_weight),
         "reach_penalty" => ParameterValue::Double(mppi.reach_penalty),
         "idle_penalty" => ParameterValue::Double(mppi.idle_penalty),
+        "tip_penalty" => ParameterValue::Double(mppi.tip_penalty),
         "position_tolerance_m" => ParameterValue::Double(episode.position_tolerance_m),
         "angle_tolerance_rad" => ParameterValue::Double(episode.angle_tolerance_rad),
         "noise_sigma" => ParameterValue::DoubleArray(mppi.noise_sigma.to_vec()),

@@ -1,4 +1,5 @@
-//! `nerfpush dynamics train` and `nerfpush dynamics table` (the report's Table I).
+//! `nerfpush dynamics train`, `nerfpush dynamics tip` and `nerfpush dynamics table` (the report's
+//! Table I).
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use dynamics::{FitReport, ModelKind, TrainConfig};
@@ -9,6 +10,9 @@ use std::path::PathBuf;
 pub enum DynamicsCommand {
     /// Train a model on push bags (read straight from the bags).
     Train(TrainArgs),
+    /// Train a tip head (the probability that a push tips the object) on push bags into an
+    /// existing model directory; `train` makes one beside every model already.
+    Tip(TipArgs),
     /// The report's Table I: both models per object, collecting and training what is missing.
     Table(TableArgs),
 }
@@ -43,6 +47,22 @@ pub struct TrainArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct TipArgs {
+    /// Bags, or directories holding bags (the model's own, for its validation split).
+    #[arg(long = "bag", required = true, num_args = 1..)]
+    pub bags: Vec<PathBuf>,
+    /// The model directory to add the head to.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = TrainConfig::default().epochs)]
+    pub epochs: usize,
+    #[arg(long, default_value_t = TrainConfig::default().seed)]
+    pub seed: u64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
 pub struct TableArgs {
     #[arg(long, value_delimiter = ',', default_value = "cube,clamp,link6,link7")]
     pub objects: Vec<String>,
@@ -63,6 +83,7 @@ pub struct TableArgs {
 pub fn run(command: DynamicsCommand) -> Result<()> {
     match command {
         DynamicsCommand::Train(a) => train(a),
+        DynamicsCommand::Tip(a) => tip(a),
         DynamicsCommand::Table(a) => table(a),
     }
 }
@@ -82,6 +103,48 @@ fn train(a: TrainArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         print_fit(&r);
+    }
+    Ok(())
+}
+
+fn tip(a: TipArgs) -> Result<()> {
+    if !a.out.join(dynamics::model::SIDECAR_FILE).exists() {
+        anyhow::bail!(
+            "{} holds no dynamics model: the tip head goes beside one",
+            a.out.display()
+        );
+    }
+    let cfg = TrainConfig {
+        epochs: a.epochs,
+        seed: a.seed,
+        ..TrainConfig::default()
+    };
+    let stop = graph::process::stop_flag()?;
+    let side = dynamics::fit_tip(&a.bags, &cfg, &a.out, &stop)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&side)?);
+        return Ok(());
+    }
+    match &side.validation {
+        Some(v) => println!(
+            "tip head: {} training pushes ({:.1} % tipped), validation {} pushes ({} tipped): AUC {}, cross entropy {:.3} against {:.3} for the base rate, accuracy {:.3}; {:.1} % of the pushes it gives under 0.2 tipped; in {:.1} s, into {}",
+            side.train_pushes,
+            100.0 * side.base_rate,
+            v.pushes,
+            v.tipped,
+            v.auc.map_or("-".to_string(), |a| format!("{a:.3}")),
+            v.bce,
+            v.bce_base_rate,
+            v.accuracy,
+            100.0 * v.tipped_below_0_2,
+            side.train_seconds,
+            a.out.display()
+        ),
+        None => println!(
+            "tip head: {} training pushes, no validation set; into {}",
+            side.train_pushes,
+            a.out.display()
+        ),
     }
     Ok(())
 }

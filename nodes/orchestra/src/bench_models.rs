@@ -191,6 +191,13 @@ pub fn mppi(
         p.set_kernel(k);
     }
     let kernel_used = format!("{:?}", p.kernel());
+    // The tip head where the model has one, in process as the dynamics node serves it.
+    let tip = if dynamics::TipHead::exists(model) {
+        Some(dynamics::TipHead::load(model)?.0)
+    } else {
+        None
+    };
+    let mut p = mppi::controller::Local::new(p, tip);
     let cfg = MppiConfig {
         samples,
         horizon_steps: horizon,
@@ -217,6 +224,7 @@ pub fn mppi(
         client: &client,
         model: side.architecture.kind.to_string(),
         timeout: Duration::from_secs(30),
+        tips: Vec::new(),
     };
     let mut m = Mppi::new(cfg);
     let remote = time(&mut m, &mut remote_model, (runs / 5).max(5))?;

@@ -13,6 +13,12 @@ pub struct TrainConfig {
     pub val_fraction: f64,
     pub seed: u64,
     pub hidden: Vec<usize>,
+    /// Train and validate the model on the pushes that did not tip the object only (its tip
+    /// head still sees them all): the model then predicts the pushes a planner that avoids
+    /// tipping makes, not their average with the tipped ones.
+    /// (Written only when set, so the sidecars of models trained on every push stay as before.)
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub leave_out_tipped: bool,
 }
 
 impl Default for TrainConfig {
@@ -24,6 +30,7 @@ impl Default for TrainConfig {
             val_fraction: 0.2,
             seed: 1,
             hidden: vec![100, 100, 100],
+            leave_out_tipped: false,
         }
     }
 }

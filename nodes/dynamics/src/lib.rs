@@ -78,7 +78,15 @@ pub fn fit_until(
         Error::Invalid("the bags hold no /surface/contour to take r_g from; give it (--r-g)".into())
     })?;
     let (train_set, val_set) = data::split(&transitions, cfg.val_fraction, cfg.seed);
-    let trained = train::train_until(kind, &train_set, &val_set, r_g, cfg, stop, progress)?;
+    let (model_train, model_val): (Vec<_>, Vec<_>) = if cfg.leave_out_tipped {
+        (
+            train_set.iter().filter(|t| !t.tipped).copied().collect(),
+            val_set.iter().filter(|t| !t.tipped).copied().collect(),
+        )
+    } else {
+        (train_set.clone(), val_set.clone())
+    };
+    let trained = train::train_until(kind, &model_train, &model_val, r_g, cfg, stop, progress)?;
     let last = *trained
         .curve
         .last()
@@ -93,8 +101,8 @@ pub fn fit_until(
         r_g,
         train: cfg.clone(),
         data: summary.clone(),
-        train_transitions: train_set.len(),
-        val_transitions: val_set.len(),
+        train_transitions: model_train.len(),
+        val_transitions: model_val.len(),
         train_seconds: trained.seconds,
         curve: trained.curve.clone(),
     };
@@ -107,7 +115,7 @@ pub fn fit_until(
             cause,
         })?;
     let mut p = Predictor::new(&trained.weights, &sidecar);
-    let open_loop = eval::open_loop(&mut p, &val_set, 5);
+    let open_loop = eval::open_loop(&mut p, &model_val, 5);
     let (head, tip_side) = tip::train_tip(&train_set, &val_set, cfg, stop)?;
     head.save(out, &tip_side)?;
     Ok(FitReport {
@@ -116,8 +124,8 @@ pub fn fit_until(
         val_loss: last.val_loss,
         open_loop,
         train_seconds: trained.seconds,
-        train_transitions: train_set.len(),
-        val_transitions: val_set.len(),
+        train_transitions: model_train.len(),
+        val_transitions: model_val.len(),
         r_g,
         data: summary,
         tip: tip_side.validation,

@@ -270,6 +270,8 @@ fn write_bag(dir: &std::path::Path, with_results: bool) {
         for (k, t) in transitions(200, 3).iter().enumerate() {
             let outcome = if k % 50 == 7 {
                 PushResult::OUTCOME_SQUEEZED
+            } else if k % 10 == 3 {
+                PushResult::OUTCOME_TILTED
             } else {
                 PushResult::OUTCOME_OK
             };
@@ -308,6 +310,7 @@ fn training_reads_bags_and_refuses_ones_without_pushes() {
         (200, 196, 20)
     );
     assert_eq!(summary.left_out.get("squeezed"), Some(&4));
+    assert_eq!(ts.iter().filter(|t| t.tipped).count(), 20);
     assert!(
         (summary.r_g.unwrap() - (0.02f64 / 12.0).sqrt()).abs() < 1e-6,
         "{summary:?}"
@@ -329,6 +332,34 @@ fn training_reads_bags_and_refuses_ones_without_pushes() {
     .unwrap();
     assert_eq!(r.train_transitions + r.val_transitions, 196);
     assert!(out.join("model.json").exists() && out.join("loss.png").exists());
+    // The tip head beside it, trained on the same split, loads with it.
+    let (_, tip) = dynamics::TipHead::load(&out).unwrap();
+    assert_eq!(tip.train_pushes, r.train_transitions);
+    assert!((tip.base_rate - 0.1).abs() < 0.05, "{}", tip.base_rate);
+    assert_eq!(r.tip.as_ref().map(|v| v.pushes), Some(r.val_transitions));
+    // Leaving the tipped pushes out of the model: 176 of them left, the head still sees all.
+    let cfg_out = TrainConfig {
+        leave_out_tipped: true,
+        ..cfg.clone()
+    };
+    let out2 = dir.path().join("model_untipped");
+    let r2 = dynamics::fit(
+        &[dir.path().to_path_buf()],
+        ModelKind::Absolute,
+        &cfg_out,
+        None,
+        &out2,
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(r2.train_transitions + r2.val_transitions, 176);
+    let (_, tip2) = dynamics::TipHead::load(&out2).unwrap();
+    assert_eq!(tip2.train_pushes, r.train_transitions);
+    let side2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("model.json")).unwrap()).unwrap();
+    assert_eq!(side2["train"]["leave_out_tipped"], true);
+    let side1 = std::fs::read_to_string(out.join("model.json")).unwrap();
+    assert!(!side1.contains("leave_out_tipped"), "written only when set");
     assert!(r.open_loop.windows == 0 || r.open_loop.pos_mm_mean.is_finite());
 
     write_bag(&dir.path().join("contour_only"), false);

@@ -157,8 +157,10 @@ impl Default for MppiConfig {
     }
 }
 
-/// The default [`MppiConfig::tip_penalty`].
-pub const TIP_PENALTY: f64 = 0.05;
+/// The default [`MppiConfig::tip_penalty`]: off. On the clamp (seed 6161, 50 trials each) 0.2
+/// halved the share of pushes that tipped it (14.1 % to 6.9 %, 5.6 % with a model trained on the
+/// untipped pushes) but not the failures: 26/50 succeeded without it, 19/50 and 27/50 with it.
+pub const TIP_PENALTY: f64 = 0.0;
 
 /// Whether a predicted motion (in the object's frame) is no motion to speak of.
 fn idle(motion: &Pose2) -> bool {
@@ -659,7 +661,7 @@ mod tests {
             };
             let blind = Mppi::new(cfg(0.0)).command(&mut model, &x0, &goal).unwrap();
             assert!(tips(&blind.action), "{state_free}: {blind:?}");
-            let careful = Mppi::new(cfg(TIP_PENALTY))
+            let careful = Mppi::new(cfg(0.05))
                 .command(&mut model, &x0, &goal)
                 .unwrap();
             assert!(!tips(&careful.action), "{state_free}: {careful:?}");

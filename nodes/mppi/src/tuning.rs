@@ -80,7 +80,7 @@ pub fn spec(name: &str) -> Option<(Range, &'static str)> {
         ),
         "tip_penalty" => (
             Range::closed(0.0, 1e6),
-            "cost of a push times its tip probability (the dynamics model's tip head)",
+            "cost of a push times its tip probability (the dynamics model's tip head); 0: off",
         ),
         "position_tolerance_m" => (
             Range::above(0.0, 1.0),

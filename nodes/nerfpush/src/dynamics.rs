@@ -42,6 +42,10 @@ pub struct TrainArgs {
     /// r_g of the loss (default: from the bags' /surface/contour).
     #[arg(long)]
     pub r_g: Option<f64>,
+    /// Train the model on the pushes that did not tip the object only (the tip head beside it
+    /// still learns from all of them).
+    #[arg(long)]
+    pub leave_out_tipped: bool,
     #[arg(long)]
     pub json: bool,
 }
@@ -95,6 +99,7 @@ fn train(a: TrainArgs) -> Result<()> {
         batch_size: a.batch_size,
         seed: a.seed,
         hidden: a.hidden.clone(),
+        leave_out_tipped: a.leave_out_tipped,
         ..TrainConfig::default()
     };
     let stop = graph::process::stop_flag()?;

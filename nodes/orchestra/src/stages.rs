@@ -267,7 +267,18 @@ pub fn dynamics(
     stop: &AtomicBool,
 ) -> Result<PathBuf> {
     let out = data.join("dynamics").join(object).join(kind.to_string());
+    let cfg = dynamics::TrainConfig {
+        epochs: opts.epochs,
+        ..dynamics::TrainConfig::default()
+    };
     if out.join("model.json").exists() {
+        // A model cached before tip heads were trained beside models gets its head from the
+        // same pushes (seconds), where they are still there.
+        let bags = data.join("dynamics").join(object).join("pushes");
+        if !dynamics::TipHead::exists(&out) && bags.join(".complete").exists() {
+            eprintln!("stage: training {object}'s tip head into {}", out.display());
+            dynamics::fit_tip(&[bags], &cfg, &out, stop)?;
+        }
         return Ok(out);
     }
     let bags = pushes(data, object, opts, stop)?;
@@ -275,10 +286,6 @@ pub fn dynamics(
         "stage: training {object}'s {kind} model into {}",
         out.display()
     );
-    let cfg = dynamics::TrainConfig {
-        epochs: opts.epochs,
-        ..dynamics::TrainConfig::default()
-    };
     train_dynamics(&[bags], kind, &cfg, None, &out, stop)?;
     Ok(out)
 }

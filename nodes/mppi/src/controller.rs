@@ -42,10 +42,12 @@ pub trait Model {
         false
     }
 
-    /// The probability that each push of the last [`Model::step`] tips the object, one per
-    /// pair, where the model has a tip head ([`dynamics::TipHead`]); empty where it has none.
-    fn tip_probabilities(&self) -> &[f32] {
-        &[]
+    /// The probability that each of `actions`, the actions of the last [`Model::step`], tips
+    /// the object, one per push, where the model has a tip head ([`dynamics::TipHead`]); `None`
+    /// where it has none. Asked only when the tip penalty is on.
+    fn tip_probabilities(&mut self, actions: &[PushAction]) -> Option<&[f32]> {
+        let _ = actions;
+        None
     }
 }
 
@@ -74,13 +76,6 @@ impl Model for Local {
         next: &mut [Pose2],
     ) -> Result<(), ModelError> {
         self.predictor.predict_into(states, actions, next);
-        match &self.tip {
-            Some(head) => {
-                self.tips.resize(actions.len(), 0.0);
-                head.probabilities_into(actions, &mut self.tips);
-            }
-            None => self.tips.clear(),
-        }
         Ok(())
     }
 
@@ -88,8 +83,11 @@ impl Model for Local {
         self.predictor.kind() == dynamics::ModelKind::Absolute
     }
 
-    fn tip_probabilities(&self) -> &[f32] {
-        &self.tips
+    fn tip_probabilities(&mut self, actions: &[PushAction]) -> Option<&[f32]> {
+        let head = self.tip.as_ref()?;
+        self.tips.resize(actions.len(), 0.0);
+        head.probabilities_into(actions, &mut self.tips);
+        Some(&self.tips)
     }
 }
 
@@ -369,8 +367,11 @@ impl Mppi {
             // One batch: each action's motion in the object's frame, then composed along.
             let origin = vec![Pose2::IDENTITY; k * h];
             model.step(&origin, &self.actions, &mut self.motion)?;
-            let tips = model.tip_probabilities();
-            if tips.len() == k * h && self.cfg.tip_penalty > 0.0 {
+            let tips = match self.cfg.tip_penalty > 0.0 {
+                true => model.tip_probabilities(&self.actions),
+                false => None,
+            };
+            if let Some(tips) = tips.filter(|t| t.len() == k * h) {
                 for (s, p) in tips.chunks_exact(h).enumerate() {
                     self.costs[s] +=
                         self.cfg.tip_penalty * p.iter().map(|p| *p as f64).sum::<f64>();
@@ -409,8 +410,11 @@ impl Mppi {
                     }
                 }
                 model.step(&self.states, &step_actions, &mut self.next)?;
-                let tips = model.tip_probabilities();
-                if tips.len() == k && self.cfg.tip_penalty > 0.0 {
+                let tips = match self.cfg.tip_penalty > 0.0 {
+                    true => model.tip_probabilities(&step_actions),
+                    false => None,
+                };
+                if let Some(tips) = tips.filter(|t| t.len() == k) {
                     for (c, p) in self.costs.iter_mut().zip(tips) {
                         *c += self.cfg.tip_penalty * *p as f64;
                     }
@@ -640,8 +644,8 @@ mod tests {
             self.state_free
         }
 
-        fn tip_probabilities(&self) -> &[f32] {
-            &self.tips
+        fn tip_probabilities(&mut self, _: &[PushAction]) -> Option<&[f32]> {
+            Some(&self.tips)
         }
     }
 

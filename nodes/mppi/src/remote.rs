@@ -85,8 +85,9 @@ impl Model for RemoteModel<'_> {
         Ok(())
     }
 
-    fn tip_probabilities(&self) -> &[f32] {
-        &self.tips
+    /// The node answers them with the last step's states (they depend on the actions alone).
+    fn tip_probabilities(&mut self, actions: &[PushAction]) -> Option<&[f32]> {
+        (!self.tips.is_empty() && self.tips.len() == actions.len()).then_some(&self.tips[..])
     }
 
     fn state_free(&self) -> bool {

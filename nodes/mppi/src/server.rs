@@ -290,7 +290,7 @@ impl Model for LocalRef<'_> {
         self.0.state_free()
     }
 
-    fn tip_probabilities(&self) -> &[f32] {
-        self.0.tip_probabilities()
+    fn tip_probabilities(&mut self, actions: &[planar::PushAction]) -> Option<&[f32]> {
+        self.0.tip_probabilities(actions)
     }
 }

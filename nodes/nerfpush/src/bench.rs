@@ -220,6 +220,9 @@ pub fn run(command: BenchCommand) -> Result<()> {
                         rayon::current_num_threads()
                     );
                 }
+                if let Some(t) = b.tip_10000_ms {
+                    println!("its tip head: 10,000 probabilities in {t:.3} ms");
+                }
             }
             Ok(())
         }

@@ -100,6 +100,8 @@ pub struct DynamicsBench {
     pub fma_peak_gflops: Option<f64>,
     pub predict_10000_ms_at_peak: Option<f64>,
     pub ratio_to_peak: Option<f64>,
+    /// The model's tip head, where it has one: 10,000 probabilities in process (median).
+    pub tip_10000_ms: Option<f64>,
 }
 
 /// `kernel`: the predictor's kernel (where the CPU has it, else gemm); `None`: the best one.
@@ -118,6 +120,20 @@ pub fn dynamics(model: &Path, runs: usize, kernel: Option<Kernel>) -> Result<Dyn
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();
+    let tip_10000_ms = if dynamics::TipHead::exists(model) {
+        let (head, _) = dynamics::TipHead::load(model)?;
+        let mut out = vec![0.0f32; actions.len()];
+        let times: Vec<f64> = (0..runs.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                head.probabilities_into(&actions, &mut out);
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        Some(percentiles(times).0)
+    } else {
+        None
+    };
     let (procs, node, client) = serve(model)?;
     let req = PredictBatchRequest {
         model: String::new(),
@@ -146,6 +162,7 @@ pub fn dynamics(model: &Path, runs: usize, kernel: Option<Kernel>) -> Result<Dyn
         fma_peak_gflops: peak,
         predict_10000_ms_at_peak: at_peak,
         ratio_to_peak: at_peak.map(|t| l50 / t),
+        tip_10000_ms,
         model: model.to_path_buf(),
         kind: side.architecture.kind.to_string(),
         hidden: side.architecture.hidden.clone(),

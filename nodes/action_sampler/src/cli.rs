@@ -63,12 +63,46 @@ pub struct Args {
     /// The tip check's safety factor on the tipping moment.
     #[arg(long, default_value_t = 1.25)]
     pub tip_margin: f64,
+    /// A dynamics model directory with a tip head (`nerfpush dynamics train` writes one beside
+    /// each model): a push it gives a tip probability of --tip-limit or more is refused with the
+    /// reason. Learned from earlier pushes, not from the mesh.
+    #[arg(long)]
+    pub tip_model: Option<std::path::PathBuf>,
+    /// With --tip-model, the tip probability from which a push is refused (1: none is).
+    #[arg(long, default_value_t = 0.2)]
+    pub tip_limit: f64,
     /// The node whose `object_reset_pose` puts the object back between trajectories.
     #[arg(long, default_value = "/panda_sim")]
     pub sim_node: String,
 }
 
 impl Args {
+    /// The tip veto of `--tip-model` and `--tip-limit`, if a model is given; a model directory
+    /// without a tip head, or a limit outside [0, 1], is an error.
+    pub fn tip_veto(&self) -> Result<Option<crate::TipVeto>> {
+        let Some(dir) = &self.tip_model else {
+            return Ok(None);
+        };
+        if !(0.0..=1.0).contains(&self.tip_limit) {
+            return Err(Error::Invalid(format!(
+                "--tip-limit {} is not a probability in [0, 1]",
+                self.tip_limit
+            )));
+        }
+        if !dynamics::TipHead::exists(dir) {
+            return Err(Error::Invalid(format!(
+                "{} holds no tip head (tip.json); `nerfpush dynamics tip` makes one",
+                dir.display()
+            )));
+        }
+        let (head, _) = dynamics::TipHead::load(dir)
+            .map_err(|e| Error::Invalid(format!("--tip-model: {e}")))?;
+        Ok(Some(crate::TipVeto {
+            head,
+            limit: self.tip_limit,
+        }))
+    }
+
     /// The sampler's settings for these arguments.
     pub fn sampler_config(&self) -> SamplerConfig {
         let check = DescentCheck::when(self.squeeze_check, self.max_approach);

@@ -14,5 +14,5 @@ pub mod server;
 
 pub use descent::{DescentCheck, Overhang, Slice};
 pub use error::{Error, Result};
-pub use node::{Output, Sampler, SamplerConfig};
+pub use node::{Output, Sampler, SamplerConfig, TipVeto};
 pub use plan::{plan, PlanParams, PlannedPush};

@@ -21,6 +21,16 @@ pub struct SamplerConfig {
     /// refused as stale (m, rad).
     pub stale_position_m: f64,
     pub stale_angle_rad: f64,
+    /// Refuse pushes a tip head gives this probability or more of tipping the object.
+    pub tip: Option<TipVeto>,
+}
+
+/// A tip head ([`dynamics::TipHead`], learned from earlier pushes) and the probability from
+/// which its pushes are refused.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TipVeto {
+    pub head: dynamics::TipHead,
+    pub limit: f64,
 }
 
 impl Default for SamplerConfig {
@@ -33,6 +43,7 @@ impl Default for SamplerConfig {
             first_push_id: 1,
             stale_position_m: 0.02,
             stale_angle_rad: 0.1,
+            tip: None,
         }
     }
 }
@@ -148,6 +159,14 @@ impl Sampler {
         self.cfg.stale_angle_rad = angle_rad;
     }
 
+    /// The tip veto's limit from the next push on (the `tip_limit` parameter); nothing without
+    /// a tip head.
+    pub fn set_tip_limit(&mut self, limit: f64) {
+        if let Some(t) = &mut self.cfg.tip {
+            t.limit = limit;
+        }
+    }
+
     fn refuse(&mut self, cmd: PushCommand, pose: &Pose2, reason: String, stamp: Time) -> Output {
         self.refused.push_back(cmd.push_id);
         while self.refused.len() > 64 {
@@ -181,6 +200,16 @@ impl Sampler {
                 stamp,
             );
         };
+        if let Some(t) = &self.cfg.tip {
+            let p = t.head.probabilities(std::slice::from_ref(action))[0] as f64;
+            if p >= t.limit {
+                let reason = format!(
+                    "the push would tip the object: its tip head gives {p:.2}, not under tip_limit {:.2}",
+                    t.limit
+                );
+                return self.refuse(unplanned, pose, reason, stamp);
+            }
+        }
         match plan(
             action,
             pose,
@@ -452,6 +481,61 @@ mod tests {
             panic!()
         };
         assert!(r.reason.contains("no contour"), "{}", r.reason);
+    }
+
+    #[test]
+    fn a_push_the_tip_head_expects_to_tip_is_refused_with_the_reason() {
+        // A head trained on pushes that tipped when they went along the object's +x.
+        let ts: Vec<dynamics::data::Transition> = (0..1500)
+            .map(|k| {
+                let u = [(k % 37) as f64 / 37.0, (k % 11) as f64 / 11.0, 0.5];
+                let a = PushAction::from_unit(u);
+                dynamics::data::Transition {
+                    trajectory: (0, k as u64 / 10),
+                    push_id: k as u64,
+                    before: Pose2::IDENTITY,
+                    action: a,
+                    after: Pose2::IDENTITY,
+                    tipped: (a.phi + std::f64::consts::PI + a.theta).cos() > 0.7,
+                }
+            })
+            .collect();
+        let cfg = dynamics::TrainConfig {
+            epochs: 80,
+            learning_rate: 1e-2,
+            ..dynamics::TrainConfig::default()
+        };
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let (head, _) = dynamics::tip::train_tip(&ts, &[], &cfg, &stop).unwrap();
+        let mut s = cube_sampler(SamplerConfig {
+            tip: Some(TipVeto { head, limit: 0.5 }),
+            ..SamplerConfig::default()
+        });
+        let at = Pose2::new(0.5, 0.0, 0.0);
+        // From the -x face straight along +x: refused. From the +x face along -x: grounded.
+        let Output::Refusal(r) = s.on_request(
+            &request(3, PushAction::new(std::f64::consts::PI, 0.0, 0.5), at),
+            Time::default(),
+        ) else {
+            panic!("a tipping push was grounded")
+        };
+        assert!(
+            r.reason.contains("would tip") && r.reason.contains("tip_limit 0.50"),
+            "{}",
+            r.reason
+        );
+        let out = s.on_request(
+            &request(4, PushAction::new(0.0, 0.0, 0.5), at),
+            Time::default(),
+        );
+        assert!(matches!(out, Output::Command(_)), "{out:?}");
+        // With the limit at 1 nothing is refused.
+        s.set_tip_limit(1.0);
+        let out = s.on_request(
+            &request(5, PushAction::new(std::f64::consts::PI, 0.0, 0.5), at),
+            Time::default(),
+        );
+        assert!(matches!(out, Output::Command(_)), "{out:?}");
     }
 
     #[test]

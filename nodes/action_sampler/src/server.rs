@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 /// A number in (0, `max`], or why not.
 const STALE_POSITION: Range = Range::above(0.0, 1.0);
 const STALE_ANGLE: Range = Range::above(0.0, std::f64::consts::PI);
+const TIP_LIMIT: Range = Range::closed(0.0, 1.0);
 
 /// A read-only parameter that takes any value of its declared type.
 fn any_value(_: &ParameterValue) -> Result<(), String> {
@@ -88,6 +89,16 @@ pub fn run(args: Args) -> Result<()> {
             "a request planned from a pose turned more than this from the object's last known pose is refused as stale, rad",
             Some(STALE_ANGLE),
         )
+        .settable(
+            "tip_limit",
+            ParameterValue::Double(args.tip_limit),
+            |v: &ParameterValue| TIP_LIMIT.double_of("tip_limit", v),
+        )
+        .describe(
+            "tip_limit",
+            "with --tip-model, a push its tip head gives this probability or more of tipping the object is refused (1: none is)",
+            Some(TIP_LIMIT),
+        )
         .read_only("seed", ParameterValue::Integer(args.seed as i64), any_value)
         .describe("seed", "the random pushes' seed (explore mode)", None)
         .read_only(
@@ -103,6 +114,7 @@ pub fn run(args: Args) -> Result<()> {
     changes.take::<bool>("squeeze_check");
     changes.take::<f64>("stale_position_m");
     changes.take::<f64>("stale_angle_rad");
+    changes.take::<f64>("tip_limit");
     let stale: (f64, f64) = (
         node.parameter("stale_position_m")?,
         node.parameter("stale_angle_rad")?,
@@ -116,6 +128,7 @@ pub fn run(args: Args) -> Result<()> {
         explore: node.parameter("explore")?,
         push_z: node.parameter("push_z_m")?,
         squeeze_check: node.parameter("squeeze_check")?,
+        tip_limit: node.parameter("tip_limit")?,
         seed: u64::try_from(seed)
             .map_err(|_| Error::Invalid(format!("seed {seed} is negative")))?,
         trajectory_length: u32::try_from(length)
@@ -135,7 +148,15 @@ pub fn run(args: Args) -> Result<()> {
     let surface = node.client::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)?;
     let params = ParameterClient::new(&mut node, &args.sim_node)?;
 
-    let mut sampler = Sampler::new(args.sampler_config());
+    let mut cfg = args.sampler_config();
+    cfg.tip = args.tip_veto()?;
+    if let Some(t) = &cfg.tip {
+        tracing::info!(
+            "tip veto: pushes its tip head gives {} or more are refused",
+            t.limit
+        );
+    }
+    let mut sampler = Sampler::new(cfg);
     sampler.set_stale(stale.0, stale.1);
     let mut next_fetch = Instant::now();
     tracing::info!(
@@ -172,6 +193,10 @@ pub fn run(args: Args) -> Result<()> {
         if let Some(on) = changes.take::<bool>("explore") {
             tracing::info!("explore {}", if on { "on" } else { "off" });
             sampler.set_explore(on);
+        }
+        if let Some(limit) = changes.take::<f64>("tip_limit") {
+            tracing::info!("tip limit {limit}");
+            sampler.set_tip_limit(limit);
         }
         if let Some(on) = changes.take::<bool>("squeeze_check") {
             tracing::info!("squeeze check {}", if on { "on" } else { "off" });

@@ -30,6 +30,12 @@ pub struct CollectArgs {
     /// The sampler's push height per push from the NeRF (action_sampler --height-search).
     #[arg(long, default_value_t = CollectConfig::default().height_search, action = clap::ArgAction::Set)]
     pub height_search: bool,
+    /// A dynamics model directory whose tip head (learned from an earlier collection) vets the
+    /// sampler's pushes: one it gives --tip-limit or more of tipping the object is refused.
+    #[arg(long)]
+    pub tip_model: Option<PathBuf>,
+    #[arg(long, default_value_t = CollectConfig::default().tip_limit)]
+    pub tip_limit: f64,
     /// Worker k runs in ROS domain base + k (default: ROS_DOMAIN_ID + 1).
     #[arg(long)]
     pub domain_base: Option<u16>,
@@ -49,6 +55,8 @@ pub fn run(a: CollectArgs) -> Result<()> {
         seed: a.seed,
         squeeze_check: a.squeeze_check,
         height_search: a.height_search,
+        tip_model: a.tip_model,
+        tip_limit: a.tip_limit,
         domain_base: a.domain_base,
     };
     let stop = graph::process::stop_flag()?;

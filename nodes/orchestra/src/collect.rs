@@ -33,6 +33,10 @@ pub struct CollectConfig {
     pub squeeze_check: bool,
     /// The sampler's push height per push from the NeRF (`action_sampler --height-search`).
     pub height_search: bool,
+    /// A dynamics model directory whose tip head vets the sampler's pushes
+    /// (`action_sampler --tip-model`), and the probability from which it refuses one.
+    pub tip_model: Option<PathBuf>,
+    pub tip_limit: f64,
     /// Worker k runs in ROS domain base + k (default: ROS_DOMAIN_ID + 1).
     pub domain_base: Option<u16>,
 }
@@ -50,6 +54,8 @@ impl Default for CollectConfig {
             seed: 1,
             squeeze_check: true,
             height_search: false,
+            tip_model: None,
+            tip_limit: 0.2,
             domain_base: None,
         }
     }
@@ -188,7 +194,7 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
             ]),
             &env,
         )?;
-        let sampler_args = s(&[
+        let mut sampler_args = s(&[
             "--push-z",
             &info.push_z_m.to_string(),
             "--seed",
@@ -202,6 +208,17 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
             "--height-search",
             &a.height_search.to_string(),
         ]);
+        if let Some(m) = &a.tip_model {
+            sampler_args.extend(s(&[
+                "--tip-model",
+                &std::fs::canonicalize(m)
+                    .unwrap_or_else(|_| m.clone())
+                    .display()
+                    .to_string(),
+                "--tip-limit",
+                &a.tip_limit.to_string(),
+            ]));
+        }
         procs.spawn(
             &format!("action_sampler_{k}"),
             "action_sampler",

@@ -394,7 +394,9 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
         |req| Ok(surface_server::node::answer(&nerf, &req, Time::default())),
         &args,
     )?;
-    let mut sampler = Sampler::new(args.sampler_config());
+    let mut cfg = args.sampler_config();
+    cfg.tip = args.tip_veto()?;
+    let mut sampler = Sampler::new(cfg);
     sampler.set_surface(contour, Some(overhang));
     let r = BagReader::open(bag)?;
     let poses = read::<Pose2D>(&r, "/object/pose2d")?;

@@ -440,6 +440,7 @@ pub fn check_action_sampler(bag: &Path, argv: Vec<String>, nerf_model: &Path) ->
                 "squeeze_check" => sampler.set_squeeze_check(p.value.bool_value, args.max_approach),
                 "stale_position_m" => sampler.set_stale(p.value.double_value, c.stale_angle_rad),
                 "stale_angle_rad" => sampler.set_stale(c.stale_position_m, p.value.double_value),
+                "tip_limit" => sampler.set_tip_limit(p.value.double_value),
                 _ => {}
             }
             next_check += 1;

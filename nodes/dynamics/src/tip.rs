@@ -73,6 +73,9 @@ pub struct TipHead {
     b1: Vec<f32>,
     w2: Vec<f32>,
     b2: f32,
+    /// `w1` by input: `[INPUTS][hidden]`, so a push's hidden layer is four scaled adds of
+    /// `hidden` lanes.
+    w1_by_input: Vec<f32>,
 }
 
 fn features(a: &planar::PushAction) -> [f32; INPUTS] {
@@ -82,22 +85,51 @@ fn features(a: &planar::PushAction) -> [f32; INPUTS] {
 }
 
 impl TipHead {
-    /// The logit of one push's tip probability.
-    fn logit(&self, a: &planar::PushAction) -> f32 {
-        let f = features(a);
-        let x: [f32; INPUTS] = std::array::from_fn(|j| (f[j] - self.mean[j]) / self.std[j]);
-        let mut z = self.b2;
-        for (i, (w, b)) in self.w1.chunks_exact(INPUTS).zip(&self.b1).enumerate() {
-            let h = b + w[0] * x[0] + w[1] * x[1] + w[2] * x[2] + w[3] * x[3];
-            z += self.w2[i] * h.max(0.0);
+    fn new(
+        mean: [f32; INPUTS],
+        std: [f32; INPUTS],
+        w1: Vec<f32>,
+        b1: Vec<f32>,
+        w2: Vec<f32>,
+        b2: f32,
+    ) -> TipHead {
+        let hidden = b1.len();
+        let w1_by_input = (0..INPUTS)
+            .flat_map(|j| (0..hidden).map(move |i| (i, j)))
+            .map(|(i, j)| w1[i * INPUTS + j])
+            .collect();
+        TipHead {
+            hidden,
+            mean,
+            std,
+            w1,
+            b1,
+            w2,
+            b2,
+            w1_by_input,
         }
-        z
     }
 
     /// The probability that each push tips the object, into `out`.
     pub fn probabilities_into(&self, actions: &[planar::PushAction], out: &mut [f32]) {
+        let h = self.hidden;
+        let mut hid = vec![0.0f32; h];
         for (o, a) in out.iter_mut().zip(actions) {
-            *o = 1.0 / (1.0 + (-self.logit(a)).exp());
+            let f = features(a);
+            hid.copy_from_slice(&self.b1);
+            for (j, col) in self.w1_by_input.chunks_exact(h).enumerate() {
+                let x = (f[j] - self.mean[j]) / self.std[j];
+                for (v, w) in hid.iter_mut().zip(col) {
+                    *v += w * x;
+                }
+            }
+            let z = self.b2
+                + hid
+                    .iter()
+                    .zip(&self.w2)
+                    .map(|(v, w)| v.max(0.0) * w)
+                    .sum::<f32>();
+            *o = 1.0 / (1.0 + (-z).exp());
         }
     }
 
@@ -200,15 +232,14 @@ impl TipHead {
                 .collect())
         };
         let h = side.hidden;
-        let head = TipHead {
-            hidden: h,
-            mean: std::array::from_fn(|j| side.input_mean[j]),
-            std: std::array::from_fn(|j| side.input_std[j]),
-            w1: get("tip.layer0.weight", vec![h, INPUTS])?,
-            b1: get("tip.layer0.bias", vec![h])?,
-            w2: get("tip.layer1.weight", vec![1, h])?,
-            b2: get("tip.layer1.bias", vec![1])?[0],
-        };
+        let head = TipHead::new(
+            std::array::from_fn(|j| side.input_mean[j]),
+            std::array::from_fn(|j| side.input_std[j]),
+            get("tip.layer0.weight", vec![h, INPUTS])?,
+            get("tip.layer0.bias", vec![h])?,
+            get("tip.layer1.weight", vec![1, h])?,
+            get("tip.layer1.bias", vec![1])?[0],
+        );
         let finite = head
             .w1
             .iter()
@@ -371,15 +402,14 @@ pub fn train_tip(
             opt.backward_step(&l)?;
         }
     }
-    let head = TipHead {
-        hidden: h,
+    let head = TipHead::new(
         mean,
         std,
-        w1: w1.as_tensor().flatten_all()?.to_vec1()?,
-        b1: b1.as_tensor().to_vec1()?,
-        w2: w2.as_tensor().flatten_all()?.to_vec1()?,
-        b2: b2.as_tensor().to_vec1::<f32>()?[0],
-    };
+        w1.as_tensor().flatten_all()?.to_vec1()?,
+        b1.as_tensor().to_vec1()?,
+        w2.as_tensor().flatten_all()?.to_vec1()?,
+        b2.as_tensor().to_vec1::<f32>()?[0],
+    );
     let side = TipSidecar {
         format: TIP_FORMAT.into(),
         hidden: h,
@@ -449,6 +479,23 @@ mod tests {
         assert_eq!(back_side, side);
         let acts: Vec<PushAction> = val.iter().map(|t| t.action).collect();
         assert_eq!(back.probabilities(&acts), head.probabilities(&acts));
+        // The layer by input gives what the stored row-major weights give, push by push.
+        for (a, p) in acts.iter().zip(head.probabilities(&acts)) {
+            let f = features(a);
+            let x: Vec<f32> = (0..INPUTS)
+                .map(|j| (f[j] - head.mean[j]) / head.std[j])
+                .collect();
+            let z: f32 = head.b2
+                + (0..head.hidden)
+                    .map(|i| {
+                        let row = &head.w1[i * INPUTS..(i + 1) * INPUTS];
+                        let v = head.b1[i] + row.iter().zip(&x).map(|(w, x)| w * x).sum::<f32>();
+                        head.w2[i] * v.max(0.0)
+                    })
+                    .sum::<f32>();
+            let reference = 1.0 / (1.0 + (-z).exp());
+            assert!((p - reference).abs() < 1e-5, "{p} against {reference}");
+        }
         // A corrupt weights file is an error naming it, not a panic.
         std::fs::write(dir.path().join(TIP_WEIGHTS_FILE), b"not safetensors").unwrap();
         let e = TipHead::load(dir.path()).unwrap_err().to_string();

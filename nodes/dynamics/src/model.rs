@@ -196,31 +196,10 @@ impl Weights {
         let mut tensors = Vec::new();
         for (i, ((w, b), (din, dout))) in self.layers.iter().zip(&dims).enumerate() {
             let (wn, bn) = layer_names(i);
-            tensors.push((wn, (vec![*dout, *din], bytes(w))));
-            tensors.push((bn, (vec![*dout], bytes(b))));
+            tensors.push((wn, vec![*dout, *din], w.as_slice()));
+            tensors.push((bn, vec![*dout], b.as_slice()));
         }
-        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = tensors
-            .iter()
-            .map(|(n, (shape, data))| {
-                (
-                    n.clone(),
-                    safetensors::tensor::TensorView::new(
-                        safetensors::Dtype::F32,
-                        shape.clone(),
-                        data,
-                    )
-                    .expect("shape matches data"),
-                )
-            })
-            .collect();
-        let path = dir.join(WEIGHTS_FILE);
-        safetensors::serialize_to_file(views, None, &path).map_err(|e| file_err(&path, &e))?;
-        let path = dir.join(SIDECAR_FILE);
-        std::fs::write(
-            &path,
-            serde_json::to_string_pretty(sidecar).expect("serialisable") + "\n",
-        )
-        .map_err(|e| file_err(&path, &e))
+        write_files(dir, WEIGHTS_FILE, &tensors, SIDECAR_FILE, sidecar)
     }
 
     /// Loads a model directory; a missing file, another format, or weights of another shape than
@@ -246,21 +225,13 @@ impl Weights {
         let st = safetensors::SafeTensors::deserialize(&raw)
             .map_err(|e| err(&wp, format!("not a safetensors file: {e}")))?;
         let mut layers = Vec::new();
+        let needs = "the sidecar's architecture needs";
         for (i, (din, dout)) in sidecar.architecture.layers().into_iter().enumerate() {
             let (wn, bn) = layer_names(i);
-            let get = |name: &str, shape: Vec<usize>| -> Result<Vec<f32>, ModelError> {
-                let t = st
-                    .tensor(name)
-                    .map_err(|e| err(&wp, format!("tensor {name}: {e}")))?;
-                if t.shape() != shape.as_slice() || t.dtype() != safetensors::Dtype::F32 {
-                    return Err(err(&wp, format!("tensor {name} is {:?} {:?}, the sidecar's architecture needs F32 {shape:?}", t.dtype(), t.shape())));
-                }
-                Ok(t.data()
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                    .collect())
-            };
-            layers.push((get(&wn, vec![dout, din])?, get(&bn, vec![dout])?));
+            layers.push((
+                f32_tensor(&st, &wp, &wn, &[dout, din], needs)?,
+                f32_tensor(&st, &wp, &bn, &[dout], needs)?,
+            ));
         }
         let n = &sidecar.normalisation;
         let din = sidecar.architecture.kind.input_dim();
@@ -280,8 +251,73 @@ impl Weights {
     }
 }
 
-fn bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+/// Writes `tensors` (name, shape, values) as the safetensors file `weights_file` and `sidecar`
+/// as the JSON file `sidecar_file` in `dir`, which is made if missing: a model's files, or its
+/// tip head's beside them.
+pub(crate) fn write_files(
+    dir: &Path,
+    weights_file: &str,
+    tensors: &[(String, Vec<usize>, &[f32])],
+    sidecar_file: &str,
+    sidecar: &impl Serialize,
+) -> Result<(), ModelError> {
+    let file_err = |path: &Path, e: &dyn std::fmt::Display| ModelError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| file_err(dir, &e))?;
+    let data: Vec<Vec<u8>> = tensors
+        .iter()
+        .map(|(_, _, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect())
+        .collect();
+    let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = tensors
+        .iter()
+        .zip(&data)
+        .map(|((n, shape, _), data)| {
+            (
+                n.clone(),
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), data)
+                    .expect("shape matches data"),
+            )
+        })
+        .collect();
+    let path = dir.join(weights_file);
+    safetensors::serialize_to_file(views, None, &path).map_err(|e| file_err(&path, &e))?;
+    let path = dir.join(sidecar_file);
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(sidecar).expect("serialisable") + "\n",
+    )
+    .map_err(|e| file_err(&path, &e))
+}
+
+/// The F32 tensor `name` of `shape` in `st`, read from `path`; a missing tensor or another
+/// shape or type is an error naming the file (`needs` says what asked for the shape).
+pub(crate) fn f32_tensor(
+    st: &safetensors::SafeTensors<'_>,
+    path: &Path,
+    name: &str,
+    shape: &[usize],
+    needs: &str,
+) -> Result<Vec<f32>, ModelError> {
+    let err = |message: String| ModelError::File {
+        path: path.to_path_buf(),
+        message,
+    };
+    let t = st
+        .tensor(name)
+        .map_err(|e| err(format!("tensor {name}: {e}")))?;
+    if t.shape() != shape || t.dtype() != safetensors::Dtype::F32 {
+        return Err(err(format!(
+            "tensor {name} is {:?} {:?}, {needs} F32 {shape:?}",
+            t.dtype(),
+            t.shape()
+        )));
+    }
+    Ok(t.data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect())
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@
 //! model directory without one still loads and predicts no probabilities.
 use crate::config::TrainConfig;
 use crate::data::Transition;
-use crate::model::{ModelError, ModelKind};
+use crate::model::{f32_tensor, write_files, ModelError, ModelKind};
 use crate::{Error, Result};
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{Optimizer, ParamsAdamW};
@@ -145,40 +145,16 @@ impl TipHead {
     }
 
     pub fn save(&self, dir: &Path, sidecar: &TipSidecar) -> Result<(), ModelError> {
-        let file_err = |path: &Path, e: &dyn std::fmt::Display| ModelError::File {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        };
-        std::fs::create_dir_all(dir).map_err(|e| file_err(dir, &e))?;
         let h = self.hidden;
-        let tensors: Vec<(&str, Vec<usize>, Vec<u8>)> = vec![
-            ("tip.layer0.weight", vec![h, INPUTS], bytes(&self.w1)),
-            ("tip.layer0.bias", vec![h], bytes(&self.b1)),
-            ("tip.layer1.weight", vec![1, h], bytes(&self.w2)),
-            ("tip.layer1.bias", vec![1], bytes(&[self.b2])),
-        ];
-        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = tensors
-            .iter()
-            .map(|(n, shape, data)| {
-                (
-                    n.to_string(),
-                    safetensors::tensor::TensorView::new(
-                        safetensors::Dtype::F32,
-                        shape.clone(),
-                        data,
-                    )
-                    .expect("shape matches data"),
-                )
-            })
-            .collect();
-        let path = dir.join(TIP_WEIGHTS_FILE);
-        safetensors::serialize_to_file(views, None, &path).map_err(|e| file_err(&path, &e))?;
-        let path = dir.join(TIP_SIDECAR_FILE);
-        std::fs::write(
-            &path,
-            serde_json::to_string_pretty(sidecar).expect("serialisable") + "\n",
-        )
-        .map_err(|e| file_err(&path, &e))
+        let b2 = [self.b2];
+        let tensors = [
+            ("tip.layer0.weight", vec![h, INPUTS], &self.w1[..]),
+            ("tip.layer0.bias", vec![h], &self.b1[..]),
+            ("tip.layer1.weight", vec![1, h], &self.w2[..]),
+            ("tip.layer1.bias", vec![1], &b2[..]),
+        ]
+        .map(|(n, shape, v)| (n.to_string(), shape, v));
+        write_files(dir, TIP_WEIGHTS_FILE, &tensors, TIP_SIDECAR_FILE, sidecar)
     }
 
     /// Loads the tip head of a model directory; another format, missing tensors or shapes other
@@ -212,33 +188,16 @@ impl TipHead {
         let raw = std::fs::read(&wp).map_err(|e| err(&wp, e.to_string()))?;
         let st = safetensors::SafeTensors::deserialize(&raw)
             .map_err(|e| err(&wp, format!("not a safetensors file: {e}")))?;
-        let get = |name: &str, shape: Vec<usize>| -> Result<Vec<f32>, ModelError> {
-            let t = st
-                .tensor(name)
-                .map_err(|e| err(&wp, format!("tensor {name}: {e}")))?;
-            if t.shape() != shape.as_slice() || t.dtype() != safetensors::Dtype::F32 {
-                return Err(err(
-                    &wp,
-                    format!(
-                        "tensor {name} is {:?} {:?}, the sidecar needs F32 {shape:?}",
-                        t.dtype(),
-                        t.shape()
-                    ),
-                ));
-            }
-            Ok(t.data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect())
-        };
+        let get =
+            |name: &str, shape: &[usize]| f32_tensor(&st, &wp, name, shape, "the sidecar needs");
         let h = side.hidden;
         let head = TipHead::new(
             std::array::from_fn(|j| side.input_mean[j]),
             std::array::from_fn(|j| side.input_std[j]),
-            get("tip.layer0.weight", vec![h, INPUTS])?,
-            get("tip.layer0.bias", vec![h])?,
-            get("tip.layer1.weight", vec![1, h])?,
-            get("tip.layer1.bias", vec![1])?[0],
+            get("tip.layer0.weight", &[h, INPUTS])?,
+            get("tip.layer0.bias", &[h])?,
+            get("tip.layer1.weight", &[1, h])?,
+            get("tip.layer1.bias", &[1])?[0],
         );
         let finite = head
             .w1
@@ -311,10 +270,6 @@ fn score(p: &[f32], ts: &[Transition], base: f64) -> TipScore {
     }
 }
 
-fn bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
-
 /// Width of the head's hidden layer.
 pub const TIP_HIDDEN: usize = 32;
 
@@ -332,14 +287,9 @@ pub fn train_tip(
     let t0 = std::time::Instant::now();
     let n = train.len();
     let raw: Vec<[f32; INPUTS]> = train.iter().map(|t| features(&t.action)).collect();
-    let mut mean = [0.0f32; INPUTS];
-    let mut std = [0.0f32; INPUTS];
-    for j in 0..INPUTS {
-        let m = raw.iter().map(|r| r[j] as f64).sum::<f64>() / n as f64;
-        let v = raw.iter().map(|r| (r[j] as f64 - m).powi(2)).sum::<f64>() / n as f64;
-        mean[j] = m as f32;
-        std[j] = if v > 1e-12 { v.sqrt() as f32 } else { 1.0 };
-    }
+    let (m, sd) = crate::train::mean_std(raw.as_flattened(), n, INPUTS);
+    let mean: [f32; INPUTS] = std::array::from_fn(|j| m[j]);
+    let std: [f32; INPUTS] = std::array::from_fn(|j| sd[j]);
     let x: Vec<f32> = raw
         .iter()
         .flat_map(|r| (0..INPUTS).map(move |j| (r[j] - mean[j]) / std[j]))

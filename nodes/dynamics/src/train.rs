@@ -19,7 +19,7 @@ pub struct Set {
     pub n: usize,
 }
 
-fn mean_std(rows: &[f32], n: usize, d: usize) -> (Vec<f32>, Vec<f32>) {
+pub(crate) fn mean_std(rows: &[f32], n: usize, d: usize) -> (Vec<f32>, Vec<f32>) {
     let mut mean = vec![0.0f64; d];
     let mut var = vec![0.0f64; d];
     for r in rows.chunks_exact(d) {

@@ -75,12 +75,11 @@ impl Model for Local {
         actions: &[PushAction],
         next: &mut [Pose2],
     ) -> Result<(), ModelError> {
-        self.predictor.predict_into(states, actions, next);
-        Ok(())
+        self.predictor.step(states, actions, next)
     }
 
     fn state_free(&self) -> bool {
-        self.predictor.kind() == dynamics::ModelKind::Absolute
+        self.predictor.state_free()
     }
 
     fn tip_probabilities(&mut self, actions: &[PushAction]) -> Option<&[f32]> {
@@ -88,6 +87,26 @@ impl Model for Local {
         self.tips.resize(actions.len(), 0.0);
         head.probabilities_into(actions, &mut self.tips);
         Some(&self.tips)
+    }
+}
+
+/// A model behind a `&mut` is the model (the node boxes either path from a borrow).
+impl<M: Model + ?Sized> Model for &mut M {
+    fn step(
+        &mut self,
+        states: &[Pose2],
+        actions: &[PushAction],
+        next: &mut [Pose2],
+    ) -> Result<(), ModelError> {
+        (**self).step(states, actions, next)
+    }
+
+    fn state_free(&self) -> bool {
+        (**self).state_free()
+    }
+
+    fn tip_probabilities(&mut self, actions: &[PushAction]) -> Option<&[f32]> {
+        (**self).tip_probabilities(actions)
     }
 }
 

@@ -93,7 +93,7 @@ pub fn run(args: Args) -> Result<()> {
 
     graph::spin(&mut set, &stop, || {
         let mut model: Box<dyn Model + '_> = match (&mut local, &predict) {
-            (Some(p), _) => Box::new(LocalRef(p)),
+            (Some(p), _) => Box::new(p),
             (None, Some(c)) => Box::new(RemoteModel {
                 node: &node,
                 client: c,
@@ -271,26 +271,4 @@ pub fn run(args: Args) -> Result<()> {
             false => Next::Within(Duration::from_secs(1).saturating_sub(last_status.elapsed())),
         })
     })
-}
-
-/// The in-process predictor behind a `&mut`, so the loop can box either path.
-struct LocalRef<'a>(&'a mut crate::controller::Local);
-
-impl Model for LocalRef<'_> {
-    fn step(
-        &mut self,
-        states: &[Pose2],
-        actions: &[planar::PushAction],
-        next: &mut [Pose2],
-    ) -> Result<(), crate::ModelError> {
-        self.0.step(states, actions, next)
-    }
-
-    fn state_free(&self) -> bool {
-        self.0.state_free()
-    }
-
-    fn tip_probabilities(&mut self, actions: &[planar::PushAction]) -> Option<&[f32]> {
-        self.0.tip_probabilities(actions)
-    }
 }

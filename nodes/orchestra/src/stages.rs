@@ -207,6 +207,11 @@ pub fn nerf(data: &Path, object: &str, opts: &StageOptions, stop: &AtomicBool) -
     Ok(model)
 }
 
+/// Where the pushes stage keeps `object`'s bags (a `.complete` marker once they are all there).
+fn pushes_dir(data: &Path, object: &str) -> PathBuf {
+    data.join("dynamics").join(object).join("pushes")
+}
+
 /// The object's push data (a directory of worker bags), collected if missing.
 pub fn pushes(
     data: &Path,
@@ -214,7 +219,7 @@ pub fn pushes(
     opts: &StageOptions,
     stop: &AtomicBool,
 ) -> Result<PathBuf> {
-    let dir = data.join("dynamics").join(object).join("pushes");
+    let dir = pushes_dir(data, object);
     let done = dir.join(".complete");
     if done.exists() {
         return Ok(dir);
@@ -274,7 +279,7 @@ pub fn dynamics(
     if out.join("model.json").exists() {
         // A model cached before tip heads were trained beside models gets its head from the
         // same pushes (seconds), where they are still there.
-        let bags = data.join("dynamics").join(object).join("pushes");
+        let bags = pushes_dir(data, object);
         if !dynamics::TipHead::exists(&out) && bags.join(".complete").exists() {
             eprintln!("stage: training {object}'s tip head into {}", out.display());
             dynamics::fit_tip(&[bags], &cfg, &out, stop)?;

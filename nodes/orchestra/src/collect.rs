@@ -258,8 +258,10 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
             }
             if Instant::now() > deadline || stop.load(Ordering::Relaxed) {
                 return Err(Error::Timeout(format!(
-                    "worker in domain {} was not ready within 180 s",
-                    w.domain
+                    "worker in domain {} was not ready within 180 s: /push/result has {} of the 2 readers it needs (the recorder's, action_sampler's), /surface/contour {} of 1 (the recorder's)",
+                    w.domain,
+                    remote_readers(&w.node, "rt/push/result"),
+                    remote_readers(&w.node, "rt/surface/contour"),
                 )));
             }
             std::thread::sleep(Duration::from_millis(50));

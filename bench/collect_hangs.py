@@ -62,11 +62,13 @@ def loop(k, args, out, tally, lock):
             p = subprocess.Popen([str(args.bin / 'nerfpush'), 'collect', '--object', 'cube', '--pushes', '40', '--workers', '2',
                                   '--trajectory-length', '10', '--model', str(args.model), '--out', str(bags),
                                   '--domain-base', str(base + 1)], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
-            hung = []
+            hung, checked = [], False
             while p.poll() is None:
                 time.sleep(1)
-                if hung or time.monotonic() - t0 < 8:
+                # Once, at 8 s: a ready line, once logged, stays in the log.
+                if checked or time.monotonic() - t0 < 8:
                     continue
+                checked = True
                 text = log_path.read_text(errors='replace')
                 for worker in (0, 1):
                     for binary, ready in READY.items():

@@ -54,6 +54,10 @@ pub enum BenchCommand {
         /// every step), for comparison.
         #[arg(long)]
         recycle_contacts: bool,
+        /// Run rapier's continuous collision detection (off in the world: it never changed a
+        /// replayed push), for comparison.
+        #[arg(long)]
+        ccd: bool,
         /// Every push with the finger tip at this world height (m) instead of the recorded one.
         #[arg(long)]
         push_z: Option<f64>,
@@ -155,6 +159,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
             substeps,
             pgs,
             recycle_contacts,
+            ccd,
             push_z,
             json,
         } => crate::sim::replay(
@@ -165,6 +170,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
                 solver_substeps: substeps,
                 pgs_iterations: pgs,
                 contact_recycling: recycle_contacts.then_some(true),
+                ccd: ccd.then_some(true),
                 push_z_m: push_z,
             },
             json,

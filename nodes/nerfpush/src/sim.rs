@@ -150,8 +150,8 @@ pub fn replay(
     } else {
         let s = &r.summary;
         println!(
-            "{object}: {} pushes replayed from rest in {:.1} s ({} substep(s), {} PGS iterations, contact recycling {}): tipped {} ({:.1} %), squeezed {}, no contact {}, refused {}; same outcome as recorded {}",
-            s.pushes, s.wall_s, s.solver_substeps, s.pgs_iterations, s.contact_recycling, s.tipped, 100.0 * s.tipped_rate,
+            "{object}: {} pushes replayed from rest in {:.1} s ({} substep(s), {} PGS iterations, contact recycling {}, CCD {}): tipped {} ({:.1} %), squeezed {}, no contact {}, refused {}; same outcome as recorded {}",
+            s.pushes, s.wall_s, s.solver_substeps, s.pgs_iterations, s.contact_recycling, s.ccd, s.tipped, 100.0 * s.tipped_rate,
             s.squeezed, s.no_contact, s.refused, s.same_outcome_as_recorded
         );
     }

@@ -26,6 +26,7 @@ pub struct PhysicsOverrides {
     pub solver_substeps: Option<usize>,
     pub pgs_iterations: Option<usize>,
     pub contact_recycling: Option<bool>,
+    pub ccd: Option<bool>,
     /// Every push with the finger tip at this height instead of the recorded one (m): how the
     /// push height alone changes the outcomes.
     pub push_z_m: Option<f64>,
@@ -75,6 +76,7 @@ pub struct ReplaySummary {
     pub solver_substeps: usize,
     pub pgs_iterations: usize,
     pub contact_recycling: bool,
+    pub ccd: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -139,6 +141,9 @@ pub fn replay(
     if let Some(on) = physics.contact_recycling {
         cfg.contact_recycling = on;
     }
+    if let Some(on) = physics.ccd {
+        cfg.ccd = on;
+    }
     let template = World::new(&cfg)?;
     let params = PushParams::default();
     let t_all = Instant::now();
@@ -199,6 +204,7 @@ pub fn replay(
         solver_substeps: cfg.solver_substeps,
         pgs_iterations: cfg.pgs_iterations,
         contact_recycling: cfg.contact_recycling,
+        ccd: cfg.ccd,
     };
     Ok(Replay {
         engine: "rapier3d".into(),

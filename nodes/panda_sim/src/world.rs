@@ -64,6 +64,15 @@ pub struct WorldConfig {
     /// to 1.0 % on link7 (PyBullet: 8.0, 21.3, 8.3 %), and the median final-pose difference to
     /// PyBullet from 6.4 to 3.2 mm on the clamp; a push's simulation takes about 1.5x as long.
     pub contact_recycling: bool,
+    /// rapier's continuous collision detection: every step, each dynamic body moving faster than
+    /// half its thinnest collider's extent a step is swept against the fixed colliders (here the
+    /// table), and rapier 0.36 integrates each swept convex part's mass properties again for it
+    /// (V-HACD parts are thin, so the objects are always "fast"). A body here moves at most
+    /// 0.5 m/s, 2 mm a step, against a 5 cm slab, so the sweep can find nothing the contacts do
+    /// not: off, the first 300 recorded pushes of the clamp, link6 and link7 replayed to
+    /// bit-identical poses and outcomes (`nerfpush bench replay --ccd` against without), in
+    /// 1.53x, 1.17x and 1.29x less time (clamp 42.9 -> 28.1 s).
+    pub ccd: bool,
     /// Joint motor stiffness (N m / rad) and damping (N m s / rad).
     pub motor_stiffness: f32,
     pub motor_damping: f32,
@@ -87,6 +96,7 @@ impl WorldConfig {
             solver_substeps: 1,
             pgs_iterations: 4,
             contact_recycling: false,
+            ccd: false,
             motor_stiffness: DEFAULT_STIFFNESS,
             motor_damping: DEFAULT_DAMPING,
         })
@@ -200,6 +210,10 @@ impl World {
         physics.integration_parameters.num_solver_iterations = cfg.solver_substeps;
         physics.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations;
         physics.integration_parameters.contact_recycling = cfg.contact_recycling;
+        if !cfg.ccd {
+            // rapier: no CCD substeps means no continuous collision detection.
+            physics.integration_parameters.max_ccd_substeps = 0;
+        }
         // Predictive contacts reach this far (rapier's default is 2 cm): a body here moves at
         // most 0.5 m/s, 2 mm a step. At 2 cm the solver gave impulses across gaps of 6 mm: the
         // palm, 5.7 mm above the cube, pushed it before the fingers reached its face.
@@ -733,6 +747,16 @@ impl World {
         let b = self.physics.bodies.get(self.object).unwrap();
         let z = *b.rotation() * Vector::Z;
         (z.z as f64).clamp(-1.0, 1.0).acos()
+    }
+
+    /// Whether rapier found the object moving fast enough this step for a continuous sweep (it
+    /// sweeps only where [`WorldConfig::ccd`] is on).
+    pub fn object_ccd_active(&self) -> bool {
+        self.physics
+            .bodies
+            .get(self.object)
+            .unwrap()
+            .is_ccd_active()
     }
 
     pub fn object_com_height(&self) -> f64 {

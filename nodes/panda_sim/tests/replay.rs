@@ -71,6 +71,7 @@ fn replays_each_carried_out_push_from_rest() {
         !r.summary.contact_recycling,
         "contacts are found again every step"
     );
+    assert!(!r.summary.ccd, "the world runs without CCD");
     let (ok, miss) = (&r.pushes[0], &r.pushes[1]);
     assert_eq!((ok.push_id, miss.push_id), (1, 3));
     assert_eq!(ok.outcome, "ok");

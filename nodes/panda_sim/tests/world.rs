@@ -275,6 +275,48 @@ fn every_object_rests_as_its_mesh_does_and_moves_along_a_push() {
     }
 }
 
+/// The world runs without rapier's continuous collision detection: its sweeps, which the thin
+/// convex parts of the clamp and link7 set off while they move, change no push.
+#[test]
+fn continuous_collision_detection_changes_no_push() {
+    for (name, contact, direction) in [("clamp", [0.45, 0.0], 0.0), ("link7", [0.45, 0.0], 0.0)] {
+        let mut cfg = WorldConfig::from_assets(&data(), name).unwrap();
+        assert!(!cfg.ccd, "CCD is off by default");
+        let mut plain = World::new(&cfg).unwrap();
+        cfg.ccd = true;
+        let mut swept = World::new(&cfg).unwrap();
+        for w in [&mut plain, &mut swept] {
+            assert!(push::settle(w, push::MAX_SETTLE_S, &mut |_| {}));
+        }
+        let mut sweeps = 0;
+        for (length, z) in [(0.05, swept.object_push_z()), (0.03, 0.012)] {
+            let spec = PushSpec {
+                contact,
+                direction,
+                length,
+                push_z: z,
+                descent_offset: 0.0,
+            };
+            let a = push::execute(&mut plain, &spec, &PushParams::default(), &mut |_| {});
+            let b = push::execute(&mut swept, &spec, &PushParams::default(), &mut |w| {
+                sweeps += w.object_ccd_active() as usize;
+            });
+            assert_eq!(a.outcome, b.outcome, "{name}");
+            assert_eq!(
+                (a.after.x, a.after.y, a.after.theta),
+                (b.after.x, b.after.y, b.after.theta),
+                "{name}"
+            );
+            assert_eq!(plain.object_pose(), swept.object_pose(), "{name}");
+        }
+        assert!(
+            sweeps > 0,
+            "{name}: the object never moved fast enough for a sweep"
+        );
+        eprintln!("{name}: CCD active in {sweeps} steps, the same pushes");
+    }
+}
+
 /// A contact point deep inside the cube's outline puts the pre-contact point on its top face:
 /// the finger comes down on the cube, and the push says so.
 #[test]

@@ -313,13 +313,10 @@ def test_ros2_topic_pub_goal_pose_runs_an_episode_seen_on_mppi_status(graph):
     try:
         time.sleep(3)  # the echo subscribed
         # yaw -0.2: quaternion (0, 0, sin(-0.1), cos(-0.1)), as RViz's 2D Goal Pose sends it.
-        # Three times, a second apart: a brand-new publisher's one message does not always reach
-        # mppi (RustDDS): by hand, `--once --keep-alive 3` reached it in 5 of 6 and 5 of 8 tries,
-        # `--once -w 2` (mppi and the recorder matched first) in 6 of 8; where it was lost, mppi
-        # had matched the writer within 2 ms of its first HEARTBEAT and no DATA followed. The
-        # cause is not found (README, Known gaps). Each goal restarts mppi's episode; the last
-        # one runs.
-        ros2(d, 'topic', 'pub', '--times', 3, '--rate', 1, '/goal_pose', 'geometry_msgs/msg/PoseStamped',
+        # One message from a brand-new publisher, once mppi and the recorder are matched (`-w 2`;
+        # the default `-w 1` may be met by the recorder alone, and a volatile writer owes a
+        # reader matched later nothing).
+        ros2(d, 'topic', 'pub', '--once', '-w', 2, '/goal_pose', 'geometry_msgs/msg/PoseStamped',
              '{header: {frame_id: world}, pose: {position: {x: 0.55, y: -0.03}, orientation: {z: -0.09983341664682815, w: 0.9950041652780258}}}')
         goal = yaml.safe_load(ros2_until(d, ['topic', 'echo', '--once', '/mppi/status', '--field', 'goal'],
                                          lambda o: '0.55' in o, timeout=60).split('---')[0])
@@ -335,6 +332,29 @@ def test_ros2_topic_pub_goal_pose_runs_an_episode_seen_on_mppi_status(graph):
     finally:
         statuses.send_signal(signal.SIGINT)
         statuses.wait(timeout=30)
+
+
+def test_ros2_topic_pub_once_reaches_our_subscriber_every_time(procs):
+    # `ros2 topic pub --once` (Fast DDS) waits for one matched subscriber, writes once and exits.
+    # Its writer's HEARTBEAT and DATA can reach our reader before our discovery has processed the
+    # writer's announcement, sent in the same burst; RustDDS dropped them and matched the writer a
+    # millisecond later with nothing left to ask for, and the message was lost (9 % of 56 tries by
+    # hand). The reader now keeps what an unmatched writer sent it by name and takes it on
+    # matching (vendor/rustdds/NERFPUSH_PATCH.md, change 11).
+    tries = 12
+    echo = procs.start('topic', 'echo', '/goal_pose', 'geometry_msgs/msg/PoseStamped', '--count', str(tries), '--timeout', '300')
+    time.sleep(2)
+    for i in range(tries):
+        ros2(procs.domain, 'topic', 'pub', '--once', '/goal_pose', 'geometry_msgs/msg/PoseStamped',
+             '{header: {frame_id: world}, pose: {position: {x: 0.6, y: %d.0}}}' % i)
+        time.sleep(0.2)
+    try:
+        out, _ = echo.communicate(timeout=30)  # it exits at its last message
+    except subprocess.TimeoutExpired:
+        echo.kill()
+        out, _ = echo.communicate()
+    ys = [json.loads(line)['pose']['position']['y'] for line in out.splitlines() if line.strip()]
+    assert ys == [float(i) for i in range(tries)], ys
 
 
 def test_ros2_launch_a_goal_by_send_goal_and_ctrl_c_print_no_warn_or_error(tmp_path):

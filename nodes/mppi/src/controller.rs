@@ -531,10 +531,24 @@ impl Mppi {
         let mut x = *x0;
         let mut c = 0.0;
         let h = self.nominal.len();
+        // A state-free model's motions in one batch, composed along as the rollouts compose
+        // theirs (through /dynamics/predict one round trip instead of one per push).
+        let motions = if model.state_free() {
+            let mut m = vec![Pose2::IDENTITY; h];
+            model.step(&vec![Pose2::IDENTITY; h], &self.nominal, &mut m)?;
+            Some(m)
+        } else {
+            None
+        };
         for (t, a) in self.nominal.clone().iter().enumerate() {
-            let mut next = [Pose2::IDENTITY];
-            model.step(&[x], &[*a], &mut next)?;
-            x = next[0];
+            x = match &motions {
+                Some(m) => x.compose(&m[t]),
+                None => {
+                    let mut next = [Pose2::IDENTITY];
+                    model.step(&[x], &[*a], &mut next)?;
+                    next[0]
+                }
+            };
             c += if t + 1 == h {
                 self.cfg.terminal_weight
             } else {
@@ -757,5 +771,35 @@ mod tests {
                 && (pc.best_cost - pd.best_cost).abs() < 1e-9,
             "{pc:?} {pd:?}"
         );
+        // The plan's own cost and end: in one batch for the state-free model, as stepped.
+        assert!(
+            (pc.cost - pd.cost).abs() < 1e-9
+                && pc.predicted_end.distance(&pd.predicted_end) < 1e-12
+                && pc.predicted_end.angle_distance(&pd.predicted_end) < 1e-12,
+            "{pc:?} {pd:?}"
+        );
+        /// The law, counting the batches asked of it.
+        struct Counted(usize);
+        impl Model for Counted {
+            fn step(
+                &mut self,
+                s: &[Pose2],
+                a: &[PushAction],
+                n: &mut [Pose2],
+            ) -> Result<(), ModelError> {
+                self.0 += 1;
+                Law.step(s, a, n)
+            }
+            fn state_free(&self) -> bool {
+                true
+            }
+        }
+        let mut counted = Counted(0);
+        Mppi::new(MppiConfig::default())
+            .command(&mut counted, &x, &goal)
+            .unwrap();
+        // Each update's rollouts in one batch, then the plan in one more (a round trip each
+        // through /dynamics/predict).
+        assert_eq!(counted.0, MppiConfig::default().iterations + 1);
     }
 }

@@ -241,3 +241,101 @@ fn a_typed_service_serves_a_typed_client() {
     stop.store(true, Ordering::Relaxed);
     server.join().unwrap();
 }
+
+/// A request can reach a server before the server has discovered the client's response
+/// reader (on a loaded machine, or when the request is taken the moment its writer matches):
+/// the server must wait for that reader, or its volatile response goes to no one. Here the
+/// client's participant sends its request and only creates its response reader 200 ms later.
+#[test]
+fn a_response_waits_for_the_clients_response_reader() {
+    use rustdds::{
+        CDRDeserializerAdapter, CDRSerializerAdapter, DomainParticipantBuilder, QosPolicies,
+        TopicKind,
+    };
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop_in = Arc::clone(&stop);
+    let server = std::thread::spawn(move || {
+        let mut n = node(domain, "test_late_reader_server");
+        let server = n
+            .server::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)
+            .unwrap();
+        while !stop_in.load(Ordering::Relaxed) {
+            if let Ok(Some((id, req))) = server.receive_request() {
+                let resp = GetSurfaceResponse {
+                    success: true,
+                    message: format!("z {}", req.z),
+                    ..Default::default()
+                };
+                server.send_response(id, resp).unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    });
+
+    // The client, by hand: a request writer now, its response reader later.
+    let dp = DomainParticipantBuilder::new(domain)
+        .with_only_networks([std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)])
+        .build()
+        .unwrap();
+    let qos: QosPolicies = graph::qos::default_qos().into();
+    let topic = |name: &str, ty: &str| {
+        dp.create_topic(
+            name.to_string(),
+            format!("nerfpush_msgs::srv::dds_::GetSurface_{ty}_"),
+            &qos,
+            TopicKind::NoKey,
+        )
+        .unwrap()
+    };
+    let requests = dp
+        .create_publisher(&qos)
+        .unwrap()
+        .create_datawriter_no_key::<GetSurfaceRequest, CDRSerializerAdapter<GetSurfaceRequest>>(
+            &topic("rq/surface/get_surfaceRequest", "Request"),
+            None,
+        )
+        .unwrap();
+    assert!(
+        requests
+            .matched_readers()
+            .wait_for(|_| true, Duration::from_secs(20)),
+        "the server's request reader did not match in 20 s"
+    );
+    requests
+        .write(
+            GetSurfaceRequest {
+                z: 0.25,
+                tau: 1.0,
+                resolution: 64,
+                points: 8,
+            },
+            None,
+        )
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let mut responses = dp
+        .create_subscriber(&qos)
+        .unwrap()
+        .create_datareader_no_key::<GetSurfaceResponse, CDRDeserializerAdapter<GetSurfaceResponse>>(
+            &topic("rr/surface/get_surfaceReply", "Response"),
+            None,
+        )
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    let answer = loop {
+        if let Ok(Some(s)) = responses.take_next_sample() {
+            break Some(s.into_value());
+        }
+        if std::time::Instant::now() > deadline {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
+    let answer = answer.expect("the response never reached the late response reader");
+    assert!(answer.success);
+    assert_eq!(answer.message, "z 0.25");
+}

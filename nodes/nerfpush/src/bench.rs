@@ -245,9 +245,10 @@ pub fn run(command: BenchCommand) -> Result<()> {
                 println!("{}", serde_json::to_string(&b)?);
             } else {
                 println!(
-                    "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}, {} kernel: in process {:.3} ms (p10 {:.3}, p90 {:.3}); through /dynamics/predict {:.3} ms (p10 {:.3}, p90 {:.3})",
+                    "one MPPI update, K = {samples}, H = {horizon}, {} model {:?}, {} kernel: in process {:.3} ms (p10 {:.3}, p90 {:.3}); through /dynamics/predict {:.3} ms (p10 {:.3}, p90 {:.3}); the two alternating, through /dynamics/predict over in process {:.2}x (p10 {:.2}, p90 {:.2}), {runs} pairs",
                     b.kind, b.hidden, b.kernel, b.step_ms, b.step_ms_p10, b.step_ms_p90,
-                    b.graph_step_ms, b.graph_step_ms_p10, b.graph_step_ms_p90
+                    b.graph_step_ms, b.graph_step_ms_p10, b.graph_step_ms_p90,
+                    b.graph_ratio, b.graph_ratio_p10, b.graph_ratio_p90
                 );
             }
             Ok(())

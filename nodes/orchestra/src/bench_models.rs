@@ -193,6 +193,12 @@ pub struct MppiBench {
     pub graph_step_ms: f64,
     pub graph_step_ms_p10: f64,
     pub graph_step_ms_p90: f64,
+    /// Each run's update through `/dynamics/predict` over the in-process update run just
+    /// before it (the two alternate, so a drift of the machine's speed hits both): median,
+    /// p10, p90.
+    pub graph_ratio: f64,
+    pub graph_ratio_p10: f64,
+    pub graph_ratio_p90: f64,
 }
 
 /// `kernel` as for [`dynamics`] (the in-process rollouts').
@@ -223,18 +229,11 @@ pub fn mppi(
         ..MppiConfig::default()
     };
     let (x0, goal) = (Pose2::new(0.5, 0.0, 0.0), Pose2::new(0.62, 0.08, 0.6));
-    let time = |m: &mut Mppi, model: &mut dyn mppi::Model, runs: usize| -> Result<Vec<f64>> {
+    let once = |m: &mut Mppi, model: &mut dyn mppi::Model| -> Result<f64> {
+        let t = Instant::now();
         m.command(model, &x0, &goal)?;
-        (0..runs.max(1))
-            .map(|_| {
-                let t = Instant::now();
-                m.command(model, &x0, &goal)?;
-                Ok(t.elapsed().as_secs_f64() * 1e3)
-            })
-            .collect()
+        Ok(t.elapsed().as_secs_f64() * 1e3)
     };
-    let mut m = Mppi::new(cfg.clone());
-    let local = time(&mut m, &mut p, runs)?;
     let (procs, node, client) = serve(model)?;
     let mut remote_model = RemoteModel {
         node: &node,
@@ -243,11 +242,22 @@ pub fn mppi(
         timeout: Duration::from_secs(30),
         tips: Vec::new(),
     };
-    let mut m = Mppi::new(cfg);
-    let remote = time(&mut m, &mut remote_model, (runs / 5).max(5))?;
+    let (mut m_local, mut m_remote) = (Mppi::new(cfg.clone()), Mppi::new(cfg));
+    // One of each first (allocations, the first round trip), then the two paths in turn.
+    once(&mut m_local, &mut p)?;
+    once(&mut m_remote, &mut remote_model)?;
+    let (mut local, mut remote, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..runs.max(1) {
+        let l = once(&mut m_local, &mut p)?;
+        let r = once(&mut m_remote, &mut remote_model)?;
+        local.push(l);
+        remote.push(r);
+        ratio.push(r / l);
+    }
     drop(procs);
     let (l50, l10, l90) = percentiles(local);
     let (r50, r10, r90) = percentiles(remote);
+    let (q50, q10, q90) = percentiles(ratio);
     Ok(MppiBench {
         model: model.to_path_buf(),
         kind: side.architecture.kind.to_string(),
@@ -261,5 +271,8 @@ pub fn mppi(
         graph_step_ms: r50,
         graph_step_ms_p10: r10,
         graph_step_ms_p90: r90,
+        graph_ratio: q50,
+        graph_ratio_p10: q10,
+        graph_ratio_p90: q90,
     })
 }

@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Predict where pushes take the object: the dynamics node's /dynamics/predict service.
 
-    python examples/rclpy/predict.py X Y THETA PHI PUSH_THETA LENGTH_FRACTION [--batch N] [--model absolute|residual] [--json]
+    python examples/rclpy/predict.py X Y THETA PHI PUSH_THETA LENGTH_FRACTION [--batch N] [--model absolute|residual] [--no-tips] [--json]
 
-Sends N copies of one (state, action) pair, prints the predicted next state and the round trip.
+Sends N copies of one (state, action) pair, prints the predicted next state, the probability that
+the push tips the object (where the model has a tip head) and the round trip.
 Exits 1 when the node refuses the request (its message says why), 2 when no server answers.
 """
 import argparse
@@ -24,6 +25,7 @@ def main(argv=None):
         ap.add_argument(name, type=float)
     ap.add_argument('--batch', type=int, default=1, help='copies of the pair in one request')
     ap.add_argument('--model', default='', help="absolute or residual (empty: the node's default)")
+    ap.add_argument('--no-tips', action='store_true', help="don't ask for the tip head's probabilities")
     ap.add_argument('--service', default='/dynamics/predict')
     ap.add_argument('--timeout', type=float, default=30.0)
     ap.add_argument('--json', action='store_true')
@@ -36,7 +38,7 @@ def main(argv=None):
         if not client.wait_for_service(timeout_sec=args.timeout):
             print(f'no service {args.service}', file=sys.stderr)
             return 2
-        req = PredictBatch.Request(model=args.model)
+        req = PredictBatch.Request(model=args.model, with_tip_probabilities=not args.no_tips)
         req.states = [Pose2D(x=args.x, y=args.y, theta=args.theta)] * args.batch
         req.actions = [PushAction(phi=args.phi, theta=args.push_theta, length_fraction=args.length_fraction)] * args.batch
         t0 = time.perf_counter()

@@ -477,6 +477,7 @@ ros_message! {
         model: String,
         states: Vec<Pose2D>,
         actions: Vec<PushAction>,
+        with_tip_probabilities: bool,
     }
 }
 

@@ -100,6 +100,7 @@ class PredictBatchRequestCyclone(IdlStruct, typename='nerfpush_msgs::srv::dds_::
     model: str = ''
     states: t.sequence['Pose2D'] = field(default_factory=list)
     actions: t.sequence[PushAction] = field(default_factory=list)
+    with_tip_probabilities: bool = False
 
 
 @dataclass

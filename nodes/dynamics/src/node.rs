@@ -85,12 +85,15 @@ struct Accepted {
     model: usize,
     states: Vec<Pose2>,
     actions: Vec<PushAction>,
+    /// The request asked for tip probabilities.
+    tips: bool,
 }
 
 impl Models {
     /// Answers one request: every (state, action) predicted by the model it names (or the
-    /// default); lengths that differ, NaN, actions out of range and unknown models get
-    /// `success = false` and the reason.
+    /// default), every action from the origin where it has no states, and the tip head's
+    /// probabilities where it asks for them and the model has one; lengths that differ, NaN,
+    /// actions out of range and unknown models get `success = false` and the reason.
     pub fn answer(&mut self, req: &PredictBatchRequest) -> PredictBatchResponse {
         self.answer_many(&[req])
             .pop()
@@ -126,7 +129,7 @@ impl Models {
                 if let Ok(a) = c {
                     if a.model == m {
                         next[i] = all.by_ref().take(a.states.len()).collect();
-                        if let Some(head) = tip {
+                        if let Some(head) = tip.as_ref().filter(|_| a.tips) {
                             tips[i] = head.probabilities(&a.actions);
                         }
                     }
@@ -158,17 +161,18 @@ impl Models {
         if let Err(e) = req.validate() {
             return Err(format!("invalid request: {e}"));
         }
-        if req.states.len() != req.actions.len() {
+        // No states: every action from the origin.
+        if !req.states.is_empty() && req.states.len() != req.actions.len() {
             return Err(format!(
                 "{} states but {} actions",
                 req.states.len(),
                 req.actions.len()
             ));
         }
-        if req.states.len() > MAX_BATCH {
+        if req.actions.len() > MAX_BATCH {
             return Err(format!(
                 "{} pairs, more than {MAX_BATCH} in one request",
-                req.states.len()
+                req.actions.len()
             ));
         }
         let kind = match req.model.as_str() {
@@ -194,10 +198,15 @@ impl Models {
         {
             return Err(format!("action {i}: {e}"));
         }
+        let states = match req.states.is_empty() {
+            true => vec![Pose2::IDENTITY; actions.len()],
+            false => req.states.iter().map(Pose2::from).collect(),
+        };
         Ok(Accepted {
             model,
-            states: req.states.iter().map(Pose2::from).collect(),
+            states,
             actions,
+            tips: req.with_tip_probabilities,
         })
     }
 }

@@ -182,6 +182,7 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
             .iter()
             .map(|a| (*a).into())
             .collect(),
+        with_tip_probabilities: true,
     };
     let mut bad = req("", 0, 3);
     bad.states[1].x = f64::NAN;
@@ -208,6 +209,20 @@ fn the_residual_model_learns_it_too_and_a_model_round_trips_through_its_files() 
         .tip_probabilities
         .iter()
         .all(|p| (0.0..=1.0).contains(p)));
+    // Not asked for, none; without states, the actions from the origin.
+    let mut quiet = req("absolute", 37, 100);
+    quiet.with_tip_probabilities = false;
+    let quiet = models.answer(&quiet);
+    assert!(quiet.tip_probabilities.is_empty());
+    assert_eq!(quiet.next_states, together[1].next_states);
+    let mut no_states = req("absolute", 37, 100);
+    no_states.states.clear();
+    let mut origin = req("absolute", 37, 100);
+    origin.states.fill(Pose2::IDENTITY.into());
+    assert_eq!(
+        models.answer(&no_states).next_states,
+        models.answer(&origin).next_states
+    );
 
     // A model of another shape, another format, or a torn file: errors that name the file.
     let (w, mut s) = Weights::load(dir.path()).unwrap();

@@ -16,7 +16,10 @@ pub struct RemoteModel<'a> {
     /// "absolute" or "residual" (what the request asks the node for).
     pub model: String,
     pub timeout: Duration,
-    /// The last step's tip probabilities, where the node's model has a tip head.
+    /// Whether to ask for the tip head's probabilities (mppi's `tip_penalty` is on).
+    pub with_tips: bool,
+    /// The last step's tip probabilities, where they were asked for and the node's model has a
+    /// tip head.
     pub tips: Vec<f32>,
 }
 
@@ -36,13 +39,20 @@ impl Model for RemoteModel<'_> {
         actions: &[PushAction],
         next: &mut [Pose2],
     ) -> Result<(), ModelError> {
+        // Every action from the origin (the absolute model's batch): the request needs no
+        // states, and the node takes none to mean that.
+        let from_origin = states.iter().all(|s| *s == Pose2::IDENTITY);
         let reqs: Vec<PredictBatchRequest> = states
             .chunks(CHUNK)
             .zip(actions.chunks(CHUNK))
             .map(|(s, a)| PredictBatchRequest {
                 model: self.model.clone(),
-                states: s.iter().map(|s| (*s).into()).collect(),
+                states: match from_origin {
+                    true => Vec::new(),
+                    false => s.iter().map(|s| (*s).into()).collect(),
+                },
                 actions: a.iter().map(|a| (*a).into()).collect(),
+                with_tip_probabilities: self.with_tips,
             })
             .collect();
         let resps = self

@@ -99,6 +99,7 @@ pub fn run(args: Args) -> Result<()> {
                 client: c,
                 model: args.remote.clone().unwrap_or_default(),
                 timeout: Duration::from_secs(10),
+                with_tips: cfg.tip_penalty > 0.0,
                 tips: Vec::new(),
             }),
             (None, None) => unreachable!(),

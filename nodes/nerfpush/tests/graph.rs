@@ -262,6 +262,7 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
         model: String::new(),
         states: vec![state.clone(); 1000],
         actions: vec![push.clone(); 1000],
+        ..Default::default()
     };
     let resp = client.call(&n, req, Duration::from_secs(60)).unwrap();
     assert!(resp.success, "{}", resp.message);
@@ -277,6 +278,7 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
                 model: "residual".into(),
                 states: vec![state.clone()],
                 actions: vec![push.clone()],
+                ..Default::default()
             },
             Duration::from_secs(30),
         )
@@ -293,6 +295,7 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
                 model: String::new(),
                 states: vec![Pose2D::new(f64::NAN, 0.0, 0.0)],
                 actions: vec![push.clone()],
+                ..Default::default()
             },
             Duration::from_secs(30),
         )
@@ -308,7 +311,8 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
             PredictBatchRequest {
                 model: String::new(),
                 states: vec![state.clone(); 2],
-                actions: vec![push],
+                actions: vec![push.clone()],
+                ..Default::default()
             },
             Duration::from_secs(30),
         )
@@ -318,4 +322,25 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
         "{}",
         uneven.message
     );
+    // No states: the actions from the origin, as if each had the identity pose.
+    let from_origin = |states: Vec<Pose2D>| {
+        client
+            .call(
+                &n,
+                PredictBatchRequest {
+                    states,
+                    actions: vec![push.clone(); 3],
+                    ..Default::default()
+                },
+                Duration::from_secs(30),
+            )
+            .unwrap()
+    };
+    let (none, identity) = (
+        from_origin(Vec::new()),
+        from_origin(vec![Pose2D::new(0.0, 0.0, 0.0); 3]),
+    );
+    assert!(none.success, "{}", none.message);
+    assert_eq!(none.next_states.len(), 3);
+    assert_eq!(none.next_states, identity.next_states);
 }

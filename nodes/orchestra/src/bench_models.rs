@@ -70,6 +70,7 @@ fn serve(
                 model: String::new(),
                 states: s.iter().map(|x| (*x).into()).collect(),
                 actions: a.iter().map(|x| (*x).into()).collect(),
+                ..Default::default()
             },
             Duration::from_secs(30),
         )?;
@@ -139,6 +140,7 @@ pub fn dynamics(model: &Path, runs: usize, kernel: Option<Kernel>) -> Result<Dyn
         model: String::new(),
         states: states[..1000].iter().map(|x| Pose2D::from(*x)).collect(),
         actions: actions[..1000].iter().map(|x| (*x).into()).collect(),
+        ..Default::default()
     };
     let mut remote = Vec::new();
     for _ in 0..runs.max(1) {
@@ -240,6 +242,7 @@ pub fn mppi(
         client: &client,
         model: side.architecture.kind.to_string(),
         timeout: Duration::from_secs(30),
+        with_tips: cfg.tip_penalty > 0.0,
         tips: Vec::new(),
     };
     let (mut m_local, mut m_remote) = (Mppi::new(cfg.clone()), Mppi::new(cfg));

@@ -58,6 +58,18 @@ pub enum BenchCommand {
         /// replayed push), for comparison.
         #[arg(long)]
         ccd: bool,
+        /// The arm's joint servo stiffness (N m / rad); the world's default if unset.
+        #[arg(long)]
+        motor_stiffness: Option<f32>,
+        /// The arm's joint servo damping (N m s / rad); the world's default if unset.
+        #[arg(long)]
+        motor_damping: Option<f32>,
+        /// The physics step (s); the world's default (1/240) if unset.
+        #[arg(long)]
+        dt: Option<f64>,
+        /// rapier's predictive contact distance (m); the world's default (5 mm) if unset.
+        #[arg(long)]
+        prediction_distance: Option<f64>,
         /// Every push with the finger tip at this world height (m) instead of the recorded one.
         #[arg(long)]
         push_z: Option<f64>,
@@ -160,6 +172,10 @@ pub fn run(command: BenchCommand) -> Result<()> {
             pgs,
             recycle_contacts,
             ccd,
+            motor_stiffness,
+            motor_damping,
+            dt,
+            prediction_distance,
             push_z,
             json,
         } => crate::sim::replay(
@@ -171,6 +187,10 @@ pub fn run(command: BenchCommand) -> Result<()> {
                 pgs_iterations: pgs,
                 contact_recycling: recycle_contacts.then_some(true),
                 ccd: ccd.then_some(true),
+                motor_stiffness,
+                motor_damping,
+                dt_s: dt,
+                prediction_distance_m: prediction_distance,
                 push_z_m: push_z,
             },
             json,

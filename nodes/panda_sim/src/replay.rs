@@ -27,6 +27,12 @@ pub struct PhysicsOverrides {
     pub pgs_iterations: Option<usize>,
     pub contact_recycling: Option<bool>,
     pub ccd: Option<bool>,
+    /// The arm's joint servo gains (N m / rad, N m s / rad).
+    pub motor_stiffness: Option<f32>,
+    pub motor_damping: Option<f32>,
+    /// The physics step (s) and rapier's predictive contact distance (m).
+    pub dt_s: Option<f64>,
+    pub prediction_distance_m: Option<f64>,
     /// Every push with the finger tip at this height instead of the recorded one (m): how the
     /// push height alone changes the outcomes.
     pub push_z_m: Option<f64>,
@@ -77,6 +83,10 @@ pub struct ReplaySummary {
     pub pgs_iterations: usize,
     pub contact_recycling: bool,
     pub ccd: bool,
+    pub motor_stiffness: f32,
+    pub motor_damping: f32,
+    pub dt_s: f64,
+    pub prediction_distance_m: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -144,6 +154,18 @@ pub fn replay(
     if let Some(on) = physics.ccd {
         cfg.ccd = on;
     }
+    if let Some(k) = physics.motor_stiffness {
+        cfg.motor_stiffness = k;
+    }
+    if let Some(d) = physics.motor_damping {
+        cfg.motor_damping = d;
+    }
+    if let Some(dt) = physics.dt_s {
+        cfg.dt = dt;
+    }
+    if let Some(d) = physics.prediction_distance_m {
+        cfg.prediction_distance_m = d;
+    }
     let template = World::new(&cfg)?;
     let params = PushParams::default();
     let t_all = Instant::now();
@@ -205,6 +227,10 @@ pub fn replay(
         pgs_iterations: cfg.pgs_iterations,
         contact_recycling: cfg.contact_recycling,
         ccd: cfg.ccd,
+        motor_stiffness: cfg.motor_stiffness,
+        motor_damping: cfg.motor_damping,
+        dt_s: cfg.dt,
+        prediction_distance_m: cfg.prediction_distance_m,
     };
     Ok(Replay {
         engine: "rapier3d".into(),

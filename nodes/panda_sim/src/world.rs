@@ -76,6 +76,8 @@ pub struct WorldConfig {
     /// Joint motor stiffness (N m / rad) and damping (N m s / rad).
     pub motor_stiffness: f32,
     pub motor_damping: f32,
+    /// How far rapier makes predictive contacts ([`PREDICTION_DISTANCE_M`] by default).
+    pub prediction_distance_m: f64,
 }
 
 impl WorldConfig {
@@ -99,6 +101,7 @@ impl WorldConfig {
             ccd: false,
             motor_stiffness: DEFAULT_STIFFNESS,
             motor_damping: DEFAULT_DAMPING,
+            prediction_distance_m: PREDICTION_DISTANCE_M,
         })
     }
 }
@@ -219,7 +222,7 @@ impl World {
         // palm, 5.7 mm above the cube, pushed it before the fingers reached its face.
         physics
             .integration_parameters
-            .normalized_prediction_distance = PREDICTION_DISTANCE_M as f32;
+            .normalized_prediction_distance = cfg.prediction_distance_m as f32;
         // Coulomb friction at every contact point. rapier's default ("Simplified") solves one
         // friction constraint per manifold plus a "twist" constraint that removes the rotation
         // in the contact plane: a flat face on the table (the cube's) could then not turn at

@@ -162,18 +162,15 @@ fn goals_are_accepted_rejected_canceled_and_their_results_fetched() {
     server.join().unwrap();
 }
 
-#[test]
-fn a_typed_service_serves_a_typed_client() {
-    let lease = graph::DomainLease::for_test();
-    let domain = lease.id();
-    let stop = Arc::new(AtomicBool::new(false));
-    let stop_in = Arc::clone(&stop);
-    let server = std::thread::spawn(move || {
+/// A `GET_SURFACE` server until `stop`: answers "z {z}" and `points` contour points
+/// (i, -i, z).
+fn serve_surface(domain: u16, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
         let mut n = node(domain, "test_service_server");
         let server = n
             .server::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)
             .unwrap();
-        while !stop_in.load(Ordering::Relaxed) {
+        while !stop.load(Ordering::Relaxed) {
             if let Ok(Some((id, req))) = server.receive_request() {
                 let mut resp = GetSurfaceResponse {
                     success: true,
@@ -191,7 +188,15 @@ fn a_typed_service_serves_a_typed_client() {
             }
             std::thread::sleep(Duration::from_millis(1));
         }
-    });
+    })
+}
+
+#[test]
+fn a_typed_service_serves_a_typed_client() {
+    let lease = graph::DomainLease::for_test();
+    let domain = lease.id();
+    let stop = Arc::new(AtomicBool::new(false));
+    let server = serve_surface(domain, Arc::clone(&stop));
     let mut n = node(domain, "test_service_client");
     let client = n
         .client::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)
@@ -255,24 +260,7 @@ fn a_response_waits_for_the_clients_response_reader() {
     let lease = graph::DomainLease::for_test();
     let domain = lease.id();
     let stop = Arc::new(AtomicBool::new(false));
-    let stop_in = Arc::clone(&stop);
-    let server = std::thread::spawn(move || {
-        let mut n = node(domain, "test_late_reader_server");
-        let server = n
-            .server::<GetSurfaceRequest, GetSurfaceResponse>(GET_SURFACE)
-            .unwrap();
-        while !stop_in.load(Ordering::Relaxed) {
-            if let Ok(Some((id, req))) = server.receive_request() {
-                let resp = GetSurfaceResponse {
-                    success: true,
-                    message: format!("z {}", req.z),
-                    ..Default::default()
-                };
-                server.send_response(id, resp).unwrap();
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-    });
+    let server = serve_surface(domain, Arc::clone(&stop));
 
     // The client, by hand: a request writer now, its response reader later.
     let dp = DomainParticipantBuilder::new(domain)
@@ -338,4 +326,5 @@ fn a_response_waits_for_the_clients_response_reader() {
     let answer = answer.expect("the response never reached the late response reader");
     assert!(answer.success);
     assert_eq!(answer.message, "z 0.25");
+    assert_eq!(answer.contour.polygon.points.len(), 8);
 }

@@ -70,6 +70,10 @@ pub enum BenchCommand {
         /// rapier's predictive contact distance (m); the world's default (5 mm) if unset.
         #[arg(long)]
         prediction_distance: Option<f64>,
+        /// Every collider's friction coefficient (the object's on the table and the hand's on
+        /// the object); the world's 0.4 if unset.
+        #[arg(long)]
+        friction: Option<f32>,
         /// Every push with the finger tip at this world height (m) instead of the recorded one.
         #[arg(long)]
         push_z: Option<f64>,
@@ -176,6 +180,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
             motor_damping,
             dt,
             prediction_distance,
+            friction,
             push_z,
             json,
         } => crate::sim::replay(
@@ -191,6 +196,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
                 motor_damping,
                 dt_s: dt,
                 prediction_distance_m: prediction_distance,
+                friction,
                 push_z_m: push_z,
             },
             json,

@@ -33,6 +33,8 @@ pub struct PhysicsOverrides {
     /// The physics step (s) and rapier's predictive contact distance (m).
     pub dt_s: Option<f64>,
     pub prediction_distance_m: Option<f64>,
+    /// Every collider's friction coefficient.
+    pub friction: Option<f32>,
     /// Every push with the finger tip at this height instead of the recorded one (m): how the
     /// push height alone changes the outcomes.
     pub push_z_m: Option<f64>,
@@ -87,6 +89,7 @@ pub struct ReplaySummary {
     pub motor_damping: f32,
     pub dt_s: f64,
     pub prediction_distance_m: f64,
+    pub friction: f32,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -166,6 +169,9 @@ pub fn replay(
     if let Some(d) = physics.prediction_distance_m {
         cfg.prediction_distance_m = d;
     }
+    if let Some(mu) = physics.friction {
+        cfg.friction = mu;
+    }
     let template = World::new(&cfg)?;
     let params = PushParams::default();
     let t_all = Instant::now();
@@ -231,6 +237,7 @@ pub fn replay(
         motor_damping: cfg.motor_damping,
         dt_s: cfg.dt,
         prediction_distance_m: cfg.prediction_distance_m,
+        friction: cfg.friction,
     };
     Ok(Replay {
         engine: "rapier3d".into(),

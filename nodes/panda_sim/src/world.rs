@@ -78,6 +78,9 @@ pub struct WorldConfig {
     pub motor_damping: f32,
     /// How far rapier makes predictive contacts ([`PREDICTION_DISTANCE_M`] by default).
     pub prediction_distance_m: f64,
+    /// Coulomb friction of the table, the hand and the object ([`OBJECT_FRICTION`] by default;
+    /// rapier averages two colliders' coefficients, so this is also every pair's).
+    pub friction: f32,
 }
 
 impl WorldConfig {
@@ -102,6 +105,7 @@ impl WorldConfig {
             motor_stiffness: DEFAULT_STIFFNESS,
             motor_damping: DEFAULT_DAMPING,
             prediction_distance_m: PREDICTION_DISTANCE_M,
+            friction: OBJECT_FRICTION,
         })
     }
 }
@@ -243,7 +247,7 @@ impl World {
             .bodies
             .insert(RigidBodyBuilder::fixed().translation(centre));
         let table_collider = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, 0.025)
-            .friction(OBJECT_FRICTION)
+            .friction(cfg.friction)
             .collision_groups(InteractionGroups::new(
                 G_TABLE,
                 G_OBJECT | G_HAND,
@@ -306,7 +310,7 @@ impl World {
                 };
                 let col = physics.colliders.get_mut(c.handle).unwrap();
                 col.set_collision_groups(groups);
-                col.set_friction(OBJECT_FRICTION);
+                col.set_friction(cfg.friction);
                 if is_hand {
                     hand_colliders.push(c.handle);
                 }
@@ -390,7 +394,7 @@ impl World {
                 G_TABLE | G_ARM | G_HAND,
                 InteractionTestMode::And,
             ));
-            col.set_friction(OBJECT_FRICTION);
+            col.set_friction(cfg.friction);
         }
         let mut world = World {
             physics,

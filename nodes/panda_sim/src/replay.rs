@@ -40,6 +40,23 @@ pub struct PhysicsOverrides {
     pub push_z_m: Option<f64>,
 }
 
+impl PhysicsOverrides {
+    /// `cfg` with every setting given here in place of its own.
+    pub fn apply(&self, cfg: &mut WorldConfig) {
+        cfg.solver_substeps = self.solver_substeps.unwrap_or(cfg.solver_substeps);
+        cfg.pgs_iterations = self.pgs_iterations.unwrap_or(cfg.pgs_iterations);
+        cfg.contact_recycling = self.contact_recycling.unwrap_or(cfg.contact_recycling);
+        cfg.ccd = self.ccd.unwrap_or(cfg.ccd);
+        cfg.motor_stiffness = self.motor_stiffness.unwrap_or(cfg.motor_stiffness);
+        cfg.motor_damping = self.motor_damping.unwrap_or(cfg.motor_damping);
+        cfg.dt = self.dt_s.unwrap_or(cfg.dt);
+        cfg.prediction_distance_m = self
+            .prediction_distance_m
+            .unwrap_or(cfg.prediction_distance_m);
+        cfg.friction = self.friction.unwrap_or(cfg.friction);
+    }
+}
+
 /// One recorded push and what it did this time.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReplayedPush {
@@ -145,33 +162,7 @@ pub fn replay(
     physics: PhysicsOverrides,
 ) -> Result<Replay, ReplayError> {
     let mut cfg = WorldConfig::from_assets(data, object)?;
-    if let Some(n) = physics.solver_substeps {
-        cfg.solver_substeps = n;
-    }
-    if let Some(n) = physics.pgs_iterations {
-        cfg.pgs_iterations = n;
-    }
-    if let Some(on) = physics.contact_recycling {
-        cfg.contact_recycling = on;
-    }
-    if let Some(on) = physics.ccd {
-        cfg.ccd = on;
-    }
-    if let Some(k) = physics.motor_stiffness {
-        cfg.motor_stiffness = k;
-    }
-    if let Some(d) = physics.motor_damping {
-        cfg.motor_damping = d;
-    }
-    if let Some(dt) = physics.dt_s {
-        cfg.dt = dt;
-    }
-    if let Some(d) = physics.prediction_distance_m {
-        cfg.prediction_distance_m = d;
-    }
-    if let Some(mu) = physics.friction {
-        cfg.friction = mu;
-    }
+    physics.apply(&mut cfg);
     let template = World::new(&cfg)?;
     let params = PushParams::default();
     let t_all = Instant::now();

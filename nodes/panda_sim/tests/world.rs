@@ -776,3 +776,29 @@ fn the_part_the_planner_expects_touches_first_in_the_simulator() {
         );
     }
 }
+
+#[test]
+fn a_many_sided_face_gives_its_largest_four_corners() {
+    // parry's support feature holds four vertices: a 12-sided prism's bottom gave its first
+    // four (a quarter of the circle, 0.25 r^2), and a body resting on such a face stood on that sliver.
+    use rapier3d::parry::shape::{ConvexPolyhedron, PolygonalFeature, PolygonalFeatureMap};
+    use rapier3d::prelude::Vector;
+    let r = 0.05f32;
+    let pts: Vec<Vector> = (0..12)
+        .flat_map(|k| {
+            let a = k as f32 * std::f32::consts::TAU / 12.0;
+            [
+                Vector::new(r * a.cos(), r * a.sin(), 0.0),
+                Vector::new(r * a.cos(), r * a.sin(), 0.01),
+            ]
+        })
+        .collect();
+    let prism = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+    let mut f = PolygonalFeature::default();
+    prism.local_support_feature(-Vector::Z, &mut f);
+    assert_eq!(f.num_vertices, 4);
+    let v = &f.vertices;
+    let area = 0.5 * ((v[2] - v[0]).cross(v[3] - v[1])).z.abs();
+    // The largest quadrilateral in a regular 12-gon is the inscribed square, 2 r^2.
+    assert!(area > 0.99 * 2.0 * r * r, "area {area} of {:?}", &v[..4]);
+}

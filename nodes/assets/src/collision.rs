@@ -19,7 +19,8 @@ pub const MAX_HULL_VERTICES: usize = 128;
 /// V-HACD's voxels (64 across) miss some thin features, and with them some of the points the
 /// mesh rests on: link7's parts touched the table near one point and the link rolled 0.17 rad.
 /// So one more part is the mesh's footprint, the hull of its vertices within [`FOOT_M`] of the
-/// resting plane, 1 mm thick: the object rests on the points the mesh rests on.
+/// resting plane, each put on the plane, 1 mm thick: the object rests on the points the mesh
+/// rests on, all of them (see [`flat_foot`]).
 pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f32) {
     use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
     let params = VHACDParameters {
@@ -43,13 +44,7 @@ pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f3
         .iter()
         .map(|v| v.dot(up))
         .fold(f32::INFINITY, f32::min);
-    let foot: Vec<Vector> = mesh
-        .vertices
-        .iter()
-        .filter(|v| v.dot(up) < floor + FOOT_M)
-        .flat_map(|&v| [v, v + up * 1e-3])
-        .collect();
-    if let Some((h, err)) = thin_hull(&foot, MAX_HULL_VERTICES) {
+    if let Some((h, err)) = thin_hull(&flat_foot(&mesh.vertices, up, floor), MAX_HULL_VERTICES) {
         worst = worst.max(err);
         parts.push(h);
     }
@@ -57,7 +52,35 @@ pub fn collision_hulls(mesh: &TriMesh, frame: &ObjectFrame) -> (Vec<TriMesh>, f3
         worst = worst.max(err);
         parts.push(h);
     }
+    // The other parts' bottoms as flat as the footprint's.
+    let parts = parts
+        .into_iter()
+        .map(|h| flatten_bottom(h, up, floor))
+        .collect();
     (parts, worst)
+}
+
+/// `part` with its vertices within [`FOOT_M`] of the resting plane put on the plane, as
+/// [`flat_foot`] does the footprint's: left as they were, a part's lowest vertices rocked the
+/// object as the rough footprint did (the clamp tipped on 36 of 300 recorded pushes with only
+/// the footprint part flat, 28 with every part's bottom flat).
+pub fn flatten_bottom(part: TriMesh, up: Vector, floor: f32) -> TriMesh {
+    if part.vertices.iter().all(|v| v.dot(up) >= floor + FOOT_M) {
+        return part;
+    }
+    let on_plane: Vec<Vector> = part
+        .vertices
+        .iter()
+        .map(|&v| {
+            let h = v.dot(up) - floor;
+            if h < FOOT_M {
+                v - up * h
+            } else {
+                v
+            }
+        })
+        .collect();
+    thin_hull(&on_plane, MAX_HULL_VERTICES).map_or(part, |(h, _)| h)
 }
 
 /// How far outside every part a vertex of the mesh may lie before parts are added for it (m).
@@ -126,6 +149,26 @@ pub fn cover(mesh: &TriMesh, parts: &[TriMesh]) -> Vec<(TriMesh, f32)> {
 
 /// How far above the resting plane a vertex still counts as resting on the table.
 pub const FOOT_M: f32 = 5e-4;
+
+/// The footprint part's points: every vertex within [`FOOT_M`] of the resting plane (at height
+/// `floor` along `up`), moved onto the plane, and the same 1 mm above it.
+///
+/// On the plane, not at their own heights: a scanned mesh's bottom is rough at this scale (the
+/// clamp's lowest vertices lie 0 to 0.5 mm above its resting plane), and a rigid foot with that
+/// roughness rests on its three lowest points. rapier stood the clamp on such a tripod, its
+/// nearest edge 2.2 mm from the centre of mass, and tipped it on 68 of 300 recorded pushes
+/// against PyBullet's 24; with every part's bottom flat ([`flatten_bottom`]) and parry's support
+/// feature patched (`vendor/parry3d`), 28 against PyBullet's 8 (`bench/pybullet_replay.py`). A
+/// real object's contact patch is flat to well under a millimetre (the scan's own noise, the
+/// materials' give), so the footprint the mesh shows is what it stands on.
+pub fn flat_foot(vertices: &[Vector], up: Vector, floor: f32) -> Vec<Vector> {
+    vertices
+        .iter()
+        .filter(|v| v.dot(up) < floor + FOOT_M)
+        .map(|&v| v - up * (v.dot(up) - floor))
+        .flat_map(|v| [v, v + up * 1e-3])
+        .collect()
+}
 
 /// How far outside a part's thinned hull any vertex of its full hull may stay.
 pub const HULL_TOLERANCE_M: f32 = 5e-4;
@@ -240,9 +283,41 @@ mod tests {
         assert!(
             heights
                 .iter()
-                .all(|h| (floor - 1e-5..=floor + 1.6e-3).contains(h)),
+                .all(|h| (h - floor).abs() < 1e-5 || (h - floor - 1e-3).abs() < 1e-5),
             "{heights:?}"
         );
+    }
+
+    #[test]
+    fn a_rough_bottom_gives_a_flat_foot() {
+        // A 4 cm box whose four bottom corners lie 0, 0.1, 0.2 and 0.3 mm above its lowest: the
+        // foot holds all four, on the resting plane, so the box stands on its whole bottom face
+        // and not on the three lowest corners.
+        let mut m = TriMesh::cuboid([0.04, 0.04, 0.04]);
+        let mut k = 0;
+        for v in m.vertices.iter_mut().filter(|v| v.z < 0.0) {
+            v.z += 1e-4 * k as f32;
+            k += 1;
+        }
+        assert_eq!(k, 4);
+        let floor = m.vertices.iter().map(|v| v.z).fold(f32::INFINITY, f32::min);
+        let foot = flat_foot(&m.vertices, Vector::Z, floor);
+        assert_eq!(foot.len(), 8, "{foot:?}");
+        let bottom: Vec<&Vector> = foot.iter().filter(|v| v.z < floor + 1e-4).collect();
+        assert_eq!(bottom.len(), 4, "{foot:?}");
+        assert!(bottom.iter().all(|v| v.z == floor), "{bottom:?}");
+        let (lo, hi) = bottom.iter().fold((f32::MAX, f32::MIN), |(lo, hi), v| {
+            (lo.min(v.x.min(v.y)), hi.max(v.x.max(v.y)))
+        });
+        assert!((hi - lo - 0.04).abs() < 1e-6, "{bottom:?}");
+        // A corner more than FOOT_M up is not part of it.
+        m.vertices
+            .iter_mut()
+            .filter(|v| v.z < 0.0)
+            .nth(3)
+            .unwrap()
+            .z = floor + 6e-4;
+        assert_eq!(flat_foot(&m.vertices, Vector::Z, floor).len(), 6);
     }
 
     #[test]

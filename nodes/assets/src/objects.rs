@@ -56,7 +56,7 @@ const OBJECTS: &[ObjectSource] = &[
 
 /// Bumped when what `install` writes per object changes, so old data directories are rewritten.
 const OBJECT_FORMAT: &str =
-    "6: every mesh of a file with its own faces; convex collision parts within 0.5 mm, every mesh vertex within 2 mm of one; push height under the palm";
+    "7: every mesh of a file with its own faces; convex collision parts within 0.5 mm, every mesh vertex within 2 mm of one; every part flat where it rests; push height under the palm";
 
 /// The finger tip's height while pushing: half the object's height, unless the hand's palm
 /// (`planar::PANDA_HAND`'s first box, 3.7 cm above the tip and 21 cm across) would then reach the

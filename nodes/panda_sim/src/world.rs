@@ -130,6 +130,8 @@ pub struct World {
     /// The URDF's whole tree, before the hand and fingers were lumped into link 7.
     tree: Tree,
     arm: MultibodyJointHandle,
+    /// The table's fixed body.
+    table: RigidBodyHandle,
     joints: Vec<ArmJoint>,
     pub(crate) hand_colliders: Vec<ColliderHandle>,
     pub(crate) arm_bodies: Vec<(String, RigidBodyHandle)>,
@@ -178,6 +180,7 @@ impl Clone for World {
             chain: self.chain.clone(),
             tree: self.tree.clone(),
             arm: self.arm,
+            table: self.table,
             joints: self.joints.clone(),
             hand_colliders: self.hand_colliders.clone(),
             arm_bodies: self.arm_bodies.clone(),
@@ -401,6 +404,7 @@ impl World {
             chain,
             tree,
             arm,
+            table,
             joints,
             hand_colliders,
             arm_bodies,
@@ -795,6 +799,32 @@ impl World {
         (0..self.hand_colliders.len())
             .filter(|&k| self.presses_on_object(self.hand_colliders[k]))
             .collect()
+    }
+
+    /// Where the table holds the object up: the world (x, y) of every object-table contact point
+    /// that carried an impulse in the last step.
+    pub fn object_support_points(&self) -> Vec<[f64; 2]> {
+        let mut out = Vec::new();
+        for o in &self.object_colliders {
+            for pair in self.physics.narrow_phase.contact_pairs_with(*o) {
+                let other = if pair.collider1 == *o {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                if self.physics.colliders.get(other).and_then(|c| c.parent()) != Some(self.table) {
+                    continue;
+                }
+                let col = &self.physics.colliders[pair.collider1];
+                for m in pair.manifolds() {
+                    for c in m.points.iter().filter(|c| c.data.impulse > 0.0) {
+                        let p = col.position().transform_point(c.local_p1);
+                        out.push([p.x as f64, p.y as f64]);
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// Whether collider `c` pressed on any of the object's colliders in the last step.

@@ -777,6 +777,63 @@ fn the_part_the_planner_expects_touches_first_in_the_simulator() {
     }
 }
 
+/// Distance from `p` to the nearest edge of the convex hull of `pts` (negative outside it).
+fn inside_margin(pts: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut s: Vec<[f64; 2]> = pts.to_vec();
+    s.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    s.dedup();
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    // Andrew's monotone chain, counter-clockwise.
+    let mut hull: Vec<[f64; 2]> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(s.iter())
+        } else {
+            Box::new(s.iter().rev())
+        };
+        for q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], *q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*q);
+        }
+        hull.pop();
+    }
+    if hull.len() < 3 {
+        return f64::NEG_INFINITY;
+    }
+    (0..hull.len())
+        .map(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+            cross(a, b, p) / ((b[0] - a[0]).hypot(b[1] - a[1]))
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn the_clamp_stands_on_its_footprint() {
+    // The clamp's lowest mesh vertices lie up to 0.5 mm above its resting plane. With its
+    // collision parts' bottoms as rough, it stood on the three lowest, their nearest edge 2.3 mm
+    // from its centre of mass, and rocked on pushes PyBullet slid it on.
+    let mut w = world("clamp");
+    w.reset_object(0.5, 0.0, 0.0);
+    assert!(push::settle(&mut w, push::MAX_SETTLE_S, &mut |_| {}));
+    let support = w.object_support_points();
+    let (p, _) = w.object_pose();
+    let margin = inside_margin(&support, [p[0], p[1]]);
+    assert!(
+        support.len() >= 4 && margin > 4e-3,
+        "{} support points, the centre of mass {:.1} mm inside their hull: {support:?}",
+        support.len(),
+        margin * 1e3
+    );
+}
+
 #[test]
 fn a_many_sided_face_gives_its_largest_four_corners() {
     // parry's support feature holds four vertices: a 12-sided prism's bottom gave its first

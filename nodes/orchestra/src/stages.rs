@@ -212,7 +212,59 @@ fn pushes_dir(data: &Path, object: &str) -> PathBuf {
     data.join("dynamics").join(object).join("pushes")
 }
 
-/// The object's push data (a directory of worker bags), collected if missing.
+/// What a collection was made on, in its `.complete` marker: the simulator's revision and the
+/// objects' asset format. Pushes made on another world are not this world's pushes.
+fn world_stamp() -> String {
+    let format = assets::objects::OBJECT_FORMAT;
+    format!(
+        "world: simulator revision {}, objects format {}",
+        panda_sim::world::WORLD_REVISION,
+        format.split(':').next().unwrap_or(format)
+    )
+}
+
+#[derive(Debug, PartialEq)]
+enum Collection {
+    Missing,
+    Current,
+    /// Complete, but made on another world (an older simulator or older object parts).
+    Stale,
+}
+
+fn collection(dir: &Path) -> Collection {
+    match std::fs::read_to_string(dir.join(".complete")) {
+        Err(_) => Collection::Missing,
+        Ok(text) if text.lines().any(|l| l == world_stamp()) => Collection::Current,
+        Ok(_) => Collection::Stale,
+    }
+}
+
+/// Moves `object`'s stale collection and the models trained on it aside (`<dir>.stale-<pid>`).
+fn set_aside_stale(data: &Path, object: &str) -> Result<()> {
+    let base = data.join("dynamics").join(object);
+    let suffix = format!("stale-{}", std::process::id());
+    for name in ["pushes", "absolute", "residual"] {
+        let dir = base.join(name);
+        if !dir.exists() {
+            continue;
+        }
+        let aside = dir.with_extension(&suffix);
+        std::fs::rename(&dir, &aside).map_err(|cause| Error::System {
+            what: format!("moving {} aside", dir.display()),
+            cause,
+        })?;
+        eprintln!(
+            "stage: {} was made on an older world ({} now): moved to {}",
+            dir.display(),
+            world_stamp(),
+            aside.display()
+        );
+    }
+    Ok(())
+}
+
+/// The object's push data (a directory of worker bags), collected if missing or made on an
+/// older world (then it and the models trained on it are moved aside).
 pub fn pushes(
     data: &Path,
     object: &str,
@@ -221,8 +273,10 @@ pub fn pushes(
 ) -> Result<PathBuf> {
     let dir = pushes_dir(data, object);
     let done = dir.join(".complete");
-    if done.exists() {
-        return Ok(dir);
+    match collection(&dir) {
+        Collection::Current => return Ok(dir),
+        Collection::Stale => set_aside_stale(data, object)?,
+        Collection::Missing => {}
     }
     let model = nerf(data, object, opts, stop)?;
     if dir.exists() {
@@ -259,7 +313,10 @@ pub fn pushes(
             dir.display()
         )));
     }
-    std::fs::write(&done, format!("{} pushes\n", opts.pushes))?;
+    std::fs::write(
+        &done,
+        format!("{} pushes\n{}\n", opts.pushes, world_stamp()),
+    )?;
     Ok(dir)
 }
 
@@ -276,7 +333,10 @@ pub fn dynamics(
         epochs: opts.epochs,
         ..dynamics::TrainConfig::default()
     };
-    if out.join("model.json").exists() {
+    // A model of pushes from an older world is remade with them; one without its pushes here
+    // (copied in by hand) is kept.
+    let stale = collection(&pushes_dir(data, object)) == Collection::Stale;
+    if out.join("model.json").exists() && !stale {
         // A model cached before tip heads were trained beside models gets its head from the
         // same pushes (seconds), where they are still there.
         let bags = pushes_dir(data, object);
@@ -293,4 +353,37 @@ pub fn dynamics(
     );
     train_dynamics(&[bags], kind, &cfg, None, &out, stop)?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pushes_from_an_older_world_are_set_aside_with_their_models() {
+        let data = tempfile::tempdir().unwrap();
+        let base = data.path().join("dynamics/clamp");
+        let dir = pushes_dir(data.path(), "clamp");
+        assert_eq!(collection(&dir), Collection::Missing);
+        // A marker from before the world was stamped, and a model trained on those pushes.
+        std::fs::create_dir_all(base.join("absolute")).unwrap();
+        std::fs::write(base.join("absolute/model.json"), "{}").unwrap();
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(".complete"), "5000 pushes\n").unwrap();
+        assert_eq!(collection(&dir), Collection::Stale);
+        set_aside_stale(data.path(), "clamp").unwrap();
+        assert!(!dir.exists() && !base.join("absolute").exists());
+        let aside = format!("stale-{}", std::process::id());
+        assert!(base.join(format!("pushes.{aside}/.complete")).exists());
+        assert!(base.join(format!("absolute.{aside}/model.json")).exists());
+        // A marker with this world's stamp is current.
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join(".complete"),
+            format!("5000 pushes\n{}\n", world_stamp()),
+        )
+        .unwrap();
+        assert_eq!(collection(&dir), Collection::Current);
+        assert!(world_stamp().contains(&panda_sim::world::WORLD_REVISION.to_string()));
+    }
 }

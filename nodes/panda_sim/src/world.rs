@@ -110,6 +110,11 @@ impl WorldConfig {
     }
 }
 
+/// The simulator's revision: raised whenever a change to it changes what a push does, so that
+/// push collections made before are remade by `nerfpush run` (with the models trained on them).
+/// 2: a polyhedron face's support feature is its largest quadrilateral (`vendor/parry3d`).
+pub const WORLD_REVISION: u32 = 2;
+
 /// The gripper's joints, held closed (at 0 m) and lumped into link 7.
 pub const FINGER_JOINTS: [&str; 2] = ["panda_finger_joint1", "panda_finger_joint2"];
 

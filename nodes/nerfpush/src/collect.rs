@@ -68,7 +68,7 @@ pub fn run(a: CollectArgs) -> Result<()> {
             "{}: {} pushes in {:.1} s ({:.1} pushes/s, {} workers); outcomes {:?}; squeeze rate {:.2} % (check {}), tipped {:.2} %; bags in {}",
             r.object,
             r.pushes,
-            r.wall_s,
+            r.collecting_s,
             r.pushes_per_s,
             r.workers,
             r.outcomes,

@@ -205,6 +205,17 @@ fn collect_records_pushes_training_reads_them_and_the_dynamics_node_serves() {
     eprintln!("collect: {r}");
     assert!(r["pushes"].as_u64().unwrap() >= 24, "{r}");
     assert_eq!(r["stopped_by"], "push count");
+    // The rate is over the time the pushes took, not the 3 s wait for pushes under way after.
+    let (wall, collecting) = (
+        r["wall_s"].as_f64().unwrap(),
+        r["collecting_s"].as_f64().unwrap(),
+    );
+    assert!(collecting > 0.0 && collecting < wall - 2.0, "{r}");
+    let rate = r["pushes"].as_f64().unwrap() / collecting;
+    assert!(
+        (r["pushes_per_s"].as_f64().unwrap() - rate).abs() < 1e-9 * rate,
+        "{r}"
+    );
     for k in 0..2 {
         assert!(
             bag.join(format!("worker_{k}/metadata.yaml")).exists(),

@@ -67,7 +67,13 @@ pub struct CollectReport {
     pub object: String,
     pub workers: usize,
     pub pushes: usize,
+    /// From the start to the end of the wait for the pushes under way (3 s after the last was
+    /// asked for).
     pub wall_s: f64,
+    /// From the start to the last carried-out push's result: the time the pushes took.
+    pub collecting_s: f64,
+    /// `pushes` over `collecting_s` (over `wall_s` it counted the fixed 3 s wait at the end too,
+    /// a tenth of a 600-push collection).
     pub pushes_per_s: f64,
     /// Results by outcome name, refusals included.
     pub outcomes: BTreeMap<String, usize>,
@@ -303,6 +309,7 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
         ..Default::default()
     };
     let mut done = 0usize;
+    let mut last = t0;
     let count = |w: &mut Worker, report: &mut CollectReport| {
         let mut n = 0;
         while let Some((r, _)) = w.results.try_take() {
@@ -318,7 +325,10 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
     };
     report.stopped_by = loop {
         for w in workers.iter_mut() {
-            done += count(w, &mut report);
+            let n = count(w, &mut report);
+            if n > 0 {
+                (done, last) = (done + n, Instant::now());
+            }
         }
         bar.set_position(done.min(a.pushes) as u64);
         if done >= a.pushes {
@@ -346,14 +356,18 @@ pub fn collect(a: &CollectConfig, stop: &std::sync::atomic::AtomicBool) -> Resul
     let settle = Instant::now() + Duration::from_secs(3);
     while Instant::now() < settle {
         for w in workers.iter_mut() {
-            done += count(w, &mut report);
+            let n = count(w, &mut report);
+            if n > 0 {
+                (done, last) = (done + n, Instant::now());
+            }
         }
         std::thread::sleep(Duration::from_millis(20));
     }
     bar.finish_and_clear();
     report.wall_s = t0.elapsed().as_secs_f64();
+    report.collecting_s = (last - t0).as_secs_f64();
     report.pushes = done;
-    report.pushes_per_s = done as f64 / report.wall_s.max(1e-9);
+    report.pushes_per_s = done as f64 / report.collecting_s.max(1e-9);
     let rate = |k: &str| report.outcomes.get(k).copied().unwrap_or(0) as f64 / done.max(1) as f64;
     report.squeeze_rate = rate("squeezed");
     report.tilt_rate = rate("tilted");

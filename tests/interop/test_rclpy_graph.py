@@ -108,7 +108,11 @@ def test_ctrl_c_cancels_the_goal(graph, moment):
     """A SIGINT at any moment after the goal is accepted cancels it: right after the acceptance,
     right after the first feedback, and 50 ms after it (the next push under way)."""
     object_at_start()
-    p = subprocess.Popen([sys.executable, str(EXAMPLES / 'push_to_goal.py'), '0.4', '-0.1', '-0.8', '--max-pushes', '30', '--json'],
+    # Tolerances no episode meets in a few pushes (0.1 mm, 1 mrad): with the default ones the cube
+    # reached this goal in 2 pushes once, the result came before the signal, and nothing was left
+    # to cancel.
+    p = subprocess.Popen([sys.executable, str(EXAMPLES / 'push_to_goal.py'), '0.4', '-0.1', '-0.8', '--max-pushes', '30',
+                          '--position-tolerance', '1e-4', '--angle-tolerance', '1e-3', '--json'],
                          env=ros_env(DOMAIN), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # The lines as they come, read by a thread, so the count at the signal is what had come.
     lines = []

@@ -370,6 +370,10 @@ def test_ros2_launch_a_goal_by_send_goal_and_ctrl_c_print_no_warn_or_error(tmp_p
         out = ros2(lease.id, 'action', 'send_goal', '/push_to_goal', 'nerfpush_msgs/action/PushToGoal',
                    '{goal: {x: 0.56, y: 0.04, theta: 0.3}, max_pushes: 1}', timeout=300).stdout
         assert 'Goal accepted' in out and re.search(r'Goal finished with status: (SUCCEEDED|ABORTED)', out), out
+        # Idle a while as a user's graph does: every reader's notification socket fills within
+        # seconds, and rustdds logged each further sample at INFO (vendor/rustdds/NERFPUSH_PATCH.md,
+        # change 13) until the launch no longer stopped on Ctrl-C.
+        time.sleep(15)
         assert launch.stop() == 0, launch.output()[-5000:]
     finally:
         launch.stop()
@@ -378,6 +382,8 @@ def test_ros2_launch_a_goal_by_send_goal_and_ctrl_c_print_no_warn_or_error(tmp_p
     text = launch.output()
     # The nodes did talk at INFO (so the count is of real output).
     assert 'INFO' in text and 'push 1' in text, text[-3000:]
+    # Nor do they repeat a line per sample at INFO.
+    assert 'PollEventSender' not in text, [line for line in text.splitlines() if 'PollEventSender' in line][:5]
     # launch's own notice of the Ctrl-C ("[WARNING] [launch]: user interrupted") is the user's doing.
     loud = [line for line in loud_lines(text) + [line for line in text.splitlines() if '[ERROR]' in line or '[WARNING]' in line]
             if 'user interrupted with ctrl-c' not in line]

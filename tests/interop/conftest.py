@@ -19,6 +19,14 @@ from pathlib import Path
 
 import pytest
 
+# A run started in the background of a non-interactive shell (`tests/run &`, nohup, some CI
+# runners) inherits SIGINT ignored, and so would every process the tests start: Python keeps an
+# inherited SIG_IGN, so `ros2 launch` never heard the Ctrl-C the tests send it (three full runs
+# failed so, the launch killed after 90 s) and `ros2 topic hz` would never stop. A user's terminal
+# gives them the default; so do the tests: a caught signal is reset to the default in a child.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 ROOT = Path(__file__).resolve().parents[2]
 _cfg = Path(tempfile.gettempdir()) / 'nerfpush-cyclonedds-lo.xml'
 _cfg.write_text(

@@ -5,13 +5,12 @@ and installed by tests/setup_venv) looks at it and sends it goals, with the ROS 
 has it. Runs on CI-sized models (tests/interop/fixtures.py)."""
 import json
 import math
+import os
 import re
 import signal
 import subprocess
 import threading
 import time
-import warnings
-from pathlib import Path
 
 import pytest
 import yaml
@@ -54,8 +53,10 @@ class Launch:
         self.domain = domain
         self.log = open(tmp / f'ros2_launch_{domain}.log', 'w+')
         argv = ['ros2', 'launch', str(LAUNCH_FILE), *(f'{k}:={v}' for k, v in args.items())]
-        self.p = subprocess.Popen(argv, env={**ros_env(domain), **(env or {})}, stdout=self.log, stderr=subprocess.STDOUT, text=True)
-        self.missed_sigints = []
+        # A session of its own, so that a launch that does not stop is killed with its nodes: a
+        # killed launch leaves them running, and they loaded every later test.
+        self.p = subprocess.Popen(argv, env={**ros_env(domain), **(env or {})}, stdout=self.log, stderr=subprocess.STDOUT, text=True,
+                                  start_new_session=True)
 
     def output(self):
         self.log.flush()
@@ -68,42 +69,15 @@ class Launch:
         assert up and self.p.poll() is None, self.output()[-5000:]
 
     def stop(self):
-        """Ctrl-C, as a user stops it; the launch's exit status.
-
-        Twice in loaded full runs `ros2 launch` never acted on the SIGINT: no "user interrupted"
-        line, the nodes (which it had not signalled) still running and their output still relayed
-        90 s later (ros2/launch#495 is the upstream report of a launch started from a script that
-        ignores its SIGINT). As a user would, this presses Ctrl-C again when the launch has not
-        even said it heard the first, and notes it in `missed_sigints` with the launch's signal
-        state; a launch that heard it and still does not end is not helped and fails the test."""
+        """Ctrl-C, as a user stops it; the launch's exit status."""
         if self.p.poll() is None:
             self.p.send_signal(signal.SIGINT)
-            if not self._ended(30) and 'user interrupted with ctrl-c' not in self.output():
-                self.missed_sigints.append(self._signal_state())
-                self.p.send_signal(signal.SIGINT)
-            if not self._ended(90):
-                self.p.kill()
+            try:
+                self.p.wait(timeout=90)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.p.pid, signal.SIGKILL)
                 self.p.wait()
         return self.p.returncode
-
-    def _ended(self, timeout):
-        try:
-            self.p.wait(timeout=timeout)
-            return True
-        except subprocess.TimeoutExpired:
-            return False
-
-    def _signal_state(self):
-        """The launch's signal masks per thread (SigBlk, SigIgn, SigCgt, SigPnd, ShdPnd)."""
-        state = {}
-        for task in Path(f'/proc/{self.p.pid}/task').glob('*'):
-            try:
-                lines = (task / 'status').read_text().splitlines()
-            except OSError:
-                continue
-            state[task.name] = ' '.join(line.replace('\t', '=') for line in lines
-                                        if line.startswith(('Name', 'SigBlk', 'SigIgn', 'SigCgt', 'SigPnd', 'ShdPnd')))
-        return state
 
 
 def launch_args(tmp, nerf, dyn, params):
@@ -416,8 +390,6 @@ def test_ros2_launch_a_goal_by_send_goal_and_ctrl_c_print_no_warn_or_error(tmp_p
         # change 13) until the launch no longer stopped on Ctrl-C.
         time.sleep(15)
         assert launch.stop() == 0, launch.output()[-5000:]
-        if launch.missed_sigints:
-            warnings.warn(f'ros2 launch did not act on the first Ctrl-C; its signal state then: {launch.missed_sigints}')
     finally:
         launch.stop()
         ros2(lease.id, 'daemon', 'stop', check=False)

@@ -239,6 +239,16 @@ fn collection(dir: &Path) -> Collection {
     }
 }
 
+/// Renames `dir` to `<dir>.<suffix>`; the new path.
+fn move_aside(dir: &Path, suffix: &str) -> Result<PathBuf> {
+    let aside = dir.with_extension(suffix);
+    std::fs::rename(dir, &aside).map_err(|cause| Error::System {
+        what: format!("moving {} aside", dir.display()),
+        cause,
+    })?;
+    Ok(aside)
+}
+
 /// Moves `object`'s stale collection and the models trained on it aside (`<dir>.stale-<pid>`).
 fn set_aside_stale(data: &Path, object: &str) -> Result<()> {
     let base = data.join("dynamics").join(object);
@@ -248,11 +258,7 @@ fn set_aside_stale(data: &Path, object: &str) -> Result<()> {
         if !dir.exists() {
             continue;
         }
-        let aside = dir.with_extension(&suffix);
-        std::fs::rename(&dir, &aside).map_err(|cause| Error::System {
-            what: format!("moving {} aside", dir.display()),
-            cause,
-        })?;
+        let aside = move_aside(&dir, &suffix)?;
         eprintln!(
             "stage: {} was made on an older world ({} now): moved to {}",
             dir.display(),
@@ -281,11 +287,7 @@ pub fn pushes(
     let model = nerf(data, object, opts, stop)?;
     if dir.exists() {
         // A collection that did not finish: its bags are kept aside, not mixed in.
-        let aside = dir.with_extension(format!("incomplete-{}", std::process::id()));
-        std::fs::rename(&dir, &aside).map_err(|cause| Error::System {
-            what: format!("moving {} aside", dir.display()),
-            cause,
-        })?;
+        let aside = move_aside(&dir, &format!("incomplete-{}", std::process::id()))?;
         eprintln!(
             "stage: an unfinished collection was moved to {}",
             aside.display()

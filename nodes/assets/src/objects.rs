@@ -54,9 +54,9 @@ const OBJECTS: &[ObjectSource] = &[
     },
 ];
 
-/// Bumped when what `install` writes per object changes, so old data directories are rewritten.
-/// The format of what `install` writes for each object (its `.assets_version`): a new one makes
-/// every object again, and (its number) marks the push collections made on these objects.
+/// The format of what `install` writes for each object (its `.assets_version`), bumped when that
+/// changes: a new one makes every object again, and its number marks the push collections made on
+/// these objects.
 pub const OBJECT_FORMAT: &str =
     "7: every mesh of a file with its own faces; convex collision parts within 0.5 mm, every mesh vertex within 2 mm of one; every part flat where it rests; push height under the palm";
 
